@@ -1,0 +1,1 @@
+"""Vehicle and driver models shared by the truck software and the simulator (no rclpy)."""

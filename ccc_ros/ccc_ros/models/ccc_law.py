@@ -1,0 +1,34 @@
+"""The general connected cruise control law (2.12) with the average distance (2.15).
+
+The human driver (2.8) is the same law with a single link to the predecessor: the simulator's drivers
+and the truck's planner both call :func:`law_acceleration`. Everything is vectorised over links.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .range_policy import range_policy_speed
+
+
+def average_distance(s_j, s_i, length_sum, n):
+    """Average distance h_i,j (2.15): (s_j - s_i - sum_{k=j}^{i-1} l_k) / (i - j)."""
+    return (np.asarray(s_j, dtype=float) - s_i - length_sum) / n
+
+
+def link_terms(alpha, beta, s_i, v_i, s_j, v_j, n, length_sum, v_max, h_st, h_go, linear=False,
+               sensing_range=np.inf):
+    """Per-link terms of (2.12): alpha (V(h_i,j) - v_i) + beta (v_j - v_i), all arguments already delayed.
+
+    ``sensing_range`` [m] (a scenario parameter, not in the paper): the relative-speed term acts only while
+    the bumper-to-bumper distance s_j - s_i - sum l is within it — a driver does not react to the speed of a
+    car a kilometre ahead; the distance term saturates at v_max there anyway (2.9).
+    """
+    h = average_distance(s_j, s_i, length_sum, n)
+    in_range = (np.asarray(s_j) - s_i - length_sum) <= sensing_range
+    return (np.asarray(alpha) * (range_policy_speed(h, v_max, h_st, h_go, linear) - v_i)
+            + np.where(in_range, np.asarray(beta) * (np.asarray(v_j) - v_i), 0.0))
+
+
+def law_acceleration(follower, n_vehicles, terms):
+    """Sum (2.12) over the links of each follower: u_i = sum_j term_ij (links grouped by ``follower``)."""
+    return np.bincount(np.asarray(follower), weights=np.asarray(terms, dtype=float), minlength=n_vehicles)

@@ -1,0 +1,169 @@
+"""Fixed-step integration of a delayed vehicle chain (2.8)/(2.17) with true delays (history buffers)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Mapping
+
+import numpy as np
+
+from ..network import Network
+from .ccc_law import law_acceleration, link_terms
+from .equilibrium import uniform_flow_gaps
+
+ExternalAccel = Callable[[float, np.ndarray, np.ndarray], float]
+
+
+@dataclass
+class Collision:
+    """First time a vehicle's front bumper reached the rear bumper of the one ahead."""
+
+    time: float
+    follower: int
+    gap: float
+
+
+class ChainSimulator:
+    """Heun (RK2) integration of the chain: head on a profile, law-driven followers, external vehicles.
+
+    Delays are true delays: positions and speeds are kept in a ring buffer and read at t - xi by linear
+    interpolation between steps, for any xi >= 0 (xi < dt reads the predictor). History before t = 0 is
+    the constant-speed motion through the initial state (constant initial history). Speeds are kept >= 0.
+
+    Args:
+        network: the chain; vehicles of kind 'human' and 'ccc' follow (2.12) with their links.
+        head_speed: v0(t) of the head vehicle.
+        dt: step [s].
+        s0, v0: initial positions and speeds (default: uniform flow at v0(0), head at s = 0).
+        external: index -> a(t, s, v) for vehicles driven from outside (the truck plant); it is called
+            at both Heun stages with the full position and speed arrays.
+        stop_on_collision: stop advancing at the first collision (``collision`` says where).
+    """
+
+    def __init__(self, network: Network, head_speed: Callable[[float], float], dt: float = 0.01,
+                 s0: np.ndarray | None = None, v0: np.ndarray | None = None,
+                 external: Mapping[int, ExternalAccel] | None = None, stop_on_collision: bool = True) -> None:
+        self.network = network
+        self.head_speed = head_speed
+        self.dt = float(dt)
+        self.external = dict(external or {})
+        self.stop_on_collision = stop_on_collision
+        n = len(network.vehicles)
+        self.lengths = np.array([v.length for v in network.vehicles])
+        if s0 is None or v0 is None:
+            s0, v0 = self.initial_state(network, float(head_speed(0.0)))
+        self.s = np.array(s0, dtype=float)
+        self.v = np.array(v0, dtype=float)
+        law = [veh for veh in network.vehicles[1:] if veh.index not in self.external]
+        links = [(veh, lk) for veh in law for lk in veh.links]
+        self._follower = np.array([veh.index for veh, _ in links], dtype=int)
+        self._source = np.array([lk.source for _, lk in links], dtype=int)
+        self._alpha = np.array([lk.alpha for _, lk in links])
+        self._beta = np.array([lk.beta for _, lk in links])
+        self._delay = np.array([lk.delay for _, lk in links])
+        self._n = (self._follower - self._source).astype(float)
+        cum = np.concatenate([[0.0], np.cumsum(self.lengths)])
+        self._lsum = cum[self._follower] - cum[self._source]
+        rps = [veh.range_policy for veh, _ in links]
+        self._vmax = np.array([rp.v_max for rp in rps])
+        self._hst = np.array([rp.h_st for rp in rps])
+        self._hgo = np.array([rp.h_go for rp in rps])
+        self._linear = np.array([rp.shape == "linear" for rp in rps], dtype=bool)
+        self._sensing = np.array([veh.sensing_range for veh, _ in links])
+        self._law_mask = np.zeros(n, dtype=bool)
+        self._law_mask[[veh.index for veh in law]] = True
+        max_delay = float(self._delay.max()) if len(links) else 0.0
+        self._size = int(np.ceil(max_delay / self.dt)) + 3
+        back = np.arange(self._size)[:, None] * self.dt
+        # slot of step k is k % size; fill steps 0, -1, ..., -(size-1) with the constant-speed history
+        steps = -np.arange(self._size)
+        self._S = np.empty((self._size, n))
+        self._V = np.empty((self._size, n))
+        self._S[steps % self._size] = self.s[None, :] - back * self.v[None, :]
+        self._V[steps % self._size] = self.v[None, :]
+        self.k = 0
+        self.collision: Collision | None = None
+
+    @staticmethod
+    def initial_state(network: Network, v_head: float) -> tuple[np.ndarray, np.ndarray]:
+        """Uniform flow at the head's speed (Theorem 1), or each vehicle's initial_gap / initial_speed."""
+        n = len(network.vehicles)
+        v_eq = min(v_head, min((veh.range_policy.v_max for veh in network.vehicles[1:]), default=v_head))
+        gaps = uniform_flow_gaps(network, v_eq) if n > 1 else np.array([np.nan])
+        s, v = np.zeros(n), np.zeros(n)
+        v[0] = v_head
+        for veh in network.vehicles[1:]:
+            i = veh.index
+            gap = veh.initial_gap if veh.initial_gap is not None else gaps[i]
+            s[i] = s[i - 1] - network.vehicles[i - 1].length - gap
+            v[i] = veh.initial_speed if veh.initial_speed is not None else veh.range_policy.speed(gap)
+        return s, v
+
+    @property
+    def t(self) -> float:
+        """Current time [s]."""
+        return self.k * self.dt
+
+    def gaps(self) -> np.ndarray:
+        """Bumper-to-bumper gaps s_{i-1} - l_{i-1} - s_i of vehicles 1..n-1."""
+        return self.s[:-1] - self.lengths[:-1] - self.s[1:]
+
+    def delayed(self, delays: np.ndarray, stage: int) -> tuple[np.ndarray, np.ndarray]:
+        """Positions and speeds of all vehicles at t_(k+stage) - delay (rows: one per delay)."""
+        pos = (self.k + stage) - np.asarray(delays) / self.dt
+        lo = np.floor(pos + 1e-9)
+        frac = np.clip(pos - lo, 0.0, 1.0)[:, None]
+        lo = lo.astype(int)
+        a, b = lo % self._size, (lo + 1) % self._size
+        return ((1 - frac) * self._S[a] + frac * self._S[b], (1 - frac) * self._V[a] + frac * self._V[b])
+
+    def _accel(self, stage: int, s_now: np.ndarray, v_now: np.ndarray) -> np.ndarray:
+        acc = np.zeros(len(self.s))
+        if len(self._follower):
+            S, V = self.delayed(self._delay, stage)
+            rows = np.arange(len(self._follower))
+            terms = link_terms(self._alpha, self._beta, S[rows, self._follower], V[rows, self._follower],
+                               S[rows, self._source], V[rows, self._source], self._n, self._lsum,
+                               self._vmax, self._hst, self._hgo, self._linear, self._sensing)
+            acc = law_acceleration(self._follower, len(self.s), terms)
+        t = (self.k + stage) * self.dt
+        for idx, fn in self.external.items():
+            acc[idx] = fn(t, s_now, v_now)
+        return acc
+
+    def step(self) -> None:
+        """Advance one step of dt (no-op after a collision when stop_on_collision)."""
+        if self.collision is not None and self.stop_on_collision:
+            return
+        dt, k1 = self.dt, (self.k + 1) % self._size
+        t1 = self.t + dt
+        a0 = self._accel(0, self.s, self.v)
+        v_pred = np.maximum(self.v + dt * a0, 0.0)
+        s_pred = self.s + dt * self.v
+        v_pred[0] = self.head_speed(t1)
+        s_pred[0] = self.s[0] + 0.5 * dt * (self.v[0] + v_pred[0])
+        self._S[k1], self._V[k1] = s_pred, v_pred
+        a1 = self._accel(1, s_pred, v_pred)
+        v_new = np.maximum(self.v + 0.5 * dt * (a0 + a1), 0.0)
+        v_new[0] = v_pred[0]
+        s_new = self.s + 0.5 * dt * (self.v + v_new)
+        self.s, self.v = s_new, v_new
+        self._S[k1], self._V[k1] = s_new, v_new
+        self.k += 1
+        gaps = self.gaps()
+        if self.collision is None and len(gaps) and gaps.min() < 0.0:
+            i = int(np.argmin(gaps)) + 1
+            self.collision = Collision(time=t1, follower=i, gap=float(gaps[i - 1]))
+
+    def run(self, duration: float, record_every: int = 1) -> dict[str, np.ndarray]:
+        """Integrate for ``duration`` seconds; returns t, s, v sampled every ``record_every`` steps."""
+        steps = int(round(duration / self.dt))
+        ts, ss, vs = [self.t], [self.s.copy()], [self.v.copy()]
+        for m in range(1, steps + 1):
+            self.step()
+            if m % record_every == 0:
+                ts.append(self.t)
+                ss.append(self.s.copy())
+                vs.append(self.v.copy())
+            if self.collision is not None and self.stop_on_collision:
+                break
+        return {"t": np.array(ts), "s": np.array(ss), "v": np.array(vs)}

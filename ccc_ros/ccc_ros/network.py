@@ -1,0 +1,322 @@
+"""The network / scenario description shared by the simulator, the launcher and the design tools.
+
+One YAML file describes a single-lane chain (index 0 = head, vehicle i follows i-1), the links each
+following vehicle uses in the law (2.12), the V2V channel and the run. Every field is checked here,
+before anything starts, and a bad value raises :class:`NetworkError` naming the field and the value.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+from .models.range_policy import RangePolicy, RangePolicyError
+
+
+class NetworkError(ValueError):
+    """A scenario / network file that cannot be used; the message names the field and the value."""
+
+
+VEHICLE_KINDS = ("head", "human", "ccc", "truck")
+PROFILE_KINDS = ("constant", "sinusoid", "steps", "csv")
+
+
+@dataclass(frozen=True)
+class Link:
+    """One term of the law (2.12): vehicle i looks at vehicle ``source`` with gains and delay xi."""
+
+    source: int
+    alpha: float
+    beta: float
+    delay: float
+
+
+@dataclass(frozen=True)
+class Profile:
+    """Speed profile of the head vehicle."""
+
+    kind: str
+    params: Mapping[str, Any]
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """One vehicle of the chain."""
+
+    index: int
+    kind: str
+    length: float
+    broadcasts: bool
+    range_policy: RangePolicy
+    links: tuple[Link, ...] = ()
+    profile: Profile | None = None
+    initial_gap: float | None = None
+    initial_speed: float | None = None
+    sensing_range: float = math.inf
+
+    def link_from(self, source: int) -> Link | None:
+        """The link from ``source``, or None."""
+        return next((lk for lk in self.links if lk.source == source), None)
+
+
+@dataclass(frozen=True)
+class Channel:
+    """V2V channel: latency [s], jitter [s] (uniform in [0, jitter]), Bernoulli loss, range [m]."""
+
+    latency: float = 0.0
+    jitter: float = 0.0
+    loss: float = 0.0
+    range: float = 1000.0
+
+
+@dataclass(frozen=True)
+class Radar:
+    """Radar on the predecessor: rate [Hz], max range [m]."""
+
+    rate_hz: float = 20.0
+    max_range: float = 250.0
+
+
+@dataclass(frozen=True)
+class Network:
+    """A whole scenario; see the module docstring."""
+
+    vehicles: tuple[Vehicle, ...]
+    range_policy: RangePolicy
+    channel: Channel = Channel()
+    radar: Radar = Radar()
+    duration: float = 300.0
+    seed: int = 1
+    dt: float = 0.01
+    h_star: float | None = None
+    disturbances: bool = False
+    source: str = "<dict>"
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def truck(self) -> Vehicle | None:
+        """The CCC truck (kind 'truck'), if the scenario has one."""
+        return next((v for v in self.vehicles if v.kind == "truck"), None)
+
+    @property
+    def broadcasters(self) -> list[int]:
+        """Indices of the vehicles that send BSMs."""
+        return [v.index for v in self.vehicles if v.broadcasts]
+
+
+TOP_KEYS = {"range_policy", "vehicles", "channel", "radar", "duration", "seed", "dt", "h_star",
+            "disturbances", "name", "description", "execution", "planning"}
+VEHICLE_KEYS = {"kind", "length", "broadcasts", "links", "range_policy", "profile", "initial_gap",
+                "initial_speed", "sensing_range", "name"}
+LINK_KEYS = {"from", "alpha", "beta", "delay"}
+CHANNEL_KEYS = {"latency", "jitter", "loss", "range"}
+RADAR_KEYS = {"rate_hz", "max_range"}
+RANGE_POLICY_KEYS = {"v_max", "h_st", "h_go", "shape"}
+
+
+def _check_keys(where: str, data: Any, allowed: set[str]) -> Mapping[str, Any]:
+    if not isinstance(data, Mapping):
+        raise NetworkError(f"{where}: expected a mapping, got {type(data).__name__} {data!r}")
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise NetworkError(f"{where}.{unknown[0]}: unknown key (allowed: {', '.join(sorted(allowed))})")
+    return data
+
+
+def _number(where: str, value: Any, *, lo: float | None = None, hi: float | None = None,
+            lo_open: bool = False, allow_inf: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise NetworkError(f"{where}: {value!r} is not a number")
+    value = float(value)
+    if math.isnan(value) or (math.isinf(value) and not allow_inf):
+        raise NetworkError(f"{where}: {value!r} is not finite")
+    if lo is not None and (value < lo or (lo_open and value == lo)):
+        raise NetworkError(f"{where}: {value!r} must be {'>' if lo_open else '>='} {lo}")
+    if hi is not None and value > hi:
+        raise NetworkError(f"{where}: {value!r} must be <= {hi}")
+    return value
+
+
+def _range_policy(where: str, data: Any, default: RangePolicy | None) -> RangePolicy:
+    if data is None:
+        if default is None:
+            raise NetworkError(f"{where}: missing")
+        return default
+    data = _check_keys(where, data, RANGE_POLICY_KEYS)
+    base = default or RangePolicy()
+    kwargs = {k: (_number(f"{where}.{k}", data[k]) if k != "shape" else data[k])
+              for k in RANGE_POLICY_KEYS if k in data}
+    try:
+        return RangePolicy(**{**base.__dict__, **kwargs})
+    except RangePolicyError as exc:
+        raise NetworkError(f"{where}: {exc}") from None
+
+
+def _profile(where: str, data: Any, base_dir: Path) -> Profile:
+    if not isinstance(data, Mapping) or "kind" not in data:
+        raise NetworkError(f"{where}: expected a mapping with 'kind' in {PROFILE_KINDS}, got {data!r}")
+    kind = data["kind"]
+    allowed = {"constant": {"kind", "speed"},
+               "sinusoid": {"kind", "mean", "amplitude", "omega", "start"},
+               "steps": {"kind", "times", "speeds"},
+               "csv": {"kind", "path", "column", "time_column", "dt", "start"}}
+    if kind not in allowed:
+        raise NetworkError(f"{where}.kind: {kind!r} must be one of {', '.join(PROFILE_KINDS)}")
+    data = dict(_check_keys(where, data, allowed[kind]))
+    if kind == "constant":
+        data["speed"] = _number(f"{where}.speed", data.get("speed"), lo=0)
+    elif kind == "sinusoid":
+        data["mean"] = _number(f"{where}.mean", data.get("mean"), lo=0)
+        data["amplitude"] = _number(f"{where}.amplitude", data.get("amplitude", 0.0), lo=0)
+        data["omega"] = _number(f"{where}.omega", data.get("omega"), lo=0)
+        data["start"] = _number(f"{where}.start", data.get("start", 0.0), lo=0)
+    elif kind == "steps":
+        times, speeds = data.get("times"), data.get("speeds")
+        if not isinstance(times, list) or not isinstance(speeds, list) or len(times) != len(speeds) or not times:
+            raise NetworkError(f"{where}: 'times' and 'speeds' must be non-empty lists of equal length")
+        data["times"] = [_number(f"{where}.times[{k}]", t, lo=0) for k, t in enumerate(times)]
+        data["speeds"] = [_number(f"{where}.speeds[{k}]", s, lo=0) for k, s in enumerate(speeds)]
+        if any(b <= a for a, b in zip(data["times"], data["times"][1:])):
+            raise NetworkError(f"{where}.times: {times} must increase strictly")
+    else:
+        path = data.get("path")
+        if not isinstance(path, str):
+            raise NetworkError(f"{where}.path: {path!r} is not a file path")
+        resolved = (base_dir / path).resolve() if not Path(path).is_absolute() else Path(path)
+        if not resolved.is_file():
+            raise NetworkError(f"{where}.path: {path!r} does not exist (resolved to {resolved})")
+        data["path"] = str(resolved)
+        if not isinstance(data.get("column"), str):
+            raise NetworkError(f"{where}.column: {data.get('column')!r} must name a CSV column")
+        data["dt"] = _number(f"{where}.dt", data.get("dt", 0.1), lo=0, lo_open=True)
+        data["start"] = _number(f"{where}.start", data.get("start", 0.0), lo=0)
+    return Profile(kind=kind, params=data)
+
+
+def _vehicle(index: int, data: Any, default_rp: RangePolicy, base_dir: Path) -> Vehicle:
+    where = f"vehicles[{index}]"
+    data = _check_keys(where, data, VEHICLE_KEYS)
+    kind = data.get("kind", "head" if index == 0 else "human")
+    if kind not in VEHICLE_KINDS:
+        raise NetworkError(f"{where}.kind: {kind!r} must be one of {', '.join(VEHICLE_KINDS)}")
+    if (index == 0) != (kind == "head"):
+        raise NetworkError(f"{where}.kind: {kind!r} — vehicle 0 and only vehicle 0 is the head")
+    length = _number(f"{where}.length", data.get("length", 4.5), lo=0, lo_open=True)
+    broadcasts = data.get("broadcasts", False)
+    if not isinstance(broadcasts, bool):
+        raise NetworkError(f"{where}.broadcasts: {broadcasts!r} must be true or false")
+    rp = _range_policy(f"{where}.range_policy", data.get("range_policy"), default_rp)
+    links_data = data.get("links", [])
+    if not isinstance(links_data, list):
+        raise NetworkError(f"{where}.links: {links_data!r} must be a list")
+    links = []
+    for k, ld in enumerate(links_data):
+        lw = f"{where}.links[{k}]"
+        ld = _check_keys(lw, ld, LINK_KEYS)
+        for key in ("from", "alpha", "beta", "delay"):
+            if key not in ld:
+                raise NetworkError(f"{lw}.{key}: missing")
+        src = ld["from"]
+        if isinstance(src, bool) or not isinstance(src, int):
+            raise NetworkError(f"{lw}.from: {src!r} must be a vehicle index")
+        if not 0 <= src < index:
+            raise NetworkError(f"{lw}.from: {src} is not a vehicle ahead of vehicle {index} "
+                               f"(links must point forward, to 0..{index - 1})")
+        if any(lk.source == src for lk in links):
+            raise NetworkError(f"{lw}.from: {src} appears twice")
+        links.append(Link(source=src, alpha=_number(f"{lw}.alpha", ld["alpha"]),
+                          beta=_number(f"{lw}.beta", ld["beta"]),
+                          delay=_number(f"{lw}.delay", ld["delay"], lo=0)))
+    links.sort(key=lambda lk: -lk.source)
+    profile = None
+    if index == 0:
+        if links:
+            raise NetworkError(f"{where}.links: the head vehicle follows no one, got {links_data!r}")
+        if "profile" not in data:
+            raise NetworkError(f"{where}.profile: missing (the head vehicle needs a speed profile)")
+        profile = _profile(f"{where}.profile", data["profile"], base_dir)
+    else:
+        if "profile" in data:
+            raise NetworkError(f"{where}.profile: only the head vehicle follows a profile")
+        if not any(lk.source == index - 1 for lk in links):
+            raise NetworkError(f"{where}.links: {links_data!r} has no link from the predecessor {index - 1} "
+                               "(gamma_i,i-1 = 1 always, 2.14)")
+    initial_gap = data.get("initial_gap")
+    if initial_gap is not None:
+        initial_gap = _number(f"{where}.initial_gap", initial_gap, lo=0, lo_open=True)
+    initial_speed = data.get("initial_speed")
+    if initial_speed is not None:
+        initial_speed = _number(f"{where}.initial_speed", initial_speed, lo=0)
+    sensing = _number(f"{where}.sensing_range", data.get("sensing_range", math.inf), lo=0, lo_open=True,
+                      allow_inf=True)
+    return Vehicle(index=index, kind=kind, length=length, broadcasts=broadcasts, range_policy=rp,
+                   links=tuple(links), profile=profile, initial_gap=initial_gap,
+                   initial_speed=initial_speed, sensing_range=sensing)
+
+
+def parse_network(data: Any, *, base_dir: str | Path = ".", source: str = "<dict>") -> Network:
+    """Check and convert a scenario mapping (as loaded from YAML) into a :class:`Network`.
+
+    Raises:
+        NetworkError: naming the first bad field and its value.
+    """
+    data = _check_keys("scenario", data, TOP_KEYS)
+    base_dir = Path(base_dir)
+    default_rp = _range_policy("range_policy", data.get("range_policy", {}), RangePolicy())
+    vehicles_data = data.get("vehicles")
+    if not isinstance(vehicles_data, list) or len(vehicles_data) < 1:
+        raise NetworkError(f"vehicles: {vehicles_data!r} must be a non-empty list (index 0 = head)")
+    vehicles = tuple(_vehicle(i, vd, default_rp, base_dir) for i, vd in enumerate(vehicles_data))
+    trucks = [v.index for v in vehicles if v.kind == "truck"]
+    if len(trucks) > 1:
+        raise NetworkError(f"vehicles[{trucks[1]}].kind: 'truck' — only one CCC truck per scenario")
+    ch = _check_keys("channel", data.get("channel", {}), CHANNEL_KEYS)
+    channel = Channel(latency=_number("channel.latency", ch.get("latency", 0.0), lo=0),
+                      jitter=_number("channel.jitter", ch.get("jitter", 0.0), lo=0),
+                      loss=_number("channel.loss", ch.get("loss", 0.0), lo=0, hi=1),
+                      range=_number("channel.range", ch.get("range", 1000.0), lo=0, lo_open=True))
+    rd = _check_keys("radar", data.get("radar", {}), RADAR_KEYS)
+    radar = Radar(rate_hz=_number("radar.rate_hz", rd.get("rate_hz", 20.0), lo=0, lo_open=True),
+                  max_range=_number("radar.max_range", rd.get("max_range", 250.0), lo=0, lo_open=True))
+    seed = data.get("seed", 1)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise NetworkError(f"seed: {seed!r} must be a non-negative integer")
+    h_star = data.get("h_star")
+    if h_star is not None:
+        h_star = _number("h_star", h_star)
+        for v in vehicles:
+            if not v.range_policy.h_st < h_star < v.range_policy.h_go:
+                raise NetworkError(f"h_star: {h_star} must lie in (h_st, h_go) = ({v.range_policy.h_st}, "
+                                   f"{v.range_policy.h_go}) of vehicle {v.index}")
+    disturbances = data.get("disturbances", False)
+    if not isinstance(disturbances, bool):
+        raise NetworkError(f"disturbances: {disturbances!r} must be true or false")
+    extra = {k: data[k] for k in ("name", "description", "execution", "planning") if k in data}
+    return Network(vehicles=vehicles, range_policy=default_rp, channel=channel, radar=radar,
+                   duration=_number("duration", data.get("duration", 300.0), lo=0, lo_open=True),
+                   seed=seed, dt=_number("dt", data.get("dt", 0.01), lo=1e-4, hi=0.1),
+                   h_star=h_star, disturbances=disturbances, source=source, extra=extra)
+
+
+def load_network(path: str | Path) -> Network:
+    """Read and check a scenario / network YAML file.
+
+    Raises:
+        NetworkError: unreadable file, bad YAML, or a bad field (named with its value).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise NetworkError(f"{path}: cannot read ({exc.strerror})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise NetworkError(f"{path}: not valid YAML ({exc})") from None
+    try:
+        return parse_network(data, base_dir=path.parent, source=str(path))
+    except NetworkError as exc:
+        raise NetworkError(f"{path}: {exc}") from None
