@@ -1,0 +1,251 @@
+"""Reader for UMTRI Safety Pilot Model Deployment (SPMD) BSM CSV files.
+
+Columns (in this order when a file has no header row; in any order when it has one):
+RxDevice, FileId, TxDevice, Gentime, TxRandom, MsgCount, DSecond, Latitude, Longitude, Elevation, Speed, Heading,
+Ax, Ay, Az, Yawrate, PathCount, RadiusOfCurve, Confidence.
+
+* ``Gentime`` is microseconds since 2004-01-01 00:00:00 UTC. **Leap seconds - our choice:** by default it is read as
+  POSIX-style UTC (86400 s per day, no leap seconds), i.e. ``unix = 1072915200 + Gentime/1e6``, because the SPMD data
+  dictionary calls it a UTC time and ``DSecond`` (the J2735 ms-in-minute of the same message) is the field that a
+  receiver actually sees. ``time_scale="tai"`` reads it as elapsed SI seconds (IEEE 1609.2 Time64 style) and removes
+  the leap seconds inserted since 2004 (5 up to 2017). ``stats.dsecond_offset_s`` tells which convention a file
+  follows: the most common offset in whole seconds between the Gentime-derived second-of-minute and DSecond (0 for
+  POSIX, 3 for 2012-2013 data that counts leap seconds).
+* One record per row; TxDevice becomes the temporary id, DSecond the sec_mark, MsgCount the msg_count, Ax the
+  longitudinal acceleration. SPMD has no size or brake fields: length/width take the defaults given to
+  :func:`read_spmd`, brake_status is 0.
+* A malformed row (wrong number of fields, a non-numeric or out-of-range value in a required column) raises
+  :class:`~ccc_ros.io.records.DataError` naming the file, line (1-based, physical) and column, unless ``skip_bad``:
+  then it is skipped and counted in ``stats.rows_bad`` (first 20 messages kept in ``stats.errors``). Rows excluded by
+  the RxDevice/FileId filter are counted and NOT validated beyond those two fields (a damaged row of another trip
+  does not stop the import of this one).
+"""
+from __future__ import annotations
+
+import csv
+import math
+import os
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Iterable, Sequence
+
+from .records import DEFAULT_LENGTH_M, DEFAULT_WIDTH_M, NAN, BsmRecord, DataError
+
+COLUMNS = ("RxDevice", "FileId", "TxDevice", "Gentime", "TxRandom", "MsgCount", "DSecond", "Latitude", "Longitude",
+           "Elevation", "Speed", "Heading", "Ax", "Ay", "Az", "Yawrate", "PathCount", "RadiusOfCurve", "Confidence")
+
+#: UNIX time of 2004-01-01T00:00:00Z.
+GENTIME_EPOCH_UNIX = 1072915200
+#: UNIX times at which a leap second had just been inserted, after 2004-01-01 (IERS Bulletin C).
+LEAP_SECONDS_AFTER_2004 = (1136073600, 1230768000, 1341100800, 1435708800, 1483228800)
+
+# kinds: 'i' required int, 'f' required finite float, 'o' optional float (blank/nan -> nan), 'j' optional int
+_KIND = {"RxDevice": "i", "FileId": "i", "TxDevice": "i", "Gentime": "i", "TxRandom": "j", "MsgCount": "i",
+         "DSecond": "i", "Latitude": "f", "Longitude": "f", "Elevation": "o", "Speed": "f", "Heading": "f",
+         "Ax": "o", "Ay": "o", "Az": "o", "Yawrate": "o", "PathCount": "j", "RadiusOfCurve": "o", "Confidence": "o"}
+_RANGE = {"Latitude": (-90.0, 90.0), "Longitude": (-180.0, 180.0), "MsgCount": (0, 127), "DSecond": (0, 65535),
+          "Gentime": (0, 2**63 - 1), "Speed": (-1.0, 500.0), "Heading": (-360.0, 360.0)}
+
+
+def gentime_to_unix(gentime_us: int | float, time_scale: str = "utc") -> float:
+    """SPMD Gentime [us since 2004-01-01 UTC] -> UNIX seconds (see module doc for ``time_scale``)."""
+    t = GENTIME_EPOCH_UNIX + gentime_us / 1e6
+    if time_scale == "utc":
+        return t
+    if time_scale != "tai":
+        raise ValueError(f"time_scale must be 'utc' or 'tai', not {time_scale!r}")
+    n = 0
+    for i, leap in enumerate(LEAP_SECONDS_AFTER_2004):
+        if t - i >= leap + 1:  # elapsed count includes the i earlier leaps and the inserted second itself
+            n = i + 1
+    return t - n
+
+
+@dataclass
+class SpmdStats:
+    """What :func:`read_spmd` saw."""
+
+    files: list[str] = field(default_factory=list)
+    header: dict[str, bool] = field(default_factory=dict)
+    rows_read: int = 0          # data rows (non-blank, non-header)
+    rows_ok: int = 0            # returned as records
+    rows_bad: int = 0           # malformed, skipped (skip_bad=True)
+    rows_filtered: int = 0      # excluded by rx_device / file_id
+    blank_lines: int = 0
+    per_tx: Counter = field(default_factory=Counter)
+    t_first: float = NAN
+    t_last: float = NAN
+    errors: list[str] = field(default_factory=list)
+    dsecond_offset_s: int | None = None
+    _offsets: Counter = field(default_factory=Counter, repr=False)
+
+
+def _as_set(x) -> set[int] | None:
+    if x is None:
+        return None
+    if isinstance(x, (int, str)):
+        return {int(x)}
+    return {int(v) for v in x}
+
+
+def _parse_int(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        v = float(text)
+        if not math.isfinite(v) or v != int(v):
+            raise ValueError(f"not an integer: {text!r}") from None
+        return int(v)
+
+
+def _parse(kind: str, text: str):
+    text = text.strip()
+    if kind == "i":
+        return _parse_int(text)
+    if kind == "f":
+        v = float(text)
+        if not math.isfinite(v):
+            raise ValueError(f"not a finite number: {text!r}")
+        return v
+    if text == "" or text.lower() in ("nan", "na", "null"):
+        return NAN if kind == "o" else -1
+    return float(text) if kind == "o" else _parse_int(text)
+
+
+def _looks_numeric(text: str) -> bool:
+    try:
+        float(text.strip().strip('"').lstrip("\ufeff"))
+        return True
+    except ValueError:
+        return False
+
+
+def _header_index(row: list[str], path: str) -> list[int]:
+    names = [c.strip().strip('"').lstrip("\ufeff").lower() for c in row]
+    idx = []
+    missing = []
+    for col in COLUMNS:
+        try:
+            idx.append(names.index(col.lower()))
+        except ValueError:
+            missing.append(col)
+    if missing:
+        raise DataError(f"header row lacks column(s) {', '.join(missing)} (has: {', '.join(row)})", path, 1)
+    return idx
+
+
+def _iter_paths(paths) -> list[str]:
+    if isinstance(paths, (str, os.PathLike)):
+        return [os.fspath(paths)]
+    return [os.fspath(p) for p in paths]
+
+
+def read_spmd(paths: str | os.PathLike | Iterable[str | os.PathLike], rx_device: int | Sequence[int] | None = None,
+              file_id: int | Sequence[int] | None = None, skip_bad: bool = False, *, time_scale: str = "utc",
+              sort: bool = True, length: float = DEFAULT_LENGTH_M, width: float = DEFAULT_WIDTH_M,
+              max_errors_kept: int = 20) -> tuple[list[BsmRecord], SpmdStats]:
+    """Read SPMD BSM CSV file(s) into :class:`BsmRecord` s.
+
+    ``rx_device`` / ``file_id``: keep only rows of these receivers / trips (an int or a collection of ints).
+    Returns ``(records, stats)``; records are sorted by ``t_gen`` (stable: file and line order break ties) unless
+    ``sort=False``. Raises :class:`DataError` for unreadable files, bad headers and (unless ``skip_bad``) bad rows.
+    """
+    gentime_to_unix(0, time_scale)  # validates time_scale
+    rx_set, fid_set = _as_set(rx_device), _as_set(file_id)
+    stats = SpmdStats()
+    out: list[BsmRecord] = []
+    ncol = len(COLUMNS)
+    kinds = [_KIND[c] for c in COLUMNS]
+    ranges = [_RANGE.get(c) for c in COLUMNS]
+    epoch = GENTIME_EPOCH_UNIX
+    utc = time_scale == "utc"
+    for path in _iter_paths(paths):
+        stats.files.append(path)
+        try:
+            fh = open(path, newline="", encoding="utf-8-sig")
+        except OSError as exc:
+            raise DataError(f"cannot open: {exc.strerror or exc}", path) from None
+        with fh:
+            reader = csv.reader(fh)
+            idx: list[int] | None = None
+            names: list[str] = list(COLUMNS)
+            first = True
+            try:
+                for row in reader:
+                    line = reader.line_num
+                    if not row or (len(row) == 1 and not row[0].strip()):
+                        stats.blank_lines += 1
+                        continue
+                    if first:
+                        first = False
+                        if not _looks_numeric(row[0]):
+                            idx = _header_index(row, path)
+                            hdr_names = [c.strip().strip('"').lstrip("\ufeff") for c in row]
+                            stats.header[path] = True
+                            width_needed = max(idx) + 1
+                            continue
+                        stats.header[path] = False
+                    stats.rows_read += 1
+                    try:
+                        if idx is None:
+                            if len(row) != ncol:
+                                raise DataError(f"expected {ncol} fields, found {len(row)}", path, line,
+                                                COLUMNS[len(row)] if len(row) < ncol else ncol + 1)
+                            fields = row
+                        else:
+                            if len(row) < width_needed:
+                                raise DataError(f"expected {len(hdr_names)} fields (as the header row), found "
+                                                f"{len(row)}", path, line, hdr_names[len(row)])
+                            fields = [row[i] for i in idx]
+                        if rx_set is not None or fid_set is not None:
+                            try:
+                                rx = _parse_int(fields[0].strip())
+                                fid = _parse_int(fields[1].strip())
+                            except ValueError as exc:
+                                raise DataError(str(exc), path, line, "RxDevice/FileId") from None
+                            if (rx_set is not None and rx not in rx_set) or (fid_set is not None and fid not in fid_set):
+                                stats.rows_filtered += 1
+                                continue
+                        vals = [None] * ncol
+                        for c in range(ncol):
+                            try:
+                                v = _parse(kinds[c], fields[c])
+                            except ValueError:
+                                raise DataError(f"bad value {fields[c]!r} (expected "
+                                                f"{'an integer' if kinds[c] in 'ij' else 'a number'})",
+                                                path, line, names[c]) from None
+                            rng = ranges[c]
+                            if rng is not None and not (rng[0] <= v <= rng[1]):
+                                raise DataError(f"value {fields[c].strip()!r} outside [{rng[0]}, {rng[1]}]",
+                                                path, line, names[c])
+                            vals[c] = v
+                    except DataError as err:
+                        if not skip_bad:
+                            raise
+                        stats.rows_bad += 1
+                        if len(stats.errors) < max_errors_kept:
+                            stats.errors.append(str(err))
+                        continue
+                    (rx, fid, tx, gen, txr, mc, dsec, lat, lon, elev, spd, hdg, ax, ay, az, yaw, pc, roc,
+                     conf) = vals
+                    t = epoch + gen / 1e6 if utc else gentime_to_unix(gen, time_scale)
+                    sm = int((t % 60.0) * 1000.0 + 0.5) % 60000
+                    stats._offsets[int(round(((sm - dsec) % 60000) / 1000.0)) % 60] += 1
+                    out.append(BsmRecord(t, tx, mc, dsec, lat, lon, elev, spd, hdg % 360.0, ax, yaw, length, width,
+                                         0, NAN, ay, az, rx, fid, txr, pc, roc, conf))
+                    stats.per_tx[tx] += 1
+            except csv.Error as exc:
+                raise DataError(f"CSV syntax error: {exc}", path, reader.line_num) from None
+            except UnicodeDecodeError as exc:
+                raise DataError(f"not a text file ({exc.reason})", path, reader.line_num + 1) from None
+            if first:
+                stats.header[path] = False
+    if sort:
+        out.sort(key=lambda r: r.t_gen)
+    stats.rows_ok = len(out)
+    if out:
+        stats.t_first = min(r.t_gen for r in out) if not sort else out[0].t_gen
+        stats.t_last = max(r.t_gen for r in out) if not sort else out[-1].t_gen
+    if stats._offsets:
+        stats.dsecond_offset_s = stats._offsets.most_common(1)[0][0]
+    return out, stats
