@@ -1,0 +1,282 @@
+"""Activation sequence of the perception level (dissertation Fig. 5.2), one track per broadcaster.
+
+Per sender j, at every 0.1 s tick:
+1. the causality detector (5.1)-(5.13) runs from the first message on (vehicle i = the vehicle right ahead,
+   seen by radar; the detector compares v_i with v_j);
+2. when its indicator R (5.12) turns on at t1, the link-length estimator (5.26) starts on the buffered data
+   of [t1 − Δ·δt, t1] and then runs on each new sample;
+3. when n̂ has kept one value for Δ·δt (measured on the estimator's own timeline, which starts at
+   t1 − Δ·δt — this is how the dissertation gets t2 − t1 = 4.5 s), the network-dynamics identifier
+   (5.27)-(5.35) fits an ARX model of order 2 n̂ on the window [t2 − Δ·δt, t2] and is frozen; from then on
+   it predicts v_i from v_j and the track reports the prediction error;
+4. restart: when R falls to 0, or the discrepancy S (5.13) stays above ``discrepancy_threshold`` for
+   ``discrepancy_hold_s`` (a cut-in / cut-out: the current lag disagrees with the history), the estimator and
+   the identifier are dropped (and, on a discrepancy event, the detector history returns to (5.10)); if n̂
+   changes after convergence, the identifier is dropped and convergence is awaited again.
+
+Link-length convention: ``link_length`` = n_i,j = i − j (5.14) with i the vehicle right ahead — the number of
+vehicles from j (exclusive) to the vehicle ahead (inclusive); the planning law's (2.15) needs the truck's
+own link length n + 1.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field, replace
+from typing import Mapping
+
+import numpy as np
+
+from .causality import CausalityConfig, CausalityDetector
+from .identifier import IdentifierConfig, IdentifierError, ModelPredictor, NetworkIdentifier
+from .link_length import EmpiricalRangePolicy, LinkLengthConfig, LinkLengthEstimator, SpacingCalibrator
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """Settings of the whole perception level.
+
+    Args:
+        causality, link, identifier: the three algorithms' settings.
+        h_av: the empirical average range policy (§5.4 Monte Carlo table).
+        calibrate_h_av: scale H_av online from the radar gap and speed of the vehicle ahead
+            (:class:`SpacingCalibrator`), instead of the fixed table.
+        distance_reference: what the second number of each sender tuple measures from:
+            "observer" — s_j − s_own (front bumper of j to the observer's front bumper; the pipeline
+            subtracts the radar gap and ``ahead_length_m``), or "ahead" — s_j − s_i already.
+        ahead_length_m: length assumed for the vehicle right ahead when converting (l_av by default).
+        converge_hold_s: how long n̂ must keep its value to count as converged (None: Δ·δt).
+        discrepancy_threshold: S (5.13) above this counts as a disagreeing lag.
+        discrepancy_hold_s: how long S must stay above the threshold to restart the track.
+        sender_timeout_s: a sender silent for longer is forgotten.
+    """
+
+    causality: CausalityConfig = field(default_factory=CausalityConfig)
+    link: LinkLengthConfig = field(default_factory=LinkLengthConfig)
+    identifier: IdentifierConfig = field(default_factory=IdentifierConfig)
+    h_av: EmpiricalRangePolicy = field(default_factory=EmpiricalRangePolicy)
+    calibrate_h_av: bool = False
+    distance_reference: str = "observer"
+    ahead_length_m: float = 4.5
+    converge_hold_s: float | None = None
+    discrepancy_threshold: float = 0.5
+    discrepancy_hold_s: float = 2.0
+    sender_timeout_s: float = 5.0
+
+    def __post_init__(self) -> None:
+        if self.distance_reference not in ("observer", "ahead"):
+            raise ValueError(f"distance_reference: {self.distance_reference!r} must be 'observer' or 'ahead'")
+
+    @property
+    def hold_s(self) -> float:
+        """Convergence hold time [s]."""
+        c = self.causality
+        return c.window * c.dt_s if self.converge_hold_s is None else self.converge_hold_s
+
+
+@dataclass(frozen=True)
+class SenderReport:
+    """What perception says about one broadcaster at one tick (times [s] on the caller's clock).
+
+    link_length is 0 while unknown (the estimator is inactive); model_a/model_b are empty until the
+    identifier has frozen a model.
+    """
+
+    sender: object
+    causal: bool                 # R (5.12)
+    lag_phase: float             # argmax of P (5.7) [s]; NaN before the detector is ready
+    concentration: float         # C (5.11)
+    discrepancy: float           # S (5.13)
+    link_length: int             # n̂ (5.26), 0 = unknown
+    converged: bool              # n̂ held for the hold time (Fig. 5.2)
+    model_a: tuple = ()          # a_1..a_N of (5.27)
+    model_b: tuple = ()          # b_1..b_N of (5.27)
+    prediction_mps: float = float("nan")       # v̂_i now from the frozen model
+    prediction_rms_mps: float = float("nan")   # RMS of v_i − v̂_i since the model was frozen
+    first_causal_s: float | None = None
+    converged_s: float | None = None
+    kappa: float = 1.0           # H_av scale in use (1 without calibration)
+    restarts: int = 0
+
+
+class _Track:
+    """State of one sender (detector, buffers, estimator, identifier)."""
+
+    def __init__(self, sender, cfg: PipelineConfig) -> None:
+        self.sender = sender
+        self.cfg = cfg
+        self.detector = CausalityDetector(cfg.causality)
+        span = cfg.causality.window + 1
+        self.buf_t: deque = deque(maxlen=span)
+        self.buf_d: deque = deque(maxlen=span)
+        self.buf_vj: deque = deque(maxlen=span)
+        self.buf_vi: deque = deque(maxlen=span)
+        self.last_seen = -np.inf
+        self.first_causal: float | None = None
+        self.first_converged: float | None = None
+        self.restarts = 0
+        self._above_since: float | None = None
+        self._stop_estimator()
+
+    def _stop_estimator(self) -> None:
+        self.estimator: LinkLengthEstimator | None = None
+        self.n_hat: int | None = None
+        self.n_since: float | None = None
+        self._stop_identifier()
+
+    def _stop_identifier(self) -> None:
+        self.converged = False
+        self.converged_at: float | None = None
+        self.model = None
+        self.predictor: ModelPredictor | None = None
+        self.prediction = float("nan")
+        self._err2 = 0.0
+        self._nerr = 0
+
+    def _estimate(self, t: float, d: float, vj: float, vi: float) -> None:
+        n = self.estimator.update(d, vj, vi)
+        if n is not None and n != self.n_hat:
+            self.n_hat, self.n_since = n, t
+            if self.converged:
+                self._stop_identifier()
+
+    def step(self, t: float, d: float, vj: float, vi: float, h_av, identifier: NetworkIdentifier) -> None:
+        cfg = self.cfg
+        self.buf_t.append(t)
+        self.buf_d.append(d)
+        self.buf_vj.append(vj)
+        self.buf_vi.append(vi)
+        # a prediction for this tick from the frozen model (uses v_j up to the previous tick)
+        if self.predictor is not None:
+            self.prediction = self.predictor.step(vj)
+            if np.isfinite(vi):
+                self._err2 += (vi - self.prediction) ** 2
+                self._nerr += 1
+        st = self.detector.update(vi, vj)
+        # configuration change by discrepancy (5.13)
+        if st.ready and st.discrepancy > cfg.discrepancy_threshold:
+            if self._above_since is None:
+                self._above_since = t
+            if t - self._above_since >= cfg.discrepancy_hold_s - 1e-9:
+                self.detector.reset_history()
+                self._stop_estimator()
+                self.restarts += 1
+                self._above_since = None
+                return
+        else:
+            self._above_since = None
+        if not st.indicator:
+            if self.estimator is not None:
+                self._stop_estimator()
+                self.restarts += 1
+            return
+        if self.first_causal is None:
+            self.first_causal = t
+        if self.estimator is None:                       # activation at t1: replay [t1 − Δ·δt, t1]
+            self.estimator = LinkLengthEstimator(cfg.link, h_av)
+            for tq, dq, vjq, viq in zip(self.buf_t, self.buf_d, self.buf_vj, self.buf_vi):
+                self._estimate(tq, dq, vjq, viq)
+        else:
+            self._estimate(t, d, vj, vi)
+        if (not self.converged and self.n_hat is not None and self.n_hat >= 1
+                and t - self.n_since >= cfg.hold_s - 1e-9):
+            self.converged = True
+            self.converged_at = t
+            if self.first_converged is None:
+                self.first_converged = t
+            self._fit(identifier)
+
+    def _fit(self, identifier: NetworkIdentifier) -> None:
+        u = np.asarray(self.buf_vj, float)
+        y = np.asarray(self.buf_vi, float)
+        ok = np.isfinite(u) & np.isfinite(y)
+        if not ok.all():                                  # lost packets: hold the last value for the fit
+            for arr in (u, y):
+                bad = ~np.isfinite(arr)
+                idx = np.where(~bad, np.arange(len(arr)), 0)
+                np.maximum.accumulate(idx, out=idx)
+                arr[:] = arr[idx]
+        try:
+            self.model = identifier.fit(u, y, 2 * self.n_hat)
+        except IdentifierError:
+            self.model = None
+            return
+        self.predictor = ModelPredictor(self.model, y, u)
+
+    def report(self, kappa: float) -> SenderReport:
+        st = self.detector.state
+        m = self.model
+        return SenderReport(
+            sender=self.sender, causal=st.indicator, lag_phase=st.lag_s, concentration=st.concentration,
+            discrepancy=st.discrepancy, link_length=int(self.n_hat or 0) if self.estimator else 0,
+            converged=self.converged, model_a=tuple(m.a) if m is not None else (),
+            model_b=tuple(m.b) if m is not None else (), prediction_mps=self.prediction,
+            prediction_rms_mps=float(np.sqrt(self._err2 / self._nerr)) if self._nerr else float("nan"),
+            first_causal_s=self.first_causal, converged_s=self.converged_at, kappa=kappa,
+            restarts=self.restarts)
+
+
+class PerceptionPipeline:
+    """The perception level for one observer: per-sender detector → estimator → identifier (Fig. 5.2).
+
+    Args:
+        config: :class:`PipelineConfig`.
+
+    Call :meth:`update` every 0.1 s (the detector's δt) with the observer's speed, the radar's gap and the
+    speed of the vehicle ahead, and every sender heard this tick. A sender known from earlier ticks but
+    missing in this one counts as a lost packet (its detector holds), and is forgotten after
+    ``sender_timeout_s``.
+    """
+
+    def __init__(self, config: PipelineConfig | None = None) -> None:
+        self.config = config or PipelineConfig()
+        self.identifier = NetworkIdentifier(self.config.identifier)
+        self.calibrator = SpacingCalibrator(self.config.h_av) if self.config.calibrate_h_av else None
+        self.tracks: dict[object, _Track] = {}
+
+    @property
+    def h_av(self):
+        """The H_av(v) in use (the fixed table or the online-calibrated one)."""
+        return self.calibrator if self.calibrator is not None else self.config.h_av
+
+    def update(self, t: float, own_speed: float, ahead_speed: float, ahead_gap: float,
+               senders: Mapping[object, tuple[float, float]]) -> dict[object, SenderReport]:
+        """One 10 Hz tick.
+
+        Args:
+            t: time [s].
+            own_speed: observer speed [m/s].
+            ahead_speed: speed of the vehicle right ahead (own speed + radar range rate) [m/s].
+            ahead_gap: radar gap to it [m] (NaN when the radar has no target).
+            senders: {id: (along-road distance [m], v_j [m/s])}; the distance is s_j − s_own or s_j − s_i
+                per ``config.distance_reference``.
+
+        Returns:
+            {id: SenderReport} for every tracked sender.
+        """
+        cfg = self.config
+        kappa = 1.0
+        if self.calibrator is not None:
+            kappa = self.calibrator.update(ahead_gap, ahead_speed, own_speed)
+        for sid, (dist, vj) in senders.items():
+            tr = self.tracks.get(sid)
+            if tr is None:
+                tr = self.tracks[sid] = _Track(sid, cfg)
+            tr.last_seen = t
+            d = float(dist)
+            if cfg.distance_reference == "observer":
+                d = d - ahead_gap - cfg.ahead_length_m
+            tr.step(t, d, float(vj), float(ahead_speed), self.h_av, self.identifier)
+        for sid in list(self.tracks):
+            if sid in senders:
+                continue
+            tr = self.tracks[sid]
+            if t - tr.last_seen > cfg.sender_timeout_s:
+                del self.tracks[sid]
+            else:
+                tr.step(t, np.nan, np.nan, float(ahead_speed), self.h_av, self.identifier)
+        return {sid: tr.report(kappa) for sid, tr in self.tracks.items()}
+
+
+def with_settings(config: PipelineConfig, **causality) -> PipelineConfig:
+    """A copy of ``config`` with some causality settings replaced (sensitivity studies)."""
+    return replace(config, causality=replace(config.causality, **causality))
