@@ -114,6 +114,7 @@ class _Track:
         self.first_causal: float | None = None
         self.first_converged: float | None = None
         self.restarts = 0
+        self.last_rms = float("nan")      # RMS of the most recent frozen model (kept after it is dropped)
         self._above_since: float | None = None
         self._stop_estimator()
 
@@ -151,6 +152,7 @@ class _Track:
             if np.isfinite(vi):
                 self._err2 += (vi - self.prediction) ** 2
                 self._nerr += 1
+                self.last_rms = float(np.sqrt(self._err2 / self._nerr))
         st = self.detector.update(vi, vj)
         # configuration change by discrepancy (5.13)
         if st.ready and st.discrepancy > cfg.discrepancy_threshold:

@@ -1,0 +1,69 @@
+"""Perception pipeline (Fig. 5.2) on a small ChainSimulator run with a known link length."""
+import numpy as np
+import pytest
+
+from ccc_ros.models.chain import ChainSimulator
+from ccc_ros.models.profiles import make_profile
+from ccc_ros.network import parse_network
+from ccc_ros.perception.causality import CausalityConfig
+from ccc_ros.perception.identifier import IdentifierConfig
+from ccc_ros.perception.pipeline import PerceptionPipeline, PipelineConfig
+
+
+def chain_run(duration=100.0, dt=0.05):
+    """Head on a sinusoid + 3 human drivers + observer (vehicle 4) in uniform flow: n_{3,0} = 3."""
+    human = {"kind": "human", "length": 4.5, "links": None}
+    vehicles = [{"kind": "head", "length": 4.5,
+                 "profile": {"kind": "sinusoid", "mean": 15.0, "amplitude": 2.0, "omega": 0.35, "start": 5.0}}]
+    for i in range(1, 5):
+        vehicles.append({**human, "links": [{"from": i - 1, "alpha": 0.4, "beta": 0.5, "delay": 0.2}]})
+    net = parse_network({"vehicles": vehicles, "dt": dt,
+                         "range_policy": {"v_max": 30.0, "h_st": 5.0, "h_go": 40.0}})
+    sim = ChainSimulator(net, make_profile(net.vehicles[0].profile), dt=dt)
+    return sim.run(duration, record_every=int(round(0.1 / dt)))
+
+
+RUN = chain_run()
+CFG = PipelineConfig(causality=CausalityConfig(window=200, n_lags=60, gamma=1.0),
+                     identifier=IdentifierConfig(pool=1500, clusters=25, iterations=30))
+
+
+def feed(cfg, senders_fn):
+    pipe = PerceptionPipeline(cfg)
+    t, s, v = RUN["t"], RUN["s"], RUN["v"]
+    log = []
+    for k in range(len(t)):
+        gap = s[k, 3] - 4.5 - s[k, 4]
+        log.append(pipe.update(t[k], v[k, 4], v[k, 3], gap, senders_fn(k, s, v)))
+    return log
+
+
+def test_pipeline_finds_the_causal_sender_its_link_length_and_a_model():
+    log = feed(CFG, lambda k, s, v: {"veh0": (s[k, 0] - s[k, 4], v[k, 0])})
+    final = log[-1]["veh0"]
+    assert final.causal and final.converged and final.link_length == 3
+    assert final.first_causal_s is not None and final.first_causal_s <= final.converged_s
+    assert len(final.model_a) == 6 and len(final.model_b) == 6           # N = 2 n̂
+    assert 0.5 < final.lag_phase < 3.5
+    assert final.prediction_rms_mps < 0.3
+    # activation order (Fig. 5.2): no link length before causality, no model before convergence
+    for reps in log:
+        r = reps["veh0"]
+        assert r.causal or r.link_length == 0
+        assert r.converged or not r.model_a
+
+
+def test_sender_in_another_lane_is_never_causal():
+    rng = np.random.default_rng(4)
+    other = 20 + np.cumsum(rng.normal(0, 0.03, len(RUN["t"])))
+    log = feed(CFG, lambda k, s, v: {"veh0": (s[k, 0] - s[k, 4], v[k, 0]),
+                                     "other": (150.0 + 5 * k * 0.1, other[k])})
+    assert not any(reps["other"].causal for reps in log)
+    assert log[-1]["veh0"].link_length == 3
+
+
+def test_silent_sender_is_forgotten_after_timeout():
+    cfg = CFG
+    log = feed(cfg, lambda k, s, v: {"veh0": (s[k, 0] - s[k, 4], v[k, 0])} if k < 300 else {})
+    assert "veh0" in log[300 + int(cfg.sender_timeout_s / 0.1) - 1]
+    assert "veh0" not in log[-1]
