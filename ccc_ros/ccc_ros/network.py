@@ -21,6 +21,11 @@ class NetworkError(ValueError):
 
 
 VEHICLE_KINDS = ("head", "human", "ccc", "truck")
+
+
+def bsm_temporary_id(index: int) -> int:
+    """BSM temporary id of scenario vehicle ``index``: its 1-based position in the chain (as in imported logs)."""
+    return index + 1
 PROFILE_KINDS = ("constant", "sinusoid", "steps", "csv")
 
 

@@ -43,7 +43,7 @@ def read_csv_speed(path: str, column: str, time_column: str | None = None, dt: f
         raise NetworkError(f"{path}: no time column {time_column!r}")
     times, speeds = [], []
     for k, r in enumerate(rows[header_line + 1:], start=header_line + 2):
-        if not r or all(not c.strip() for c in r):
+        if not r or all(not c.strip() for c in r) or r[0].lstrip().startswith("#"):
             continue
         try:
             speeds.append(float(r[ci]))

@@ -1,0 +1,116 @@
+"""The run summary (summary.json of ``ccc run``) computed from a recorded bag and the nodes' counts."""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .reader import read_messages, stamp_s
+
+SUMMARY_TOPICS = ["/sim/truth", "/vehicle/state", "/planning/desired", "/execution/command"]
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(x)))) if len(x) else math.nan
+
+
+def summarize_bag(bag: str | Path, transient_s: float = 30.0) -> dict:
+    """Metrics of the truck in a recorded run.
+
+    tracking_rms_gap_m: RMS of (truck gap - desired gap) = s_d - s, on matching stamps; tracking_rms_speed_mps
+    likewise v - v_d. speed_amplification: max |v_truck - v*| / max |v_head - v*| for t >= transient_s,
+    v* the head's mean speed there. min_gap_m: the truck's smallest bumper-to-bumper gap; collision: any
+    vehicle reached the one ahead.
+    """
+    truth_t, pos, spd, lengths, coll, truck = [], [], [], None, False, -1
+    state, desired, cmd = {}, {}, []
+    for topic, _, msg in read_messages(bag, SUMMARY_TOPICS):
+        if topic == "/sim/truth":
+            truth_t.append(stamp_s(msg.header.stamp))
+            pos.append(np.asarray(msg.position))
+            spd.append(np.asarray(msg.speed))
+            lengths = np.asarray(msg.length)
+            coll |= bool(msg.collision)
+            truck = int(msg.truck_index)
+        elif topic == "/vehicle/state":
+            state[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = (msg.position, msg.speed)
+        elif topic == "/planning/desired":
+            desired[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = (msg.position, msg.speed)
+        elif topic == "/execution/command":
+            cmd.append((stamp_s(msg.header.stamp), msg.engine_torque, int(msg.gear), msg.brake_force,
+                        bool(msg.fallback)))
+    out: dict = {"duration_s": 0.0, "collision": coll}
+    if not truth_t:
+        return out
+    t = np.asarray(truth_t)
+    order = np.argsort(t, kind="stable")
+    t, pos, spd = t[order], np.asarray(pos)[order], np.asarray(spd)[order]
+    gaps = pos[:, :-1] - lengths[None, :-1] - pos[:, 1:]
+    out["duration_s"] = float(t[-1] - t[0])
+    out["collision"] = bool(coll or (gaps.size and gaps.min() < 0))
+    out["min_gap_all_m"] = float(gaps.min()) if gaps.size else math.nan
+    if truck > 0:
+        out["min_gap_m"] = float(gaps[:, truck - 1].min())
+        keys = sorted(set(state) & set(desired))
+        err = np.array([[desired[k][0] - state[k][0], state[k][1] - desired[k][1]] for k in keys]).reshape(-1, 2)
+        out["tracking_rms_gap_m"] = _rms(err[:, 0])
+        out["tracking_rms_speed_mps"] = _rms(err[:, 1])
+        out["tracking_max_gap_m"] = float(np.abs(err[:, 0]).max()) if len(err) else math.nan
+        late = t >= min(transient_s, t[-1] / 2)
+        v_star = float(spd[late, 0].mean())
+        head_dev = float(np.abs(spd[late, 0] - v_star).max())
+        truck_dev = float(np.abs(spd[late, truck] - v_star).max())
+        out["speed_amplification"] = truck_dev / head_dev if head_dev > 1e-9 else math.nan
+        out["v_star_mps"] = v_star
+    if cmd:
+        c = np.asarray([row[:4] for row in cmd])
+        gears = c[:, 2].astype(int)
+        out["torque_min_nm"] = float(c[:, 1].min())
+        out["torque_max_nm"] = float(c[:, 1].max())
+        out["brake_max_n"] = float(c[:, 3].max())
+        out["gear_shifts"] = int(np.count_nonzero(np.diff(gears)))
+        out["fallback_steps"] = int(sum(row[4] for row in cmd))
+    return out
+
+
+def merge_topic_stats(stats_dir: str | Path) -> tuple[dict, dict]:
+    """Per-topic {"published": n, "received": n} summed over the nodes' stats files, and the sim's extras.
+
+    ``received`` counts deliveries to every subscribing node (a topic with two subscribers counts twice);
+    ``subscribers`` says how many nodes counted it.
+    """
+    topics: dict = {}
+    sim_extra: dict = {}
+    for path in sorted(Path(stats_dir).glob("*.json")):
+        data = json.loads(path.read_text())
+        for topic, n in data.get("published", {}).items():
+            topics.setdefault(topic, {"published": 0, "received": 0, "subscribers": 0})["published"] += n
+        for topic, n in data.get("received", {}).items():
+            entry = topics.setdefault(topic, {"published": 0, "received": 0, "subscribers": 0})
+            entry["received"] += n
+            entry["subscribers"] += 1
+        if data.get("node") == "sim_node":
+            sim_extra = {k: v for k, v in data.items() if k not in ("node", "published", "received")}
+    return dict(sorted(topics.items())), sim_extra
+
+
+def format_table(summary: dict) -> str:
+    """The summary as an aligned two-column table (topics as their own block)."""
+    lines = []
+    width = max(len(k) for k in summary)
+    for key, value in summary.items():
+        if key == "topics":
+            continue
+        if isinstance(value, float):
+            value = f"{value:.4g}"
+        elif isinstance(value, dict):
+            value = json.dumps(value)
+        lines.append(f"{key:<{width}}  {value}")
+    if "topics" in summary:
+        lines.append("")
+        lines.append(f"{'topic':<22} {'published':>10} {'received':>10} {'subscribers':>11}")
+        for topic, c in summary["topics"].items():
+            lines.append(f"{topic:<22} {c['published']:>10} {c['received']:>10} {c['subscribers']:>11}")
+    return "\n".join(lines)

@@ -1,0 +1,158 @@
+"""A rosbag2 (version 9) MCAP bag writer: metadata.yaml + one .mcap with ros2msg schemas, cdr, zstd chunks.
+
+Messages arrive already CDR-serialised (from rclpy raw subscriptions or ``serialize_message``). The MCAP is
+flushed chunk by chunk at least every ``flush_interval_s`` of wall time, so a recorder killed with SIGKILL
+leaves a file readable up to the last complete chunk (``ccc bag reindex`` rebuilds metadata.yaml).
+"""
+from __future__ import annotations
+
+import shutil
+import time
+from io import StringIO
+from pathlib import Path
+from typing import Any
+
+import yaml
+from mcap.writer import CompressionType, Writer
+
+from .types import message_definition, type_hash
+
+ROSBAG2_VERSION = 9
+
+
+class BagError(RuntimeError):
+    """A bag that cannot be written or read; the message names the path and the reason."""
+
+
+def qos_dict(reliability: str = "reliable", durability: str = "volatile", history: str = "keep_last",
+             depth: int = 10) -> dict[str, Any]:
+    """One offered QoS profile in the rosbag2 v9 metadata form (infinite deadline/lifespan/lease)."""
+    inf = {"sec": 9223372036, "nsec": 854775807}
+    return {"history": history, "depth": depth, "reliability": reliability, "durability": durability,
+            "deadline": dict(inf), "lifespan": dict(inf), "liveliness": "automatic",
+            "liveliness_lease_duration": dict(inf), "avoid_ros_namespace_conventions": False}
+
+
+def dump_qos(profiles: list[dict[str, Any]]) -> str:
+    """The offered_qos_profiles YAML string rosbag2 keeps per topic."""
+    return yaml.safe_dump(profiles, default_flow_style=False, sort_keys=False).strip() if profiles else ""
+
+
+class BagWriter:
+    """Write one rosbag2 bag folder.
+
+    Args:
+        path: the bag folder; it may exist (e.g. with logs) but must not hold a bag already.
+        chunk_size: bytes per MCAP chunk before it is closed (compression unit).
+        flush_interval_s: close the open chunk after this much wall time even when it is not full.
+
+    Raises:
+        BagError: the folder exists and is not empty, or a write fails.
+    """
+
+    def __init__(self, path: str | Path, chunk_size: int = 256 * 1024, flush_interval_s: float = 0.5) -> None:
+        self.path = Path(path)
+        if (self.path / "metadata.yaml").exists() or any(self.path.glob("*.mcap")):
+            raise BagError(f"{self.path}: already holds a bag (metadata.yaml or .mcap); choose another folder")
+        self.path.mkdir(parents=True, exist_ok=True)
+        self.mcap_path = self.path / f"{self.path.name}_0.mcap"
+        self._fh = open(self.mcap_path, "wb")
+        self._writer = Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._writer.start(profile="ros2", library="ccc_ros")
+        self.flush_interval_s = flush_interval_s
+        self._last_flush = time.monotonic()
+        self._schemas: dict[str, int] = {}
+        self.topics: dict[str, dict[str, Any]] = {}
+        self.closed = False
+        self.t_min: int | None = None
+        self.t_max: int | None = None
+
+    def add_topic(self, topic: str, msgtype: str, offered_qos: list[dict[str, Any]] | None = None,
+                  type_description_hash: str | None = None) -> None:
+        """Declare a topic (once) with its type (e.g. ``ccc_msgs/msg/VehicleState``) and offered QoS."""
+        if topic in self.topics:
+            return
+        if msgtype not in self._schemas:
+            try:
+                text = message_definition(msgtype)
+            except Exception as exc:  # noqa: BLE001 - unknown type: say which
+                raise BagError(f"{self.path}: topic {topic}: unknown message type {msgtype!r} ({exc})") from None
+            self._schemas[msgtype] = self._writer.register_schema(msgtype, "ros2msg", text.encode())
+        rihs = type_description_hash or type_hash(msgtype)
+        qos_text = dump_qos(offered_qos or [])
+        cid = self._writer.register_channel(topic, "cdr", self._schemas[msgtype],
+                                            {"offered_qos_profiles": qos_text, "topic_type_hash": rihs})
+        self.topics[topic] = {"id": cid, "type": msgtype, "qos": offered_qos or [], "hash": rihs, "count": 0}
+
+    def write(self, topic: str, log_time_ns: int, data: bytes, publish_time_ns: int | None = None) -> None:
+        """Append one serialised message of a declared topic."""
+        info = self.topics.get(topic)
+        if info is None:
+            raise BagError(f"{self.path}: topic {topic} was not declared with add_topic")
+        self._writer.add_message(info["id"], log_time=int(log_time_ns), data=bytes(data),
+                                 publish_time=int(publish_time_ns if publish_time_ns is not None else log_time_ns),
+                                 sequence=info["count"])
+        info["count"] += 1
+        self.t_min = log_time_ns if self.t_min is None else min(self.t_min, log_time_ns)
+        self.t_max = log_time_ns if self.t_max is None else max(self.t_max, log_time_ns)
+        self.flush_if_due()
+
+    def flush_if_due(self) -> None:
+        """Close the open chunk when ``flush_interval_s`` has passed since the last flush."""
+        now = time.monotonic()
+        if now - self._last_flush >= self.flush_interval_s:
+            self._writer.flush()
+            self._last_flush = now
+
+    def metadata(self) -> dict[str, Any]:
+        """The rosbag2 metadata of what was written so far."""
+        start = self.t_min or 0
+        duration = (self.t_max - self.t_min) if self.t_min is not None else 0
+        count = sum(t["count"] for t in self.topics.values())
+        return {"rosbag2_bagfile_information": {
+            "version": ROSBAG2_VERSION, "storage_identifier": "mcap",
+            "relative_file_paths": [self.mcap_path.name],
+            "duration": {"nanoseconds": duration}, "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": count,
+            "topics_with_message_count": [
+                {"topic_metadata": {"name": name, "type": t["type"], "serialization_format": "cdr",
+                                    "offered_qos_profiles": dump_qos(t["qos"]),
+                                    "type_description_hash": t["hash"]},
+                 "message_count": t["count"]} for name, t in self.topics.items()],
+            "compression_format": "", "compression_mode": "",
+            "files": [{"path": self.mcap_path.name, "starting_time": {"nanoseconds_since_epoch": start},
+                       "duration": {"nanoseconds": duration}, "message_count": count}],
+            "custom_data": None, "ros_distro": "jazzy"}}
+
+    def close(self) -> None:
+        """Finish the MCAP (summary, footer) and write metadata.yaml atomically. Idempotent."""
+        if self.closed:
+            return
+        self.closed = True
+        meta = self.metadata()
+        text = StringIO()
+        yaml.safe_dump(meta["rosbag2_bagfile_information"], text, sort_keys=False)
+        self._writer.add_metadata("rosbag2", {"serialized_metadata": text.getvalue()})
+        self._writer.finish()
+        self._fh.close()
+        tmp = self.path / "metadata.yaml.tmp"
+        tmp.write_text(yaml.safe_dump(meta, sort_keys=False))
+        tmp.replace(self.path / "metadata.yaml")
+
+    def abort(self) -> None:
+        """Remove everything written (used when an import fails half-way: no partial bag is left)."""
+        if not self.closed:
+            self.closed = True
+            try:
+                self._fh.close()
+            finally:
+                shutil.rmtree(self.path, ignore_errors=True)
+
+    def __enter__(self) -> "BagWriter":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()

@@ -1,0 +1,89 @@
+"""``ccc run``: the scenario through the whole node graph, recorded to a bag, with a summary."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from ..bag.summary import format_table, merge_topic_stats, summarize_bag
+from ..bag.writer import BagError
+from ..launch.graph import Graph, RunOptions, planner_parameters
+from ..network import NetworkError, load_network
+
+DEFAULT_SCENARIO = Path(__file__).resolve().parents[3] / "scenarios" / "default.yaml"
+RUNS_DIR = Path(__file__).resolve().parents[3] / "bags" / "runs"
+
+
+def add_parser(sub) -> None:
+    """Add ``run``."""
+    p = sub.add_parser("run", help="run a scenario through sim, planning, execution and the recorder",
+                       description="Run SCENARIO (default: scenarios/default.yaml, the chapter-4 network) through "
+                                   "the node graph as separate processes, record every topic to a rosbag2 MCAP "
+                                   "bag and write summary.json next to it.")
+    p.add_argument("scenario", nargs="?", type=Path, default=DEFAULT_SCENARIO, help="scenario YAML")
+    p.add_argument("--bag", type=Path, default=None,
+                   help="bag folder to write (default: bags/runs/<time>_<scenario>)")
+    p.add_argument("--realtime", action="store_true", help="run at wall-clock speed instead of lockstep")
+    p.add_argument("--duration", type=float, default=None, help="sim seconds to run (default: the scenario's)")
+    p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
+    p.add_argument("--controller", choices=("asmc", "benchmark"), default="asmc",
+                   help="execution-level controller (default asmc)")
+    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: derived from the pid)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Validate, start the graph, wait, stop, summarise. Exit 0 when the scenario completed."""
+    try:
+        network = load_network(args.scenario)
+        planner_parameters(network)
+        if args.duration is not None and not args.duration > 0:
+            raise NetworkError(f"--duration: {args.duration} must be > 0")
+        if args.seed is not None and args.seed < 0:
+            raise NetworkError(f"--seed: {args.seed} must be >= 0")
+        if args.domain_id is not None and not 0 <= args.domain_id <= 101:
+            raise NetworkError(f"--domain-id: {args.domain_id} must be in 0..101")
+    except NetworkError as exc:
+        print(f"ccc run: {exc}", file=sys.stderr)
+        return 2
+    run_dir = args.bag or RUNS_DIR / f"{time.strftime('%Y%m%d-%H%M%S')}_{Path(args.scenario).stem}"
+    if (run_dir / "metadata.yaml").exists() or any(run_dir.glob("*.mcap")):
+        print(f"ccc run: {run_dir} already holds a bag; choose another --bag", file=sys.stderr)
+        return 2
+    run_dir.mkdir(parents=True, exist_ok=True)
+    opts = RunOptions(scenario=Path(args.scenario), run_dir=run_dir, realtime=args.realtime,
+                      duration=args.duration, seed=args.seed, controller=args.controller,
+                      domain_id=args.domain_id)
+    graph = Graph(network, opts)
+    print(f"ccc run: {args.scenario} → {run_dir} (ROS_DOMAIN_ID={graph.domain_id}, "
+          f"{'real time' if args.realtime else 'lockstep'})", file=sys.stderr)
+    try:
+        graph.start()
+    except FileNotFoundError as exc:
+        print(f"ccc run: {exc}", file=sys.stderr)
+        return 2
+    result = graph.run()
+    for message in result.messages:
+        print(f"ccc run: {message}", file=sys.stderr)
+    summary: dict = {"scenario": str(args.scenario), "bag": str(run_dir), "completed": result.completed,
+                     "interrupted": result.interrupted, "failed_nodes": result.failed}
+    try:
+        summary |= summarize_bag(run_dir)
+    except BagError as exc:
+        print(f"ccc run: {exc}", file=sys.stderr)
+        summary["bag_error"] = str(exc)
+    topics, sim = merge_topic_stats(run_dir / "stats")
+    summary["realtime_factor"] = sim.get("realtime_factor")
+    summary["wall_time_s"] = sim.get("wall_time_s")
+    summary["channel"] = sim.get("channel")
+    summary["topics"] = topics
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(json.dumps(summary, indent=2) if args.json else format_table(summary))
+    if result.failed:
+        return 1
+    if result.interrupted:
+        return 130
+    return 0

@@ -1,0 +1,111 @@
+"""The execution level as one step function: controller (4.6 or 4.15-4.19) + shift map + torque allocation.
+
+Used by execution_node (a thin shell) once per /vehicle/state. When the desired state goes stale it falls
+back to a bounded constant deceleration (not in the paper; a truck must not keep the last torque).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..models.truck import (ShiftMap, TruckParams, allocate_axle_torque, axle_torque_range, demand_fraction)
+from .asmc import AdaptiveSlidingModeController
+from .benchmark import BenchmarkController, feedforward_torque
+
+CONTROLLERS = ("asmc", "benchmark")
+
+
+@dataclass(frozen=True)
+class Desired:
+    """The planner's output used by execution (a DesiredState message as numbers)."""
+
+    time: float
+    position: float
+    speed: float
+    acceleration: float
+    accel_law_actual: float
+
+
+@dataclass(frozen=True)
+class Command:
+    """One actuator command."""
+
+    engine_torque: float
+    gear: int
+    brake_force: float
+    axle_torque_demand: float
+    controller: str
+    fallback: bool
+
+
+class ExecutionLevel:
+    """Turns the desired state into engine torque, gear and brake for the measured state.
+
+    Args:
+        controller: "asmc" (4.15)-(4.19) or "benchmark" (4.6).
+        params: the truck's own powertrain data (gear ratios, wheel radius, torque limits) used for the gear
+            and the torque split; the controllers use their own (wrong) estimates of mass, drag, rolling
+            resistance and headwind.
+        stale_after: [s] a desired state older than this triggers the fallback.
+        fallback_decel: [m/s^2] > 0, the constant deceleration of the fallback.
+    """
+
+    def __init__(self, controller: str = "asmc", params: TruckParams | None = None,
+                 stale_after: float = 0.3, fallback_decel: float = 2.0,
+                 asmc: AdaptiveSlidingModeController | None = None,
+                 benchmark: BenchmarkController | None = None, shift_map: ShiftMap | None = None) -> None:
+        if controller not in CONTROLLERS:
+            raise ValueError(f"controller: {controller!r} must be one of {', '.join(CONTROLLERS)}")
+        if not (math.isfinite(stale_after) and stale_after > 0):
+            raise ValueError(f"stale_after: {stale_after!r} must be > 0 s")
+        if not (math.isfinite(fallback_decel) and 0 < fallback_decel <= 8.0):
+            raise ValueError(f"fallback_decel: {fallback_decel!r} must be in (0, 8] m/s^2")
+        self.controller = controller
+        self.params = params or TruckParams()
+        self.stale_after = stale_after
+        self.fallback_decel = fallback_decel
+        self.asmc = asmc or AdaptiveSlidingModeController()
+        self.benchmark = benchmark or BenchmarkController()
+        self.shift = shift_map or ShiftMap(self.params)
+        self.gear: int | None = None
+        self._last_t: float | None = None
+        self._last_fraction = 0.3
+
+    @property
+    def theta_hat(self):
+        """The parameter estimate in use (adapted for ASMC, fixed for the benchmark)."""
+        return self.asmc.theta_hat if self.controller == "asmc" else self.benchmark.theta_hat
+
+    def step(self, t: float, s: float, v: float, grade: float, desired: Desired | None) -> Command:
+        """The command for the state (t, s, v, grade) given the newest desired state (None = none yet)."""
+        for name, value in (("t", t), ("s", s), ("v", v), ("grade", grade)):
+            if not math.isfinite(value):
+                raise ValueError(f"state {name}: {value!r} is not finite")
+        p = self.params
+        if self.gear is None:
+            self.gear = self.shift.initial_gear(v)
+        dt = 0.0 if self._last_t is None else max(0.0, t - self._last_t)
+        self._last_t = t
+        gear = self.shift.select(self.gear, v, self._last_fraction, t)
+        stale = desired is None or t - desired.time > self.stale_after
+        if stale:
+            # fallback: decelerate at fallback_decel with the benchmark's model; hold the brakes once stopped
+            a_fb = -self.fallback_decel
+            demand = feedforward_torque(self.benchmark.theta_hat, a_fb, v, grade, self.benchmark.headwind_hat)
+            name = "fallback"
+        elif self.controller == "asmc":
+            self.asmc.update(s, v, desired.position, desired.speed, desired.acceleration, grade, dt,
+                             axle_torque_limits=axle_torque_range(p, gear, v))
+            demand = self.asmc.last.demand
+            name = "asmc"
+        else:
+            demand = self.benchmark.axle_torque(desired.accel_law_actual, v, grade)
+            name = "benchmark"
+        lo, hi = axle_torque_range(p, gear, v)
+        axle = min(max(demand, lo), hi)
+        engine_torque, brake = allocate_axle_torque(p, axle, gear, v)
+        if stale and v <= 0.05:
+            brake = max(brake, 0.3 * p.max_brake_force)
+        self._last_fraction = demand_fraction(p, demand, gear)
+        self.gear = gear
+        return Command(engine_torque, gear, brake, demand, name, stale)

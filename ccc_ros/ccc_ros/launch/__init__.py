@@ -1,0 +1,1 @@
+"""Starting the node graph as separate OS processes (there is no ros2 launch here)."""

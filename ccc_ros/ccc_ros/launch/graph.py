@@ -1,0 +1,214 @@
+"""Run the node graph (sim, planning, execution, recorder) as separate processes on a private DDS domain.
+
+The executables are found through the ament index exactly as ``ros2 run`` finds them, and each gets a
+standard ``--ros-args --params-file`` YAML generated from the scenario, kept in the run folder.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from ..network import Network, NetworkError, bsm_temporary_id
+from ..planning.planner import RADAR
+
+NODES = (("recorder", "ccc_ros", "recorder_node"), ("planning", "ccc_ros", "planning_node"),
+         ("execution", "ccc_ros", "execution_node"), ("sim", "sim_node", "sim_node"))
+
+
+def find_executable(package: str, executable: str) -> Path:
+    """``<prefix>/lib/<package>/<executable>`` from the ament index (the lookup ``ros2 run`` does)."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    try:
+        prefix = get_package_prefix(package)
+    except PackageNotFoundError:
+        raise FileNotFoundError(f"package {package!r} is not on AMENT_PREFIX_PATH: run 'make' first") from None
+    path = Path(prefix) / "lib" / package / executable
+    if not os.access(path, os.X_OK):
+        raise FileNotFoundError(f"{path}: executable {executable!r} of {package!r} is missing")
+    return path
+
+
+def planner_parameters(network: Network) -> dict:
+    """The planning node's link parameters from the scenario's truck (topology from the scenario)."""
+    truck = network.truck
+    if truck is None:
+        raise NetworkError("vehicles: the scenario has no vehicle of kind 'truck' to plan for")
+    i = truck.index
+    src, alpha, beta, delay, n, lsum = [], [], [], [], [], []
+    for k, lk in enumerate(truck.links):
+        if lk.source == i - 1:
+            src.append(RADAR)
+            lsum.append(0.0)
+        else:
+            if not network.vehicles[lk.source].broadcasts:
+                raise NetworkError(f"vehicles[{i}].links[{k}].from: vehicle {lk.source} does not broadcast "
+                                   "(set broadcasts: true), so the truck cannot hear it")
+            src.append(bsm_temporary_id(lk.source))
+            lsum.append(float(sum(network.vehicles[m].length for m in range(lk.source, i))))
+        alpha.append(float(lk.alpha))
+        beta.append(float(lk.beta))
+        delay.append(float(lk.delay))
+        n.append(i - lk.source)
+    rp = truck.range_policy
+    return {"link_source": src, "link_alpha": alpha, "link_beta": beta, "link_delay_s": delay,
+            "link_length": n, "link_length_sum_m": lsum,
+            "v_max_mps": float(rp.v_max), "h_st_m": float(rp.h_st), "h_go_m": float(rp.h_go)}
+
+
+@dataclass
+class RunOptions:
+    """What ``ccc run`` was asked for."""
+
+    scenario: Path
+    run_dir: Path
+    realtime: bool = False
+    duration: float | None = None
+    seed: int | None = None
+    controller: str = "asmc"
+    domain_id: int | None = None
+    record: bool = True
+
+
+@dataclass
+class NodeProcess:
+    """One started node."""
+
+    name: str
+    proc: subprocess.Popen
+    log: Path
+    expected_exit: bool = False
+
+
+@dataclass
+class GraphResult:
+    """How the run ended."""
+
+    completed: bool
+    interrupted: bool
+    failed: list[str] = field(default_factory=list)
+    messages: list[str] = field(default_factory=list)
+
+
+def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
+    """Write one ROS 2 params YAML per node into run_dir/params and return their paths."""
+    pdir = opts.run_dir / "params"
+    sdir = opts.run_dir / "stats"
+    pdir.mkdir(parents=True, exist_ok=True)
+    sdir.mkdir(parents=True, exist_ok=True)
+    lockstep = not opts.realtime
+    subs = {"/vehicle/state": 2, "/execution/command": 1, "/planning/desired": 1}
+    if opts.record:
+        subs = {k: v + 1 for k, v in subs.items()} | {"/sim/truth": 1, "/v2x/bsm": 2, "/radar/lead": 2}
+    params = {
+        "sim_node": {"scenario": str(opts.scenario.resolve()), "mode": "lockstep" if lockstep else "realtime",
+                     "seed": -1 if opts.seed is None else int(opts.seed),
+                     "duration_s": -1.0 if opts.duration is None else float(opts.duration),
+                     "wait_subscribers": [f"{k}={v}" for k, v in subs.items()],
+                     "stats_file": str(sdir / "sim_node.json"), "use_sim_time": False},
+        "planning_node": {**planner_parameters(network), "stats_file": str(sdir / "planning_node.json"),
+                          "use_sim_time": True},
+        "execution_node": {"controller": opts.controller, "lockstep": lockstep,
+                           "stats_file": str(sdir / "execution_node.json"), "use_sim_time": True},
+        "recorder_node": {"output": str(opts.run_dir), "stats_file": str(sdir / "recorder_node.json"),
+                          "use_sim_time": True},
+    }
+    files = {}
+    for node, values in params.items():
+        path = pdir / f"{node}.yaml"
+        path.write_text(yaml.safe_dump({node: {"ros__parameters": values}}, sort_keys=False))
+        files[node] = path
+    return files
+
+
+class Graph:
+    """Start, watch and stop the node processes of one run."""
+
+    def __init__(self, network: Network, opts: RunOptions) -> None:
+        self.network = network
+        self.opts = opts
+        self.procs: list[NodeProcess] = []
+        self.domain_id = opts.domain_id if opts.domain_id is not None else 1 + os.getpid() % 100
+        self.env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+                        RMW_IMPLEMENTATION=os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp"),
+                        PYTHONUNBUFFERED="1")
+        self._interrupted = False
+
+    def start(self) -> None:
+        """Start every node (the recorder first so it hears everything), each in its own session."""
+        files = node_parameter_files(self.network, self.opts)
+        logs = self.opts.run_dir / "logs"
+        logs.mkdir(parents=True, exist_ok=True)
+        for name, package, exe in NODES:
+            if name == "recorder" and not self.opts.record:
+                continue
+            node = f"{exe}" if exe.endswith("_node") else f"{exe}_node"
+            cmd = [str(find_executable(package, exe)), "--ros-args", "--params-file", str(files[node]),
+                   "--log-level", "warn" if name != "sim" else "info"]
+            log = logs / f"{node}.log"
+            fh = open(log, "w")
+            proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, env=self.env, start_new_session=True)
+            fh.close()
+            self.procs.append(NodeProcess(node, proc, log, expected_exit=(name == "sim")))
+
+    def _stop(self, nodes: list[NodeProcess], timeout: float = 15.0) -> None:
+        for n in nodes:
+            if n.proc.poll() is None:
+                n.proc.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + timeout
+        for n in nodes:
+            try:
+                n.proc.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                n.proc.kill()
+                n.proc.wait()
+
+    def run(self) -> GraphResult:
+        """Wait for the sim to finish (or a node to die, or Ctrl-C), then stop the rest in order."""
+        previous = signal.signal(signal.SIGINT, self._on_sigint)
+        previous_term = signal.signal(signal.SIGTERM, self._on_sigint)
+        result = GraphResult(completed=False, interrupted=False)
+        try:
+            while True:
+                if self._interrupted:
+                    result.interrupted = True
+                    break
+                dead = [n for n in self.procs if n.proc.poll() is not None]
+                sim = next(n for n in self.procs if n.name == "sim_node")
+                if sim in dead and sim.proc.returncode == 0:
+                    result.completed = True
+                    break
+                if dead:
+                    for n in dead:
+                        result.failed.append(n.name)
+                        result.messages.append(f"{n.name} exited with code {n.proc.returncode} "
+                                               f"(log: {n.log}):\n{_tail(n.log)}")
+                    break
+                time.sleep(0.05)
+        finally:
+            others = [n for n in self.procs if n.name not in ("recorder_node",)]
+            self._stop([n for n in others if n.name != "sim_node"] + [n for n in others if n.name == "sim_node"])
+            time.sleep(0.3)
+            self._stop([n for n in self.procs if n.name == "recorder_node"])
+            signal.signal(signal.SIGINT, previous)
+            signal.signal(signal.SIGTERM, previous_term)
+        rec = next((n for n in self.procs if n.name == "recorder_node"), None)
+        if rec is not None and rec.proc.returncode not in (0, None) and "recorder_node" not in result.failed:
+            result.failed.append("recorder_node")
+            result.messages.append(f"recorder_node exited with code {rec.proc.returncode}:\n{_tail(rec.log)}")
+        return result
+
+    def _on_sigint(self, signum, frame) -> None:
+        self._interrupted = True
+
+
+def _tail(path: Path, lines: int = 15) -> str:
+    try:
+        return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
+    except OSError:
+        return "<no log>"

@@ -1,0 +1,117 @@
+"""Small shared pieces of the node shells: the topic contract's QoS, time stamps, diagnostics, main()."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+from collections import Counter
+from typing import Callable
+
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+# QoS of the topic contract (DESIGN.md): BSMs are best effort like a radio; the rest is reliable.
+QOS_BSM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.BEST_EFFORT,
+                     durability=DurabilityPolicy.VOLATILE)
+QOS_SENSOR = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+QOS_CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+
+TOPIC_BSM = "/v2x/bsm"
+TOPIC_RADAR = "/radar/lead"
+TOPIC_STATE = "/vehicle/state"
+TOPIC_LINKS = "/perception/links"
+TOPIC_DESIRED = "/planning/desired"
+TOPIC_COMMAND = "/execution/command"
+TOPIC_TRUTH = "/sim/truth"
+TOPIC_DIAGNOSTICS = "/diagnostics"
+
+
+def to_time(t: float) -> Time:
+    """builtin_interfaces/Time of ``t`` seconds (rounded to the nanosecond)."""
+    ns = int(round(t * 1e9))
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def from_time(stamp: Time) -> float:
+    """Seconds of a builtin_interfaces/Time."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def same_stamp(a: Time, b: Time) -> bool:
+    """True when two stamps name the same instant."""
+    return a.sec == b.sec and a.nanosec == b.nanosec
+
+
+def diagnostic(node: Node, stamp: Time, level: int, message: str, values: dict) -> DiagnosticArray:
+    """A DiagnosticArray with one status named after the node."""
+    status = DiagnosticStatus(level=bytes([level]), name=node.get_fully_qualified_name(), message=message,
+                              hardware_id="ccc",
+                              values=[KeyValue(key=str(k), value=_fmt(v)) for k, v in values.items()])
+    return DiagnosticArray(header=_header(stamp), status=[status])
+
+
+def _fmt(value) -> str:
+    if isinstance(value, float):
+        return "nan" if math.isnan(value) else f"{value:.6g}"
+    return str(value)
+
+
+def _header(stamp: Time):
+    from std_msgs.msg import Header
+    return Header(stamp=stamp)
+
+
+class TopicStats:
+    """Per-topic counts of messages a node published and received, written to a JSON file at exit."""
+
+    def __init__(self, node_name: str, path: str) -> None:
+        self.node_name = node_name
+        self.path = path
+        self.published: Counter = Counter()
+        self.received: Counter = Counter()
+        self.extra: dict = {}
+
+    def write(self) -> None:
+        """Write the counts (atomically) when a stats file was asked for."""
+        if not self.path:
+            return
+        tmp = f"{self.path}.tmp"
+        with open(tmp, "w") as fh:
+            json.dump({"node": self.node_name, "published": dict(self.published),
+                       "received": dict(self.received), **self.extra}, fh, indent=1)
+        os.replace(tmp, self.path)
+
+
+def run_node(factory: Callable[[], Node], args=None) -> int:
+    """init → create the node → spin until done, Ctrl-C or external shutdown → write stats → 0.
+
+    A node may set ``node.done = True`` to end the spin and ``node.exit_code`` for the process result.
+    """
+    rclpy.init(args=args if args is not None else sys.argv)
+    node = None
+    code = 0
+    try:
+        node = factory()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not getattr(node, "done", False):
+            executor.spin_once(timeout_sec=0.1)
+        code = int(getattr(node, "exit_code", 0))
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 0
+    finally:
+        if node is not None:
+            stats = getattr(node, "stats", None)
+            if stats is not None:
+                stats.write()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.try_shutdown()
+    return code

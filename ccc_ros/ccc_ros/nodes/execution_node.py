@@ -1,0 +1,111 @@
+"""execution_node: the execution level (4.6 or 4.15-4.19 + shift map) → /execution/command at the state rate.
+
+One command per /vehicle/state, stamped with the state's time. In lockstep (``lockstep:=true``) the node
+waits for the desired state of the same stamp (up to ``lockstep_wait_s`` of wall time, then it uses the
+newest one it has) so runs are deterministic; otherwise it answers each state at once with the newest plan.
+A desired state older than ``stale_after_s`` switches to the bounded fallback deceleration, reported on
+/diagnostics; it recovers when planning returns.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+from ccc_msgs.msg import ActuatorCommand, DesiredState, VehicleState
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from std_msgs.msg import Header
+
+from ..execution.level import Desired, ExecutionLevel
+from .common import (QOS_SENSOR, TOPIC_COMMAND, TOPIC_DESIRED, TOPIC_DIAGNOSTICS, TOPIC_STATE, TopicStats,
+                     diagnostic, from_time, run_node, same_stamp)
+
+
+class ExecutionNode(Node):
+    """Thin shell around :class:`ExecutionLevel`."""
+
+    def __init__(self) -> None:
+        super().__init__("execution_node")
+        p = self.declare_parameter
+        self.level = ExecutionLevel(controller=p("controller", "asmc").value,
+                                    stale_after=p("stale_after_s", 0.3).value,
+                                    fallback_decel=p("fallback_decel_mps2", 2.0).value)
+        self.lockstep = p("lockstep", False).value
+        self.wait_s = p("lockstep_wait_s", 0.5).value
+        self.stats = TopicStats("execution_node", p("stats_file", "").value)
+        self.pub = self.create_publisher(ActuatorCommand, TOPIC_COMMAND, QOS_SENSOR)
+        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_SENSOR)
+        self.create_subscription(DesiredState, TOPIC_DESIRED, self.on_desired, QOS_SENSOR)
+        self.create_subscription(VehicleState, TOPIC_STATE, self.on_state, QOS_SENSOR)
+        self.create_timer(0.05, self.on_watch, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.desired: DesiredState | None = None
+        self.pending: VehicleState | None = None
+        self._pending_since = 0.0
+        self._last_diag = -math.inf
+        self._fallback_steps = 0
+        self._was_fallback = False
+
+    def on_desired(self, msg: DesiredState) -> None:
+        """Keep the newest plan; answer a state that waits for exactly this plan."""
+        self.stats.received[TOPIC_DESIRED] += 1
+        self.desired = msg
+        if self.pending is not None and same_stamp(self.pending.header.stamp, msg.header.stamp):
+            self._answer()
+
+    def on_state(self, msg: VehicleState) -> None:
+        """Answer at once, or (lockstep) when the plan for this stamp is there."""
+        self.stats.received[TOPIC_STATE] += 1
+        self.pending = msg
+        self._pending_since = time.monotonic()
+        if not self.lockstep or (self.desired is not None
+                                 and same_stamp(self.desired.header.stamp, msg.header.stamp)):
+            self._answer()
+
+    def on_watch(self) -> None:
+        """Lockstep: do not block the world forever when planning is gone; answer with the newest plan."""
+        if self.pending is not None and time.monotonic() - self._pending_since > self.wait_s:
+            self._answer()
+
+    def _answer(self) -> None:
+        st, self.pending = self.pending, None
+        if st is None:
+            return
+        d = self.desired
+        desired = None if d is None else Desired(from_time(d.header.stamp), d.position, d.speed, d.acceleration,
+                                                 d.accel_law_actual)
+        t = from_time(st.header.stamp)
+        cmd = self.level.step(t, st.position, st.speed, st.grade, desired)
+        self.pub.publish(ActuatorCommand(header=Header(stamp=st.header.stamp, frame_id="truck"),
+                                         engine_torque=cmd.engine_torque, gear=cmd.gear,
+                                         brake_force=cmd.brake_force, axle_torque_demand=cmd.axle_torque_demand,
+                                         controller=cmd.controller, fallback=cmd.fallback))
+        self.stats.published[TOPIC_COMMAND] += 1
+        self._fallback_steps += cmd.fallback
+        changed = cmd.fallback != self._was_fallback
+        if changed:
+            self.get_logger().warning(f"t = {t:.2f} s: " + ("desired state stale: fallback deceleration"
+                                                            if cmd.fallback else "planning back: recovered"))
+        self._was_fallback = cmd.fallback
+        if changed or t - self._last_diag >= 1.0 - 1e-9:
+            self._last_diag = t
+            theta = self.level.theta_hat
+            self.pub_diag.publish(diagnostic(self, st.header.stamp, 1 if cmd.fallback else 0,
+                                             "fallback deceleration" if cmd.fallback else "tracking", {
+                                                 "controller": cmd.controller, "gear": cmd.gear,
+                                                 "engine_torque_nm": cmd.engine_torque,
+                                                 "brake_force_n": cmd.brake_force,
+                                                 "fallback": cmd.fallback, "fallback_steps": self._fallback_steps,
+                                                 "theta_hat_1": theta[0], "theta_hat_2": theta[1],
+                                                 "theta_hat_3": theta[2], "theta_hat_4": theta[3]}))
+            self.stats.published[TOPIC_DIAGNOSTICS] += 1
+
+
+def main(args=None) -> int:
+    """Entry point: ``execution_node --ros-args --params-file PARAMS.yaml``."""
+    return run_node(ExecutionNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

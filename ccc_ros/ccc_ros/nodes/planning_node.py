@@ -1,0 +1,109 @@
+"""planning_node: the CCC law (2.12) on the BSMs and radar the truck actually receives → /planning/desired.
+
+Links come from parameters (parallel arrays ``link_source`` (BSM temporary id, -1 = radar on the vehicle
+ahead), ``link_alpha``, ``link_beta``, ``link_delay_s``, ``link_length``, ``link_length_sum_m``); the range
+policy from ``v_max_mps``, ``h_st_m``, ``h_go_m``. Each /vehicle/state message triggers one step stamped
+with the state's time, so the node is deterministic in lockstep and follows the clock in real time.
+"""
+from __future__ import annotations
+
+import math
+import sys
+
+from ccc_msgs.msg import BasicSafetyMessage, DesiredState, LinkUse, RadarTrack, VehicleState
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from std_msgs.msg import Header
+
+from ..models.range_policy import RangePolicy
+from ..planning.planner import RADAR, CCCPlanner, PlannerLink
+from .common import (QOS_BSM, QOS_SENSOR, TOPIC_BSM, TOPIC_DESIRED, TOPIC_DIAGNOSTICS, TOPIC_RADAR,
+                     TOPIC_STATE, TopicStats, diagnostic, from_time, run_node)
+
+
+class PlanningNode(Node):
+    """Thin shell around :class:`CCCPlanner`."""
+
+    def __init__(self) -> None:
+        super().__init__("planning_node")
+        p = self.declare_parameter
+        sources = list(p("link_source", [RADAR]).value)
+        n = len(sources)
+        alpha = list(p("link_alpha", [0.3] * n).value)
+        beta = list(p("link_beta", [0.5] * n).value)
+        delay = list(p("link_delay_s", [0.5] * n).value)
+        length = list(p("link_length", [1] * n).value)
+        lsum = list(p("link_length_sum_m", [0.0] * n).value)
+        for name, arr in (("link_alpha", alpha), ("link_beta", beta), ("link_delay_s", delay),
+                          ("link_length", length), ("link_length_sum_m", lsum)):
+            if len(arr) != n:
+                raise ValueError(f"parameter {name}: {len(arr)} values for {n} links (link_source = {sources})")
+        links = [PlannerLink(int(s), float(a), float(b), float(d), int(m), float(ls))
+                 for s, a, b, d, m, ls in zip(sources, alpha, beta, delay, length, lsum)]
+        rp = RangePolicy(p("v_max_mps", 30.0).value, p("h_st_m", 5.0).value, p("h_go_m", 35.0).value)
+        self.planner = CCCPlanner(links, rp)
+        self.stats = TopicStats("planning_node", p("stats_file", "").value)
+        self.pub = self.create_publisher(DesiredState, TOPIC_DESIRED, QOS_SENSOR)
+        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_SENSOR)
+        # data subscriptions first: when several are ready together, the executor serves them before the state
+        self.create_subscription(BasicSafetyMessage, TOPIC_BSM, self.on_bsm, QOS_BSM)
+        self.create_subscription(RadarTrack, TOPIC_RADAR, self.on_radar, QOS_SENSOR)
+        self.create_subscription(VehicleState, TOPIC_STATE, self.on_state, QOS_SENSOR)
+        self._last_diag = -math.inf
+        self._max_excess = {lk.source: 0.0 for lk in links}
+        self.get_logger().info("links: " + ", ".join(
+            f"{'radar' if lk.source == RADAR else lk.source}(a={lk.alpha}, b={lk.beta}, xi={lk.delay}, "
+            f"n={lk.link_length})" for lk in links))
+
+    def on_bsm(self, msg: BasicSafetyMessage) -> None:
+        """Keep the sender's along-road position and speed at its generation time."""
+        self.stats.received[TOPIC_BSM] += 1
+        self.planner.add_bsm(msg.temporary_id, from_time(msg.generation_time), msg.road_position, msg.speed)
+
+    def on_radar(self, msg: RadarTrack) -> None:
+        """Keep the radar range and range rate at the measurement time."""
+        self.stats.received[TOPIC_RADAR] += 1
+        self.planner.add_radar(from_time(msg.header.stamp), msg.range, msg.range_rate, msg.valid)
+
+    def on_state(self, msg: VehicleState) -> None:
+        """One planning step at the state's time."""
+        self.stats.received[TOPIC_STATE] += 1
+        t = from_time(msg.header.stamp)
+        self.planner.add_state(t, msg.position, msg.speed)
+        plan = self.planner.step(t)
+        links = []
+        for st in plan.links:
+            lk = st.link
+            links.append(LinkUse(source_id=max(lk.source, 0), radar=lk.source == RADAR,
+                                 link_length=lk.link_length, alpha=lk.alpha, beta=lk.beta, delay=lk.delay,
+                                 data_age=st.data_age, delay_excess=st.delay_excess, active=st.active))
+            self._max_excess[lk.source] = max(self._max_excess[lk.source], st.delay_excess)
+        self.pub.publish(DesiredState(header=Header(stamp=msg.header.stamp, frame_id="road"),
+                                      position=plan.position, speed=plan.speed, acceleration=plan.acceleration,
+                                      accel_law_actual=plan.accel_law_actual, desired_gap=plan.desired_gap,
+                                      links=links))
+        self.stats.published[TOPIC_DESIRED] += 1
+        if t - self._last_diag >= 1.0 - 1e-9:
+            self._last_diag = t
+            values = {"links_active": sum(st.active for st in plan.links)}
+            level = 0
+            for st in plan.links:
+                name = "radar" if st.link.source == RADAR else f"bsm_{st.link.source}"
+                values[f"{name}.active"] = st.active
+                values[f"{name}.data_age_s"] = st.data_age
+                values[f"{name}.delay_excess_s"] = st.delay_excess
+                values[f"{name}.max_delay_excess_s"] = self._max_excess[st.link.source]
+                if not st.active or st.delay_excess > 0:
+                    level = 1
+            self.pub_diag.publish(diagnostic(self, msg.header.stamp, level,
+                                             "ok" if level == 0 else "link data missing or late", values))
+            self.stats.published[TOPIC_DIAGNOSTICS] += 1
+
+
+def main(args=None) -> int:
+    """Entry point: ``planning_node --ros-args --params-file PARAMS.yaml``."""
+    return run_node(PlanningNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,71 @@
+"""Time-stamped sample histories read at past instants (the delayed arguments t - xi of (2.12))."""
+from __future__ import annotations
+
+import bisect
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Lookup:
+    """Values at the asked time and how the history could answer.
+
+    ``excess`` > 0 means the asked time is newer than the newest sample by that much [s]: the freshest sample
+    was used instead. ``age`` is how old the newest sample is relative to ``now``.
+    """
+
+    values: tuple[float, ...]
+    excess: float
+
+
+class SampleHistory:
+    """Samples (t, v1, v2, ...) kept sorted by t, read by linear interpolation; older ones are pruned.
+
+    Out-of-order arrivals (radio jitter) are inserted in place; a repeated time replaces the old sample.
+
+    Args:
+        horizon: how far back [s] from the newest sample to keep.
+    """
+
+    def __init__(self, horizon: float) -> None:
+        self.horizon = horizon
+        self._t: list[float] = []
+        self._v: list[tuple[float, ...]] = []
+
+    def __len__(self) -> int:
+        return len(self._t)
+
+    @property
+    def newest(self) -> float | None:
+        """Time of the newest sample, or None when empty."""
+        return self._t[-1] if self._t else None
+
+    @property
+    def oldest(self) -> float | None:
+        """Time of the oldest kept sample, or None when empty."""
+        return self._t[0] if self._t else None
+
+    def add(self, t: float, *values: float) -> None:
+        """Insert a sample."""
+        k = bisect.bisect_left(self._t, t)
+        if k < len(self._t) and self._t[k] == t:
+            self._v[k] = values
+        else:
+            self._t.insert(k, t)
+            self._v.insert(k, values)
+        cut = bisect.bisect_left(self._t, self._t[-1] - self.horizon)
+        if cut > 1:
+            del self._t[:cut - 1]
+            del self._v[:cut - 1]
+
+    def at(self, t: float) -> Lookup:
+        """Values at ``t``: interpolated inside the history, the oldest before it, the newest after it."""
+        if not self._t:
+            raise LookupError("empty history")
+        if t >= self._t[-1]:
+            return Lookup(self._v[-1], t - self._t[-1])
+        if t <= self._t[0]:
+            return Lookup(self._v[0], 0.0)
+        k = bisect.bisect_right(self._t, t)
+        t0, t1 = self._t[k - 1], self._t[k]
+        w = (t - t0) / (t1 - t0)
+        return Lookup(tuple(a + w * (b - a) for a, b in zip(self._v[k - 1], self._v[k])), 0.0)

@@ -1,0 +1,174 @@
+"""The truck's planning level: the CCC law (2.12) on received data, integrated into x_d (2.2)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..models.ccc_law import link_terms
+from ..models.range_policy import RangePolicy
+from .history import SampleHistory
+
+RADAR = -1  # source id of the link measured by radar (the vehicle right ahead)
+
+
+@dataclass(frozen=True)
+class PlannerLink:
+    """One configured link of the truck's law (2.12).
+
+    Args:
+        source: BSM temporary id of vehicle j, or RADAR for the vehicle right ahead.
+        alpha, beta: gains [1/s].
+        delay: information delay xi_i,j [s] at which the law evaluates this link.
+        link_length: i - j (vehicles from j to the truck), the divisor of (2.15).
+        length_sum: sum of the lengths l_k of vehicles j..i-1 [m] (0 for radar: the range is bumper to bumper).
+    """
+
+    source: int
+    alpha: float
+    beta: float
+    delay: float
+    link_length: int
+    length_sum: float
+
+    def __post_init__(self) -> None:
+        for name in ("alpha", "beta", "delay", "length_sum"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"link {self.source}: {name} = {getattr(self, name)!r} is not finite")
+        if self.delay < 0:
+            raise ValueError(f"link {self.source}: delay = {self.delay} must be >= 0")
+        if self.link_length < 1:
+            raise ValueError(f"link {self.source}: link_length = {self.link_length} must be >= 1")
+
+
+@dataclass
+class LinkStatus:
+    """How a link was evaluated in one step."""
+
+    link: PlannerLink
+    active: bool
+    data_age: float
+    delay_excess: float
+
+
+@dataclass
+class PlanStep:
+    """Output of one planning step."""
+
+    time: float
+    position: float
+    speed: float
+    acceleration: float
+    accel_law_actual: float
+    desired_gap: float
+    links: list[LinkStatus] = field(default_factory=list)
+
+
+class CCCPlanner:
+    """Evaluates (2.12) for the truck at t - xi for every link and integrates the desired state (2.2).
+
+    The law reads the desired state x_d (as in the dissertation) and, for the benchmark controller (4.6),
+    also the measured state (``accel_law_actual``). Gaps come from radar (vehicle right ahead) or from BSM
+    along-road positions with the average distance (2.15). A link whose data is missing is left out of the
+    sum for that step; data newer than t - xi that is not there yet is replaced by the freshest sample and
+    the shortfall reported as ``delay_excess``.
+
+    Args:
+        links: the configured links.
+        range_policy: the truck's range policy V (2.9).
+        history_s: how long the histories are kept [s] (>= the largest delay plus margin).
+    """
+
+    def __init__(self, links: list[PlannerLink], range_policy: RangePolicy, history_s: float = 10.0) -> None:
+        if not links:
+            raise ValueError("links: the planner needs at least the link to the vehicle right ahead")
+        self.links = list(links)
+        self.rp = range_policy
+        horizon = max(history_s, max(lk.delay for lk in links) + 2.0)
+        self.own = SampleHistory(horizon)
+        self.desired = SampleHistory(horizon)
+        self.radar = SampleHistory(horizon)
+        self.bsm: dict[int, SampleHistory] = {}
+        self._horizon = horizon
+        self._t: float | None = None
+        self._sd = self._vd = 0.0
+        self._u = 0.0
+
+    # ---- inputs --------------------------------------------------------------------------------
+    def add_state(self, t: float, position: float, speed: float) -> None:
+        """Own measured state at ``t``."""
+        self.own.add(t, position, speed)
+
+    def add_radar(self, t: float, rng: float, range_rate: float, valid: bool) -> None:
+        """Radar range [m] and range rate [m/s] to the vehicle right ahead, measured at ``t``."""
+        if valid and math.isfinite(rng) and math.isfinite(range_rate):
+            self.radar.add(t, rng, range_rate)
+
+    def add_bsm(self, source: int, generation_time: float, road_position: float, speed: float) -> None:
+        """A BSM of ``source`` generated at ``generation_time`` with its along-road position and speed."""
+        if not (math.isfinite(road_position) and math.isfinite(speed)):
+            return
+        self.bsm.setdefault(source, SampleHistory(self._horizon)).add(generation_time, road_position, speed)
+
+    # ---- law -----------------------------------------------------------------------------------
+    def _ahead(self, link: PlannerLink, t: float):
+        """(s_j - sum l, v_j, excess, age) at t for the link's source, or None without data."""
+        if link.source == RADAR:
+            if not len(self.radar) or not len(self.own):
+                return None
+            r = self.radar.at(t)
+            own = self.own.at(t)
+            rng, rate = r.values
+            s, v = own.values
+            return s + rng, v + rate, r.excess, self.radar.newest
+        hist = self.bsm.get(link.source)
+        if hist is None or not len(hist):
+            return None
+        b = hist.at(t)
+        return b.values[0] - link.length_sum, b.values[1], b.excess, hist.newest
+
+    def _law(self, t: float, use_desired: bool, statuses: list[LinkStatus] | None) -> float:
+        total = 0.0
+        for lk in self.links:
+            td = t - lk.delay
+            ahead = self._ahead(lk, td)
+            if ahead is None:
+                if statuses is not None:
+                    statuses.append(LinkStatus(lk, False, math.inf, 0.0))
+                continue
+            s_j_rear, v_j, excess, newest = ahead
+            s_i, v_i = (self.desired if use_desired else self.own).at(td).values
+            # link_terms takes the summed lengths separately; s_j_rear already has them removed
+            total += float(link_terms(lk.alpha, lk.beta, s_i, v_i, s_j_rear, v_j, lk.link_length, 0.0,
+                                      self.rp.v_max, self.rp.h_st, self.rp.h_go, self.rp.shape == "linear"))
+            if statuses is not None:
+                statuses.append(LinkStatus(lk, True, t - newest, excess))
+        return total
+
+    def step(self, t: float) -> PlanStep:
+        """Advance the desired state to ``t`` (needs an own state at or before t) and return the plan."""
+        if not len(self.own):
+            raise LookupError("no own vehicle state yet")
+        if self._t is None:
+            s, v = self.own.at(t).values
+            self._t, self._sd, self._vd = t, s, v
+            # constant-speed history of x_d before the start (constant initial history)
+            self.desired.add(t - self._horizon, s - v * self._horizon, v)
+            self.desired.add(t, s, v)
+        statuses: list[LinkStatus] = []
+        if t > self._t:
+            # (2.2): s_d' = v_d, v_d' = u_d, with the u_d published at the previous step (explicit)
+            dt = t - self._t
+            v_new = max(0.0, self._vd + dt * self._u)
+            self._sd += 0.5 * dt * (self._vd + v_new)
+            self._vd = v_new
+            self._t = t
+            self.desired.add(t, self._sd, self._vd)
+        a_d = self._u = self._law(t, True, statuses)
+        a_act = self._law(t, False, None)
+        gap = math.nan
+        if len(self.radar) and len(self.own):
+            rng = self.radar.at(t).values[0]
+            gap = rng + self.own.at(t).values[0] - self._sd
+        return PlanStep(t, self._sd, self._vd, a_d, a_act, gap, statuses)

@@ -1,0 +1,214 @@
+"""sim_node: the world as a ROS 2 node — publishes /clock, BSMs, radar, own state and ground truth.
+
+Lockstep mode (default): the node is the clock. It publishes the outputs of step k and advances only when the
+truck's command for step k (stamped with t_k) arrives, so the run is deterministic and as fast as the graph.
+Real-time mode: a wall timer advances the world every step and the plant holds the latest command.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+from ccc_msgs.msg import ActuatorCommand, BasicSafetyMessage, RadarTrack, SimTruth, VehicleState
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Header
+
+from ccc_ros.network import NetworkError, load_network
+from ccc_ros.nodes.common import (QOS_BSM, QOS_CLOCK, QOS_SENSOR, TOPIC_BSM, TOPIC_COMMAND, TOPIC_DIAGNOSTICS,
+                                  TOPIC_RADAR, TOPIC_STATE, TOPIC_TRUTH, TopicStats, diagnostic, run_node,
+                                  same_stamp, to_time)
+from diagnostic_msgs.msg import DiagnosticArray
+
+from .world import StepOutput, World
+
+
+class SimNode(Node):
+    """The simulated world; see the module docstring."""
+
+    def __init__(self) -> None:
+        super().__init__("sim_node")
+        p = self.declare_parameter
+        scenario = p("scenario", "").value
+        seed = p("seed", -1).value
+        self.mode = p("mode", "lockstep").value
+        step = p("step_s", 0.02).value
+        duration = p("duration_s", -1.0).value
+        self.wait_subscribers = _parse_wait(p("wait_subscribers", [""]).value)
+        self.timeout = p("lockstep_timeout_s", 20.0).value
+        self.stats = TopicStats("sim_node", p("stats_file", "").value)
+        if self.mode not in ("lockstep", "realtime"):
+            raise ValueError(f"parameter mode: {self.mode!r} must be 'lockstep' or 'realtime'")
+        self.network = load_network(scenario)
+        self.world = World(self.network, step=step, seed=None if seed < 0 else seed)
+        self.duration = self.network.duration if duration <= 0 else duration
+        self.done = False
+        self.exit_code = 0
+        self.started = False
+        self._wall_start = None
+        self._last_progress = time.monotonic()
+        self.pub_clock = self.create_publisher(Clock, "/clock", QOS_CLOCK)
+        self.pub_bsm = self.create_publisher(BasicSafetyMessage, TOPIC_BSM, QOS_BSM)
+        self.pub_radar = self.create_publisher(RadarTrack, TOPIC_RADAR, QOS_SENSOR)
+        self.pub_state = self.create_publisher(VehicleState, TOPIC_STATE, QOS_SENSOR)
+        self.pub_truth = self.create_publisher(SimTruth, TOPIC_TRUTH, QOS_SENSOR)
+        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_SENSOR)
+        self.create_subscription(ActuatorCommand, TOPIC_COMMAND, self.on_command, QOS_SENSOR)
+        self._last_diag = -math.inf
+        self._ready_since = None
+        self._waiting_log = time.monotonic()
+        if self.mode == "realtime":
+            self.create_timer(step, self.on_realtime_tick)
+        else:
+            self.create_timer(0.01, self.on_lockstep_watch)
+        self.get_logger().info(f"scenario {self.network.source}: {len(self.network.vehicles)} vehicles, "
+                               f"{self.duration:.1f} s, {self.mode}, seed {self.world.seed}")
+
+    # ---- stepping ------------------------------------------------------------------------------
+    def _ready(self) -> bool:
+        """All expected subscribers matched (and the truck's command publisher), then 0.5 s to settle."""
+        missing = [f"{topic} has {self.count_subscribers(topic)}/{n} subscribers"
+                   for topic, n in self.wait_subscribers.items() if self.count_subscribers(topic) < n]
+        if self.world.truck_index is not None and self.count_publishers(TOPIC_COMMAND) < 1:
+            missing.append(f"{TOPIC_COMMAND} has no publisher")
+        ok = not missing
+        if missing and time.monotonic() - self._waiting_log > 5.0:
+            self._waiting_log = time.monotonic()
+            self.get_logger().info("waiting for the graph: " + "; ".join(missing))
+        if not ok:
+            self._ready_since = None
+            return False
+        if self._ready_since is None:
+            self._ready_since = time.monotonic()
+        return time.monotonic() - self._ready_since >= 0.5
+
+    def on_lockstep_watch(self) -> None:
+        """Start once the truck's nodes are matched; afterwards watch for a graph that stopped answering."""
+        if not self.started:
+            if self._ready():
+                self.started = True
+                self._wall_start = time.monotonic()
+                self._publish(self.world.sense_initial())
+                self._last_progress = time.monotonic()
+            return
+        if self.world.truck_index is None:
+            self._advance()
+        elif time.monotonic() - self._last_progress > self.timeout:
+            self.get_logger().error(f"no /execution/command for t = {self.world.t:.2f} s within "
+                                    f"{self.timeout:.0f} s of wall time: is execution_node running?")
+            self.exit_code = 3
+            self.done = True
+
+    def on_command(self, msg: ActuatorCommand) -> None:
+        """Apply the truck's command; in lockstep, the command for the current step advances the world."""
+        self.stats.received[TOPIC_COMMAND] += 1
+        if self.mode == "lockstep":
+            if not self.started or not same_stamp(msg.header.stamp, to_time(self.world.t)):
+                return
+        self.world.apply_command(msg.engine_torque, msg.gear, msg.brake_force)
+        if self.mode == "lockstep":
+            self._advance()
+
+    def on_realtime_tick(self) -> None:
+        """Real-time mode: advance one step per wall period with the latest command held."""
+        if not self.started:
+            if not self._ready():
+                return
+            self.started = True
+            self._wall_start = time.monotonic()
+            self._publish(self.world.sense_initial())
+            return
+        self._advance()
+
+    def _advance(self) -> None:
+        if self.done:
+            return
+        if self.world.t >= self.duration - 1e-9:
+            self._finish()
+            return
+        self._publish(self.world.advance())
+        self._last_progress = time.monotonic()
+
+    def _finish(self) -> None:
+        wall = time.monotonic() - (self._wall_start or time.monotonic())
+        ch = self.world.channel
+        self.stats.extra = {"sim_time_s": self.world.t, "wall_time_s": wall,
+                            "realtime_factor": self.world.t / wall if wall > 0 else math.inf,
+                            "channel": {"sent": ch.sent, "delivered": ch.delivered,
+                                        "lost_random": ch.lost_random, "lost_range": ch.lost_range},
+                            "collision": None if self.world.chain.collision is None else
+                            vars(self.world.chain.collision)}
+        self.get_logger().info(f"scenario done: {self.world.t:.1f} s of sim time in {wall:.1f} s of wall time")
+        self.done = True
+
+    # ---- publishing ----------------------------------------------------------------------------
+    def _publish(self, out: StepOutput) -> None:
+        w = self.world
+        stamp = to_time(out.time)
+        self.pub_clock.publish(Clock(clock=stamp))
+        self.stats.published["/clock"] += 1
+        for r in out.radar:
+            self.pub_radar.publish(RadarTrack(header=Header(stamp=to_time(r.time), frame_id="radar"),
+                                              range=r.range, range_rate=r.range_rate, valid=r.valid))
+            self.stats.published[TOPIC_RADAR] += 1
+        for d in out.bsm_deliveries:
+            b = d.payload
+            self.pub_bsm.publish(BasicSafetyMessage(
+                header=Header(stamp=to_time(d.time), frame_id="truck_radio"),
+                generation_time=to_time(b.generation_time), temporary_id=b.temporary_id,
+                msg_count=b.msg_count, sec_mark=int(round(b.generation_time * 1000)) % 60000,
+                latitude=b.latitude, longitude=b.longitude, elevation=b.elevation, speed=b.speed,
+                heading=b.heading, accel_long=b.accel_long, yaw_rate=b.yaw_rate, length=b.length,
+                width=b.width, brake_status=b.brake_status, road_position=b.road_position))
+            self.stats.published[TOPIC_BSM] += 1
+        chain = w.chain
+        self.pub_truth.publish(SimTruth(
+            header=Header(stamp=stamp, frame_id="road"), position=chain.s.tolist(), speed=chain.v.tolist(),
+            acceleration=w.accel.tolist(), length=w.lengths.tolist(),
+            truck_index=-1 if w.truck_index is None else w.truck_index, headwind=w.headwind(out.time),
+            grade=w.grade(out.time), collision=chain.collision is not None))
+        self.stats.published[TOPIC_TRUTH] += 1
+        if w.truck_index is not None:
+            i = w.truck_index
+            c = w.command
+            self.pub_state.publish(VehicleState(
+                header=Header(stamp=stamp, frame_id="road"), position=float(chain.s[i]),
+                speed=float(chain.v[i]), acceleration=w.truck_accel, gear=max(0, c.gear),
+                engine_speed=w.truck_engine_speed(), engine_torque=c.engine_torque, brake_force=c.brake_force,
+                grade=w.grade(out.time)))
+            self.stats.published[TOPIC_STATE] += 1
+        if out.time - self._last_diag >= 1.0 - 1e-9:
+            self._last_diag = out.time
+            ch = w.channel
+            self.pub_diag.publish(diagnostic(self, stamp, 0, "running", {
+                "sim_time_s": out.time, "bsm_sent": ch.sent, "bsm_delivered": ch.delivered,
+                "bsm_lost_random": ch.lost_random, "bsm_lost_range": ch.lost_range,
+                "collision": chain.collision is not None}))
+            self.stats.published[TOPIC_DIAGNOSTICS] += 1
+
+
+def _parse_wait(items: list[str]) -> dict[str, int]:
+    """``["/topic=2", ...]`` → {"/topic": 2}."""
+    out = {}
+    for item in items:
+        if not item:
+            continue
+        topic, _, count = item.partition("=")
+        if not topic or not count.isdigit():
+            raise ValueError(f"parameter wait_subscribers: {item!r} must look like '/topic=N'")
+        out[topic] = int(count)
+    return out
+
+
+def main(args=None) -> int:
+    """Entry point: ``sim_node --ros-args -p scenario:=FILE.yaml``."""
+    try:
+        return run_node(SimNode, args)
+    except NetworkError as exc:
+        print(f"sim_node: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
