@@ -145,19 +145,37 @@ def vehicle_lmi(vehicle: Vehicle, d_h: tuple[float, float], *, n_grid: int = 5, 
     if m == 0:
         return LMIResult(vehicle.index, False, "no delayed link", sig.tolist())
     vp_range = slope_range(vehicle.range_policy, d_h)
-    sym = lambda: cp.Variable((2, 2), symmetric=True)  # noqa: E731
-    P = sym()
-    Q = [sym() for _ in range(m)]
-    R = [sym() for _ in range(m - 1)]
-    W = [sym() for _ in range(m)]
+    n_mat = 3 * m  # P, Q_1..Q_m, R_2..R_m, W_1..W_m
+    x = cp.Variable(3 * n_mat)
+    basis = [np.array([[1.0, 0.0], [0.0, 0.0]]), np.array([[0.0, 1.0], [1.0, 0.0]]),
+             np.array([[0.0, 0.0], [0.0, 1.0]])]
+
+    def unpack(vec):
+        mats = [sum(vec[3 * k + b] * basis[b] for b in range(3)) for k in range(n_mat)]
+        return mats[0], mats[1:1 + m], mats[1 + m:2 * m], mats[2 * m:3 * m]
+
+    def affine(fn):
+        # the LMIs are linear in the decision matrices: evaluate them on the basis to get one matrix map
+        cols = []
+        for k in range(3 * n_mat):
+            e = np.zeros(3 * n_mat)
+            e[k] = 1.0
+            cols.append([np.asarray(X) for X in fn(*unpack(e))])
+        return [np.stack([c[b].ravel() for c in cols], axis=1) for b in range(len(cols[0]))]
+
     I2 = np.eye(2)
-    cons = [X >> margin * I2 for X in [P, *Q, *R, *W]] + [cp.trace(P) == 1.0]
+    sym = (lambda M: (M + M.T) / 2)  # noqa: E731
+    mats_expr = [cp.reshape(Mk @ x, (2, 2), order="C")
+                 for Mk in affine(lambda P, Q, R, W: [P, *Q, *R, *W])]
+    cons = [sym(X) >> margin * I2 for X in mats_expr] + [x[0] + x[2] == 1.0]  # trace(P) = 1
     for slopes in _slope_points(vehicle, vp_range, n_grid):
         A = _ahat(vehicle, groups, slopes)
-        for X in _xi_blocks(A, sig, P, Q, R, W, cp.bmat, np.zeros((2, 2)), lambda M: M.T):
-            size = X.shape[0]
-            Xs = (X + X.T) / 2  # numerically symmetric already; tell cvxpy
-            cons.append(Xs << -margin * np.eye(size))
+        blocks = affine(lambda P, Q, R, W: _xi_blocks(A, sig, P, Q, R, W, np.block, np.zeros((2, 2)),
+                                                      lambda M: M.T))
+        for Mk in blocks:
+            size = int(round(np.sqrt(Mk.shape[0])))
+            X = cp.reshape(Mk @ x, (size, size), order="C")
+            cons.append(sym(X) << -margin * np.eye(size))
     prob = cp.Problem(cp.Minimize(0), cons)
     try:
         prob.solve(solver=solver)
@@ -166,9 +184,10 @@ def vehicle_lmi(vehicle: Vehicle, d_h: tuple[float, float], *, n_grid: int = 5, 
         status = f"solver error: {exc}"
     elapsed = time.perf_counter() - t0
     res = LMIResult(vehicle.index, False, status, sig.tolist(), solve_time=elapsed)
-    if status not in ("optimal", "optimal_inaccurate") or P.value is None:
+    if status not in ("optimal", "optimal_inaccurate") or x.value is None:
         return res
-    Pv, Qv, Rv, Wv = P.value, [x.value for x in Q], [x.value for x in R], [x.value for x in W]
+    Pv, Qv, Rv, Wv = unpack(np.asarray(x.value))
+    Qv, Rv, Wv = list(Qv), list(Rv), list(Wv)
     worst = -np.inf
     pts = _slope_points(vehicle, vp_range, check_grid)
     for slopes in pts:
