@@ -122,12 +122,8 @@ def _mn_AB(omega, n, vprime, alpha1, beta1, tau, xi, sigma):
     return A, 1j * dA, B, 1j * dB
 
 
-def string_boundary_from_AB(omega, A, dA, B, dB, vprime_over_n: float):
-    """Solve |G(jw)| = 1, d|G|/dw = 0 (2.36) for (u, w) = (alpha, beta) of the varied link when
-    G = (A + u c + w j w) / (B + u (c + j w) + w j w), c = V'/n (2.53)-(2.56); returns two branches
-    (beta-, alpha-, beta+, alpha+), NaN where Delta < 0."""
-    om = np.asarray(omega, dtype=float)
-    c = vprime_over_n
+def _F_coefficients(om: np.ndarray, A, dA, B, dB, c: float):
+    """l_u, l_w, C of F = |num|^2 - |den|^2 = -w^2 (u^2 + 2uw) + l_u u + l_w w + C and their w-derivatives."""
     au, aw, bu, bw = c + 0 * om, 1j * om, c + 1j * om, 1j * om
     dau, daw, dbu, dbw = 0 * om, 1j + 0 * om, 1j + 0 * om, 1j + 0 * om
     lu = 2 * np.real(A * np.conj(au) - B * np.conj(bu))
@@ -136,6 +132,24 @@ def string_boundary_from_AB(omega, A, dA, B, dB, vprime_over_n: float):
     dlu = 2 * np.real(dA * np.conj(au) + A * np.conj(dau) - dB * np.conj(bu) - B * np.conj(dbu))
     dlw = 2 * np.real(dA * np.conj(aw) + A * np.conj(daw) - dB * np.conj(bw) - B * np.conj(dbw))
     dC = 2 * np.real(dA * np.conj(A)) - 2 * np.real(dB * np.conj(B))
+    return lu, lw, C, dlu, dlw, dC
+
+
+def string_boundary_from_AB(omega, AB, vprime_over_n: float, maxima_only: bool = True):
+    """Solve |G(jw)| = 1, d|G|/dw = 0 (2.36) for (u, w) = (alpha, beta) of the varied link when
+    G = (A + u c + w j w) / (B + u (c + j w) + w j w), c = V'/n (2.53)-(2.56).
+
+    Args:
+        omega: w_cr > 0 values.
+        AB: callable w -> (A, dA/dw, B, dB/dw).
+        maxima_only: keep only points where |G| has a maximum at w_cr (|G|'' < 0 in 2.36).
+
+    Returns:
+        two branches (beta-, alpha-, beta+, alpha+), NaN where Delta < 0 (or not a maximum).
+    """
+    om = np.asarray(omega, dtype=float)
+    c = vprime_over_n
+    lu, lw, C, dlu, dlw, dC = _F_coefficients(om, *AB(om), c)
     with np.errstate(invalid="ignore", divide="ignore"):
         den = om * dlw - 2 * lw
         Q2 = -(om * dlu - 2 * lu) / den
@@ -144,29 +158,38 @@ def string_boundary_from_AB(omega, A, dA, B, dB, vprime_over_n: float):
         Delta = P ** 2 + 4 * om ** 2 * (1 + 2 * Q2) * (lw * Q1 + C)
         root = np.sqrt(Delta)
         out = []
+        h = 1e-4 * np.maximum(om, 1e-2)
+        side = [_F_coefficients(om + sh, *AB(om + sh), c)[:3] for sh in (-h, h)]
         for sign in (-1.0, 1.0):
             u = (P + sign * root) / (2 * om ** 2 * (1 + 2 * Q2))
-            out += [Q1 + Q2 * u, u]
+            w = Q1 + Q2 * u
+            if maxima_only:
+                curv = sum(-(om + sh) ** 2 * (u ** 2 + 2 * u * w) + l_u * u + l_w * w + CC
+                           for sh, (l_u, l_w, CC) in zip((-h, h), side))
+                keep = curv < 0
+                u, w = np.where(keep, u, np.nan), np.where(keep, w, np.nan)
+            out += [w, u]
     return tuple(out)
 
 
-def m1_string_boundary_derived(omega, vprime: float, xi: float):
+def m1_string_boundary_derived(omega, vprime: float, xi: float, maxima_only: bool = False):
     """M1 string boundary (2.59) by the elimination of the module docstring (A = 0): cross-check."""
-    s = 1j * np.asarray(omega, dtype=float)
-    B = s ** 2 * np.exp(s * xi)
-    dB = 1j * (2 * s + xi * s ** 2) * np.exp(s * xi)
-    return string_boundary_from_AB(omega, 0 * B, 0 * B, B, dB, vprime)
+    def AB(w):
+        s = 1j * w
+        B = s ** 2 * np.exp(s * xi)
+        return 0 * B, 0 * B, B, 1j * (2 * s + xi * s ** 2) * np.exp(s * xi)
+    return string_boundary_from_AB(omega, AB, vprime, maxima_only)
 
 
 def mn_string_boundary(omega, n: int, vprime: float, alpha1: float, beta1: float, tau: float, xi: float,
-                       sigma: float):
+                       sigma: float, maxima_only: bool = True):
     """Mn string boundary (2.53)-(2.56) for w_cr > 0: (beta_n-, alpha_n-, beta_n+, alpha_n+)."""
-    A, dA, B, dB = _mn_AB(omega, n, vprime, alpha1, beta1, tau, xi, sigma)
-    return string_boundary_from_AB(omega, A, dA, B, dB, vprime / n)
+    return string_boundary_from_AB(omega, lambda w: _mn_AB(w, n, vprime, alpha1, beta1, tau, xi, sigma),
+                                   vprime / n, maxima_only)
 
 
 # ------------------------------------------------------------------------------- any network, plant
-def plant_boundaries(lin: LinearNetwork, rows, Omega) -> list[Curve]:
+def plant_boundaries(lin: LinearNetwork, rows, Omega, beta_range=(-10.0, 10.0)) -> list[Curve]:
     """Plant boundaries (2.34)-(2.35) in the (beta, alpha) plane of the varied links ``rows``.
 
     Each follower i owning a varied link r (span K, delay xi) has d_i(j W) = d_rest(j W)
@@ -191,8 +214,8 @@ def plant_boundaries(lin: LinearNetwork, rows, Omega) -> list[Curve]:
             beta = (-ca.real * rest.imag + ca.imag * rest.real) / det
         curves.append(Curve("plant", f"vehicle {i}: d(jW) = 0 (2.34)", beta, alpha, Omega))
         a0 = -K * sum(lin.phi[k, 0] for k in others) / vp
-        curves.append(Curve("plant", f"vehicle {i}: d(0) = 0 (2.35)", np.array([-1e3, 1e3]),
-                            np.array([a0, a0]), np.zeros(2)))
+        bb = np.linspace(beta_range[0], beta_range[1], 801)
+        curves.append(Curve("plant", f"vehicle {i}: d(0) = 0 (2.35)", bb, np.full_like(bb, a0), 0 * bb))
     return curves
 
 
@@ -239,13 +262,16 @@ def detect_motif(lin: LinearNetwork, rows) -> Motif | None:
 def motif_boundaries(m: Motif, omega, beta_range) -> list[Curve]:
     """The closed-form boundaries of a recognised motif as curves (2.50)-(2.62)."""
     omega = np.asarray(omega, dtype=float)
-    bb = np.asarray(beta_range, dtype=float)
+    bb = np.linspace(beta_range[0], beta_range[1], 801)
     curves = []
     if m.n == 1:
         b, a = m1_plant_boundary(omega, m.vprime, m.xi)
         curves.append(Curve("plant", "M1 (2.50)", b, a, omega))
         curves.append(Curve("plant", "M1 (2.52) alpha1 = 0", bb, 0 * bb, 0 * bb))
         bm, am, bp, ap = m1_string_boundary(omega, m.vprime, m.xi)
+        keep_m, _, keep_p, _ = m1_string_boundary_derived(omega, m.vprime, m.xi, maxima_only=True)
+        bm, am = np.where(np.isfinite(keep_m), bm, np.nan), np.where(np.isfinite(keep_m), am, np.nan)
+        bp, ap = np.where(np.isfinite(keep_p), bp, np.nan), np.where(np.isfinite(keep_p), ap, np.nan)
         curves.append(Curve("string", "M1 (2.59) -", bm, am, omega))
         curves.append(Curve("string", "M1 (2.59) +", bp, ap, omega))
         a61, a62 = m1_string_boundary_zero(bb, m.vprime)

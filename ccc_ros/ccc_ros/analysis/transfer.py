@@ -53,9 +53,9 @@ def link_transfer_functions(lin: LinearNetwork, s) -> np.ndarray:
 
 def _vehicle_types(lin: LinearNetwork, starts: np.ndarray) -> tuple[np.ndarray, list[int]]:
     """Group followers with identical link parameters (their T_i,j are equal): type per vehicle, representatives."""
-    params = np.concatenate([lin.beta, lin.phi, lin.kappa, lin.delay[:, None]], axis=1)
-    _, row_id = np.unique(params, axis=0, return_inverse=True)
-    row_id = row_id.ravel()
+    params = np.ascontiguousarray(np.concatenate([lin.beta, lin.phi, lin.kappa, lin.delay[:, None]], axis=1))
+    seen: dict[bytes, int] = {}
+    row_id = np.array([seen.setdefault(row.tobytes(), len(seen)) for row in params], dtype=int)
     kinds: dict[tuple, int] = {}
     vtype = np.full(lin.n_vehicles, -1, dtype=int)
     reps: list[int] = []
@@ -88,10 +88,11 @@ def _type_tfs(lin: LinearNetwork, s: np.ndarray, starts: np.ndarray, reps: list[
         local = np.concatenate([[0], np.cumsum(sizes)[:-1]])
         row_veh = np.repeat(np.arange(u - t), sizes)
         E = E_u[inv[rows]][:, None, :]
+        sE = s * E
         b, p, k = bet[rows, :, None], phi[rows, :, None], kap[rows, :, None]
-        num = (b * s + p) * E
-        den_terms = (k * s + p) * E
-        d = (s ** 2 + np.add.reduceat(den_terms, local, axis=0))[row_veh]
+        num = b * sE + p * E
+        den_terms = k * sE + p * E
+        d = (s ** 2 + np.add.reduceat(den_terms, local, axis=0))[row_veh] if len(rows) > 1 else s ** 2 + den_terms
         T = num / d
         if derivative:
             xi = lin.delay[rows, None, None]

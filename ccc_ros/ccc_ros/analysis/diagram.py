@@ -1,0 +1,240 @@
+"""Stability diagrams in the (beta, alpha) plane of chosen links (Fig. 2.6 style) and their JSON form.
+
+For every grid point the varied links (e.g. all links of length K of the CCC vehicles) get the gains
+(alpha, beta); then
+
+- plant stability (Theorem 3, 2.31): fixed followers once by the spectral method, followers owning a
+  varied link by the argument principle on d_i(j w) (:func:`~.roots.rhp_root_count`), with the spectral
+  method where the phase sampling is not conclusive;
+- string stability (Theorem 4, 2.33): the sign of :func:`~.string_stability.string_field`, and only where
+  the network is plant stable;
+- boundaries: exact plant D-subdivision curves (2.34)-(2.35) for any network, the zero level set of the
+  string field (2.36)-(2.37), and the closed forms (2.50)-(2.62) when the network is a motif M1 / Mn.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from .dsubdivision import Curve, detect_motif, motif_boundaries, plant_boundaries
+from .linear_network import LinearNetwork
+from .repetitive import theorem6_field
+from .roots import STABILITY_TOL, axis_grid, plant_stability, rhp_root_count, spectral_roots
+from .string_stability import W_MIN, gain_bound_frequency, string_field
+
+PLANT_COLOR, STRING_COLOR = "#d9d9d9", "#808080"
+
+
+@dataclass
+class Diagram:
+    """A stability diagram: grids, masks (rows = alpha, columns = beta), boundary curves."""
+
+    beta: np.ndarray
+    alpha: np.ndarray
+    plant_stable: np.ndarray
+    string_stable: np.ndarray
+    string_field: np.ndarray
+    omega_cr: np.ndarray
+    curves: list[Curve]
+    links: list[tuple[int, int]]
+    motif: str | None = None
+    theorem6_stable: np.ndarray | None = None
+    fallback_points: int = 0
+    meta: dict = field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        """The diagram.json content: grids, boolean masks, curves as point lists."""
+        out = {"axes": {"x": "beta", "y": "alpha"}, "links": [list(map(int, lk)) for lk in self.links],
+               "motif": self.motif, "beta": self.beta.round(12).tolist(), "alpha": self.alpha.round(12).tolist(),
+               "plant_stable": self.plant_stable.tolist(), "string_stable": self.string_stable.tolist(),
+               "curves": [c.as_dict() for c in self.curves], "meta": self.meta,
+               "fallback_points": self.fallback_points}
+        if self.theorem6_stable is not None:
+            out["theorem6_stable"] = self.theorem6_stable.tolist()
+        return out
+
+
+def _grid_bound_network(lin: LinearNetwork, rows, beta_lim, alpha_lim) -> LinearNetwork:
+    a = max(abs(alpha_lim[0]), abs(alpha_lim[1]))
+    b = max(abs(beta_lim[0]), abs(beta_lim[1]))
+    return lin.take([0]).with_gains(rows, a, b)
+
+
+def compute_diagram(lin: LinearNetwork, rows, beta_lim=(-1.0, 2.5), alpha_lim=(-1.5, 2.5), points=(200, 200),
+                    omega_points: int = 300, axis_points: int = 300, progress: bool = False,
+                    theorem6: bool = False, chunk: int = 1_500_000) -> Diagram:
+    """Masks and boundaries in the (beta, alpha) plane of the links ``rows`` (all get the same gains).
+
+    Args:
+        lin: the network (gains of the other links fixed at design point 0).
+        rows: link rows to vary (e.g. ``lin.ccc_links(K)``).
+        beta_lim, alpha_lim: plotting box; points: (n_beta, n_alpha).
+        omega_points: frequencies of the string scan (log-spaced, W_MIN*10 .. the gain bound).
+        axis_points: frequencies of the argument-principle plant test.
+        progress: tqdm progress bar on stderr.
+        theorem6: also evaluate Theorem 6 (2.42) for the tail's link pattern (repetitive chains).
+    """
+    rows = np.atleast_1d(rows)
+    base = lin.take([0])
+    nb, na = points
+    beta = np.linspace(*beta_lim, nb)
+    alpha = np.linspace(*alpha_lim, na)
+    Bg, Ag = np.meshgrid(beta, alpha)
+    Bf, Af = Bg.ravel(), Ag.ravel()
+    varied = sorted(set(base.follower[rows].tolist()))
+    fixed_ok = True
+    fixed_plant = plant_stability(base)
+    for i, rs in fixed_plant.roots.items():
+        if i not in varied and rs[0].real >= -STABILITY_TOL:
+            fixed_ok = False
+    bound = _grid_bound_network(base, rows, beta_lim, alpha_lim)
+    omega = np.geomspace(W_MIN * 10, gain_bound_frequency(bound), omega_points)
+    w_axis = axis_grid(bound, axis_points)
+    plant = np.zeros(Bf.size, dtype=bool)
+    sfield = np.zeros(Bf.size)
+    wcr = np.zeros(Bf.size)
+    t6 = np.zeros(Bf.size, dtype=bool) if theorem6 else None
+    step = max(1, chunk // max(omega_points, axis_points))
+    fallback = 0
+    for a in tqdm(range(0, Bf.size, step), desc="diagram", unit="chunk", disable=not progress):
+        sl = slice(a, min(a + step, Bf.size))
+        lg = base.with_gains(rows, Af[sl], Bf[sl])
+        ok = np.full(sl.stop - sl.start, fixed_ok)
+        for i in varied:
+            stable_i, nfb = vehicle_stable_mask(lg, i, w_axis, ok)
+            fallback += nfb
+            ok &= stable_i
+        plant[sl] = ok
+        f, w = string_field(lg, omega)
+        sfield[sl], wcr[sl] = f, w
+        if theorem6:
+            f6, _ = theorem6_field(lg, np.geomspace(W_MIN, omega[-1] * 2, omega_points))
+            t6[sl] = ok & (f6 < 0)
+    shape = (na, nb)
+    plant = plant.reshape(shape)
+    sfield = sfield.reshape(shape)
+    string = plant & (sfield < 0)
+    curves = plant_boundaries(base, rows, np.linspace(1e-3, max(40.0, omega[-1]), 4000), beta_lim)
+    curves += string_contours(beta, alpha, sfield, wcr.reshape(shape))
+    motif = detect_motif(base, rows)
+    if motif is not None:
+        curves += motif_boundaries(motif, np.linspace(1e-4, max(40.0, omega[-1]), 4000), beta_lim)
+    curves = [clip_curve(c, beta_lim, alpha_lim) for c in curves]
+    curves = [c for c in curves if np.isfinite(c.beta).any()]
+    meta = {"omega_scan": [float(omega[0]), float(omega[-1]), int(omega_points)],
+            "axis_scan": [float(w_axis[0]), float(w_axis[-1]), int(axis_points)]}
+    if motif is not None:
+        meta["motif_parameters"] = motif.__dict__
+    return Diagram(beta=beta, alpha=alpha, plant_stable=plant, string_stable=string, string_field=sfield,
+                   omega_cr=wcr.reshape(shape), curves=curves,
+                   links=[(int(base.follower[r]), int(base.source[r])) for r in rows],
+                   motif=None if motif is None else f"M{motif.n}",
+                   theorem6_stable=None if t6 is None else t6.reshape(shape), fallback_points=fallback, meta=meta)
+
+
+def _axis_values(lg: LinearNetwork, i: int, w: np.ndarray, points=None) -> np.ndarray:
+    lr = lg.links_of(i)
+    s = 1j * w
+    kap, phi = lg.kappa[lr], lg.phi[lr]
+    if points is not None:
+        kap, phi = kap[:, points], phi[:, points]
+    E = np.exp(-np.outer(lg.delay[lr], s))[:, None, :]
+    sE = s * E
+    return s ** 2 + (kap[:, :, None] * sE + phi[:, :, None] * E).sum(axis=0)
+
+
+def vehicle_stable_mask(lg: LinearNetwork, i: int, w_axis: np.ndarray, todo: np.ndarray) -> tuple[np.ndarray, int]:
+    """Plant stability of follower i at every design point (2.31): argument principle on w_axis, then on an
+    8x finer axis, then the spectral method where the phase sampling is still not conclusive."""
+    count, reliable = rhp_root_count(_axis_values(lg, i, w_axis))
+    stable = (count == 0) & reliable
+    bad = np.flatnonzero(~reliable & todo)
+    fallback = 0
+    if bad.size:
+        fine = np.linspace(w_axis[0], w_axis[-1], 8 * len(w_axis))
+        c2, r2 = rhp_root_count(_axis_values(lg, i, fine, bad))
+        stable[bad] = (c2 == 0) & r2
+        lr = lg.links_of(i)
+        for p in bad[~r2]:
+            fallback += 1
+            r = spectral_roots(lg.kappa[lr, p], lg.phi[lr, p], lg.delay[lr], N=24, count=2)
+            stable[p] = r[0].real < -STABILITY_TOL
+    return stable, fallback
+
+
+def string_contours(beta, alpha, sfield, wcr) -> list[Curve]:
+    """Zero level set of the string field (2.36)-(2.37) as curves, with w_cr interpolated at the points."""
+    import contourpy
+
+    gen = contourpy.contour_generator(x=beta, y=alpha, z=sfield)
+    out = []
+    for line in gen.lines(0.0):
+        if len(line) < 2:
+            continue
+        jb = np.clip(np.searchsorted(beta, line[:, 0]), 0, len(beta) - 1)
+        ja = np.clip(np.searchsorted(alpha, line[:, 1]), 0, len(alpha) - 1)
+        out.append(Curve("string", "numerical |G| = 1 (2.36)", line[:, 0], line[:, 1], wcr[ja, jb]))
+    return out
+
+
+def clip_curve(c: Curve, beta_lim, alpha_lim, margin: float = 0.05) -> Curve:
+    """Points outside the box (with a margin) become NaN (curve breaks)."""
+    wb = (beta_lim[1] - beta_lim[0]) * margin
+    wa = (alpha_lim[1] - alpha_lim[0]) * margin
+    inside = ((c.beta >= beta_lim[0] - wb) & (c.beta <= beta_lim[1] + wb)
+              & (c.alpha >= alpha_lim[0] - wa) & (c.alpha <= alpha_lim[1] + wa))
+    beta = np.where(inside, c.beta, np.nan)
+    alpha = np.where(inside, c.alpha, np.nan)
+    jump = np.hypot(np.diff(beta) / (beta_lim[1] - beta_lim[0]), np.diff(alpha) / (alpha_lim[1] - alpha_lim[0]))
+    cut = np.flatnonzero(jump > 0.08) + 1  # branch switches / poles: do not join distant points
+    beta[cut] = np.nan
+    alpha[cut] = np.nan
+    return Curve(c.kind, c.label, beta, alpha, c.omega)
+
+
+def plot_diagram(d: Diagram, path, title: str | None = None, closed_form_only: bool = False) -> None:
+    """Draw the diagram like Fig. 2.6(a): plant-stable light grey, string-stable dark grey, plant
+    boundaries red, string boundaries blue (closed forms solid, numerical contours dashed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+
+    fig, ax = plt.subplots(figsize=(5.2, 4.4))
+    level = d.plant_stable.astype(int) + d.string_stable.astype(int)
+    ax.pcolormesh(d.beta, d.alpha, level, cmap=ListedColormap(["white", PLANT_COLOR, STRING_COLOR]),
+                  vmin=0, vmax=2, shading="nearest", rasterized=True)
+    if d.theorem6_stable is not None and d.theorem6_stable.any():
+        ax.contour(d.beta, d.alpha, d.theorem6_stable.astype(float), levels=[0.5], colors="c", linewidths=1.2)
+    has_closed = any("(2.5" in c.label or "(2.6" in c.label for c in d.curves)
+    for c in d.curves:
+        numerical = c.label.startswith("numerical") or c.label.startswith("vehicle")
+        if closed_form_only and numerical and has_closed:
+            continue
+        color = "r" if c.kind == "plant" else "b"
+        style = "--" if numerical and has_closed else "-"
+        ax.plot(c.beta, c.alpha, style, color=color, lw=1.0 if style == "-" else 0.8)
+    ax.set_xlim(d.beta[0], d.beta[-1])
+    ax.set_ylim(d.alpha[0], d.alpha[-1])
+    (i, j) = d.links[0]
+    ax.set_xlabel(f"beta (links of length {i - j}) [1/s]")
+    ax.set_ylabel(f"alpha (links of length {i - j}) [1/s]")
+    ax.set_title(title or (d.motif or "network") + f": links {d.links}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def write_diagram(d: Diagram, out_dir, title: str | None = None) -> tuple[Path, Path]:
+    """Write DIR/diagram.png and DIR/diagram.json."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    png, js = out / "diagram.png", out / "diagram.json"
+    plot_diagram(d, png, title)
+    js.write_text(json.dumps(d.as_dict()))
+    return png, js
