@@ -112,21 +112,29 @@ class CCCPlanner:
         self.bsm.setdefault(source, SampleHistory(self._horizon)).add(generation_time, road_position, speed)
 
     # ---- law -----------------------------------------------------------------------------------
+    @staticmethod
+    def _motion_at(hist: SampleHistory, t: float) -> tuple[float, float]:
+        """(position, speed) at t; before the first sample, constant-speed motion through it."""
+        if t < hist.oldest:
+            s0, v0 = hist.at(hist.oldest).values
+            return s0 + v0 * (t - hist.oldest), v0
+        return hist.at(t).values
+
     def _ahead(self, link: PlannerLink, t: float):
         """(s_j - sum l, v_j, excess, age) at t for the link's source, or None without data."""
         if link.source == RADAR:
             if not len(self.radar) or not len(self.own):
                 return None
             r = self.radar.at(t)
-            own = self.own.at(t)
             rng, rate = r.values
-            s, v = own.values
+            s, v = self._motion_at(self.own, t)
             return s + rng, v + rate, r.excess, self.radar.newest
         hist = self.bsm.get(link.source)
         if hist is None or not len(hist):
             return None
         b = hist.at(t)
-        return b.values[0] - link.length_sum, b.values[1], b.excess, hist.newest
+        s_j, v_j = self._motion_at(hist, t)
+        return s_j - link.length_sum, v_j, b.excess, hist.newest
 
     def _law(self, t: float, use_desired: bool, statuses: list[LinkStatus] | None) -> float:
         total = 0.0
@@ -138,7 +146,7 @@ class CCCPlanner:
                     statuses.append(LinkStatus(lk, False, math.inf, 0.0))
                 continue
             s_j_rear, v_j, excess, newest = ahead
-            s_i, v_i = (self.desired if use_desired else self.own).at(td).values
+            s_i, v_i = self._motion_at(self.desired if use_desired else self.own, td)
             # link_terms takes the summed lengths separately; s_j_rear already has them removed
             total += float(link_terms(lk.alpha, lk.beta, s_i, v_i, s_j_rear, v_j, lk.link_length, 0.0,
                                       self.rp.v_max, self.rp.h_st, self.rp.h_go, self.rp.shape == "linear"))

@@ -1,0 +1,82 @@
+"""The delayed-chain integrator against an independent method-of-steps integration with scipy solve_ivp."""
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ccc_ros.models.chain import ChainSimulator
+from ccc_ros.models.range_policy import RangePolicy
+from ccc_ros.network import parse_network
+
+TAU = 0.5        # one delay for every link, so the method of steps works interval by interval
+ALPHA, BETA = 0.6, 0.7
+RP = RangePolicy(30.0, 5.0, 35.0)
+
+
+def head_speed(t):
+    return 15.0 + 3.0 * np.sin(0.8 * np.asarray(t))
+
+
+def method_of_steps(n_followers, s0, v0, t_end):
+    """Integrate the human chain (2.8) interval by interval: on [k tau, (k+1) tau] the delayed states are known."""
+    lengths = 4.5
+    pieces = []          # dense solutions of previous intervals
+
+    def past(t):
+        """(s, v) of the followers at t <= current interval start."""
+        if t <= 0:
+            return s0 + v0 * t, v0.copy()
+        for t0, t1, sol in pieces:
+            if t0 - 1e-12 <= t <= t1 + 1e-12:
+                y = sol(t)
+                return y[:n_followers], y[n_followers:]
+        raise AssertionError(t)
+
+    def s_head(t):
+        # head position: integral of head_speed, s_head(0) = 0
+        return 15.0 * t - 3.0 / 0.8 * (np.cos(0.8 * t) - 1.0) if t > 0 else 15.0 * t
+
+    def rhs(t, y):
+        sd, vd = past(t - TAU)
+        s_ahead = np.concatenate([[s_head(t - TAU)], sd[:-1]])
+        v_ahead = np.concatenate([[head_speed(t - TAU) if t - TAU > 0 else 15.0], vd[:-1]])
+        h = s_ahead - lengths - sd
+        acc = ALPHA * (RP.speed(h) - vd) + BETA * (v_ahead - vd)
+        return np.concatenate([y[n_followers:], acc])
+
+    y = np.concatenate([s0, v0])
+    t = 0.0
+    while t < t_end - 1e-12:
+        t1 = min(t + TAU, t_end)
+        sol = solve_ivp(rhs, (t, t1), y, rtol=1e-10, atol=1e-10, dense_output=True, method="DOP853")
+        pieces.append((t, t1, sol.sol))
+        y = sol.y[:, -1]
+        t = t1
+    return y[:n_followers], y[n_followers:]
+
+
+def test_heun_history_buffer_matches_method_of_steps():
+    n = 3
+    vehicles = [{"length": 4.5, "profile": {"kind": "sinusoid", "mean": 15.0, "amplitude": 3.0, "omega": 0.8}}]
+    vehicles += [{"length": 4.5, "links": [{"from": i, "alpha": ALPHA, "beta": BETA, "delay": TAU}]}
+                 for i in range(n)]
+    net = parse_network({"range_policy": {"v_max": 30.0, "h_st": 5.0, "h_go": 35.0}, "vehicles": vehicles})
+    s0, v0 = ChainSimulator.initial_state(net, 15.0)
+    sim = ChainSimulator(net, head_speed, dt=0.005, s0=s0, v0=v0)
+    sim.run(20.0)
+    s_ref, v_ref = method_of_steps(n, s0[1:], v0[1:], 20.0)
+    # the perturbation is several metres; second-order integration at dt = 5 ms agrees to millimetres
+    assert np.max(np.abs(sim.s[1:] - s_ref)) < 5e-3
+    assert np.max(np.abs(sim.v[1:] - v_ref)) < 2e-3
+    assert np.ptp(sim.v[1:]) > 0.5     # the comparison is not between two resting chains
+
+
+def test_non_grid_delay_is_interpolated_not_rounded():
+    """A delay of 0.503 s must not behave like 0.50 s or 0.51 s: compare with dt halved."""
+    def run(dt):
+        vehicles = [{"length": 4.5, "profile": {"kind": "sinusoid", "mean": 15.0, "amplitude": 3.0,
+                                                "omega": 1.2}},
+                    {"length": 4.5, "links": [{"from": 0, "alpha": ALPHA, "beta": BETA, "delay": 0.503}]}]
+        net = parse_network({"range_policy": {"v_max": 30.0, "h_st": 5.0, "h_go": 35.0}, "vehicles": vehicles})
+        sim = ChainSimulator(net, lambda t: 15.0 + 3.0 * np.sin(1.2 * t), dt=dt)
+        sim.run(15.0)
+        return sim.v[1]
+    assert abs(run(0.01) - run(0.005)) < 2e-4

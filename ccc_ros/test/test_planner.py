@@ -1,0 +1,81 @@
+"""The truck's planner: (2.12) evaluated at t - xi on time-stamped data, integrated into x_d (2.2)."""
+import math
+
+import pytest
+
+from ccc_ros.models.range_policy import RangePolicy
+from ccc_ros.planning.history import SampleHistory
+from ccc_ros.planning.planner import RADAR, CCCPlanner, PlannerLink
+
+RP = RangePolicy(30.0, 5.0, 35.0)
+
+
+def test_history_interpolates_and_reports_excess():
+    h = SampleHistory(horizon=5.0)
+    h.add(0.0, 0.0, 10.0)
+    h.add(0.2, 2.0, 12.0)
+    h.add(0.1, 1.0, 11.0)       # out of order: inserted in place
+    assert h.at(0.05).values == pytest.approx((0.5, 10.5))
+    late = h.at(0.5)
+    assert late.values == (2.0, 12.0) and late.excess == pytest.approx(0.3)
+    for k in range(100):
+        h.add(0.3 + 0.1 * k, 0.0, 0.0)
+    assert h.oldest >= h.newest - 5.0 - 0.1
+
+
+def test_equilibrium_input_gives_zero_acceleration_and_constant_speed():
+    links = [PlannerLink(RADAR, 0.3, 0.5, 0.5, 1, 0.0), PlannerLink(1, 0.2, 0.2, 0.2, 3, 13.0)]
+    p = CCCPlanner(links, RP)
+    v = 15.0   # V(20) = 15
+    for k in range(200):
+        t = 0.02 * k
+        s = v * t
+        p.add_state(t, s, v)
+        if k % 5 == 0:
+            p.add_radar(t, 20.0, 0.0, True)
+        if k % 5 == 0:
+            # vehicle j three ahead: s_j = s + 3 * 20 + sum of lengths 13
+            p.add_bsm(1, t, s + 60.0 + 13.0, v)
+        out = p.step(t)
+    assert out.acceleration == pytest.approx(0.0, abs=1e-9)
+    assert out.speed == pytest.approx(v) and out.position == pytest.approx(v * 0.02 * 199)
+    assert out.desired_gap == pytest.approx(20.0)
+    assert all(st.active and st.delay_excess == 0.0 for st in out.links)
+
+
+def test_link_is_evaluated_at_t_minus_xi():
+    """A speed step of the sender at t = 1 s reaches the law exactly xi = 0.4 s later."""
+    link = PlannerLink(7, 0.0, 1.0, 0.4, 2, 0.0)
+    p = CCCPlanner([PlannerLink(RADAR, 0.0, 0.0, 0.0, 1, 0.0), link], RP)
+    accels = {}
+    for k in range(0, 150):
+        t = round(0.01 * k, 10)
+        p.add_state(t, 10.0 * t, 10.0)
+        p.add_radar(t, 30.0, 0.0, True)
+        p.add_bsm(7, t, 100.0 + 10 * t, 10.0 if t < 1.0 else 12.0)
+        accels[t] = p.step(t).acceleration
+    # beta (v_j(t - xi) - v_d(t - xi)): v_d stays 10 until the step is felt
+    assert accels[1.39] == pytest.approx(0.0, abs=1e-9)
+    assert accels[1.41] > 1.5
+
+
+def test_missing_data_drops_the_link_and_late_data_reports_excess():
+    p = CCCPlanner([PlannerLink(RADAR, 0.3, 0.5, 0.5, 1, 0.0), PlannerLink(1, 0.2, 0.2, 0.2, 3, 13.0)], RP)
+    p.add_state(0.0, 0.0, 15.0)
+    p.add_radar(0.0, 20.0, 0.0, True)
+    out = p.step(0.0)
+    assert [st.active for st in out.links] == [True, False]
+    p.add_bsm(1, 0.0, 73.0, 15.0)
+    for t in (0.5, 1.0):
+        p.add_state(t, 15.0 * t, 15.0)
+    out = p.step(1.0)
+    assert out.links[1].active and out.links[1].delay_excess == pytest.approx(1.0 - 0.2)
+
+
+def test_impossible_link_parameters_are_rejected():
+    with pytest.raises(ValueError, match="delay"):
+        PlannerLink(RADAR, 0.3, 0.5, -0.1, 1, 0.0)
+    with pytest.raises(ValueError, match="alpha"):
+        PlannerLink(RADAR, math.nan, 0.5, 0.1, 1, 0.0)
+    with pytest.raises(ValueError, match="links"):
+        CCCPlanner([], RP)
