@@ -187,6 +187,17 @@ def read_spmd(paths: str | os.PathLike | Iterable[str | os.PathLike], rx_device:
                         stats.header[path] = False
                     stats.rows_read += 1
                     try:
+                        if rx_set is not None or fid_set is not None:
+                            irx, ifid = (0, 1) if idx is None else (idx[0], idx[1])
+                            try:
+                                rx = _parse_int(row[irx].strip())
+                                fid = _parse_int(row[ifid].strip())
+                            except (ValueError, IndexError):
+                                raise DataError(f"bad RxDevice/FileId in {row[:2]!r}", path, line,
+                                                "RxDevice/FileId") from None
+                            if (rx_set is not None and rx not in rx_set) or (fid_set is not None and fid not in fid_set):
+                                stats.rows_filtered += 1
+                                continue
                         if idx is None:
                             if len(row) != ncol:
                                 raise DataError(f"expected {ncol} fields, found {len(row)}", path, line,
@@ -197,15 +208,6 @@ def read_spmd(paths: str | os.PathLike | Iterable[str | os.PathLike], rx_device:
                                 raise DataError(f"expected {len(hdr_names)} fields (as the header row), found "
                                                 f"{len(row)}", path, line, hdr_names[len(row)])
                             fields = [row[i] for i in idx]
-                        if rx_set is not None or fid_set is not None:
-                            try:
-                                rx = _parse_int(fields[0].strip())
-                                fid = _parse_int(fields[1].strip())
-                            except ValueError as exc:
-                                raise DataError(str(exc), path, line, "RxDevice/FileId") from None
-                            if (rx_set is not None and rx not in rx_set) or (fid_set is not None and fid not in fid_set):
-                                stats.rows_filtered += 1
-                                continue
                         vals = [None] * ncol
                         for c in range(ncol):
                             try:
