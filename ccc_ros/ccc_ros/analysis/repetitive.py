@@ -67,12 +67,12 @@ class Theorem6:
 
 
 def theorem6_field(lin: LinearNetwork, omega: np.ndarray, vehicle: int | None = None):
-    """max over w of (rho(P(j w))^2 - 1) / w^2 (2.42) on a grid of design points; negative iff attenuation.
+    """max over w of (rho(P(j w))^2 - 1) / min(w^2, 1) (2.42) on a grid of design points; negative iff attenuation.
 
     Returns (field (G,), arg-max frequency (G,)); ``omega`` should start at a small w (e.g. W_MIN).
     """
     rho = spectral_radius(pattern_transfer_functions(lin, vehicle, 1j * omega))
-    f = (rho ** 2 - 1.0) / omega ** 2
+    f = (rho ** 2 - 1.0) / np.minimum(omega ** 2, 1.0)
     k = np.argmax(f, axis=1)
     return f[np.arange(len(k)), k], omega[k]
 

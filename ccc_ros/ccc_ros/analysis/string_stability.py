@@ -144,14 +144,16 @@ def string_stability(lin: LinearNetwork, vehicle: int | None = None, points: int
 
 
 def string_field(lin: LinearNetwork, omega: np.ndarray, vehicle: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """max over w > 0 of (|G_i,0(j w)|^2 - 1) / w^2 on a grid of design points (2.33, 2.36-2.37).
+    """max over w > 0 of (|G_i,0(j w)|^2 - 1) / min(w^2, 1) on a grid of design points (2.33, 2.36-2.37).
 
     Negative iff |G_i,0(j w)| < 1 for every scanned w > 0 (the limit w -> 0 is the curvature c2 of 2.37),
-    so its zero level set is the L2 string stability boundary. Returns (field (G,), arg-max frequency (G,)).
+    so its zero level set is the L2 string stability boundary; the weight 1/w^2 below 1 rad/s keeps the
+    low-frequency part finite, above it the field is |G|^2 - 1 itself (a margin usable for optimisation).
+    Returns (field (G,), arg-max frequency (G,)).
     """
     i = lin.tail if vehicle is None else vehicle
     g = np.abs(httf(lin, 1j * omega, [i])[i]) ** 2
-    f = (g - 1.0) / omega ** 2
+    f = (g - 1.0) / np.minimum(omega ** 2, 1.0)
     k = np.argmax(f, axis=1)
     fmax = f[np.arange(len(k)), k]
     c2 = low_frequency_curvature(lin, i)
