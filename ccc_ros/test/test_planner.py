@@ -79,3 +79,14 @@ def test_impossible_link_parameters_are_rejected():
         PlannerLink(RADAR, math.nan, 0.5, 0.1, 1, 0.0)
     with pytest.raises(ValueError, match="links"):
         CCCPlanner([], RP)
+
+
+def test_input_delay_holds_back_data_until_a_later_step():
+    p = CCCPlanner([PlannerLink(RADAR, 0.3, 0.5, 0.5, 1, 0.0)], RP, input_delay=0.02)
+    p.add_state(0.0, 0.0, 15.0)
+    p.add_radar(0.0, 20.0, 0.0, True)
+    assert not p.step(0.0).links[0].active          # stamped 0.0 > 0.0 - 0.02: not yet
+    p.add_state(0.02, 0.3, 15.0)
+    p.add_radar(0.02, 20.0, 0.0, True)
+    out = p.step(0.02)
+    assert out.links[0].active and out.links[0].data_age == pytest.approx(0.02)

@@ -17,6 +17,7 @@ import yaml
 from ..network import Network, NetworkError, bsm_temporary_id
 from ..planning.planner import RADAR
 
+CONTROL_STEP_S = 0.02  # lockstep control period: /vehicle/state, /planning/desired, /execution/command at 50 Hz
 NODES = (("recorder", "ccc_ros", "recorder_node"), ("planning", "ccc_ros", "planning_node"),
          ("execution", "ccc_ros", "execution_node"), ("sim", "sim_node", "sim_node"))
 
@@ -109,9 +110,10 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
         "sim_node": {"scenario": str(opts.scenario.resolve()), "mode": "lockstep" if lockstep else "realtime",
                      "seed": -1 if opts.seed is None else int(opts.seed),
                      "duration_s": -1.0 if opts.duration is None else float(opts.duration),
-                     "wait_subscribers": [f"{k}={v}" for k, v in subs.items()],
+                     "wait_subscribers": [f"{k}={v}" for k, v in subs.items()], "step_s": CONTROL_STEP_S,
                      "stats_file": str(sdir / "sim_node.json"), "use_sim_time": False},
         "planning_node": {**planner_parameters(network), "stats_file": str(sdir / "planning_node.json"),
+                          "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
                           "use_sim_time": True},
         "execution_node": {"controller": opts.controller, "lockstep": lockstep,
                            "stats_file": str(sdir / "execution_node.json"), "use_sim_time": True},

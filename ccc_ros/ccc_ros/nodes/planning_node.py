@@ -41,7 +41,7 @@ class PlanningNode(Node):
         links = [PlannerLink(int(s), float(a), float(b), float(d), int(m), float(ls))
                  for s, a, b, d, m, ls in zip(sources, alpha, beta, delay, length, lsum)]
         rp = RangePolicy(p("v_max_mps", 30.0).value, p("h_st_m", 5.0).value, p("h_go_m", 35.0).value)
-        self.planner = CCCPlanner(links, rp)
+        self.planner = CCCPlanner(links, rp, input_delay=p("input_delay_s", 0.0).value)
         self.stats = TopicStats("planning_node", p("stats_file", "").value)
         self.pub = self.create_publisher(DesiredState, TOPIC_DESIRED, QOS_SENSOR)
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_SENSOR)
@@ -58,7 +58,8 @@ class PlanningNode(Node):
     def on_bsm(self, msg: BasicSafetyMessage) -> None:
         """Keep the sender's along-road position and speed at its generation time."""
         self.stats.received[TOPIC_BSM] += 1
-        self.planner.add_bsm(msg.temporary_id, from_time(msg.generation_time), msg.road_position, msg.speed)
+        self.planner.add_bsm(msg.temporary_id, from_time(msg.generation_time), msg.road_position, msg.speed,
+                             received=from_time(msg.header.stamp))
 
     def on_radar(self, msg: RadarTrack) -> None:
         """Keep the radar range and range rate at the measurement time."""

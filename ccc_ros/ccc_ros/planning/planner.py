@@ -1,6 +1,7 @@
 """The truck's planning level: the CCC law (2.12) on received data, integrated into x_d (2.2)."""
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 
@@ -78,9 +79,13 @@ class CCCPlanner:
         links: the configured links.
         range_policy: the truck's range policy V (2.9).
         history_s: how long the histories are kept [s] (>= the largest delay plus margin).
+        input_delay: [s] radar and BSM data stamped later than t - input_delay are held back from the step at
+            t (a fixed processing pipeline of that length). In lockstep one control period makes the run
+            deterministic: a message stamped in step k-1 has surely arrived when the state of step k does.
     """
 
-    def __init__(self, links: list[PlannerLink], range_policy: RangePolicy, history_s: float = 10.0) -> None:
+    def __init__(self, links: list[PlannerLink], range_policy: RangePolicy, history_s: float = 10.0,
+                 input_delay: float = 0.0) -> None:
         if not links:
             raise ValueError("links: the planner needs at least the link to the vehicle right ahead")
         self.links = list(links)
@@ -94,6 +99,11 @@ class CCCPlanner:
         self._t: float | None = None
         self._sd = self._vd = 0.0
         self._u = 0.0
+        if not (math.isfinite(input_delay) and input_delay >= 0):
+            raise ValueError(f"input_delay: {input_delay!r} must be >= 0 s")
+        self.input_delay = input_delay
+        self._pending: list[tuple[float, int, tuple]] = []
+        self._seq = 0
 
     # ---- inputs --------------------------------------------------------------------------------
     def add_state(self, t: float, position: float, speed: float) -> None:
@@ -103,13 +113,32 @@ class CCCPlanner:
     def add_radar(self, t: float, rng: float, range_rate: float, valid: bool) -> None:
         """Radar range [m] and range rate [m/s] to the vehicle right ahead, measured at ``t``."""
         if valid and math.isfinite(rng) and math.isfinite(range_rate):
-            self.radar.add(t, rng, range_rate)
+            self._hold(t, ("radar", t, rng, range_rate))
 
-    def add_bsm(self, source: int, generation_time: float, road_position: float, speed: float) -> None:
-        """A BSM of ``source`` generated at ``generation_time`` with its along-road position and speed."""
+    def add_bsm(self, source: int, generation_time: float, road_position: float, speed: float,
+                received: float | None = None) -> None:
+        """A BSM of ``source`` generated at ``generation_time`` (received at ``received``, default the same)."""
         if not (math.isfinite(road_position) and math.isfinite(speed)):
             return
-        self.bsm.setdefault(source, SampleHistory(self._horizon)).add(generation_time, road_position, speed)
+        self._hold(generation_time if received is None else received,
+                   ("bsm", source, generation_time, road_position, speed))
+
+    def _hold(self, stamp: float, item: tuple) -> None:
+        bisect.insort(self._pending, (stamp, self._seq, item))
+        self._seq += 1
+
+    def _release(self, t: float) -> None:
+        """Move held data stamped at or before t - input_delay into the histories."""
+        cut = t - self.input_delay + 1e-9
+        k = 0
+        while k < len(self._pending) and self._pending[k][0] <= cut:
+            item = self._pending[k][2]
+            if item[0] == "radar":
+                self.radar.add(*item[1:])
+            else:
+                self.bsm.setdefault(item[1], SampleHistory(self._horizon)).add(*item[2:])
+            k += 1
+        del self._pending[:k]
 
     # ---- law -----------------------------------------------------------------------------------
     @staticmethod
@@ -158,6 +187,7 @@ class CCCPlanner:
         """Advance the desired state to ``t`` (needs an own state at or before t) and return the plan."""
         if not len(self.own):
             raise LookupError("no own vehicle state yet")
+        self._release(t)
         if self._t is None:
             s, v = self.own.at(t).values
             self._t, self._sd, self._vd = t, s, v

@@ -1,0 +1,31 @@
+"""Shared helpers of the cross-package tests: unique DDS domains and running ``ccc`` as a process."""
+from __future__ import annotations
+
+import itertools
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+_domains = itertools.count()
+
+
+def unique_domain_id() -> int:
+    """A ROS_DOMAIN_ID in 1..101 unique within this test session (and unlikely to clash across sessions)."""
+    return 1 + (os.getpid() * 7 + next(_domains)) % 101
+
+
+def ccc(*args: str, timeout: float = 240.0, env: dict | None = None) -> subprocess.CompletedProcess:
+    """Run the installed ``ccc`` command (as ./ccc would) and capture its output."""
+    from ccc_ros.launch.graph import find_executable
+    exe = find_executable("ccc_ros", "ccc")
+    return subprocess.run([sys.executable, str(exe), *args], capture_output=True, text=True, timeout=timeout,
+                          env={**os.environ, **(env or {})})
+
+
+@pytest.fixture
+def domain_id() -> int:
+    return unique_domain_id()
