@@ -14,8 +14,9 @@ Choices the dissertation leaves open (docs/perception.md gives the reasons and t
   negative real part is a mode at the Nyquist frequency, which no car-following chain has.
 - the k-means centroids of stable polynomials need not be stable (the set is not convex for N ≥ 3), so each
   representative is the pool member nearest to its centroid.
-- M = 4000, K = 40, L = 60, c1 = 0.02, c2 = 1e-3, ρ_0 = 1 with halving (at most 30 halvings), θ_b^(0) by
-  least squares per representative (the paper's random start is kept as ``init="random"``).
+- M = 4000, K = 40, L = 60, c1 = 0.02, c2 = 1e-3; ρ starts at 1, is halved until (5.35) holds (at most 40
+  halvings) and doubled after each accepted step; θ_b^(0) by least squares per representative (the paper's
+  random start is kept as ``init="random"``).
 """
 from __future__ import annotations
 
@@ -97,9 +98,10 @@ class IdentifierConfig:
         magnitude: range of the sampled root magnitudes.
         seed: sampler / k-means seed (deterministic fits).
         init: "ls" (least-squares θ_b^(0) per representative) or "random" (the dissertation's start).
-        refine: after the L steps, also try every pool member of the winning cluster (least-squares θ_b,
-            then the same gradient steps) and keep it if J is lower — a second, finer (5.33) over the
-            winner's cluster (not in the dissertation; off reproduces it exactly).
+        refine: after the L steps, also try every pool member of the ``refine_clusters`` clusters whose
+            representatives fit best (least-squares θ_b, then the same alternation) and keep the result if
+            J is lower — a second, finer (5.33) (not in the dissertation; off reproduces it exactly).
+        refine_clusters: how many of the best clusters the refinement searches.
     """
 
     c1: float = 0.02
@@ -112,6 +114,7 @@ class IdentifierConfig:
     seed: int = 9
     init: str = "ls"
     refine: bool = True
+    refine_clusters: int = 4
 
 
 @dataclass
@@ -225,7 +228,8 @@ class NetworkIdentifier:
         target = y[order:]
         a, b, history = self._alternate(reps, u, y, order, target)
         if c.refine:
-            members = next(cl for cl in self._clusters[order] if np.any(np.all(cl == a, axis=1)))
+            ranked = np.argsort([self._ls_cost(rep, u, y, order, target) for rep in reps])
+            members = np.concatenate([self._clusters[order][k] for k in ranked[:c.refine_clusters]])
             a2, b2, h2 = self._alternate(members, u, y, order, target, max_iter=c.iterations // 3)
             if h2[-1] < history[-1]:
                 a, b, history = a2, b2, history + h2
@@ -233,6 +237,13 @@ class NetworkIdentifier:
         e = np.r_[np.zeros(order), target - free - g @ b]
         return ArxModel(a=a.copy(), b=b.copy(), cost=self.cost(e, b),
                         rms_mps=float(np.sqrt(np.mean(e[order:] ** 2))), history=history)
+
+    def _ls_cost(self, a: np.ndarray, u: np.ndarray, y: np.ndarray, order: int, target: np.ndarray) -> float:
+        """J (5.29) of denominator a with its least-squares θ_b."""
+        free, g = self._basis(a, u, y)
+        gg = g.T @ g
+        b = np.linalg.solve(gg + (1e-8 * np.trace(gg) / order + 1e-12) * np.eye(order), g.T @ (target - free))
+        return self.cost(np.r_[np.zeros(order), target - free - g @ b], b)
 
     def _alternate(self, cands: np.ndarray, u: np.ndarray, y: np.ndarray, order: int, target: np.ndarray,
                    max_iter: int | None = None) -> tuple[np.ndarray, np.ndarray, list]:
@@ -260,6 +271,7 @@ class NetworkIdentifier:
             b = best[1]
         history = []
         k_best = 0
+        rho = c.step
         for _ in range(c.iterations if max_iter is None else max(max_iter, 1)):
             costs = [j_of(k, b)[0] for k in range(len(cands))]              # (5.33)
             k_best = int(np.argmin(costs))
@@ -267,21 +279,37 @@ class NetworkIdentifier:
             free, g = bases[k_best]
             eg = e[order:]
             grad = -(g.T @ eg) / (np.linalg.norm(e) * n_total + 1e-300)     # ∂ ‖e‖₂/(Δ+1)
-            m = int(np.argmax(np.abs(eg)))
-            grad -= c.c1 * np.sign(eg[m]) * g[m]                            # ∂ c1 ‖e‖∞ (subgradient)
+            grad -= c.c1 * _peak_gradient(eg, g)                            # ∂ c1 ‖e‖∞ (smoothed)
             nb = np.linalg.norm(b)
             if nb > 0:
                 grad += c.c2 * b / nb                                       # ∂ c2 ‖θ_b‖₂
-            step, j1 = c.step, j0
-            for _h in range(30):                                            # (5.34) with (5.35)
-                b_new = b - step * grad
+            j1 = j0
+            for _h in range(40):                                            # (5.34) with (5.35)
+                b_new = b - rho * grad
                 j1, _ = j_of(k_best, b_new)
                 if j1 <= j0:
                     b = b_new
+                    rho *= 2.0                                              # grow after a success
                     break
-                step *= 0.5
+                rho *= 0.5
             history.append(min(j0, j1))
         return cands[k_best], b, history
+
+
+def _peak_gradient(e: np.ndarray, g: np.ndarray, p: float = 16.0) -> np.ndarray:
+    """Gradient of ‖e‖_p (p = 16) w.r.t. θ_b, with e = target − G θ_b: a smooth stand-in for ∂‖e‖∞.
+
+    The subgradient of the ∞-norm (one sample's row) is rarely a descent direction of (5.29), so the
+    halving of (5.35) would reject every step; the p-norm gradient spreads over the near-peak samples.
+    (5.35) is still checked with the true J.
+    """
+    a = np.abs(e)
+    top = a.max()
+    if top <= 0:
+        return np.zeros(g.shape[1])
+    r = (a / top) ** (p - 1) * np.sign(e)
+    norm_p = top * np.sum((a / top) ** p) ** (1.0 / p)
+    return (r @ g) * (top / norm_p) ** (p - 1)
 
 
 def c1_term(c1: float, e: np.ndarray) -> float:

@@ -208,13 +208,16 @@ class _Track:
         st = self.detector.state
         m = self.model
         return SenderReport(
-            sender=self.sender, causal=st.indicator, lag_phase=st.lag_s, concentration=st.concentration,
-            discrepancy=st.discrepancy, link_length=int(self.n_hat or 0) if self.estimator else 0,
-            converged=self.converged, model_a=tuple(m.a) if m is not None else (),
-            model_b=tuple(m.b) if m is not None else (), prediction_mps=self.prediction,
+            sender=self.sender, causal=bool(st.indicator), lag_phase=float(st.lag_s),
+            concentration=float(st.concentration), discrepancy=float(st.discrepancy),
+            link_length=int(self.n_hat or 0) if self.estimator else 0, converged=bool(self.converged),
+            model_a=tuple(float(x) for x in m.a) if m is not None else (),
+            model_b=tuple(float(x) for x in m.b) if m is not None else (),
+            prediction_mps=float(self.prediction),
             prediction_rms_mps=float(np.sqrt(self._err2 / self._nerr)) if self._nerr else float("nan"),
-            first_causal_s=self.first_causal, converged_s=self.converged_at, kappa=kappa,
-            restarts=self.restarts)
+            first_causal_s=None if self.first_causal is None else float(self.first_causal),
+            converged_s=None if self.converged_at is None else float(self.converged_at),
+            kappa=float(kappa), restarts=self.restarts)
 
 
 class PerceptionPipeline:

@@ -286,3 +286,372 @@ def openacc_study(processes: int = 2, shift_s: float = 120.0, limit: int | None 
         with Pool(processes) as pool:
             return pool.map(_openacc_job, jobs, chunksize=4)
     return [_openacc_job(jb) for jb in jobs]
+
+
+# ---------------------------------------------------------------------------------------------- cost
+def benchmark(repeats: int = 3000) -> dict:
+    """Cost per 10 Hz update of the detector (N = 60 and 150, Δ = 400) and the estimator, the identifier's
+    fit time for n̂ = 1..5 (first fit of an order includes building its candidate pool), and the pipeline's
+    CPU share with 10 causal senders."""
+    from .identifier import IdentifierConfig, NetworkIdentifier
+    t = np.arange(repeats + 600) * 0.1
+    vj = 12 + 2 * np.sin(0.3 * t) + np.sin(0.8 * t)
+    vi = np.r_[np.full(30, vj[0]), vj[:-30]]
+    res = {}
+    for n_lags in (60, 150):
+        det = CausalityDetector(CausalityConfig(window=400, n_lags=n_lags))
+        for k in range(600):
+            det.update(vi[k], vj[k])
+        c0 = time.perf_counter()
+        for k in range(600, 600 + repeats):
+            det.update(vi[k], vj[k])
+        res[f"detector_us_N{n_lags}"] = (time.perf_counter() - c0) / repeats * 1e6
+    est = LinkLengthEstimator(LinkLengthConfig(), EmpiricalRangePolicy())
+    c0 = time.perf_counter()
+    for k in range(repeats):
+        est.update(60.0 + vi[k], vj[k], vi[k])
+    res["estimator_us"] = (time.perf_counter() - c0) / repeats * 1e6
+    idf = NetworkIdentifier(IdentifierConfig())
+    for n in range(1, 6):
+        c0 = time.perf_counter()
+        idf.fit(vj[:401], vi[:401], 2 * n)
+        first = time.perf_counter() - c0
+        c0 = time.perf_counter()
+        idf.fit(vj[100:501], vi[100:501], 2 * n)
+        res[f"identifier_fit_s_n{n}"] = {"first": first, "cached_pool": time.perf_counter() - c0}
+    pipe = PerceptionPipeline(section54_config())
+    ticks = 1200
+    c0 = time.process_time()
+    for k in range(ticks):
+        pipe.update(k * 0.1, vi[k], vi[k], 20.0,
+                    {sid: (100.0 + 25 * sid, vj[k]) for sid in range(10)})
+    cpu = time.process_time() - c0
+    res["pipeline_10_senders_cpu_s_per_tick"] = cpu / ticks
+    res["pipeline_10_senders_cpu_share_at_10Hz"] = cpu / (ticks * 0.1)
+    return res
+
+
+# ---------------------------------------------------------------------------------------------- §5.4
+def influence_onset(run: dict, sensing_m: float, dt: float = 0.01, threshold_mps: float = 0.05) -> float:
+    """First time vehicle 0 changes v3: v3 against a twin run where vehicle 0 starts 10⁶ m ahead."""
+    params = SECTION54 + [OBSERVER]
+    net = parse_network(section54_network(params, [1.0e6, 26.0, 35.0, 30.0], [0.0] * 4, sensing_m, dt=dt))
+    twin = ChainSimulator(net, make_profile(net.vehicles[0].profile), dt=dt).run(
+        float(run["t"][-1]), record_every=int(round(0.1 / dt)))
+    diff = np.abs(run["v"][:, 3] - twin["v"][:, 3])
+    idx = np.flatnonzero(diff > threshold_mps)
+    return float(run["t"][idx[0]]) if len(idx) else math.nan
+
+
+def catch_up_time(run: dict, gap_m: float = 50.0) -> float:
+    """First time the gap 0→1 falls below ``gap_m``."""
+    g = run["s"][:, 0] - 4.8 - run["s"][:, 1]
+    idx = np.flatnonzero(g < gap_m)
+    return float(run["t"][idx[0]]) if len(idx) else math.nan
+
+
+def _switches(t, x):
+    x = np.nan_to_num(x)
+    on = np.flatnonzero(np.diff(np.r_[0.0, x]) > 0)
+    off = np.flatnonzero(np.diff(np.r_[0.0, x]) < 0)
+    return [float(t[k]) for k in on], [float(t[k]) for k in off]
+
+
+def summarise(run: dict, out: dict, cut_in_s: float | None = None) -> dict:
+    """Detection / convergence numbers of one §5.4 pipeline run."""
+    t = run["t"]
+    on, off = _switches(t, out["causal"])
+    conv_on, _ = _switches(t, out["conv"])
+    n = out["n"]
+    res = {"t1_causal_s": on[0] if on else None, "t2_converged_s": conv_on[0] if conv_on else None,
+           "indicator_on_s": on, "indicator_off_s": off, "n_final": None, "prediction_rms_mps": None}
+    known = n[np.isfinite(n)]
+    res["n_final"] = int(known[-1]) if len(known) else None
+    tr = out["pipeline"].tracks.get(0)
+    if tr is not None and np.isfinite(tr.last_rms):
+        res["prediction_rms_mps"] = float(tr.last_rms)
+    if cut_in_s is not None:
+        before = n[(t < cut_in_s) & np.isfinite(n)]
+        res["n_before_cut_in"] = int(before[-1]) if len(before) else None
+        res["drop_after_cut_in_s"] = next((x for x in off if x >= cut_in_s), None)
+        res["recover_after_cut_in_s"] = next((x for x in on if x > cut_in_s), None)
+        res["converged_after_cut_in_s"] = next((x for x in conv_on if x > cut_in_s), None)
+        after = np.flatnonzero((t > cut_in_s) & (n == 3))
+        res["n_is_3_after_cut_in_s"] = float(t[after[0]]) if len(after) else None
+    return res
+
+
+def plot_fig55(path: Path, run: dict, out: dict, title: str) -> None:
+    """The eight panels of Fig. 5.5 / 5.6 as one PNG."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    t, v = run["t"], run["v"]
+    fig, ax = plt.subplots(4, 2, figsize=(11, 11))
+    ax = ax.ravel()
+    for i, c in zip(range(4), ("k", "tab:blue", "tab:green", "tab:red")):
+        ax[0].plot(t, v[:, i], c, lw=1, label=f"v{i}")
+    ax[0].set(ylabel="speed [m/s]", title="(a) velocities"); ax[0].legend(fontsize=7)
+    ax[1].plot(t, out["causal"], "k"); ax[1].set(ylim=(-0.5, 1.5), ylabel="R_3,0", title="(b) indicator (5.12)")
+    lag = np.where(out["causal"] > 0, out["lag"], np.nan)
+    ax[2].plot(t, lag, "k."); ax[2].set(ylabel="lag [s]", title="(c) lag phase argmax P (while R = 1)")
+    det = out["pipeline"].tracks[0].detector
+    ax[3].barh(det.config.lags_s, det.P, height=det.config.dtau_s, color="k")
+    ax[3].set(xlabel=f"P(τ) at t = {t[-1]:.0f} s", ylabel="τ [s]", title="(d) distribution (5.7)")
+    ax[4].plot(t, out["disc"], "k", lw=0.8); ax[4].set(ylabel="S", title="(e) discrepancy (5.13)")
+    ax[5].plot(t, out["conc"], "k"); ax[5].axhline(det.config.threshold, ls="-.", c="gray")
+    ax[5].set(ylabel="C", title="(f) concentration (5.11)")
+    ax[6].plot(t, out["n"], "k"); ax[6].set(ylim=(0, 5), ylabel="n̂", title="(g) link length (5.26)")
+    ax[7].plot(t, v[:, 3], "tab:red", lw=1, label="v3")
+    ax[7].plot(t, out["pred"], "k--", lw=1, label="v̂3 (5.27)")
+    ax[7].set(ylabel="speed [m/s]", title="(h) identifier prediction"); ax[7].legend(fontsize=7)
+    for a in ax:
+        if a is not ax[3]:
+            a.set_xlabel("t [s]")
+        a.grid(alpha=0.3)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def plot_fig54(path: Path) -> None:
+    """Fig. 5.4: range policies of vehicles 1-3 and the empirical H_av."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from .link_length import inverse_range_policy
+    v = np.linspace(0, 30, 301)
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    for k, p in enumerate(SECTION54, 1):
+        ax.plot(v, inverse_range_policy(v, p["v_max"], p["h_st"], p["h_go"]), label=f"H{k}")
+    ax.plot(v, EmpiricalRangePolicy()(v), "k--", label="H_av (10,000 samples)")
+    ax.set(xlabel="v [m/s]", ylabel="H(v) [m]"); ax.legend(); ax.grid(alpha=0.3)
+    fig.tight_layout(); fig.savefig(path, dpi=90); plt.close(fig)
+
+
+def identifier_ablation(run: dict, t_fit_s: float, order: int = 6) -> list[dict]:
+    """Fit v0 → v3 on [t_fit − 40 s, t_fit] of a §5.4 run with variants of the open choices; report J, the
+    in-window RMS, the free-run prediction RMS over the rest of the run, the DC gain and the fit time."""
+    from .identifier import IdentifierConfig, ModelPredictor, NetworkIdentifier
+    t, v = run["t"], run["v"]
+    k1 = int(np.searchsorted(t, t_fit_s)) + 1
+    u, y = v[k1 - 401:k1, 0], v[k1 - 401:k1, 3]
+    base = IdentifierConfig()
+    variants = {"default": base,
+                "paper roots: |z| in [0, 1), real part in (-1, 1)": replace(base, magnitude=(0.0, 0.999)),
+                "random θ_b start (paper)": replace(base, init="random"),
+                "random θ_b start, L = 600": replace(base, init="random", iterations=600),
+                "no cluster refinement (paper)": replace(base, refine=False),
+                "refinement over the best cluster only": replace(base, refine_clusters=1),
+                "K = 10": replace(base, clusters=10),
+                "M = 1000, K = 20": replace(base, pool=1000, clusters=20),
+                "c1 = 0 (no peak term)": replace(base, c1=0.0),
+                "c1 = 0.2": replace(base, c1=0.2),
+                "c2 = 0.05": replace(base, c2=0.05)}
+    rows = []
+    for name, cfg in variants.items():
+        idf = NetworkIdentifier(cfg)
+        idf.representatives(order)
+        c0 = time.perf_counter()
+        m = idf.fit(u, y, order)
+        fit_s = time.perf_counter() - c0
+        pred = ModelPredictor(m, y, u)
+        yp = np.array([pred.step(x) for x in v[k1:, 0]])
+        rows.append({"variant": name, "J": m.cost, "rms_window_mps": m.rms_mps,
+                     "rms_prediction_mps": float(np.sqrt(np.mean((yp - v[k1:, 3]) ** 2))),
+                     "dc_gain": m.dc_gain, "fit_s": fit_s,
+                     "max_root": float(np.max(np.abs(np.roots(np.r_[1.0, m.a]))))})
+    return rows
+
+
+def sensitivity(base: dict, cut: dict, grid: list[dict]) -> list[dict]:
+    """§5.4 numbers for each causality setting in ``grid`` (base run and cut-in run)."""
+    rows = []
+    for kw in grid:
+        cfg = section54_config(**kw)
+        ob = run_pipeline(base["t"], base["s"], base["v"], 4, 0, SECTION54[2]["length"], config=cfg)
+        oc = run_pipeline(cut["t"], cut["s"], cut["v"], 4, 0, SECTION54[2]["length"], config=cfg)
+        rows.append({"settings": kw, "base": summarise(base, ob), "cut_in": summarise(cut, oc, 70.0)})
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the whole study and write figures + report.json + report.md."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="docs/figures/perception")
+    ap.add_argument("--gamma", type=float, default=1.0, help="γ of (5.8) for the main §5.4 figures")
+    ap.add_argument("--processes", type=int, default=2)
+    ap.add_argument("--skip-openacc", action="store_true")
+    ap.add_argument("--benchmark", action="store_true", help="only print the cost benchmark")
+    args = ap.parse_args(argv)
+    if args.benchmark:
+        print(json.dumps(benchmark(), indent=1))
+        return 0
+    out_dir = Path(args.out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    report: dict = {"paper": {"t1_s": PAPER_T1_S, "t2_s": PAPER_T2_S}}
+    t0 = time.time()
+    plot_fig54(out_dir / "fig5_4_h_av.png")
+    # --- §5.4 main runs
+    base = simulate_section54(sensing_m=150.0)
+    cut = simulate_cut_in(sensing_m=150.0)
+    cfg = section54_config(gamma=args.gamma)
+    ob = run_pipeline(base["t"], base["s"], base["v"], 4, 0, SECTION54[2]["length"], config=cfg)
+    oc = run_pipeline(cut["t"], cut["s"], cut["v"], 4, 0, SECTION54[2]["length"], config=cfg)
+    plot_fig55(out_dir / "fig5_5.png", base, ob, f"§5.4 (Fig. 5.5): Δ = 400, N = 60, γ = {args.gamma}, C̄ = 0.5, "
+               "μ = 0.99, η = 0.5, sensing range 150 m")
+    plot_fig55(out_dir / "fig5_6_cut_in.png", cut, oc, f"§5.4 cut-in (Fig. 5.6): vehicle 1 cuts in at 70 s, "
+               f"γ = {args.gamma}")
+    main_base = summarise(base, ob)
+    main_base["influence_onset_s"] = influence_onset(base, 150.0)
+    main_base["catch_up_s"] = catch_up_time(base)
+    main_base["cost_us_median"] = float(np.median(ob["cost_s"]) * 1e6)
+    report["section54"] = {"gamma": args.gamma, "base": main_base, "cut_in": summarise(cut, oc, 70.0)}
+    if main_base["t2_converged_s"] is not None:
+        report["identifier_ablation"] = identifier_ablation(base, main_base["t2_converged_s"])
+    # --- sensing range
+    sens = []
+    for rng_m in (100.0, 150.0, 200.0, math.inf):
+        run = simulate_section54(sensing_m=rng_m)
+        o = run_pipeline(run["t"], run["s"], run["v"], 4, 0, SECTION54[2]["length"], config=cfg)
+        row = summarise(run, o)
+        row.update(sensing_m=rng_m, catch_up_s=catch_up_time(run), influence_onset_s=influence_onset(run, rng_m),
+                   v1_at_60s=float(run["v"][600, 1]))
+        sens.append(row)
+    report["sensing_range"] = sens
+    # --- causality settings
+    grid = [dict(gamma=g, n_lags=n, window=w) for w in (200, 400) for n in (60, 150) for g in (0.1, 1.0, 10.0)]
+    report["sensitivity"] = sensitivity(base, cut, grid)
+    print(f"§5.4 done in {time.time() - t0:.0f} s", flush=True)
+    # --- OpenACC
+    if not args.skip_openacc:
+        rows = openacc_study(processes=args.processes)
+        report["openacc"] = rows
+        report["senders"] = {f"{r['file']}:k{r['observer']}:j{r['sender']}:{'cal' if r['calibrated'] else 'fixed'}"
+                             f":{r['kind']}": {key: r[key] for key in ("causal_first_s", "link_length",
+                                                                      "link_converged_s", "prediction_rms_mps")}
+                             for r in rows}
+        print(f"OpenACC done in {time.time() - t0:.0f} s", flush=True)
+    (out_dir / "report.json").write_text(json.dumps(report, indent=1, default=_json))
+    (out_dir / "report.md").write_text(markdown_report(report))
+    print((out_dir / "report.md").read_text())
+    return 0
+
+
+def _json(x):
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return str(x)
+
+
+def _f(x, fmt="{:.1f}"):
+    return "—" if x is None or (isinstance(x, float) and not math.isfinite(x)) else fmt.format(x)
+
+
+def markdown_report(rep: dict) -> str:
+    """Tables of the study (generated; docs/perception.md discusses them)."""
+    L = ["# Perception study — generated by `python -m ccc_ros.perception.study`", ""]
+    s = rep["section54"]
+    b, c = s["base"], s["cut_in"]
+    L += [f"## §5.4 (γ = {s['gamma']}, Δ = 400, N = 60, C̄ = 0.5, μ = 0.99, η = 0.5, sensing range 150 m)", "",
+          "| quantity | this run | paper |", "|---|---|---|",
+          f"| vehicle 0 starts to change v3 (twin-run onset) | {_f(b['influence_onset_s'])} s | ≈ 56 s (t1 − 40 s) |",
+          f"| gap 0→1 below 50 m | {_f(b['catch_up_s'])} s | ≈ 50–70 s (Fig. 5.5a zoom) |",
+          f"| t1 first causal | {_f(b['t1_causal_s'])} s | 96.4 s |",
+          f"| t2 link length converged | {_f(b['t2_converged_s'])} s | 100.9 s |",
+          f"| t1 − onset | {_f(_sub(b['t1_causal_s'], b['influence_onset_s']))} s | ≈ 40 s |",
+          f"| n̂ final | {b['n_final']} | 3 |",
+          f"| identifier prediction RMS of v3 after t2 | {_f(b['prediction_rms_mps'], '{:.3f}')} m/s | small |",
+          f"| indicator switches on / off | {b['indicator_on_s']} / {b['indicator_off_s']} | on once |",
+          f"| pipeline cost per 10 Hz tick (median) | {_f(b['cost_us_median'], '{:.0f}')} µs | — |", "",
+          "Cut-in (vehicle 1 cuts in at 70 s):", "",
+          "| quantity | this run | paper |", "|---|---|---|",
+          f"| first causal (platoon 0,2,3 from rest) | {_f(c['t1_causal_s'])} s | on at the beginning |",
+          f"| n̂ before the cut-in | {c['n_before_cut_in']} | 2 |",
+          f"| indicator drops after 70 s | {_f(c['drop_after_cut_in_s'])} s | shortly after 70 s |",
+          f"| indicator back on | {_f(c['recover_after_cut_in_s'])} s | — |",
+          f"| n̂ = 3 first after the cut-in | {_f(c['n_is_3_after_cut_in_s'])} s | — |",
+          f"| converged after the cut-in | {_f(c['converged_after_cut_in_s'])} s | ≈ 10 s after re-detection |",
+          f"| n̂ final | {c['n_final']} | 3 |",
+          f"| prediction RMS | {_f(c['prediction_rms_mps'], '{:.3f}')} m/s | small |", ""]
+    L += ["## Sensing range of the relative-speed term (γ as above)", "",
+          "| range [m] | v1 at 60 s [m/s] | gap 0→1 < 50 m | onset on v3 | t1 | t2 | n̂ |", "|---|---|---|---|---|---|---|"]
+    for r in rep["sensing_range"]:
+        L.append(f"| {r['sensing_m']} | {r['v1_at_60s']:.1f} | {_f(r['catch_up_s'])} | {_f(r['influence_onset_s'])} "
+                 f"| {_f(r['t1_causal_s'])} | {_f(r['t2_converged_s'])} | {r['n_final']} |")
+    L += ["", "## Sensitivity to the causality settings (§5.4 base run and cut-in)", "",
+          "| Δ | N | γ | t1 | t2 | n̂ | RMS | cut-in: first on | drop | back on | n̂ before → final | converged after |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rep["sensitivity"]:
+        k, bb, cc = r["settings"], r["base"], r["cut_in"]
+        L.append(f"| {k['window']} | {k['n_lags']} | {k['gamma']} | {_f(bb['t1_causal_s'])} | {_f(bb['t2_converged_s'])} "
+                 f"| {bb['n_final']} | {_f(bb['prediction_rms_mps'], '{:.3f}')} | {_f(cc['t1_causal_s'])} "
+                 f"| {_f(cc['drop_after_cut_in_s'])} | {_f(cc['recover_after_cut_in_s'])} "
+                 f"| {cc['n_before_cut_in']} → {cc['n_final']} | {_f(cc['converged_after_cut_in_s'])} |")
+    if "identifier_ablation" in rep:
+        L += ["", "## Identifier choices (v0 → v3, N = 6, fitted on the 40 s before t2, predicted to 250 s)", "",
+              "| variant | J (5.29) | RMS in window [m/s] | RMS free-run prediction [m/s] | DC gain | max root | fit [s] |",
+              "|---|---|---|---|---|---|---|"]
+        for r in rep["identifier_ablation"]:
+            L.append(f"| {r['variant']} | {r['J']:.4f} | {r['rms_window_mps']:.3f} | {r['rms_prediction_mps']:.3f} "
+                     f"| {r['dc_gain']:.3f} | {r['max_root']:.3f} | {r['fit_s']:.2f} |")
+    if "openacc" in rep:
+        L += openacc_tables(rep["openacc"])
+    return "\n".join(L) + "\n"
+
+
+def _sub(a, b):
+    return None if a is None or b is None or not math.isfinite(b) else a - b
+
+
+def openacc_tables(rows: list[dict]) -> list[str]:
+    """Per-case table and summary per n, fixed vs calibrated H_av, and the negative controls."""
+    L = ["", "## OpenACC (observer k, radar to k−1, one broadcaster j, n = (k−1) − j; Δ = 400, N = 150)", ""]
+    true = [r for r in rows if r["kind"] == "true"]
+    L += ["| n | cases | detected | first causal (median) [s] | n̂ = n fixed H_av | n̂ = n calibrated | "
+          "converged (median) fixed / cal [s] | RMS median [m/s] |", "|---|---|---|---|---|---|---|---|"]
+    for n in range(2, 6):
+        fx = [r for r in true if r["n"] == n and not r["calibrated"]]
+        cl = [r for r in true if r["n"] == n and r["calibrated"]]
+        if not fx:
+            continue
+        det = [r for r in fx if r["causal_first_s"] is not None]
+        L.append(f"| {n} | {len(fx)} | {len(det)} | {_f(_med([r['causal_first_s'] for r in det]))} "
+                 f"| {sum(r['link_length'] == n for r in fx)} | {sum(r['link_length'] == n for r in cl)} "
+                 f"| {_f(_med([r['link_converged_s'] for r in fx]))} / {_f(_med([r['link_converged_s'] for r in cl]))} "
+                 f"| {_f(_med([r['prediction_rms_mps'] for r in fx]), '{:.2f}')} |")
+    fx = [r for r in true if not r["calibrated"]]
+    cl = [r for r in true if r["calibrated"]]
+    L.append(f"| all | {len(fx)} | {sum(r['causal_first_s'] is not None for r in fx)} | | "
+             f"{sum(r['link_length'] == r['n'] for r in fx)} | {sum(r['link_length'] == r['n'] for r in cl)} | | |")
+    L += ["", "Negative controls (must never be causal):", "", "| control | cases | ever marked causal |", "|---|---|---|"]
+    for kind, label in (("shifted", "sender shifted by 120 s"), ("other_file", "sender from another file")):
+        rs = [r for r in rows if r["kind"] == kind]
+        L.append(f"| {label} | {len(rs)} | {sum(r['causal_first_s'] is not None for r in rs)} |")
+    L += ["", "Per case (fixed H_av | calibrated H_av):", "",
+          "| file | k | j | n | first causal [s] | n̂ fixed | n̂ cal | κ | converged fixed / cal [s] | RMS [m/s] "
+          "| shifted: causal at | other file: causal at |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    index = {(r["file"], r["observer"], r["sender"], r["kind"], r["calibrated"]): r for r in rows}
+    for r in fx:
+        key = (r["file"], r["observer"], r["sender"])
+        c = index.get(key + ("true", True), {})
+        sh = index.get(key + ("shifted", False), {})
+        ot = index.get(key + ("other_file", False), {})
+        L.append(f"| {r['file'].replace('.csv', '')} | {r['observer']} | {r['sender']} | {r['n']} "
+                 f"| {_f(r['causal_first_s'])} | {r['link_length'] or '—'} | {c.get('link_length') or '—'} "
+                 f"| {c.get('kappa', 1.0):.2f} | {_f(r['link_converged_s'])} / {_f(c.get('link_converged_s'))} "
+                 f"| {_f(r['prediction_rms_mps'], '{:.2f}')} | {_f(sh.get('causal_first_s'))} "
+                 f"| {_f(ot.get('causal_first_s'))} |")
+    return L
+
+
+def _med(xs):
+    xs = [x for x in xs if x is not None and math.isfinite(x)]
+    return float(np.median(xs)) if xs else None
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
