@@ -93,7 +93,8 @@ def spectral_roots(kappa, phi, delay, N: int = 32, polish: bool = True, count: i
     if polish and tau > 0.0:
         lam = _newton(lam, kappa, phi, delay)
     lam = _unique(lam)
-    return lam[np.argsort(-lam.real)][:count]
+    order = np.lexsort((-lam.imag, -np.round(lam.real, 10)))  # rightmost first, then Im > 0 first
+    return lam[order][:count]
 
 
 def _newton(lam: np.ndarray, kappa, phi, delay, iters: int = 30) -> np.ndarray:
@@ -172,9 +173,11 @@ def rhp_root_count(d_axis: np.ndarray, max_step: float = np.pi / 3) -> tuple[np.
         (count, reliable): integer array (...,) and a boolean array; d(0) <= 0 or |d| ~ 0 on the axis
         (a root on or very near the imaginary axis) gives count >= 1 and reliable False where ambiguous.
     """
-    steps = np.angle(d_axis[..., 1:] / d_axis[..., :-1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        steps = np.angle(d_axis[..., 1:] / d_axis[..., :-1])
     total = steps.sum(axis=-1)
-    count = np.rint(1.0 - total / np.pi).astype(int)
+    finite = np.isfinite(total)
+    count = np.where(finite, np.rint(1.0 - np.where(finite, total, 0.0) / np.pi), 1).astype(int)
     end_phase = np.abs(np.angle(-d_axis[..., -1]))  # distance of arg d(jW) from pi
     reliable = (np.abs(steps).max(axis=-1) < max_step) & (end_phase < np.pi / 2)
     reliable &= np.isfinite(total)

@@ -234,9 +234,10 @@ def low_frequency_series(lin: LinearNetwork, vehicles=None) -> dict[int, np.ndar
             p[0] += a[0] * g[0]
             p[1] += a[0] * g[1] + a[1] * g[0]
             p[2] += a[0] * g[2] + a[1] * g[1] + a[2] * g[0]
-        q0 = p[0] / d[0]
-        q1 = (p[1] - q0 * d[1]) / d[0]
-        q2 = (p[2] - q0 * d[2] - q1 * d[1]) / d[0]
+        with np.errstate(divide="ignore", invalid="ignore"):  # d0 = sum phi = 0: no equilibrium (NaN)
+            q0 = p[0] / d[0]
+            q1 = (p[1] - q0 * d[1]) / d[0]
+            q2 = (p[2] - q0 * d[2] - q1 * d[1]) / d[0]
         G[i] = np.stack([q0, q1, q2])
     return {i: G[i] for i in keep}
 
