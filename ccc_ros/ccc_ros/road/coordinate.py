@@ -108,12 +108,13 @@ def heading_deg(de: float, dn: float) -> float:
 class Trail:
     """Arc-length-parametrised polyline of one vehicle's past positions in the local frame.
 
-    Vertices are kept one per ``min_spacing`` metres of movement. Their coordinate ``s`` is the vehicle's odometer,
-    accumulated fix by fix:
+    Vertices are kept one per ``min_spacing`` metres of movement (so GNSS jitter, worst at crawling speed, does not
+    add length). Their coordinate ``s`` is the vehicle's odometer:
 
-    * ``param="hybrid"`` (default): the straight-line step between successive fixes, except where it disagrees with
-      the reported speed by more than ``jump_speed`` (3 m/s, i.e. 0.3 m per 0.1 s step): then the step is a GNSS
-      jump (RTK fix losses of several metres occur in the OpenACC data) and the speed integral is used instead.
+    * ``param="hybrid"`` (default): the polyline length between vertices, except where a segment disagrees with the
+      speed integral over the same stretch by more than ``jump_abs + jump_rel * distance`` (0.3 m + 15 %): then the
+      segment is a GNSS jump (RTK fix losses of several metres occur in the OpenACC data) and the speed integral is
+      used for it instead.
     * ``param="speed"``: always the integral of the reported speed (trapezoid); positions then only locate *where*
       on the path a point is. Immune to position jumps and wander, but inherits the speedometer's scale error.
     * ``param="geometry"``: the length of the decimated polyline itself (no speed needed).
@@ -126,11 +127,12 @@ class Trail:
     PARAMS = ("hybrid", "speed", "geometry")
 
     def __init__(self, min_spacing: float = 1.0, max_length: float = 1500.0, param: str = "hybrid",
-                 stop_speed: float = 0.1, max_dt: float = 2.0, jump_speed: float = 3.0):
+                 stop_speed: float = 0.1, max_dt: float = 2.0, jump_abs: float = 0.3, jump_rel: float = 0.15):
         if param not in self.PARAMS:
             raise ValueError(f"param must be one of {self.PARAMS}, not {param!r}")
-        self.jump_speed = jump_speed
+        self.jump_abs, self.jump_rel = jump_abs, jump_rel
         self.jumps = 0
+        self._odo_v = self._odo_v_vertex = 0.0
         self.min_spacing = float(min_spacing)
         self.max_length = float(max_length)
         self.param = param
@@ -164,30 +166,34 @@ class Trail:
         if self._n == 0:
             self._append(p, 0.0)
             self.head_s = 0.0
+            self._odo_v = self._odo_v_vertex = 0.0
         else:
+            # speed odometer (trapezoid, dead band at stops; the straight step where speeds are missing)
+            dt = t - self.head_t
+            v0, v1 = self._last_v, speed
+            if math.isfinite(v0) and math.isfinite(v1) and 0.0 < dt <= self.max_dt:
+                v0 = 0.0 if v0 < self.stop_speed else v0
+                v1 = 0.0 if v1 < self.stop_speed else v1
+                self._odo_v += 0.5 * (v0 + v1) * dt
+            else:
+                self._odo_v += math.hypot(p[0] - self.head[0], p[1] - self.head[1])
             last = self._p[self._n - 1]
             d = math.hypot(p[0] - last[0], p[1] - last[1])
             if self.param == "geometry":
                 s = self._s[self._n - 1] + d
+            elif self.param == "speed":
+                s = self._odo_v
             else:
-                dt = t - self.head_t
-                v0, v1 = self._last_v, speed
-                step = math.hypot(p[0] - self.head[0], p[1] - self.head[1])
-                if math.isfinite(v0) and math.isfinite(v1) and 0.0 < dt <= self.max_dt:
-                    v0 = 0.0 if v0 < self.stop_speed else v0
-                    v1 = 0.0 if v1 < self.stop_speed else v1
-                    by_speed = 0.5 * (v0 + v1) * dt
-                    if self.param == "speed" or v0 == v1 == 0.0:
-                        s = self.head_s + by_speed
-                    elif abs(step - by_speed) > max(0.3, self.jump_speed * dt):
-                        s = self.head_s + by_speed
+                ds_speed = self._odo_v - self._odo_v_vertex
+                if abs(d - ds_speed) > self.jump_abs + self.jump_rel * ds_speed:
+                    s = self._s[self._n - 1] + ds_speed   # a GNSS jump: trust the speed over this stretch
+                    if d >= self.min_spacing:
                         self.jumps += 1
-                    else:
-                        s = self.head_s + step
                 else:
-                    s = self.head_s + step
+                    s = self._s[self._n - 1] + d
             if d >= self.min_spacing:
-                self._append(p, s)
+                self._append(p, max(s, self._s[self._n - 1]))
+                self._odo_v_vertex = self._odo_v
             self.head_s = s
         if math.isfinite(speed):
             self.head_speed = float(speed)

@@ -52,6 +52,7 @@ class PairResult:
     methods: dict = field(default_factory=dict)   # samples per method
     err_by_method: dict = field(default_factory=dict)  # method -> stats of gap - truth (pair lengths)
     err_lateral: dict = field(default_factory=dict)    # stats of sqrt(gap^2 + lateral^2) - truth (pair lengths)
+    err_clean: dict = field(default_factory=dict)      # err_pair without the GNSS-fault windows (see gnss_faults)
     mean_gap: float = math.nan
     seconds: float = 0.0
 
@@ -64,6 +65,20 @@ def error_stats(err: np.ndarray) -> dict:
     a = np.abs(err)
     return {"mean": float(err.mean()), "std": float(err.std()), "p95": float(np.percentile(a, 95)),
             "max": float(a.max()), "n": int(err.size)}
+
+
+def gnss_faults(f: OpenAccFile, k: int, tol: float = 0.3) -> np.ndarray:
+    """Rows where vehicle k's fix moved inconsistently with its speed (|step - v dt| > tol): a GNSS jump.
+
+    Such a jump corrupts both our trail and the recorded IVS (which is computed from the same fixes)."""
+    v = f.vehicles[k]
+    frame = LocalFrame(float(np.nanmedian(v.lat)), float(np.nanmedian(v.lon)))
+    e, n, _ = frame.to_enu(v.lat, v.lon)
+    step = np.hypot(np.diff(e), np.diff(n))
+    by_v = 0.5 * (v.speed[1:] + v.speed[:-1]) * np.diff(f.time)
+    bad = np.zeros(len(f.time), bool)
+    bad[1:] = np.abs(step - by_v) > tol        # nan comparisons (missing samples) are not faults
+    return bad
 
 
 def pair_lengths(f: OpenAccFile) -> dict[int, float]:
@@ -130,13 +145,23 @@ def validate_pair(f: OpenAccFile, ego: int, sender: int, lengths: dict[int, floa
     use = np.isfinite(gap) & np.isfinite(truth_pair) & (T - T[0] >= warmup)
     methods = {m: int(((meth == m) & use).sum()) for m in set(meth[use])}
     err = gap - truth_pair
+    # exclude rows whose measured stretch (from the ego's spot to the sender, in time) contains a GNSS fault of any
+    # vehicle involved: [t - gap / v_ego - 1 s, t + 0.5 s]
+    faults = np.zeros(T.shape, bool)
+    for i in chain + [ego]:
+        faults |= gnss_faults(f, i)
+    cum = np.r_[0, np.cumsum(faults)]
+    back = np.where(np.isfinite(gap), np.abs(gap) / np.maximum(ev.speed, 1.0), 0.0) + 1.0
+    a = np.searchsorted(T, T - np.nan_to_num(back, nan=1.0), side="left")
+    b = np.searchsorted(T, T + 0.5, side="right")
+    clean = use & ((cum[b] - cum[a]) == 0)
     by_m = {m: error_stats(err[(meth == m) & use]) for m in methods}
     lat0 = np.where(np.isfinite(lat), lat, 0.0)
     err_lat = np.sign(gap) * np.hypot(gap, lat0) - truth_pair
     del sv
     return PairResult(os.path.basename(f.path), ego, sender, int(use.sum()), error_stats(err[use]),
                       error_stats((gap - truth_nom)[use]), float(np.nanmean((gap - chord)[use])) if use.any()
-                      else math.nan, methods, by_m, error_stats(err_lat[use]),
+                      else math.nan, methods, by_m, error_stats(err_lat[use]), error_stats(err[clean]),
                       mean_gap=float(np.nanmean(gap[use])) if use.any() else math.nan,
                       seconds=time.perf_counter() - t0)
 
@@ -165,7 +190,9 @@ def summarize(results: list[PairResult]) -> dict:
             "mean_abs_mean_pair": float(np.mean([abs(r.err_pair["mean"]) for r in results])),
             "worst_p95_pair": max(r.err_pair["p95"] for r in results),
             "worst_max_pair": max(r.err_pair["max"] for r in results),
-            "worst_p95_nominal": max(r.err_nominal["p95"] for r in results)}
+            "worst_p95_nominal": max(r.err_nominal["p95"] for r in results),
+            "worst_p95_clean": max(r.err_clean["p95"] for r in results if r.err_clean["n"]),
+            "worst_max_clean": max(r.err_clean["max"] for r in results if r.err_clean["n"])}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -191,22 +218,24 @@ def main(argv: list[str] | None = None) -> int:
             print(f"\n### {name}\n")
             print("| ego K | sender J | hops | samples | mean gap [m] | err (pair L) mean / std / p95 / max [m] "
                   "| err (nominal 4.8 m) mean / std / p95 / max [m] | lateral-corrected p95 / max [m] "
-                  "| gap - chord [m] | samples (max err) per method |")
-            print("|---|---|---|---|---|---|---|---|---|---|")
+                  "| without GNSS faults: samples, p95 / max [m] | gap - chord [m] | samples (max err) per method |")
+            print("|---|---|---|---|---|---|---|---|---|---|---|")
         else:
             print(f"== {name}  ({time.perf_counter() - t0:.1f} s)")
             print("  K  J  h     n  gap_mean | err(pair L): mean std p95 max | err(nominal): mean std p95 max "
-                  "| lat-corr p95 max | gap-chord | samples (max err) per method")
+                  "| lat-corr p95 max | no-fault n p95 max | gap-chord | samples (max err) per method")
         for r in res:
             m = ", ".join(f"{k}:{v} ({r.err_by_method[k]['max']:.2f})" for k, v in sorted(r.methods.items()))
             lc = f"{r.err_lateral['p95']:.3f} {r.err_lateral['max']:.3f}"
+            cl = f"{r.err_clean['n']} {r.err_clean['p95']:.3f} {r.err_clean['max']:.3f}"
             if a.markdown:
                 print(f"| {r.ego} | {r.sender} | {r.ego - r.sender} | {r.n} | {r.mean_gap:.1f} | "
                       f"{_fmt(r.err_pair).replace(' ', ' / ')} | {_fmt(r.err_nominal).replace(' ', ' / ')} | "
-                      f"{lc.replace(' ', ' / ')} | {r.excess_over_chord:+.3f} | {m} |")
+                      f"{lc.replace(' ', ' / ')} | {cl.replace(' ', ', ', 1).replace(' ', ' / ')} | "
+                      f"{r.excess_over_chord:+.3f} | {m} |")
             else:
                 print(f" {r.ego:2d} {r.sender:2d} {r.ego - r.sender:2d} {r.n:5d} {r.mean_gap:8.2f} | "
-                      f"{_fmt(r.err_pair)} | {_fmt(r.err_nominal)} | {lc} | {r.excess_over_chord:+.3f} | {m}")
+                      f"{_fmt(r.err_pair)} | {_fmt(r.err_nominal)} | {lc} | {cl} | {r.excess_over_chord:+.3f} | {m}")
     s = summarize(allres)
     print(("\n" if a.markdown else "") + "summary: " + ", ".join(f"{k}={v:.3f}" if isinstance(v, float)
                                                                  else f"{k}={v}" for k, v in s.items()))
