@@ -77,6 +77,7 @@ class TopicStats:
         self.published: Counter = Counter()
         self.received: Counter = Counter()
         self.extra: dict = {}
+        self.extra_fn: Callable[[], dict] | None = None
 
     def write(self) -> None:
         """Write the counts (atomically) when a stats file was asked for."""
@@ -84,8 +85,9 @@ class TopicStats:
             return
         tmp = f"{self.path}.tmp"
         with open(tmp, "w") as fh:
+            extra = {**self.extra, **(self.extra_fn() if self.extra_fn else {})}
             json.dump({"node": self.node_name, "published": dict(self.published),
-                       "received": dict(self.received), **self.extra}, fh, indent=1)
+                       "received": dict(self.received), **extra}, fh, indent=1)
         os.replace(tmp, self.path)
 
 

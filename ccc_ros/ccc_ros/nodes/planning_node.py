@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 import sys
 
+import numpy as np
+
 from ccc_msgs.msg import BasicSafetyMessage, DesiredState, LinkUse, RadarTrack, VehicleState
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
@@ -50,14 +52,19 @@ class PlanningNode(Node):
         self.create_subscription(RadarTrack, TOPIC_RADAR, self.on_radar, QOS_SENSOR)
         self.create_subscription(VehicleState, TOPIC_STATE, self.on_state, QOS_SENSOR)
         self._last_diag = -math.inf
+        self._transport_ns: list[int] = []
+        self.stats.extra_fn = self._latency_stats
         self._max_excess = {lk.source: 0.0 for lk in links}
         self.get_logger().info("links: " + ", ".join(
             f"{'radar' if lk.source == RADAR else lk.source}(a={lk.alpha}, b={lk.beta}, xi={lk.delay}, "
             f"n={lk.link_length})" for lk in links))
 
-    def on_bsm(self, msg: BasicSafetyMessage) -> None:
+    def on_bsm(self, msg: BasicSafetyMessage, info: dict) -> None:
         """Keep the sender's along-road position and speed at its generation time."""
         self.stats.received[TOPIC_BSM] += 1
+        if len(self._transport_ns) < 1_000_000:
+            # DDS source → reception (both system clock): the transport latency of the BSM path
+            self._transport_ns.append(info["received_timestamp"] - info["source_timestamp"])
         self.planner.add_bsm(msg.temporary_id, from_time(msg.generation_time), msg.road_position, msg.speed,
                              received=from_time(msg.header.stamp))
 
@@ -99,6 +106,14 @@ class PlanningNode(Node):
             self.pub_diag.publish(diagnostic(self, msg.header.stamp, level,
                                              "ok" if level == 0 else "link data missing or late", values))
             self.stats.published[TOPIC_DIAGNOSTICS] += 1
+
+
+    def _latency_stats(self) -> dict:
+        if not self._transport_ns:
+            return {}
+        ms = np.asarray(self._transport_ns) * 1e-6
+        return {"bsm_transport_latency_ms": {"n": int(ms.size), "p50": float(np.percentile(ms, 50)),
+                                             "p99": float(np.percentile(ms, 99)), "max": float(ms.max())}}
 
 
 def main(args=None) -> int:
