@@ -86,6 +86,9 @@ def compute_diagram(lin: LinearNetwork, rows, beta_lim=(-1.0, 2.5), alpha_lim=(-
     Bg, Ag = np.meshgrid(beta, alpha)
     Bf, Af = Bg.ravel(), Ag.ravel()
     varied = sorted(set(base.follower[rows].tolist()))
+    vset = set(rows.tolist())
+    signature = {i: tuple((int(base.span[r]), float(base.alpha[r, 0]), float(base.beta[r, 0]), float(base.delay[r]),
+                           float(base.vprime[r]), r in vset) for r in base.links_of(i)) for i in varied}
     fixed_ok = True
     fixed_plant = plant_stability(base)
     for i, rs in fixed_plant.roots.items():
@@ -104,9 +107,13 @@ def compute_diagram(lin: LinearNetwork, rows, beta_lim=(-1.0, 2.5), alpha_lim=(-
         sl = slice(a, min(a + step, Bf.size))
         lg = base.with_gains(rows, Af[sl], Bf[sl])
         ok = np.full(sl.stop - sl.start, fixed_ok)
+        done: dict[tuple, np.ndarray] = {}
         for i in varied:
-            stable_i, nfb = vehicle_stable_mask(lg, i, w_axis, ok)
-            fallback += nfb
+            key = signature[i]
+            if key not in done:
+                done[key], nfb = vehicle_stable_mask(lg, i, w_axis, ok)
+                fallback += nfb
+            stable_i = done[key]
             ok &= stable_i
         plant[sl] = ok
         f, w = string_field(lg, omega)
