@@ -123,6 +123,13 @@ class AsmcGains:
         object.__setattr__(self, "gamma", tuple(float(x) for x in g))
 
 
+TUNED_GAINS = AsmcGains(lambda1=2.0, lambda2=1.0e5)
+"""Gains tuned on the offline loop (:mod:`ccc_ros.execution.offline`), inside the paper's feasible ranges
+(§4.2: lambda1 0.1-10, lambda2 1e4-1e5): the remaining tracking error is parameter error theta_tilde' w / lambda2
+(theta_hat_1 hardly adapts), so the error falls with lambda2; a larger lambda1 turns a given S into a smaller
+position error. Default scenario: RMS gap error 0.126 m (paper gains) -> 0.051 m (these)."""
+
+
 @dataclass
 class AsmcStep:
     """What one update computed (for diagnostics and plots); saturation: +1 upper, -1 lower, 2 unknown, 0 none."""

@@ -218,7 +218,9 @@ class ShiftMap:
     they become speed curves per gear, blue up / red down in Fig. 4.2a): with demand fraction d in [0, 1],
         up-shift when  omega_e > up_lo + (up_hi - up_lo) d,
         down-shift when omega_e < down_lo + (down_hi - down_lo) d.
-    Defaults 1250→1900 rpm up, 750→1150 rpm down. Hysteresis: after an up-shift the engine speed is at
+    Defaults 1250→2050 rpm up, 750→1250 rpm down: at full demand the truck holds a gear up to just below
+    the governed 2100 rpm and kicks down early (tuned on the offline loop: with 1900/1150 the ASMC's gap
+    error on the default profile was 0.064 m instead of 0.051 m, because the truck left a usable gear). Hysteresis: after an up-shift the engine speed is at
     least ``margin`` (15 %) above the down-shift curve and after a down-shift at least 15 % below the
     up-shift curve (the gear steps are ≤ 1.39), so a shift never triggers its own reversal at constant
     demand. Skip shifts: the new gear is the highest (up) / lowest (down) one that still respects that
@@ -231,9 +233,9 @@ class ShiftMap:
 
     params: TruckParams = TruckParams()
     up_lo_rpm: float = 1250.0
-    up_hi_rpm: float = 1900.0
+    up_hi_rpm: float = 2050.0
     down_lo_rpm: float = 750.0
-    down_hi_rpm: float = 1150.0
+    down_hi_rpm: float = 1250.0
     margin: float = 0.15
     min_dwell: float = 1.0
     reverse_lockout: float = 3.0
