@@ -208,19 +208,31 @@ def read_spmd(paths: str | os.PathLike | Iterable[str | os.PathLike], rx_device:
                                 raise DataError(f"expected {len(hdr_names)} fields (as the header row), found "
                                                 f"{len(row)}", path, line, hdr_names[len(row)])
                             fields = [row[i] for i in idx]
-                        vals = [None] * ncol
-                        for c in range(ncol):
-                            try:
-                                v = _parse(kinds[c], fields[c])
-                            except ValueError:
-                                raise DataError(f"bad value {fields[c]!r} (expected "
-                                                f"{'an integer' if kinds[c] in 'ij' else 'a number'})",
-                                                path, line, names[c]) from None
-                            rng = ranges[c]
-                            if rng is not None and not (rng[0] <= v <= rng[1]):
-                                raise DataError(f"value {fields[c].strip()!r} outside [{rng[0]}, {rng[1]}]",
-                                                path, line, names[c])
-                            vals[c] = v
+                        try:  # fast path: every field well-formed
+                            vals = [int(fields[0]), int(fields[1]), int(fields[2]), int(fields[3]),
+                                    int(fields[4]), int(fields[5]), int(fields[6]), float(fields[7]),
+                                    float(fields[8]), float(fields[9]), float(fields[10]), float(fields[11]),
+                                    float(fields[12]), float(fields[13]), float(fields[14]), float(fields[15]),
+                                    int(fields[16]), float(fields[17]), float(fields[18])]
+                            ok = (-90.0 <= vals[7] <= 90.0 and -180.0 <= vals[8] <= 180.0 and 0 <= vals[5] <= 127
+                                  and 0 <= vals[6] <= 65535 and vals[3] >= 0 and -1.0 <= vals[10] <= 500.0
+                                  and -360.0 <= vals[11] <= 360.0)
+                        except ValueError:
+                            ok = False
+                        if not ok:  # slow path: find and name the bad column (or accept blank optional ones)
+                            vals = [None] * ncol
+                            for c in range(ncol):
+                                try:
+                                    v = _parse(kinds[c], fields[c])
+                                except ValueError:
+                                    raise DataError(f"bad value {fields[c]!r} (expected "
+                                                    f"{'an integer' if kinds[c] in 'ij' else 'a number'})",
+                                                    path, line, names[c]) from None
+                                rng = ranges[c]
+                                if rng is not None and not (rng[0] <= v <= rng[1]):
+                                    raise DataError(f"value {fields[c].strip()!r} outside [{rng[0]}, {rng[1]}]",
+                                                    path, line, names[c])
+                                vals[c] = v
                     except DataError as err:
                         if not skip_bad:
                             raise

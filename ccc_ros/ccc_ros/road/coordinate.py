@@ -8,20 +8,24 @@ own path. The method (class :class:`AlongRoadTracker`):
    origin = the first ego fix (or a given point). Within a few km the ENU plane distorts lengths by < 1e-6.
 2. **Trails.** Each vehicle (the ego and every sender) keeps a *trail*: the polyline of its own past positions,
    decimated to one vertex per ``min_spacing`` (1 m) of travel so that stops and GNSS jitter do not add length, and
-   parametrised by cumulative arc length ``s`` (its odometer). A trail is kept for ``trail_length`` metres.
+   parametrised by its odometer ``s``: by default the polyline length, but the speed integral over any segment that
+   disagrees with the reported speed by more than 0.3 m + 15 % (a GNSS jump; see :class:`Trail` for the ``param``
+   choices). A trail is kept for ``trail_length`` metres.
 3. **Sender ahead** (the normal case): the ego's own path does not reach the sender - but the sender's trail passes
    through the ego's current position (the sender was there gap/v seconds ago). So the ego's position is projected on
    the *sender's* trail, searching backwards from the sender's head for the **most recent passage** within
    ``lateral_tol`` of the ego and with a direction within 60 deg of the ego's heading (this picks the current lap on a
    circuit and rejects the other leg of a hairpin); ``gap = s_sender_head - s_projection``.
 4. **Sender behind**: the sender's position is projected on the ego's trail the same way; ``gap = -(s_ego - s_proj)``.
-   If both succeed (a circuit), the smaller ``|gap|`` wins.
+   If both succeed (a circuit), the smaller ``|gap|`` wins (the ego-trail check is skipped when the sender's trail
+   already gives a gap <= ``max_gap``/2, which is then necessarily the shorter way).
 5. **Chain** (the sender's trail does not yet reach back to the ego: it just came into range, its first BSMs were
    lost...): ``gap(e, j) = gap(e, i) + gap_on_trail_j(i)`` through any vehicle i between them whose trail covers the
    ego and whose position lies on j's trail - i.e. the road ahead is stitched from the previous vehicles' paths.
 6. **Arc fallback** (no trail covers the pair, e.g. the first second of a log): the road between the two is taken as a
    circular arc tangent to both headings: ``gap = c * (dpsi/2) / sin(dpsi/2)`` with chord c and heading change dpsi;
-   sign from the ego's heading. Exact on a circle, the chord on a straight road.
+   sign from the ego's heading. Exact on a circle, the chord on a straight road - but wrong on a winding course
+   (a handling track): treat ``method == 'arc'`` as low confidence.
 7. **Time alignment**: the sender's and the ego's last fixes may be of different times (latency, lost packets); each
    is moved along the road by its speed times its age to the query time.
 
@@ -334,6 +338,8 @@ class AlongRoadTracker:
         self.chain = chain
         self.ego = Trail(min_spacing, self.trail_length, param)
         self.senders: dict[Hashable, Trail] = {}
+        self._version = 0
+        self._memo: dict = {}
 
     # ---- input ---------------------------------------------------------------------------------------------
     def _enu(self, lat, lon):
@@ -343,17 +349,21 @@ class AlongRoadTracker:
         return float(e), float(n)
 
     def update_ego(self, t: float, lat: float, lon: float, speed: float = math.nan) -> None:
+        self._version += 1
         if math.isfinite(lat) and math.isfinite(lon):
             self.ego.add(t, *self._enu(lat, lon), speed)
 
     def update_sender(self, sid: Hashable, t: float, lat: float, lon: float, speed: float = math.nan) -> None:
+        self._version += 1
         if math.isfinite(lat) and math.isfinite(lon):
             self._trail(sid).add(t, *self._enu(lat, lon), speed)
 
     def update_ego_enu(self, t: float, e: float, n: float, speed: float = math.nan) -> None:
+        self._version += 1
         self.ego.add(t, e, n, speed)
 
     def update_sender_enu(self, sid: Hashable, t: float, e: float, n: float, speed: float = math.nan) -> None:
+        self._version += 1
         self._trail(sid).add(t, e, n, speed)
 
     def _trail(self, sid):
@@ -379,11 +389,26 @@ class AlongRoadTracker:
         return tr.head_speed * dt
 
     def _direct(self, tr: Trail, ego_dir):
-        """Gap of trail ``tr``'s head ahead of (>0) or behind (<0) the ego head, ignoring time alignment."""
+        """Gap of trail ``tr``'s head ahead of (>0) or behind (<0) the ego head, ignoring time alignment
+        (memoised until the next update)."""
+        key = id(tr)
+        m = self._memo.get(key)
+        if m is not None and m[0] == self._version:
+            return m[1]
+        r = self._direct_uncached(tr, ego_dir)
+        if len(self._memo) > 4 * len(self.senders) + 8:
+            self._memo.clear()
+        self._memo[key] = (self._version, r)
+        return r
+
+    def _direct_uncached(self, tr: Trail, ego_dir):
         best = None
         loc = tr.locate(self.ego.head, self.max_gap, self.lateral_tol, ego_dir)
         if loc is not None:
             best = (tr.head_s - loc[0], "sender-trail", loc[1])
+            if best[0] <= 0.5 * self.max_gap:
+                # the ego's trail can only give the way round a circuit (> max_gap/2 here): skip it
+                return best
         sdir = tr.direction()
         loc = self.ego.locate(tr.head, self.max_gap, self.lateral_tol, sdir)
         if loc is not None:
@@ -409,16 +434,16 @@ class AlongRoadTracker:
             for oid, other in self.senders.items():
                 if oid == sid or other.head is None:
                     continue
-                loc_e = other.locate(self.ego.head, self.max_gap, self.lateral_tol, ego_dir)
-                if loc_e is None:
+                d_ei = self._direct(other, ego_dir)
+                if d_ei is None or d_ei[1] != "sender-trail":
                     continue
+                if best is not None and d_ei[0] <= best[1]:
+                    continue      # prefer the intermediate closest to j (the shortest unknown stretch)
                 loc_i = tr.locate(other.head, self.max_gap, self.lateral_tol, other.direction())
                 if loc_i is None:
                     continue
-                g_ei = other.head_s - loc_e[0]
-                g = g_ei + (tr.head_s - loc_i[0])
-                if best is None or g_ei > best[1]:
-                    best = (g, g_ei, max(loc_e[1], loc_i[1]))
+                g_ei = d_ei[0]
+                best = (g_ei + (tr.head_s - loc_i[0]), g_ei, max(d_ei[2], loc_i[1]))
             if best is not None:
                 return GapEstimate(best[0] + shift, "chain", best[2], t)
         g = self._arc_gap(tr, ego_dir)

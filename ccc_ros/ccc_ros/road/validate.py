@@ -53,6 +53,8 @@ class PairResult:
     err_by_method: dict = field(default_factory=dict)  # method -> stats of gap - truth (pair lengths)
     err_lateral: dict = field(default_factory=dict)    # stats of sqrt(gap^2 + lateral^2) - truth (pair lengths)
     err_clean: dict = field(default_factory=dict)      # err_pair without the GNSS-fault windows (see gnss_faults)
+    errors: np.ndarray = field(default=None, repr=False)        # gap - truth (pair L) per compared sample
+    clean: np.ndarray = field(default=None, repr=False)         # bool per compared sample: outside fault windows
     mean_gap: float = math.nan
     seconds: float = 0.0
 
@@ -162,6 +164,7 @@ def validate_pair(f: OpenAccFile, ego: int, sender: int, lengths: dict[int, floa
     return PairResult(os.path.basename(f.path), ego, sender, int(use.sum()), error_stats(err[use]),
                       error_stats((gap - truth_nom)[use]), float(np.nanmean((gap - chord)[use])) if use.any()
                       else math.nan, methods, by_m, error_stats(err_lat[use]), error_stats(err[clean]),
+                      errors=err[use], clean=clean[use],
                       mean_gap=float(np.nanmean(gap[use])) if use.any() else math.nan,
                       seconds=time.perf_counter() - t0)
 
@@ -193,6 +196,18 @@ def summarize(results: list[PairResult]) -> dict:
             "worst_p95_nominal": max(r.err_nominal["p95"] for r in results),
             "worst_p95_clean": max(r.err_clean["p95"] for r in results if r.err_clean["n"]),
             "worst_max_clean": max(r.err_clean["max"] for r in results if r.err_clean["n"])}
+
+
+def pooled_by_hops(results: list[PairResult]) -> dict[int, dict]:
+    """All compared samples of all pairs with the same number of hops pooled: stats of all and of fault-free ones."""
+    out = {}
+    for h in sorted({r.ego - r.sender for r in results}):
+        rs = [r for r in results if r.ego - r.sender == h]
+        e = np.concatenate([r.errors for r in rs])
+        c = np.concatenate([r.clean for r in rs])
+        out[h] = {"pairs": len(rs), "all": error_stats(e), "clean": error_stats(e[c]),
+                  "mean_gap": float(np.mean([r.mean_gap for r in rs]))}
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -231,11 +246,27 @@ def main(argv: list[str] | None = None) -> int:
             if a.markdown:
                 print(f"| {r.ego} | {r.sender} | {r.ego - r.sender} | {r.n} | {r.mean_gap:.1f} | "
                       f"{_fmt(r.err_pair).replace(' ', ' / ')} | {_fmt(r.err_nominal).replace(' ', ' / ')} | "
-                      f"{lc.replace(' ', ' / ')} | {cl.replace(' ', ', ', 1).replace(' ', ' / ')} | "
+                      f"{lc.replace(' ', ' / ')} | {r.err_clean['n']}, {r.err_clean['p95']:.3f} / {r.err_clean['max']:.3f} | "
                       f"{r.excess_over_chord:+.3f} | {m} |")
             else:
                 print(f" {r.ego:2d} {r.sender:2d} {r.ego - r.sender:2d} {r.n:5d} {r.mean_gap:8.2f} | "
                       f"{_fmt(r.err_pair)} | {_fmt(r.err_nominal)} | {lc} | {cl} | {r.excess_over_chord:+.3f} | {m}")
+    pool = pooled_by_hops(allres)
+    if a.markdown:
+        print("\n### Pooled over all files (pair lengths)\n")
+        print("| hops | pairs | mean gap [m] | all samples: n, mean / std / p95 / max [m] "
+              "| without GNSS faults: n, mean / std / p95 / max [m] |")
+        print("|---|---|---|---|---|")
+    else:
+        print("\n== pooled over all files (pair lengths): hops pairs gap_mean | all: n mean std p95 max "
+              "| no-fault: n mean std p95 max")
+    for h, d in pool.items():
+        A, C = d["all"], d["clean"]
+        if a.markdown:
+            print(f"| {h} | {d['pairs']} | {d['mean_gap']:.1f} | {A['n']}, {_fmt(A).replace(' ', ' / ')} | "
+                  f"{C['n']}, {_fmt(C).replace(' ', ' / ')} |")
+        else:
+            print(f"  {h:2d} {d['pairs']:3d} {d['mean_gap']:7.1f} | {A['n']:6d} {_fmt(A)} | {C['n']:6d} {_fmt(C)}")
     s = summarize(allres)
     print(("\n" if a.markdown else "") + "summary: " + ", ".join(f"{k}={v:.3f}" if isinstance(v, float)
                                                                  else f"{k}={v}" for k, v in s.items()))
