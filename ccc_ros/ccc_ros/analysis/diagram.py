@@ -66,7 +66,7 @@ def _grid_bound_network(lin: LinearNetwork, rows, beta_lim, alpha_lim) -> Linear
 
 def compute_diagram(lin: LinearNetwork, rows, beta_lim=(-1.0, 2.5), alpha_lim=(-1.5, 2.5), points=(200, 200),
                     omega_points: int = 300, axis_points: int = 300, progress: bool = False,
-                    theorem6: bool = False, chunk: int = 1_500_000) -> Diagram:
+                    theorem6: bool = False, chunk: int = 150_000) -> Diagram:
     """Masks and boundaries in the (beta, alpha) plane of the links ``rows`` (all get the same gains).
 
     Args:
@@ -203,16 +203,13 @@ def clip_curve(c: Curve, beta_lim, alpha_lim, margin: float = 0.05) -> Curve:
     return Curve(c.kind, c.label, beta, alpha, c.omega)
 
 
-def plot_diagram(d: Diagram, path, title: str | None = None, closed_form_only: bool = False) -> None:
-    """Draw the diagram like Fig. 2.6(a): plant-stable light grey, string-stable dark grey, plant
-    boundaries red, string boundaries blue (closed forms solid, numerical contours dashed)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def draw_diagram(ax, d: Diagram, title: str | None = None, closed_form_only: bool = False,
+                 marks: dict[str, tuple[float, float]] | None = None) -> None:
+    """Draw the diagram on a matplotlib axis like Fig. 2.6(a): plant-stable light grey, string-stable dark
+    grey, plant boundaries red, string boundaries blue (closed forms solid, numerical ones dashed), the
+    Theorem 6 domain (if computed) cyan; ``marks`` = {label: (beta, alpha)} points."""
     from matplotlib.colors import ListedColormap
 
-    fig, ax = plt.subplots(figsize=(5.2, 4.4))
     level = d.plant_stable.astype(int) + d.string_stable.astype(int)
     ax.pcolormesh(d.beta, d.alpha, level, cmap=ListedColormap(["white", PLANT_COLOR, STRING_COLOR]),
                   vmin=0, vmax=2, shading="nearest", rasterized=True)
@@ -226,12 +223,27 @@ def plot_diagram(d: Diagram, path, title: str | None = None, closed_form_only: b
         color = "r" if c.kind == "plant" else "b"
         style = "--" if numerical and has_closed else "-"
         ax.plot(c.beta, c.alpha, style, color=color, lw=1.0 if style == "-" else 0.8)
+    for label, (b, a) in (marks or {}).items():
+        ax.plot([b], [a], "k+", ms=8)
+        ax.annotate(label, (b, a), textcoords="offset points", xytext=(4, 4), fontsize=8)
     ax.set_xlim(d.beta[0], d.beta[-1])
     ax.set_ylim(d.alpha[0], d.alpha[-1])
     (i, j) = d.links[0]
     ax.set_xlabel(f"beta (links of length {i - j}) [1/s]")
     ax.set_ylabel(f"alpha (links of length {i - j}) [1/s]")
     ax.set_title(title or (d.motif or "network") + f": links {d.links}", fontsize=9)
+
+
+def plot_diagram(d: Diagram, path, title: str | None = None, closed_form_only: bool = False,
+                 marks: dict[str, tuple[float, float]] | None = None) -> None:
+    """Write the Fig. 2.6(a)-style figure of :func:`draw_diagram` to ``path`` (Agg backend)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.2, 4.4))
+    draw_diagram(ax, d, title, closed_form_only, marks)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)

@@ -18,7 +18,7 @@ import numpy as np
 
 from .linear_network import LinearNetwork
 
-_CHUNK = 2_000_000  # complex entries per block of link transfer functions
+_CHUNK = 250_000  # complex entries per block of link transfer functions (cache-sized)
 
 
 def _s(s) -> np.ndarray:
