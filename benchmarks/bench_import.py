@@ -5,7 +5,7 @@
 * SPMD: a generated 19-column BSM CSV (two receivers, 10 transmitters, header row) read whole, and with a trip
   filter that keeps 1/4 of it.
 * OpenACC: every file of ../shared/data/openacc - parse only, then the observer case of the last vehicle without
-  and with the along-road positions (the tracker run for each broadcaster).
+  and (one file, or all with --along-road-all) with the along-road positions (the tracker run per broadcaster).
 * Road experiments: every .mat of ../shared/data/ccc-road-experiments, read + observer case of the last vehicle.
 Best of R runs is reported (the machine is shared).
 """
@@ -54,6 +54,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--spmd-rows", type=int, default=200_000)
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--along-road-all", action="store_true",
+                    help="time the along-road positions on every OpenACC file (default: short_setting_dynamic_part4)")
     a = ap.parse_args(argv)
     print(f"{'reader':58s} {'rows':>9s} {'seconds':>8s} {'rows/s':>10s}")
 
@@ -76,8 +78,9 @@ def main(argv=None) -> int:
         ego = f.present[-1]
         c, dt = best(lambda: openacc_case(f, ego=ego, along_road=False), a.repeat)
         line(f"OpenACC case  ego {ego}, {len(c.meta['broadcasters'])} bsm senders", len(f.time), dt)
-        c, dt = best(lambda: openacc_case(f, ego=ego, along_road=True), 1)
-        line(f"  + along-road ({len(c.bsm)} gap estimates: {len(c.bsm) / dt:.0f}/s)", len(f.time), dt)
+        if a.along_road_all or name == "short_setting_dynamic_part4.csv":
+            c, dt = best(lambda: openacc_case(f, ego=ego, along_road=True), 1)
+            line(f"  + along-road ({len(c.bsm)} gap estimates: {len(c.bsm) / dt:.0f}/s)", len(f.time), dt)
 
     for path in sorted(glob.glob(os.path.join(SHARED, "ccc-road-experiments", "*.mat"))):
         name = os.path.basename(path)

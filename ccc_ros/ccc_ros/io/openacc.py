@@ -60,6 +60,7 @@ class OpenAccVehicle:
     lat: np.ndarray
     alt: np.ndarray
     ivs: np.ndarray | None = None   # gap to vehicle index+1, None if that column is absent
+    time: np.ndarray | None = None  # the file's Time column (the same array for every vehicle)
 
     @property
     def valid(self) -> np.ndarray:
@@ -222,7 +223,7 @@ def read_openacc(path: str | os.PathLike, max_rows: int | None = None) -> OpenAc
         g = {q: arr[:, cols[f"{q}{k}"]].copy() for q in QUANTITIES}
         ivs = arr[:, cols[f"IVS{k}"]].copy() if f"IVS{k}" in cols else None
         name = order[k - 1] if k - 1 < len(order) else f"vehicle{k}"
-        f.vehicles[k] = OpenAccVehicle(k, name, g["Speed"], g["E"], g["N"], g["Lon"], g["Lat"], g["Alt"], ivs)
+        f.vehicles[k] = OpenAccVehicle(k, name, g["Speed"], g["E"], g["N"], g["Lon"], g["Lat"], g["Alt"], ivs, f.time)
     for c in cols:
         if c.startswith("IVS"):
             k = int(c[3:])

@@ -195,7 +195,8 @@ def read_spmd(paths: str | os.PathLike | Iterable[str | os.PathLike], rx_device:
                             except (ValueError, IndexError):
                                 raise DataError(f"bad RxDevice/FileId in {row[:2]!r}", path, line,
                                                 "RxDevice/FileId") from None
-                            if (rx_set is not None and rx not in rx_set) or (fid_set is not None and fid not in fid_set):
+                            if ((rx_set is not None and rx not in rx_set)
+                                    or (fid_set is not None and fid not in fid_set)):
                                 stats.rows_filtered += 1
                                 continue
                         if idx is None:

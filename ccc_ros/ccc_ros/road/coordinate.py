@@ -418,7 +418,7 @@ class AlongRoadTracker:
         return best
 
     def estimate(self, sid: Hashable, t: float | None = None) -> GapEstimate:
-        """Along-road gap of sender ``sid`` ahead of the ego at time ``t`` (default: the later of the two last fixes)."""
+        """Along-road gap of sender ``sid`` ahead of the ego at time ``t`` (default: the later of the two fixes)."""
         tr = self.senders.get(sid)
         if tr is None or tr.head is None or self.ego.head is None:
             return GapEstimate(math.nan, "none", math.nan, math.nan if t is None else t)

@@ -246,7 +246,8 @@ def main(argv: list[str] | None = None) -> int:
             if a.markdown:
                 print(f"| {r.ego} | {r.sender} | {r.ego - r.sender} | {r.n} | {r.mean_gap:.1f} | "
                       f"{_fmt(r.err_pair).replace(' ', ' / ')} | {_fmt(r.err_nominal).replace(' ', ' / ')} | "
-                      f"{lc.replace(' ', ' / ')} | {r.err_clean['n']}, {r.err_clean['p95']:.3f} / {r.err_clean['max']:.3f} | "
+                      f"{lc.replace(' ', ' / ')} | {r.err_clean['n']}, {r.err_clean['p95']:.3f} / "
+                      f"{r.err_clean['max']:.3f} | "
                       f"{r.excess_over_chord:+.3f} | {m} |")
             else:
                 print(f" {r.ego:2d} {r.sender:2d} {r.ego - r.sender:2d} {r.n:5d} {r.mean_gap:8.2f} | "
