@@ -24,9 +24,10 @@ inputs=$(find ccc_msgs ccc_ros/setup.py ccc_ros/setup.cfg ccc_ros/package.xml si
   sim_node/setup.cfg sim_node/package.xml colcon.meta -type f -newer install/.built 2>/dev/null | head -1 || true)
 if [ ! -f install/.built ] || [ -n "$inputs" ]; then
   echo "[bootstrap] colcon build"
+  mkdir -p log
   export VIRTUAL_ENV="$VENV" PATH="$VENV/bin:$PATH" AMENT_PREFIX_PATH="$VENV"
   "$VENV/bin/colcon" --log-base log build --symlink-install --metas colcon.meta \
     --event-handlers console_cohesion- summary- status- terminal_title- > log/colcon-build.txt 2>&1 \
-    || { mkdir -p log; cat log/colcon-build.txt; echo "[bootstrap] colcon build failed (log/colcon-build.txt)"; exit 1; }
+    || { cat log/colcon-build.txt; echo "[bootstrap] colcon build failed (log/colcon-build.txt)"; exit 1; }
   touch install/.built
 fi
