@@ -127,16 +127,27 @@ class TaylorSteadyState:
         return np.real((self.V00[vehicle][..., None] + self.V01[vehicle][..., None]) * e1
                        + self.V10[vehicle][..., None] * e1 ** 2 + self.V03[vehicle][..., None] * e1 ** 3)
 
-    def linf(self, vehicles=None, samples: int = 256) -> np.ndarray:
-        """||v~_i||_Linf over one period (3.19 numerator), arrays (len(vehicles), *omega shape)."""
+    def linf(self, vehicles=None, samples: int = 512) -> np.ndarray:
+        """||v~_i||_Linf over one period (3.19 numerator), arrays (len(vehicles), *omega shape).
+
+        The periodic signal is sampled at ``samples`` phases and the largest |v~| refined by a parabola
+        through the three samples around it (relative error ~ (2 pi / samples)^4).
+        """
         theta = np.linspace(0.0, 2.0 * np.pi, samples, endpoint=False)
         e1 = np.exp(1j * theta)
         idx = range(self.V00.shape[0]) if vehicles is None else vehicles
         out = []
         for i in idx:
-            v = np.real((self.V00[i] + self.V01[i])[..., None] * e1 + self.V10[i][..., None] * e1 ** 2
-                        + self.V03[i][..., None] * e1 ** 3)
-            out.append(np.abs(v).max(axis=-1))
+            v = np.abs(np.real((self.V00[i] + self.V01[i])[..., None] * e1 + self.V10[i][..., None] * e1 ** 2
+                               + self.V03[i][..., None] * e1 ** 3))
+            k = np.argmax(v, axis=-1)[..., None]
+            y0 = np.take_along_axis(v, (k - 1) % samples, -1)[..., 0]
+            y1 = np.take_along_axis(v, k, -1)[..., 0]
+            y2 = np.take_along_axis(v, (k + 1) % samples, -1)[..., 0]
+            curv = y0 - 2.0 * y1 + y2
+            with np.errstate(divide="ignore", invalid="ignore"):
+                peak = np.where(curv < 0.0, y1 - (y0 - y2) ** 2 / (8.0 * curv), y1)
+            out.append(np.maximum(peak, y1))
         return np.array(out)
 
 

@@ -26,7 +26,7 @@ from .amplification import (default_omegas, eventual_string_condition, link_resp
                             sup_over_omega, taylor_amplification)
 from .nonlinear_lmi import linear_unstable_roots, network_lmi
 
-__all__ = ["with_link_gains", "NonlinearDiagram", "nonlinear_diagram", "plot_diagram", "plot_feasible",
+__all__ = ["with_link_gains", "section34_network_dict", "NonlinearDiagram", "nonlinear_diagram", "plot_diagram", "plot_feasible",
            "write_outputs"]
 
 CCC_KINDS = ("ccc", "truck")
@@ -93,7 +93,9 @@ class NonlinearDiagram:
         return {"beta": float(self.betas[kb]), "alpha": float(self.alphas[ka]),
                 "linear_plant": bool(self.linear_plant[ka, kb]), "lmi_plant": bool(self.lmi_plant[ka, kb]),
                 "linear_sup": float(self.linear_sup[ka, kb]), "taylor_sup": float(self.taylor_sup[ka, kb]),
-                "eventual_sup": float(self.eventual_sup[ka, kb])}
+                "eventual_sup": float(self.eventual_sup[ka, kb]),
+                "linear_string": bool(self.linear_string[ka, kb]), "linf_string": bool(self.linf_string[ka, kb]),
+                "eventual_string": bool(self.eventual_string[ka, kb])}
 
     def as_dict(self) -> dict:
         """JSON-friendly view (grids, fields, masks, boundary polylines)."""
@@ -265,3 +267,34 @@ def write_outputs(d: NonlinearDiagram, out_dir: str | Path, points: dict | None 
     data.update(extra or {})
     js.write_text(json.dumps(data, indent=1))
     return png, js
+
+
+def section34_network_dict(beta3: float | None = 1.0, alpha3: float | None = 1.0, *, n_vehicles: int = 41,
+                           alpha2: float = 0.0, beta2: float = 1.0, sigma: float = 0.2, h_star: float = 25.0,
+                           profile: dict | None = None, initial_gap: float | None = None,
+                           initial_speed: float | None = None, length: float = 4.5) -> dict:
+    """The network of §3.4 / Fig. 3.1 as a scenario mapping (parse it with ``parse_network``).
+
+    Every vehicle has the human link (alpha, beta, xi) = (0.3, 0.5, 0.5 s) to its predecessor; every even
+    vehicle 2k is CCC with links to 2k-2 (alpha2, beta2) and 2k-3 (alpha3, beta3), delay sigma = 0.2 s
+    (3.24 ff.). ``beta3=None`` gives the benchmark without communication (odd and even vehicles human).
+    Range policy v_max = 30, h_st = 5, h_go = 35 m, so V(25) = 22.5 m/s.
+    """
+    comm = beta3 is not None
+    vehicles = [{"kind": "head", "length": length, "broadcasts": comm,
+                 "profile": profile or {"kind": "constant", "speed": 22.5}}]
+    for i in range(1, n_vehicles):
+        links = [{"from": i - 1, "alpha": 0.3, "beta": 0.5, "delay": 0.5}]
+        ccc = comm and i % 2 == 0
+        if ccc:
+            links.append({"from": i - 2, "alpha": float(alpha2), "beta": float(beta2), "delay": float(sigma)})
+            if i >= 3:
+                links.append({"from": i - 3, "alpha": float(alpha3), "beta": float(beta3), "delay": float(sigma)})
+        veh = {"kind": "ccc" if ccc else "human", "length": length, "broadcasts": comm, "links": links}
+        if initial_gap is not None:
+            veh["initial_gap"] = float(initial_gap)
+        if initial_speed is not None:
+            veh["initial_speed"] = float(initial_speed)
+        vehicles.append(veh)
+    return {"range_policy": {"v_max": 30.0, "h_st": 5.0, "h_go": 35.0}, "h_star": float(h_star),
+            "vehicles": vehicles}
