@@ -16,7 +16,7 @@ Theorem 12's guarantee (L' <= -lambda2 S^2) is for the unsaturated loop; freezin
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -135,7 +135,7 @@ class AsmcStep:
     """What one update computed (for diagnostics and plots); saturation: +1 upper, -1 lower, 2 unknown, 0 none."""
 
     S: float = 0.0
-    w: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    w: tuple = (0.0, 0.0, 0.0, 0.0)
     delta_bar: float = 0.0
     demand: float = 0.0
     command: float = 0.0
@@ -166,15 +166,16 @@ class AdaptiveSlidingModeController:
             th0 = np.asarray(initial_estimate, dtype=float)
             if th0.shape != (4,) or not np.all(np.isfinite(th0)):
                 raise ValueError(f"initial_estimate: {initial_estimate!r} must be 4 finite numbers")
-        self._theta0 = th0.copy()
-        self._theta = th0.copy()
+        self._theta0 = [float(x) for x in th0]
+        self._theta = list(self._theta0)
         self._gamma = np.array(gains.gamma)
+        self._gamma_t = tuple(gains.gamma)
         self.last = AsmcStep()
 
     @property
     def theta_hat(self) -> np.ndarray:
         """Current estimate theta_hat (4.5) (a copy)."""
-        return self._theta.copy()
+        return np.array(self._theta)
 
     @property
     def headwind_hat(self) -> float:
@@ -183,7 +184,10 @@ class AdaptiveSlidingModeController:
 
     def reset(self, theta_hat: np.ndarray | None = None) -> None:
         """Back to the initial estimate (or to ``theta_hat``)."""
-        self._theta = (self._theta0 if theta_hat is None else np.asarray(theta_hat, dtype=float)).copy()
+        th = self._theta0 if theta_hat is None else np.asarray(theta_hat, dtype=float)
+        if np.shape(th) != (4,) or not np.all(np.isfinite(th)):
+            raise ValueError(f"theta_hat: {theta_hat!r} must be 4 finite numbers")
+        self._theta = [float(x) for x in th]
         self.last = AsmcStep()
 
     def state_dict(self) -> dict:
@@ -195,9 +199,9 @@ class AdaptiveSlidingModeController:
         th = np.asarray(state["theta_hat"], dtype=float)
         if th.shape != (4,) or not np.all(np.isfinite(th)):
             raise ValueError(f"theta_hat: {state['theta_hat']!r} must be 4 finite numbers")
-        self._theta = th
+        self._theta = [float(x) for x in th]
         if "theta_hat0" in state:
-            self._theta0 = np.asarray(state["theta_hat0"], dtype=float)
+            self._theta0 = [float(x) for x in state["theta_hat0"]]
 
     def update(self, s: float, v: float, s_d: float, v_d: float, a_d: float, grade: float, dt: float,
                saturated: bool | int = False,
@@ -218,32 +222,41 @@ class AdaptiveSlidingModeController:
             The axle torque command (clipped when limits are given).
         """
         g = self.gains
-        S = sliding_variable(s, v, s_d, v_d, g.lambda1)
-        w = regressor(v, v_d, a_d, grade, g.lambda1, self.headwind_hat)
-        dbar = self.bounds.disturbance_bound(v)
-        demand = asmc_torque(self._theta, w, S, dbar, g.lambda2, g.boundary_layer)
+        lam1 = g.lambda1
+        ev = v - v_d
+        S = ev + lam1 * (s - s_d)                                   # (4.15)
+        vw = v + self.bounds.headwind_hat
+        w = (a_d - lam1 * ev, math.sin(grade), math.cos(grade), vw * vw)   # (4.17)
+        th = self._theta
+        dbar = self.bounds.disturbance_bound(v)                     # (4.14)
+        phi = g.boundary_layer
+        switch = min(max(S / phi, -1.0), 1.0) if phi > 0 else (S > 0) - (S < 0)   # (4.19)
+        demand = (th[0] * w[0] + th[1] * w[1] + th[2] * w[2] + th[3] * w[3]
+                  - dbar * switch - g.lambda2 * S)                  # (4.16)
         command = demand
         sat_dir = 0
         if axle_torque_limits is not None:
             lo, hi = axle_torque_limits
             if demand > hi:
-                command, sat_dir = hi, +1
+                command, sat_dir = float(hi), +1
             elif demand < lo:
-                command, sat_dir = lo, -1
+                command, sat_dir = float(lo), -1
         elif isinstance(saturated, (bool, np.bool_)):
             sat_dir = 2 if saturated else 0
         else:
-            sat_dir = int(np.sign(saturated))
-        rate = adaptation_rate(S, self._gamma, w)
+            sat_dir = (saturated > 0) - (saturated < 0)
+        gm = self._gamma_t
+        rate = (-S * gm[0] * w[0], -S * gm[1] * w[1], -S * gm[2] * w[2], -S * gm[3] * w[3])   # (4.18)
         adapt = True
         if self.anti_windup and sat_dir != 0:
             if sat_dir == 2:
                 adapt = False
             else:
                 # the adaptation moves the demand by d(theta_hat . w) = rate . w = -S w' Gamma w
-                adapt = float(rate @ w) * sat_dir < 0.0
+                push = rate[0] * w[0] + rate[1] * w[1] + rate[2] * w[2] + rate[3] * w[3]
+                adapt = push * sat_dir < 0.0
         if adapt:
-            self._theta = self._theta + dt * rate
-        self.last = AsmcStep(S=S, w=w, delta_bar=dbar, demand=demand, command=command, saturation=sat_dir,
-                             adapted=adapt)
+            self._theta = [th[i] + dt * rate[i] for i in range(4)]
+        self.last = AsmcStep(S=S, w=w, delta_bar=dbar, demand=demand, command=command,
+                             saturation=sat_dir, adapted=adapt)
         return command
