@@ -129,7 +129,7 @@ def compute_diagram(lin: LinearNetwork, rows, beta_lim=(-1.0, 2.5), alpha_lim=(-
     curves += string_contours(beta, alpha, sfield, wcr.reshape(shape))
     motif = detect_motif(base, rows)
     if motif is not None:
-        curves += motif_boundaries(motif, np.linspace(1e-4, max(40.0, omega[-1]), 4000), beta_lim)
+        curves += motif_boundaries(motif, np.linspace(1e-4, max(40.0, omega[-1]), 2000), beta_lim, alpha_lim)
     curves = [clip_curve(c, beta_lim, alpha_lim) for c in curves]
     curves = [c for c in curves if np.isfinite(c.beta).any()]
     meta = {"omega_scan": [float(omega[0]), float(omega[-1]), int(omega_points)],
@@ -197,7 +197,7 @@ def clip_curve(c: Curve, beta_lim, alpha_lim, margin: float = 0.05) -> Curve:
     beta = np.where(inside, c.beta, np.nan)
     alpha = np.where(inside, c.alpha, np.nan)
     jump = np.hypot(np.diff(beta) / (beta_lim[1] - beta_lim[0]), np.diff(alpha) / (alpha_lim[1] - alpha_lim[0]))
-    cut = np.flatnonzero(jump > 0.08) + 1  # branch switches / poles: do not join distant points
+    cut = np.flatnonzero(jump > 0.03) + 1  # branch switches / poles (after adaptive sampling): do not join
     beta[cut] = np.nan
     alpha[cut] = np.nan
     return Curve(c.kind, c.label, beta, alpha, c.omega)

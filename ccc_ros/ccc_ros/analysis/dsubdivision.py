@@ -47,6 +47,29 @@ class Curve:
                 "omega": np.asarray(self.omega)[ok].round(9).tolist()}
 
 
+def sample_adaptive(fn, omega, box, tol: float = 0.004, levels: int = 10):
+    """Sample a frequency-parametrised curve (beta(w), alpha(w)) = fn(w), halving the frequency step
+    where consecutive points inside the box ((beta_lo, beta_hi), (alpha_lo, alpha_hi)) are more than
+    ``tol`` box sizes apart."""
+    w = np.asarray(omega, dtype=float)
+    (b0, b1), (a0, a1) = box
+    scale = (b1 - b0, a1 - a0)
+    b, a = fn(w)
+    for _ in range(levels):
+        with np.errstate(invalid="ignore"):
+            jump = np.hypot(np.diff(b) / scale[0], np.diff(a) / scale[1])
+            inside = (b >= b0) & (b <= b1) & (a >= a0) & (a <= a1)
+        idx = np.flatnonzero((jump > tol) & (inside[:-1] | inside[1:]))
+        if idx.size == 0:
+            break
+        mid = 0.5 * (w[idx] + w[idx + 1])
+        bm, am = fn(mid)
+        w = np.insert(w, idx + 1, mid)
+        b = np.insert(b, idx + 1, bm)
+        a = np.insert(a, idx + 1, am)
+    return w, b, a
+
+
 # ----------------------------------------------------------------------------------------------- M1
 def m1_plant_boundary(Omega, vprime: float, xi: float) -> tuple[np.ndarray, np.ndarray]:
     """M1 plant boundary (2.50) for W > 0: alpha1 = W^2 cos(W xi) / V', beta1 = W sin(W xi) - alpha1."""
@@ -259,32 +282,46 @@ def detect_motif(lin: LinearNetwork, rows) -> Motif | None:
     return Motif(n, vp, float(a1), float(b1), float(tau), float(lin.delay[pred]), float(lin.delay[r]))
 
 
-def motif_boundaries(m: Motif, omega, beta_range) -> list[Curve]:
-    """The closed-form boundaries of a recognised motif as curves (2.50)-(2.62)."""
+def motif_boundaries(m: Motif, omega, beta_range, alpha_range=(-5.0, 10.0)) -> list[Curve]:
+    """The closed-form boundaries of a recognised motif as curves (2.50)-(2.62), adaptively sampled."""
     omega = np.asarray(omega, dtype=float)
     bb = np.linspace(beta_range[0], beta_range[1], 801)
+    box = (tuple(beta_range), tuple(alpha_range))
     curves = []
+
+    def add(kind, label, fn):
+        w, b, a = sample_adaptive(fn, omega, box)
+        curves.append(Curve(kind, label, b, a, w))
+
     if m.n == 1:
-        b, a = m1_plant_boundary(omega, m.vprime, m.xi)
-        curves.append(Curve("plant", "M1 (2.50)", b, a, omega))
+        add("plant", "M1 (2.50)", lambda w: m1_plant_boundary(w, m.vprime, m.xi))
         curves.append(Curve("plant", "M1 (2.52) alpha1 = 0", bb, 0 * bb, 0 * bb))
-        bm, am, bp, ap = m1_string_boundary(omega, m.vprime, m.xi)
-        keep_m, _, keep_p, _ = m1_string_boundary_derived(omega, m.vprime, m.xi, maxima_only=True)
-        bm, am = np.where(np.isfinite(keep_m), bm, np.nan), np.where(np.isfinite(keep_m), am, np.nan)
-        bp, ap = np.where(np.isfinite(keep_p), bp, np.nan), np.where(np.isfinite(keep_p), ap, np.nan)
-        curves.append(Curve("string", "M1 (2.59) -", bm, am, omega))
-        curves.append(Curve("string", "M1 (2.59) +", bp, ap, omega))
+
+        def m1_branch(k):
+            def fn(w):
+                lit = m1_string_boundary(w, m.vprime, m.xi)
+                keep = np.isfinite(m1_string_boundary_derived(w, m.vprime, m.xi, maxima_only=True)[2 * k])
+                return np.where(keep, lit[2 * k], np.nan), np.where(keep, lit[2 * k + 1], np.nan)
+            return fn
+
+        add("string", "M1 (2.59) -", m1_branch(0))
+        add("string", "M1 (2.59) +", m1_branch(1))
         a61, a62 = m1_string_boundary_zero(bb, m.vprime)
         curves.append(Curve("string", "M1 (2.61) alpha1 = 0", bb, a61, 0 * bb))
         curves.append(Curve("string", "M1 (2.62) alpha1 = 2(V'-beta1)", bb, a62, 0 * bb))
         return curves
-    b, a = mn_plant_boundary(omega, m.n, m.vprime, m.alpha1, m.beta1, m.xi, m.sigma)
-    curves.append(Curve("plant", f"M{m.n} (2.51)", b, a, omega))
+    add("plant", f"M{m.n} (2.51)", lambda w: mn_plant_boundary(w, m.n, m.vprime, m.alpha1, m.beta1, m.xi, m.sigma))
     a0 = mn_plant_boundary_zero(m.n, m.alpha1)
     curves.append(Curve("plant", f"M{m.n} (2.52)", bb, np.full_like(bb, a0), 0 * bb))
-    bm, am, bp, ap = mn_string_boundary(omega, m.n, m.vprime, m.alpha1, m.beta1, m.tau, m.xi, m.sigma)
-    curves.append(Curve("string", f"M{m.n} (2.53) -", bm, am, omega))
-    curves.append(Curve("string", f"M{m.n} (2.53) +", bp, ap, omega))
+
+    def mn_branch(k):
+        def fn(w):
+            br = mn_string_boundary(w, m.n, m.vprime, m.alpha1, m.beta1, m.tau, m.xi, m.sigma)
+            return br[2 * k], br[2 * k + 1]
+        return fn
+
+    add("string", f"M{m.n} (2.53) -", mn_branch(0))
+    add("string", f"M{m.n} (2.53) +", mn_branch(1))
     a57, a58 = mn_string_boundary_zero(bb, m.n, m.vprime, m.alpha1, m.beta1)
     curves.append(Curve("string", f"M{m.n} (2.57)", bb, a57, 0 * bb))
     curves.append(Curve("string", f"M{m.n} (2.58)", bb, a58, 0 * bb))
