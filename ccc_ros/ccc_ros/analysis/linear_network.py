@@ -97,6 +97,11 @@ class LinearNetwork:
         links = sorted(links, key=lambda lk: (lk[0], -lk[1]))
         arr = np.array(links, dtype=float).reshape(-1, 5)
         n = int(n_vehicles if n_vehicles is not None else arr[:, 0].max() + 1)
+        missing = sorted(set(range(1, n)) - set(arr[:, 0].astype(int).tolist()))
+        if missing:
+            raise ValueError(f"vehicles[{missing[0]}].links: a follower without links")
+        if np.any(arr[:, 1] >= arr[:, 0]) or np.any(arr[:, 1] < 0):
+            raise ValueError("links: every link must point forward (0 <= source < follower)")
         return cls(n_vehicles=n, follower=arr[:, 0].astype(int), source=arr[:, 1].astype(int),
                    alpha=arr[:, 2:3].copy(), beta=arr[:, 3:4].copy(), delay=arr[:, 4].copy(),
                    vprime=np.full(len(arr), float(vprime)), kinds=kinds)
