@@ -37,6 +37,7 @@ class Link:
     alpha: float
     beta: float
     delay: float
+    via: str = "radar"   # how the CCC truck measures it: "radar" (the predecessor only) or "v2v" (BSMs)
 
 
 @dataclass(frozen=True)
@@ -63,18 +64,26 @@ class Vehicle:
     sensing_range: float = math.inf
 
     def link_from(self, source: int) -> Link | None:
-        """The link from ``source``, or None."""
-        return next((lk for lk in self.links if lk.source == source), None)
+        """The link from ``source`` (the radar one for the predecessor), or None."""
+        return next((lk for lk in self.links if lk.source == source and lk.via == "radar"),
+                    next((lk for lk in self.links if lk.source == source), None))
 
 
 @dataclass(frozen=True)
 class Channel:
-    """V2V channel: latency [s], jitter [s] (uniform in [0, jitter]), Bernoulli loss, range [m]."""
+    """V2V channel: latency [s], jitter [s] (uniform in [0, jitter]), mean packet loss, range [m].
+
+    ``model`` "bernoulli": each packet lost independently with probability ``loss``. "gilbert_elliott":
+    bursty loss, a two-state Markov chain per sender (all packets lost in the bad state) with stationary loss
+    ``loss`` and mean burst length ``burst_length`` packets.
+    """
 
     latency: float = 0.0
     jitter: float = 0.0
     loss: float = 0.0
     range: float = 1000.0
+    model: str = "bernoulli"
+    burst_length: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -116,8 +125,9 @@ TOP_KEYS = {"range_policy", "vehicles", "channel", "radar", "duration", "seed", 
             "disturbances", "name", "description", "execution", "planning"}
 VEHICLE_KEYS = {"kind", "length", "broadcasts", "links", "range_policy", "profile", "initial_gap",
                 "initial_speed", "sensing_range", "name"}
-LINK_KEYS = {"from", "alpha", "beta", "delay"}
-CHANNEL_KEYS = {"latency", "jitter", "loss", "range"}
+LINK_KEYS = {"from", "alpha", "beta", "delay", "via"}
+CHANNEL_KEYS = {"latency", "jitter", "loss", "range", "model", "burst_length"}
+CHANNEL_MODELS = ("bernoulli", "gilbert_elliott")
 RADAR_KEYS = {"rate_hz", "max_range"}
 RANGE_POLICY_KEYS = {"v_max", "h_st", "h_go", "shape"}
 
@@ -230,11 +240,16 @@ def _vehicle(index: int, data: Any, default_rp: RangePolicy, base_dir: Path) -> 
         if not 0 <= src < index:
             raise NetworkError(f"{lw}.from: {src} is not a vehicle ahead of vehicle {index} "
                                f"(links must point forward, to 0..{index - 1})")
-        if any(lk.source == src for lk in links):
+        via = ld.get("via", "radar" if src == index - 1 else "v2v")
+        if via not in ("radar", "v2v"):
+            raise NetworkError(f"{lw}.via: {via!r} must be 'radar' or 'v2v'")
+        if via == "radar" and src != index - 1:
+            raise NetworkError(f"{lw}.via: 'radar' sees only the vehicle right ahead ({index - 1}), not {src}")
+        if any(lk.source == src and lk.via == via for lk in links):
             raise NetworkError(f"{lw}.from: {src} appears twice")
         links.append(Link(source=src, alpha=_number(f"{lw}.alpha", ld["alpha"]),
                           beta=_number(f"{lw}.beta", ld["beta"]),
-                          delay=_number(f"{lw}.delay", ld["delay"], lo=0)))
+                          delay=_number(f"{lw}.delay", ld["delay"], lo=0), via=via))
     links.sort(key=lambda lk: -lk.source)
     profile = None
     if index == 0:
@@ -246,7 +261,7 @@ def _vehicle(index: int, data: Any, default_rp: RangePolicy, base_dir: Path) -> 
     else:
         if "profile" in data:
             raise NetworkError(f"{where}.profile: only the head vehicle follows a profile")
-        if not any(lk.source == index - 1 for lk in links):
+        if not any(lk.source == index - 1 and lk.via == "radar" for lk in links):
             raise NetworkError(f"{where}.links: {links_data!r} has no link from the predecessor {index - 1} "
                                "(gamma_i,i-1 = 1 always, 2.14)")
     initial_gap = data.get("initial_gap")
@@ -279,10 +294,16 @@ def parse_network(data: Any, *, base_dir: str | Path = ".", source: str = "<dict
     if len(trucks) > 1:
         raise NetworkError(f"vehicles[{trucks[1]}].kind: 'truck' — only one CCC truck per scenario")
     ch = _check_keys("channel", data.get("channel", {}), CHANNEL_KEYS)
+    model = ch.get("model", "bernoulli")
+    if model not in CHANNEL_MODELS:
+        raise NetworkError(f"channel.model: {model!r} must be one of {', '.join(CHANNEL_MODELS)}")
     channel = Channel(latency=_number("channel.latency", ch.get("latency", 0.0), lo=0),
                       jitter=_number("channel.jitter", ch.get("jitter", 0.0), lo=0),
                       loss=_number("channel.loss", ch.get("loss", 0.0), lo=0, hi=1),
-                      range=_number("channel.range", ch.get("range", 1000.0), lo=0, lo_open=True))
+                      range=_number("channel.range", ch.get("range", 1000.0), lo=0, lo_open=True),
+                      model=model, burst_length=_number("channel.burst_length", ch.get("burst_length", 1.0), lo=1))
+    if model == "gilbert_elliott" and channel.loss >= 1.0:
+        raise NetworkError("channel.loss: 1.0 with model gilbert_elliott never leaves the bad state; use < 1")
     rd = _check_keys("radar", data.get("radar", {}), RADAR_KEYS)
     radar = Radar(rate_hz=_number("radar.rate_hz", rd.get("rate_hz", 20.0), lo=0, lo_open=True),
                   max_range=_number("radar.max_range", rd.get("max_range", 250.0), lo=0, lo_open=True))

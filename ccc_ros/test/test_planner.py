@@ -65,11 +65,13 @@ def test_missing_data_drops_the_link_and_late_data_reports_excess():
     p.add_radar(0.0, 20.0, 0.0, True)
     out = p.step(0.0)
     assert [st.active for st in out.links] == [True, False]
-    p.add_bsm(1, 0.0, 73.0, 15.0)
+    p.add_bsm(1, 0.6, 73.0 + 9.0, 15.0)
     for t in (0.5, 1.0):
         p.add_state(t, 15.0 * t, 15.0)
+        p.add_radar(t, 20.0, 0.0, True)
     out = p.step(1.0)
-    assert out.links[1].active and out.links[1].delay_excess == pytest.approx(1.0 - 0.2)
+    # age 0.4 s <= delay 0.2 + timeout 0.3: used, with the freshest sample standing in for t - 0.2 = 0.8
+    assert out.links[1].active and out.links[1].delay_excess == pytest.approx(0.8 - 0.6)
 
 
 def test_impossible_link_parameters_are_rejected():
@@ -90,3 +92,34 @@ def test_input_delay_holds_back_data_until_a_later_step():
     p.add_radar(0.02, 20.0, 0.0, True)
     out = p.step(0.02)
     assert out.links[0].active and out.links[0].data_age == pytest.approx(0.02)
+
+
+def test_stale_link_drops_within_the_timeout_and_rejoins_after_the_hysteresis():
+    """BSMs of vehicle 1 stop at t = 2 s and resume at t = 4 s (radar all along)."""
+    p = CCCPlanner([PlannerLink(RADAR, 0.3, 0.5, 0.5, 1, 0.0), PlannerLink(1, 0.2, 0.2, 0.2, 3, 13.0)], RP)
+    used = {}
+    for k in range(400):
+        t = round(0.02 * k, 10)
+        p.add_state(t, 15.0 * t, 15.0)
+        p.add_radar(t, 20.0, 0.0, True)
+        if k % 5 == 0 and not 2.0 <= t < 4.0:
+            p.add_bsm(1, t, 15.0 * t + 73.0, 15.0)
+        used[t] = p.step(t).links[1].active
+    events = p.supervisor.take_events()
+    assert [(e.source, e.active) for e in events] == [(1, False), (1, True)]
+    drop, rejoin = events[0].time, events[1].time
+    # newest BSM generated at 1.9 s: dropped once older than delay + timeout = 0.5 s, i.e. within 0.3 s of
+    # the 3rd missing BSM; back 1.0 s after the first fresh one at 4.0 s
+    assert 2.4 < drop <= 2.42 and used[2.38] and not used[2.44]
+    assert rejoin == pytest.approx(5.0, abs=0.021) and not used[4.9] and used[5.02]
+
+
+def test_radar_loss_makes_the_law_decelerate_gently():
+    p = CCCPlanner([PlannerLink(RADAR, 0.3, 0.5, 0.5, 1, 0.0)], RP, radar_lost_decel=1.5)
+    for k in range(100):
+        t = round(0.02 * k, 10)
+        p.add_state(t, 15.0 * t, 15.0)
+        if t < 0.5:
+            p.add_radar(t, 20.0, 0.0, True)
+        out = p.step(t)
+    assert out.acceleration == pytest.approx(-1.5) and not out.links[0].active

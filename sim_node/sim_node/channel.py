@@ -23,8 +23,11 @@ class Delivery:
 class V2VChannel:
     """A broadcast channel to one receiver (the truck's radio).
 
-    Each packet is lost with probability ``loss`` (independently), or when sender and receiver are farther
-    apart than ``range``; otherwise it arrives after ``latency`` plus a uniform jitter in [0, jitter].
+    A packet is lost when sender and receiver are farther apart than ``range``, or by the loss model:
+    Bernoulli (independently with probability ``loss``) or Gilbert-Elliott (per sender, a good/bad Markov chain
+    with P(good→bad) = p, P(bad→good) = r = 1/burst_length, p = loss r / (1 - loss), every packet in the bad
+    state lost: stationary loss ``loss``, mean burst ``burst_length`` packets). Otherwise it arrives after
+    ``latency`` plus a uniform jitter in [0, jitter].
     Packets may overtake each other when the jitter exceeds the sending period, as on a real radio.
 
     Args:
@@ -41,6 +44,21 @@ class V2VChannel:
         self.lost_random = 0
         self.lost_range = 0
         self.delivered = 0
+        self._bad: dict[int, bool] = {}
+        r = 1.0 / config.burst_length
+        self._r = r
+        self._p = config.loss * r / (1.0 - config.loss) if config.loss < 1.0 else 1.0
+
+    def _lost(self, sender: int, u: float) -> bool:
+        if self.config.model == "bernoulli":
+            return u < self.config.loss
+        bad = self._bad.get(sender)
+        if bad is None:                       # start in the stationary distribution
+            bad = u < self.config.loss
+        else:
+            bad = (u >= self._r) if bad else (u < self._p)
+        self._bad[sender] = bad
+        return bad
 
     def send(self, time: float, sender: int, payload: Any, distance: float) -> None:
         """Offer a packet generated at ``time`` by ``sender`` at ``distance`` [m] from the receiver."""
@@ -50,7 +68,7 @@ class V2VChannel:
         if abs(distance) > self.config.range:
             self.lost_range += 1
             return
-        if u_loss < self.config.loss:
+        if self._lost(sender, u_loss):
             self.lost_random += 1
             return
         heapq.heappush(self._queue, Delivery(time + self.config.latency + u_jit * self.config.jitter,

@@ -70,3 +70,24 @@ def test_world_rejects_bad_commands():
         w.apply_command(float("nan"), 5, 0.0)
     with pytest.raises(ValueError, match="gear"):
         w.apply_command(100.0, 11, 0.0)
+
+
+def test_gilbert_elliott_loss_has_the_asked_mean_and_burst_length():
+    ch = V2VChannel(Channel(loss=0.3, model="gilbert_elliott", burst_length=5.0), np.random.default_rng(11))
+    n = 100000
+    for k in range(n):
+        ch.send(0.1 * k, 1, k, distance=0.0)
+    got = {d.payload for d in ch.deliver(1e9)}
+    lost = np.array([k not in got for k in range(n)])
+    assert abs(lost.mean() - 0.3) < 0.01
+    edges = np.diff(np.concatenate([[0], lost.astype(int), [0]]))
+    bursts = np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)
+    assert abs(bursts.mean() - 5.0) < 0.2       # geometric bursts with mean 1/r
+    # Bernoulli loss of the same mean has bursts of 1/(1 - loss) = 1.43 packets
+    ch2 = V2VChannel(Channel(loss=0.3), np.random.default_rng(11))
+    for k in range(n):
+        ch2.send(0.1 * k, 1, k, distance=0.0)
+    got2 = {d.payload for d in ch2.deliver(1e9)}
+    lost2 = np.array([k not in got2 for k in range(n)])
+    e2 = np.diff(np.concatenate([[0], lost2.astype(int), [0]]))
+    assert abs((np.flatnonzero(e2 == -1) - np.flatnonzero(e2 == 1)).mean() - 1 / 0.7) < 0.05

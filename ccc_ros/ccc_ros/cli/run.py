@@ -30,6 +30,7 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
     p.add_argument("--controller", choices=("asmc", "benchmark"), default="asmc",
                    help="execution-level controller (default asmc)")
+    p.add_argument("--no-guard", action="store_true", help="disable the execution level's safety guard")
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: derived from the pid)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
     p.set_defaults(func=run)
@@ -56,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     run_dir.mkdir(parents=True, exist_ok=True)
     opts = RunOptions(scenario=Path(args.scenario), run_dir=run_dir, realtime=args.realtime,
                       duration=args.duration, seed=args.seed, controller=args.controller,
-                      domain_id=args.domain_id)
+                      domain_id=args.domain_id, guard=not args.no_guard)
     graph = Graph(network, opts)
     print(f"ccc run: {args.scenario} → {run_dir} (ROS_DOMAIN_ID={graph.domain_id}, "
           f"{'real time' if args.realtime else 'lockstep'})", file=sys.stderr)

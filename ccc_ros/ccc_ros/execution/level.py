@@ -76,8 +76,14 @@ class ExecutionLevel:
         """The parameter estimate in use (adapted for ASMC, fixed for the benchmark)."""
         return self.asmc.theta_hat if self.controller == "asmc" else self.benchmark.theta_hat
 
-    def step(self, t: float, s: float, v: float, grade: float, desired: Desired | None) -> Command:
-        """The command for the state (t, s, v, grade) given the newest desired state (None = none yet)."""
+    def step(self, t: float, s: float, v: float, grade: float, desired: Desired | None,
+             accel_limit: float = math.inf) -> Command:
+        """The command for the state (t, s, v, grade) given the newest desired state (None = none yet).
+
+        ``accel_limit`` [m/s^2] is the safety guard's ceiling: the command never asks for more acceleration
+        than that (converted to axle torque with the benchmark's model); the controller then sees the
+        actuator as saturated, so its adaptation does not wind up.
+        """
         for name, value in (("t", t), ("s", s), ("v", v), ("grade", grade)):
             if not math.isfinite(value):
                 raise ValueError(f"state {name}: {value!r} is not finite")
@@ -88,6 +94,12 @@ class ExecutionLevel:
         self._last_t = t
         gear = self.shift.select(self.gear, v, self._last_fraction, t)
         stale = desired is None or t - desired.time > self.stale_after
+        lo, hi = axle_torque_range(p, gear, v)
+        guard_torque = math.inf
+        if math.isfinite(accel_limit):
+            guard_torque = feedforward_torque(self.benchmark.theta_hat, accel_limit, v, grade,
+                                              self.benchmark.headwind_hat)
+            hi = max(lo, min(hi, guard_torque))
         if stale:
             # fallback: decelerate at fallback_decel with the benchmark's model; hold the brakes once stopped
             a_fb = -self.fallback_decel
@@ -95,13 +107,14 @@ class ExecutionLevel:
             name = "fallback"
         elif self.controller == "asmc":
             self.asmc.update(s, v, desired.position, desired.speed, desired.acceleration, grade, dt,
-                             axle_torque_limits=axle_torque_range(p, gear, v))
+                             axle_torque_limits=(lo, hi))
             demand = self.asmc.last.demand
             name = "asmc"
         else:
             demand = self.benchmark.axle_torque(desired.accel_law_actual, v, grade)
             name = "benchmark"
-        lo, hi = axle_torque_range(p, gear, v)
+        if demand > guard_torque:
+            demand, name = guard_torque, "guard"
         axle = min(max(demand, lo), hi)
         engine_torque, brake = allocate_axle_torque(p, axle, gear, v)
         if stale and v <= 0.05:

@@ -43,7 +43,7 @@ def planner_parameters(network: Network) -> dict:
     i = truck.index
     src, alpha, beta, delay, n, lsum = [], [], [], [], [], []
     for k, lk in enumerate(truck.links):
-        if lk.source == i - 1:
+        if lk.via == "radar":
             src.append(RADAR)
             lsum.append(0.0)
         else:
@@ -74,6 +74,7 @@ class RunOptions:
     controller: str = "asmc"
     domain_id: int | None = None
     record: bool = True
+    guard: bool = True
 
 
 @dataclass
@@ -115,7 +116,7 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
         "planning_node": {**planner_parameters(network), "stats_file": str(sdir / "planning_node.json"),
                           "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
                           "use_sim_time": True},
-        "execution_node": {"controller": opts.controller, "lockstep": lockstep,
+        "execution_node": {"controller": opts.controller, "lockstep": lockstep, "guard": opts.guard,
                            "stats_file": str(sdir / "execution_node.json"), "use_sim_time": True},
         "recorder_node": {"output": str(opts.run_dir), "stats_file": str(sdir / "recorder_node.json"),
                           "use_sim_time": True},

@@ -12,14 +12,16 @@ import math
 import sys
 import time
 
-from ccc_msgs.msg import ActuatorCommand, DesiredState, VehicleState
+from ccc_msgs.msg import ActuatorCommand, DesiredState, RadarTrack, VehicleState
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Header
 
 from ..execution.level import Desired, ExecutionLevel
-from .common import (QOS_SENSOR, TOPIC_COMMAND, TOPIC_DESIRED, TOPIC_DIAGNOSTICS, TOPIC_STATE, TopicStats,
+from ..execution.safety_guard import SafetyGuard
+from .common import (QOS_SENSOR, TOPIC_COMMAND, TOPIC_DESIRED, TOPIC_DIAGNOSTICS, TOPIC_RADAR, TOPIC_STATE,
+                     TopicStats,
                      diagnostic, from_time, run_node, same_stamp)
 
 
@@ -32,11 +34,19 @@ class ExecutionNode(Node):
         self.level = ExecutionLevel(controller=p("controller", "asmc").value,
                                     stale_after=p("stale_after_s", 0.3).value,
                                     fallback_decel=p("fallback_decel_mps2", 2.0).value)
+        self.guard = SafetyGuard(min_gap_m=p("guard_min_gap_m", 3.0).value, ttc_min_s=p("guard_ttc_min_s", 3.0).value,
+                                 engage_decel_mps2=p("guard_engage_decel_mps2", 1.5).value,
+                                 max_decel_mps2=p("guard_max_decel_mps2", 5.5).value)
+        self.guard_enabled = p("guard", True).value
+        self.radar: RadarTrack | None = None
+        self._own_accel = 0.0
+        self._guard_steps = 0
         self.lockstep = p("lockstep", False).value
         self.wait_s = p("lockstep_wait_s", 0.5).value
         self.stats = TopicStats("execution_node", p("stats_file", "").value)
         self.pub = self.create_publisher(ActuatorCommand, TOPIC_COMMAND, QOS_SENSOR)
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_SENSOR)
+        self.create_subscription(RadarTrack, TOPIC_RADAR, self.on_radar, QOS_SENSOR)
         self.create_subscription(DesiredState, TOPIC_DESIRED, self.on_desired, QOS_SENSOR)
         self.create_subscription(VehicleState, TOPIC_STATE, self.on_state, QOS_SENSOR)
         self.create_timer(0.05, self.on_watch, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -46,6 +56,15 @@ class ExecutionNode(Node):
         self._last_diag = -math.inf
         self._fallback_steps = 0
         self._was_fallback = False
+
+    def on_radar(self, msg: RadarTrack) -> None:
+        """The guard's own view of the vehicle ahead."""
+        self.stats.received[TOPIC_RADAR] += 1
+        if msg.valid:
+            self.radar = msg
+            self.guard.observe_radar(from_time(msg.header.stamp), msg.range_rate, self._own_accel)
+        else:
+            self.radar = None
 
     def on_desired(self, msg: DesiredState) -> None:
         """Keep the newest plan; answer a state that waits for exactly this plan."""
@@ -76,7 +95,14 @@ class ExecutionNode(Node):
         desired = None if d is None else Desired(from_time(d.header.stamp), d.position, d.speed, d.acceleration,
                                                  d.accel_law_actual)
         t = from_time(st.header.stamp)
-        cmd = self.level.step(t, st.position, st.speed, st.grade, desired)
+        self._own_accel = st.acceleration
+        limit = math.inf
+        decision = None
+        if self.guard_enabled and self.radar is not None and t - from_time(self.radar.header.stamp) < 0.5:
+            decision = self.guard.decide(st.speed, self.radar.range, self.radar.range_rate)
+            limit = decision.accel_limit
+        cmd = self.level.step(t, st.position, st.speed, st.grade, desired, accel_limit=limit)
+        self._guard_steps += cmd.controller == "guard"
         self.pub.publish(ActuatorCommand(header=Header(stamp=st.header.stamp, frame_id="truck"),
                                          engine_torque=cmd.engine_torque, gear=cmd.gear,
                                          brake_force=cmd.brake_force, axle_torque_demand=cmd.axle_torque_demand,
@@ -97,6 +123,8 @@ class ExecutionNode(Node):
                                                  "engine_torque_nm": cmd.engine_torque,
                                                  "brake_force_n": cmd.brake_force,
                                                  "fallback": cmd.fallback, "fallback_steps": self._fallback_steps,
+                                                 "guard_steps": self._guard_steps,
+                                                 "ttc_s": decision.ttc if decision else math.inf,
                                                  "theta_hat_1": theta[0], "theta_hat_2": theta[1],
                                                  "theta_hat_3": theta[2], "theta_hat_4": theta[3]}))
             self.stats.published[TOPIC_DIAGNOSTICS] += 1

@@ -19,6 +19,7 @@ from std_msgs.msg import Header
 
 from ..models.range_policy import RangePolicy
 from ..planning.planner import RADAR, CCCPlanner, PlannerLink
+from ..planning.supervision import LinkSupervisor
 from .common import (QOS_BSM, QOS_SENSOR, TOPIC_BSM, TOPIC_DESIRED, TOPIC_DIAGNOSTICS, TOPIC_RADAR,
                      TOPIC_STATE, TopicStats, diagnostic, from_time, run_node)
 
@@ -43,7 +44,10 @@ class PlanningNode(Node):
         links = [PlannerLink(int(s), float(a), float(b), float(d), int(m), float(ls))
                  for s, a, b, d, m, ls in zip(sources, alpha, beta, delay, length, lsum)]
         rp = RangePolicy(p("v_max_mps", 30.0).value, p("h_st_m", 5.0).value, p("h_go_m", 35.0).value)
-        self.planner = CCCPlanner(links, rp, input_delay=p("input_delay_s", 0.0).value)
+        self.planner = CCCPlanner(links, rp, input_delay=p("input_delay_s", 0.0).value,
+                                  supervisor=LinkSupervisor(p("link_timeout_s", 0.3).value,
+                                                            p("link_rejoin_s", 1.0).value),
+                                  radar_lost_decel=p("radar_lost_decel_mps2", 1.5).value)
         self.stats = TopicStats("planning_node", p("stats_file", "").value)
         self.pub = self.create_publisher(DesiredState, TOPIC_DESIRED, QOS_SENSOR)
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_SENSOR)
@@ -91,9 +95,18 @@ class PlanningNode(Node):
                                       accel_law_actual=plan.accel_law_actual, desired_gap=plan.desired_gap,
                                       links=links))
         self.stats.published[TOPIC_DESIRED] += 1
-        if t - self._last_diag >= 1.0 - 1e-9:
+        events = self.planner.supervisor.take_events()
+        for ev in events:
+            name = "radar" if ev.source == RADAR else f"bsm_{ev.source}"
+            self.get_logger().warning(f"t = {ev.time:.2f} s: link {name} "
+                                      f"{'rejoined' if ev.active else 'dropped'} (newest data {ev.age:.2f} s old)")
+            self.stats.extra.setdefault("link_events", []).append(
+                {"time": ev.time, "source": name, "active": ev.active})
+        if events or t - self._last_diag >= 1.0 - 1e-9:
             self._last_diag = t
-            values = {"links_active": sum(st.active for st in plan.links)}
+            values = {"links_active": sum(st.active for st in plan.links),
+                      "events": "; ".join(f"{'radar' if e.source == RADAR else e.source} "
+                                          f"{'rejoined' if e.active else 'dropped'}" for e in events)}
             level = 0
             for st in plan.links:
                 name = "radar" if st.link.source == RADAR else f"bsm_{st.link.source}"

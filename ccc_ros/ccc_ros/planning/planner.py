@@ -10,6 +10,7 @@ import numpy as np
 from ..models.ccc_law import link_terms
 from ..models.range_policy import RangePolicy
 from .history import SampleHistory
+from .supervision import LinkSupervisor
 
 RADAR = -1  # source id of the link measured by radar (the vehicle right ahead)
 
@@ -85,7 +86,8 @@ class CCCPlanner:
     """
 
     def __init__(self, links: list[PlannerLink], range_policy: RangePolicy, history_s: float = 10.0,
-                 input_delay: float = 0.0) -> None:
+                 input_delay: float = 0.0, supervisor: LinkSupervisor | None = None,
+                 radar_lost_decel: float = 1.5) -> None:
         if not links:
             raise ValueError("links: the planner needs at least the link to the vehicle right ahead")
         self.links = list(links)
@@ -104,6 +106,11 @@ class CCCPlanner:
         self.input_delay = input_delay
         self._pending: list[tuple[float, int, tuple]] = []
         self._seq = 0
+        self.supervisor = supervisor or LinkSupervisor()
+        if not (math.isfinite(radar_lost_decel) and radar_lost_decel >= 0):
+            raise ValueError(f"radar_lost_decel: {radar_lost_decel!r} must be >= 0 m/s^2")
+        self.radar_lost_decel = radar_lost_decel
+        self._in_use: dict[int, bool] = {}
 
     # ---- inputs --------------------------------------------------------------------------------
     def add_state(self, t: float, position: float, speed: float) -> None:
@@ -165,14 +172,29 @@ class CCCPlanner:
         s_j, v_j = self._motion_at(hist, t)
         return s_j - link.length_sum, v_j, b.excess, hist.newest
 
+    def _supervise(self, t: float) -> None:
+        """Decide which links the law uses at t (stale V2V links drop out, rejoin after the hysteresis)."""
+        for lk in self.links:
+            hist = self.radar if lk.source == RADAR else self.bsm.get(lk.source)
+            age = t - hist.newest if hist is not None and len(hist) else math.inf
+            self._in_use[lk.source] = self.supervisor.update(t, lk.source, lk.delay, age)
+
     def _law(self, t: float, use_desired: bool, statuses: list[LinkStatus] | None) -> float:
         total = 0.0
-        for lk in self.links:
-            td = t - lk.delay
-            ahead = self._ahead(lk, td)
-            if ahead is None:
+        if not self._in_use.get(RADAR, True) and any(lk.source == RADAR for lk in self.links):
+            # nothing measured about the vehicle right ahead: slow down gently instead of trusting old data
+            for lk in self.links:
                 if statuses is not None:
                     statuses.append(LinkStatus(lk, False, math.inf, 0.0))
+            return -self.radar_lost_decel if (self._vd if use_desired else self.own.at(t).values[1]) > 0 else 0.0
+        for lk in self.links:
+            td = t - lk.delay
+            ahead = self._ahead(lk, td) if self._in_use.get(lk.source, True) else None
+            if ahead is None:
+                if statuses is not None:
+                    hist = self.radar if lk.source == RADAR else self.bsm.get(lk.source)
+                    age = t - hist.newest if hist is not None and len(hist) else math.inf
+                    statuses.append(LinkStatus(lk, False, age, 0.0))
                 continue
             s_j_rear, v_j, excess, newest = ahead
             s_i, v_i = self._motion_at(self.desired if use_desired else self.own, td)
@@ -203,6 +225,7 @@ class CCCPlanner:
             self._vd = v_new
             self._t = t
             self.desired.add(t, self._sd, self._vd)
+        self._supervise(t)
         a_d = self._u = self._law(t, True, statuses)
         a_act = self._law(t, False, None)
         gap = math.nan

@@ -55,6 +55,7 @@ class PairResult:
     err_clean: dict = field(default_factory=dict)      # err_pair without the GNSS-fault windows (see gnss_faults)
     errors: np.ndarray = field(default=None, repr=False)        # gap - truth (pair L) per compared sample
     clean: np.ndarray = field(default=None, repr=False)         # bool per compared sample: outside fault windows
+    errors_nominal: np.ndarray = field(default=None, repr=False)  # gap - truth (nominal L) per compared sample
     mean_gap: float = math.nan
     seconds: float = 0.0
 
@@ -164,7 +165,7 @@ def validate_pair(f: OpenAccFile, ego: int, sender: int, lengths: dict[int, floa
     return PairResult(os.path.basename(f.path), ego, sender, int(use.sum()), error_stats(err[use]),
                       error_stats((gap - truth_nom)[use]), float(np.nanmean((gap - chord)[use])) if use.any()
                       else math.nan, methods, by_m, error_stats(err_lat[use]), error_stats(err[clean]),
-                      errors=err[use], clean=clean[use],
+                      errors=err[use], clean=clean[use], errors_nominal=(gap - truth_nom)[use],
                       mean_gap=float(np.nanmean(gap[use])) if use.any() else math.nan,
                       seconds=time.perf_counter() - t0)
 
@@ -205,7 +206,8 @@ def pooled_by_hops(results: list[PairResult]) -> dict[int, dict]:
         rs = [r for r in results if r.ego - r.sender == h]
         e = np.concatenate([r.errors for r in rs])
         c = np.concatenate([r.clean for r in rs])
-        out[h] = {"pairs": len(rs), "all": error_stats(e), "clean": error_stats(e[c]),
+        en = np.concatenate([r.errors_nominal for r in rs])
+        out[h] = {"pairs": len(rs), "all": error_stats(e), "clean": error_stats(e[c]), "nominal": error_stats(en),
                   "mean_gap": float(np.mean([r.mean_gap for r in rs]))}
     return out
 
@@ -256,18 +258,19 @@ def main(argv: list[str] | None = None) -> int:
     if a.markdown:
         print("\n### Pooled over all files (pair lengths)\n")
         print("| hops | pairs | mean gap [m] | all samples: n, mean / std / p95 / max [m] "
-              "| without GNSS faults: n, mean / std / p95 / max [m] |")
-        print("|---|---|---|---|---|")
+              "| without GNSS faults: n, mean / std / p95 / max [m] | nominal 4.8 m length, all samples [m] |")
+        print("|---|---|---|---|---|---|")
     else:
         print("\n== pooled over all files (pair lengths): hops pairs gap_mean | all: n mean std p95 max "
-              "| no-fault: n mean std p95 max")
+              "| no-fault: n mean std p95 max | nominal length: mean std p95 max")
     for h, d in pool.items():
-        A, C = d["all"], d["clean"]
+        A, C, N = d["all"], d["clean"], d["nominal"]
         if a.markdown:
             print(f"| {h} | {d['pairs']} | {d['mean_gap']:.1f} | {A['n']}, {_fmt(A).replace(' ', ' / ')} | "
-                  f"{C['n']}, {_fmt(C).replace(' ', ' / ')} |")
+                  f"{C['n']}, {_fmt(C).replace(' ', ' / ')} | {_fmt(N).replace(' ', ' / ')} |")
         else:
-            print(f"  {h:2d} {d['pairs']:3d} {d['mean_gap']:7.1f} | {A['n']:6d} {_fmt(A)} | {C['n']:6d} {_fmt(C)}")
+            print(f"  {h:2d} {d['pairs']:3d} {d['mean_gap']:7.1f} | {A['n']:6d} {_fmt(A)} | {C['n']:6d} {_fmt(C)} "
+                  f"| {_fmt(N)}")
     s = summarize(allres)
     print(("\n" if a.markdown else "") + "summary: " + ", ".join(f"{k}={v:.3f}" if isinstance(v, float)
                                                                  else f"{k}={v}" for k, v in s.items()))
