@@ -7,7 +7,8 @@
 * OpenACC: every file of ../shared/data/openacc - parse only, then the observer case of the last vehicle without
   and (one file, or all with --along-road-all) with the along-road positions (the tracker run per broadcaster).
 * Road experiments: every .mat of ../shared/data/ccc-road-experiments, read + observer case of the last vehicle.
-Best of R runs is reported (the machine is shared).
+Best of R runs is reported, as rows per wall second and per CPU second of this process (the machine is shared:
+on a loaded host the CPU figure is the one to compare).
 """
 from __future__ import annotations
 
@@ -28,12 +29,18 @@ from ccc_ros.io.spmd import COLUMNS, GENTIME_EPOCH_UNIX, read_spmd  # noqa: E402
 SHARED = os.path.normpath(os.path.join(HERE, "..", "..", "shared", "data"))
 
 
+CPU = {}
+
+
 def best(fn, repeat):
+    """Best wall time of ``repeat`` runs; the CPU time of that run goes to CPU['last'] (stable on a loaded host)."""
     out, dt = None, float("inf")
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
-        dt = min(dt, time.perf_counter() - t0)
+        w, c = time.perf_counter() - t0, time.process_time() - c0
+        if w < dt:
+            dt, CPU["last"] = w, c
     return out, dt
 
 
@@ -57,10 +64,11 @@ def main(argv=None) -> int:
     ap.add_argument("--along-road-all", action="store_true",
                     help="time the along-road positions on every OpenACC file (default: short_setting_dynamic_part4)")
     a = ap.parse_args(argv)
-    print(f"{'reader':58s} {'rows':>9s} {'seconds':>8s} {'rows/s':>10s}")
+    print(f"{'reader':58s} {'rows':>9s} {'wall s':>8s} {'rows/s':>10s} {'rows/cpu-s':>11s}")
 
     def line(name, rows, dt):
-        print(f"{name:58s} {rows:9d} {dt:8.3f} {rows / dt:10.0f}")
+        c = max(CPU.get("last", dt), 1e-9)
+        print(f"{name:58s} {rows:9d} {dt:8.3f} {rows / dt:10.0f} {rows / c:11.0f}")
 
     with tempfile.TemporaryDirectory() as d:
         p = os.path.join(d, "bsm.csv")
