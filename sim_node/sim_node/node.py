@@ -36,8 +36,11 @@ class SimNode(Node):
         step = p("step_s", 0.02).value
         duration = p("duration_s", -1.0).value
         self.wait_subscribers = _parse_wait(p("wait_subscribers", [""]).value)
-        self.timeout = p("lockstep_timeout_s", 20.0).value
+        self.timeout = p("lockstep_timeout_s", 30.0).value
+        self.resend_after = p("lockstep_resend_s", 1.0).value
+        self._last_resend = 0.0
         self.stats = TopicStats("sim_node", p("stats_file", "").value)
+        self.stats.extra_fn = lambda: {"sim_time_s_at_exit": self.world.t} if hasattr(self, "world") else {}
         if self.mode not in ("lockstep", "realtime"):
             raise ValueError(f"parameter mode: {self.mode!r} must be 'lockstep' or 'realtime'")
         self.network = load_network(scenario)
@@ -94,11 +97,18 @@ class SimNode(Node):
             return
         if self.world.truck_index is None:
             self._advance()
-        elif time.monotonic() - self._last_progress > self.timeout:
+            return
+        waited = time.monotonic() - self._last_progress
+        if waited > self.timeout:
             self.get_logger().error(f"no /execution/command for t = {self.world.t:.2f} s within "
                                     f"{self.timeout:.0f} s of wall time: is execution_node running?")
             self.exit_code = 3
             self.done = True
+        elif waited > self.resend_after and time.monotonic() - self._last_resend > self.resend_after:
+            # a restarted node missed this step's state: send it again (lockstep does not advance meanwhile)
+            self._last_resend = time.monotonic()
+            self._publish_state(to_time(self.world.t))
+            self.stats.extra["resent_states"] = self.stats.extra.get("resent_states", 0) + 1
 
     def on_command(self, msg: ActuatorCommand) -> None:
         """Apply the truck's command; in lockstep, the command for the current step advances the world."""
@@ -143,6 +153,16 @@ class SimNode(Node):
         self.done = True
 
     # ---- publishing ----------------------------------------------------------------------------
+    def _publish_state(self, stamp) -> None:
+        w = self.world
+        i, c = w.truck_index, w.command
+        self.pub_state.publish(VehicleState(
+            header=Header(stamp=stamp, frame_id="road"), position=float(w.chain.s[i]),
+            speed=float(w.chain.v[i]), acceleration=w.truck_accel, gear=max(0, c.gear),
+            engine_speed=w.truck_engine_speed(), engine_torque=c.engine_torque, brake_force=c.brake_force,
+            grade=float(w.grade(w.t))))
+        self.stats.published[TOPIC_STATE] += 1
+
     def _publish(self, out: StepOutput) -> None:
         w = self.world
         stamp = to_time(out.time)
@@ -170,14 +190,7 @@ class SimNode(Node):
             grade=w.grade(out.time), collision=chain.collision is not None))
         self.stats.published[TOPIC_TRUTH] += 1
         if w.truck_index is not None:
-            i = w.truck_index
-            c = w.command
-            self.pub_state.publish(VehicleState(
-                header=Header(stamp=stamp, frame_id="road"), position=float(chain.s[i]),
-                speed=float(chain.v[i]), acceleration=w.truck_accel, gear=max(0, c.gear),
-                engine_speed=w.truck_engine_speed(), engine_torque=c.engine_torque, brake_force=c.brake_force,
-                grade=w.grade(out.time)))
-            self.stats.published[TOPIC_STATE] += 1
+            self._publish_state(stamp)
         if out.time - self._last_diag >= 1.0 - 1e-9:
             self._last_diag = out.time
             ch = w.channel

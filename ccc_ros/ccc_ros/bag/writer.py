@@ -45,22 +45,27 @@ class BagWriter:
         path: the bag folder; it may exist (e.g. with logs) but must not hold a bag already.
         chunk_size: bytes per MCAP chunk before it is closed (compression unit).
         flush_interval_s: close the open chunk after this much wall time even when it is not full.
+        max_chunk_span_s: ... or when its messages span this much log time (sim time runs faster than
+            the wall in lockstep), so a killed recorder loses at most about this much of the recording.
 
     Raises:
         BagError: the folder exists and is not empty, or a write fails.
     """
 
-    def __init__(self, path: str | Path, chunk_size: int = 256 * 1024, flush_interval_s: float = 0.5) -> None:
+    def __init__(self, path: str | Path, chunk_size: int = 256 * 1024, flush_interval_s: float = 0.5,
+                 file_name: str | None = None, max_chunk_span_s: float = 0.5) -> None:
         self.path = Path(path)
         if (self.path / "metadata.yaml").exists() or any(self.path.glob("*.mcap")):
             raise BagError(f"{self.path}: already holds a bag (metadata.yaml or .mcap); choose another folder")
         self.path.mkdir(parents=True, exist_ok=True)
-        self.mcap_path = self.path / f"{self.path.name}_0.mcap"
+        self.mcap_path = self.path / (file_name or f"{self.path.name}_0.mcap")
         self._fh = open(self.mcap_path, "wb")
         self._writer = Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._writer.start(profile="ros2", library="ccc_ros")
         self.flush_interval_s = flush_interval_s
         self._last_flush = time.monotonic()
+        self.max_chunk_span_ns = int(max_chunk_span_s * 1e9)
+        self._chunk_start_ns: int | None = None
         self._schemas: dict[str, int] = {}
         self.topics: dict[str, dict[str, Any]] = {}
         self.closed = False
@@ -95,14 +100,22 @@ class BagWriter:
         info["count"] += 1
         self.t_min = log_time_ns if self.t_min is None else min(self.t_min, log_time_ns)
         self.t_max = log_time_ns if self.t_max is None else max(self.t_max, log_time_ns)
-        self.flush_if_due()
+        if self._chunk_start_ns is None:
+            self._chunk_start_ns = log_time_ns
+        if log_time_ns - self._chunk_start_ns >= self.max_chunk_span_ns:
+            self._flush()
+        else:
+            self.flush_if_due()
+
+    def _flush(self) -> None:
+        self._writer.flush()
+        self._last_flush = time.monotonic()
+        self._chunk_start_ns = None
 
     def flush_if_due(self) -> None:
-        """Close the open chunk when ``flush_interval_s`` has passed since the last flush."""
-        now = time.monotonic()
-        if now - self._last_flush >= self.flush_interval_s:
-            self._writer.flush()
-            self._last_flush = now
+        """Close the open chunk when ``flush_interval_s`` of wall time has passed since the last flush."""
+        if time.monotonic() - self._last_flush >= self.flush_interval_s:
+            self._flush()
 
     def metadata(self) -> dict[str, Any]:
         """The rosbag2 metadata of what was written so far."""

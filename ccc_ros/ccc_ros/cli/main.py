@@ -7,7 +7,7 @@ import sys
 
 # Each module named here defines ``add_parser(subparsers)`` which adds its sub-command(s) and sets
 # ``func`` (called with the parsed args, returns the exit code).
-COMMAND_MODULES = ["run"] + (["design"] if (__import__("pathlib").Path(__file__).parent / "design.py").exists() else [])
+COMMAND_MODULES = ["run", "bag"] + (["design"] if (__import__("pathlib").Path(__file__).parent / "design.py").exists() else [])
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -30,6 +30,8 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
     p.add_argument("--controller", choices=("asmc", "benchmark"), default="asmc",
                    help="execution-level controller (default asmc)")
+    p.add_argument("--respawn", action="store_true",
+                   help="restart a node that dies (except the sim) instead of stopping the run")
     p.add_argument("--no-guard", action="store_true", help="disable the execution level's safety guard")
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: derived from the pid)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
@@ -57,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     run_dir.mkdir(parents=True, exist_ok=True)
     opts = RunOptions(scenario=Path(args.scenario), run_dir=run_dir, realtime=args.realtime,
                       duration=args.duration, seed=args.seed, controller=args.controller,
-                      domain_id=args.domain_id, guard=not args.no_guard)
+                      domain_id=args.domain_id, guard=not args.no_guard, respawn=args.respawn)
     graph = Graph(network, opts)
     print(f"ccc run: {args.scenario} → {run_dir} (ROS_DOMAIN_ID={graph.domain_id}, "
           f"{'real time' if args.realtime else 'lockstep'})", file=sys.stderr)
@@ -70,7 +72,8 @@ def run(args: argparse.Namespace) -> int:
     for message in result.messages:
         print(f"ccc run: {message}", file=sys.stderr)
     summary: dict = {"scenario": str(args.scenario), "bag": str(run_dir), "completed": result.completed,
-                     "interrupted": result.interrupted, "failed_nodes": result.failed}
+                     "interrupted": result.interrupted, "failed_nodes": result.failed,
+                     "respawned": result.respawned}
     try:
         summary |= summarize_bag(run_dir)
     except BagError as exc:

@@ -75,6 +75,7 @@ class RunOptions:
     domain_id: int | None = None
     record: bool = True
     guard: bool = True
+    respawn: bool = False
 
 
 @dataclass
@@ -84,7 +85,9 @@ class NodeProcess:
     name: str
     proc: subprocess.Popen
     log: Path
+    cmd: list[str] = field(default_factory=list)
     expected_exit: bool = False
+    restarts: int = 0
 
 
 @dataclass
@@ -95,6 +98,7 @@ class GraphResult:
     interrupted: bool
     failed: list[str] = field(default_factory=list)
     messages: list[str] = field(default_factory=list)
+    respawned: list[dict] = field(default_factory=list)
 
 
 def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
@@ -154,10 +158,22 @@ class Graph:
             cmd = [str(find_executable(package, exe)), "--ros-args", "--params-file", str(files[node]),
                    "--log-level", "warn" if name != "sim" else "info"]
             log = logs / f"{node}.log"
-            fh = open(log, "w")
-            proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, env=self.env, start_new_session=True)
-            fh.close()
-            self.procs.append(NodeProcess(node, proc, log, expected_exit=(name == "sim")))
+            self.procs.append(NodeProcess(node, self._spawn(cmd, log, "w"), log, cmd, expected_exit=(name == "sim")))
+
+    def _spawn(self, cmd: list[str], log: Path, mode: str) -> subprocess.Popen:
+        with open(log, mode) as fh:
+            return subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, env=self.env, start_new_session=True)
+
+    def _respawn(self, n: NodeProcess) -> None:
+        """Start a dead node again (a restarted recorder writes a new bag in run_dir/respawn_<k>)."""
+        n.restarts += 1
+        cmd = list(n.cmd)
+        if n.name == "recorder_node":
+            cmd += ["-p", f"output:={self.opts.run_dir / f'respawn_{n.restarts}'}",
+                    "-p", f"stats_file:={self.opts.run_dir / 'stats' / f'recorder_node_{n.restarts}.json'}"]
+        with open(n.log, "a") as fh:
+            fh.write(f"\n==== ccc run: restart {n.restarts} after exit code {n.proc.returncode} ====\n")
+        n.proc = self._spawn(cmd, n.log, "a")
 
     def _stop(self, nodes: list[NodeProcess], timeout: float = 15.0) -> None:
         for n in nodes:
@@ -186,6 +202,12 @@ class Graph:
                 if sim in dead and sim.proc.returncode == 0:
                     result.completed = True
                     break
+                if dead and self.opts.respawn and sim not in dead:
+                    for n in dead:
+                        result.respawned.append({"node": n.name, "exit_code": n.proc.returncode,
+                                                 "wall_time": time.time()})
+                        self._respawn(n)
+                    continue
                 if dead:
                     for n in dead:
                         result.failed.append(n.name)

@@ -78,8 +78,10 @@ class ExecutionNode(Node):
         self.stats.received[TOPIC_STATE] += 1
         self.pending = msg
         self._pending_since = time.monotonic()
-        if not self.lockstep or (self.desired is not None
-                                 and same_stamp(self.desired.header.stamp, msg.header.stamp)):
+        d = self.desired
+        # lockstep waits for the plan of this stamp, unless planning is already gone (then answer at once)
+        stale = d is not None and from_time(msg.header.stamp) - from_time(d.header.stamp) > self.level.stale_after
+        if not self.lockstep or stale or (d is not None and same_stamp(d.header.stamp, msg.header.stamp)):
             self._answer()
 
     def on_watch(self) -> None:

@@ -1,0 +1,113 @@
+"""Faults in a multi-process run: SIGKILLed nodes, the recorder's crash safety, respawn and fallbacks."""
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from ccc_ros.bag.reader import read_messages, stamp_s
+from ccc_ros.launch.graph import find_executable
+
+from .conftest import ccc, unique_domain_id
+from .test_graph import SCENARIO
+
+
+def start_run(tmp_path, duration=30.0, *extra):
+    data = yaml.safe_load(yaml.safe_dump(SCENARIO))
+    data["duration"] = duration
+    data["channel"]["loss"] = 0.0
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text(yaml.safe_dump(data))
+    bag = tmp_path / "run"
+    exe = find_executable("ccc_ros", "ccc")
+    proc = subprocess.Popen([sys.executable, str(exe), "run", str(scenario), "--bag", str(bag), "--json",
+                             "--domain-id", str(unique_domain_id()), *extra],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return proc, bag
+
+
+def node_pid(bag, node):
+    """The pid of a node of this run (matched by its params file)."""
+    out = subprocess.run(["pgrep", "-f", f"params/{node}.yaml"], capture_output=True, text=True).stdout.split()
+    mine = [int(p) for p in out if str(bag) in open(f"/proc/{p}/cmdline").read().replace("\0", " ")]
+    assert len(mine) == 1, (node, out)
+    return mine[0]
+
+
+def wait_for_sim_time(bag, t_sim, timeout=90.0):
+    """Wait until the sim has published past t_sim (read from its log of progress in the bag's size)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        mcaps = list(bag.glob("*.mcap"))
+        if mcaps and mcaps[0].stat().st_size > 0:
+            # the recorder flushes at least every 0.5 s of bag time: read what is on disk
+            from ccc_ros.bag.reindex import recover_messages
+            _, channels, msgs, _ = recover_messages(mcaps[0])
+            clock = [c.id for c in channels.values() if c.topic == "/clock"]
+            if clock and any(m.channel_id == clock[0] and m.log_time >= t_sim * 1e9 for m in msgs):
+                return
+        time.sleep(0.5)
+    raise AssertionError(f"sim did not reach {t_sim} s")
+
+
+def test_sigkilled_recorder_leaves_a_bag_that_reindexes_with_at_most_a_second_lost(tmp_path):
+    proc, bag = start_run(tmp_path, 60.0)
+    wait_for_sim_time(bag, 8.0)
+    pid = node_pid(bag, "recorder_node")
+    import os
+    os.kill(pid, signal.SIGKILL)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1 and "recorder_node exited with code -9" in err
+    assert not (bag / "metadata.yaml").exists()
+    sim = json.loads((bag / "stats" / "sim_node.json").read_text())
+    result = ccc("bag", "reindex", str(bag))
+    assert result.returncode == 0, result.stderr
+    last = max(stamp_s(m.clock) for _, _, m in read_messages(bag, ["/clock"]))
+    # the sim ran on a little after the kill (until the launcher stopped it): what is lost is at most ~1 s
+    # of sim time plus what the sim did between the kill and its stop
+    stopped = sim["sim_time_s_at_exit"]
+    assert 8.0 <= last <= stopped
+    assert stopped - last < 1.0 + 0.5 * max(1.0, sim.get("realtime_factor") or 4.0)
+
+
+def test_dead_planning_node_is_named_and_the_bag_is_complete(tmp_path):
+    proc, bag = start_run(tmp_path, 60.0)
+    wait_for_sim_time(bag, 5.0)
+    import os
+    os.kill(node_pid(bag, "planning_node"), signal.SIGKILL)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1
+    assert "planning_node exited with code -9" in err
+    summary = json.loads(out)
+    assert summary["failed_nodes"] == ["planning_node"]
+    assert (bag / "metadata.yaml").exists()            # the recorder closed the bag
+    assert summary["collision"] is False
+
+
+@pytest.mark.parametrize("node", ["planning_node", "execution_node", "recorder_node"])
+def test_respawn_after_kill_keeps_the_truck_safe_and_commanded(tmp_path, node):
+    proc, bag = start_run(tmp_path, 40.0, "--respawn")
+    wait_for_sim_time(bag, 10.0)
+    import os
+    os.kill(node_pid(bag, node), signal.SIGKILL)
+    out, err = proc.communicate(timeout=240)
+    assert proc.returncode == 0, err[-3000:]
+    summary = json.loads(out)
+    assert [r["node"] for r in summary["respawned"]] == [node]
+    if node == "recorder_node":
+        assert ccc("bag", "reindex", str(bag)).returncode == 0
+        assert (bag / "respawn_1" / "metadata.yaml").exists()
+        return
+    assert summary["completed"] and summary["collision"] is False
+    stamps = np.array(sorted(stamp_s(m.header.stamp) for _, _, m in read_messages(bag, ["/execution/command"])))
+    # one command per 20 ms step throughout: the command topic never went silent in sim time
+    assert np.max(np.diff(stamps)) < 0.3 and stamps[-1] == pytest.approx(40.0)
+    if node == "planning_node":
+        fallback = [m.fallback for _, _, m in read_messages(bag, ["/execution/command"])]
+        assert any(fallback) and not fallback[-1]       # fell back while planning was gone, then recovered
