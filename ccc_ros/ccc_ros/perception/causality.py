@@ -40,7 +40,7 @@ class CausalityConfig:
     n_lags: int = 60
     dt_s: float = 0.1
     dtau_s: float = 0.1
-    gamma: float = 0.1
+    gamma: float = 1.0
     threshold: float = 0.5
     min_speed_mps: float = 0.1
 

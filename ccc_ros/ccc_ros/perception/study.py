@@ -46,8 +46,8 @@ PAPER_T1_S, PAPER_T2_S = 96.4, 100.9
 
 
 def section54_config(**causality) -> PipelineConfig:
-    """§5.4 settings: Δ = 400, C̄ = 0.5, μ = 0.99, η = 0.5, l_av = 4.5, N = 60 (Fig. 5.5(d)), γ = 0.1."""
-    cc = replace(CausalityConfig(window=400, n_lags=60, gamma=0.1, threshold=0.5), **causality)
+    """§5.4 settings: Δ = 400, C̄ = 0.5, μ = 0.99, η = 0.5, l_av = 4.5, N = 60 (Fig. 5.5(d)), γ = 1."""
+    cc = replace(CausalityConfig(window=400, n_lags=60, gamma=1.0, threshold=0.5), **causality)
     return PipelineConfig(causality=cc, link=LinkLengthConfig(mu=0.99, eta=0.5, l_av_m=4.5))
 
 
@@ -191,7 +191,7 @@ def read_openacc(path: Path) -> dict:
     cols = {header[k]: data[:, m] for m, k in enumerate(keep)}
     speed = {int(h[5:]): cols[h] for h in cols if h.startswith("Speed")}
     ivs = {int(h[3:]): cols[h] for h in cols if h.startswith("IVS")}
-    return {"t": cols["Time"] - cols["Time"][0], "speed": speed, "ivs": ivs, "name": path.name}
+    return {"t": np.round(cols["Time"] - cols["Time"][0], 3), "speed": speed, "ivs": ivs, "name": path.name}
 
 
 def openacc_cases(rec: dict, n_range=range(2, 6)) -> list[tuple[int, int, int]]:
@@ -215,35 +215,55 @@ def openacc_series(rec: dict, k: int, j: int, length: float = VEHICLE_LENGTH_M) 
 
 
 def run_series(series: dict, config: PipelineConfig, sender_id=1) -> dict:
-    """Run the pipeline over an observer series; returns the contract fields and per-tick arrays."""
+    """Run the pipeline over an observer series; returns the contract fields and per-tick arrays.
+
+    The sender is offered at every tick where its speed exists (a NaN distance — an IVS sample missing
+    somewhere between j and k — only pauses the estimator). First-causal and convergence times are read
+    from the per-tick reports, so they survive a track that was forgotten and re-created.
+    """
     pipe = PerceptionPipeline(config)
     t = series["t"]
-    causal, nhat = np.zeros(len(t)), np.zeros(len(t))
-    rep = None
+    causal, nhat, conv = np.zeros(len(t)), np.zeros(len(t)), np.zeros(len(t))
     cost = np.zeros(len(t))
+    last_rms = float("nan")
     for m in range(len(t)):
         senders = {}
-        if np.isfinite(series["vj"][m]) and np.isfinite(series["dist"][m]):
+        if np.isfinite(series["vj"][m]):
             senders[sender_id] = (series["dist"][m], series["vj"][m])
         c0 = time.perf_counter()
         reps = pipe.update(float(t[m]), series["own"][m], series["ahead"][m], series["gap"][m], senders)
         cost[m] = time.perf_counter() - c0
         rep = reps.get(sender_id)
         if rep is not None:
-            causal[m] = rep.causal
-            nhat[m] = rep.link_length
-    tr = pipe.tracks.get(sender_id)
-    first_conv = tr.first_converged if tr is not None else None
+            causal[m], nhat[m], conv[m] = rep.causal, rep.link_length, rep.converged
+            tr = pipe.tracks[sender_id]
+            if np.isfinite(tr.last_rms):
+                last_rms = tr.last_rms
     known = nhat[nhat > 0]
-    return {"causal_first_s": rep.first_causal_s if rep else None,
+    on = np.flatnonzero(causal > 0)
+    cv = np.flatnonzero(conv > 0)
+    return {"causal_first_s": float(t[on[0]]) if len(on) else None,
             "link_length": int(known[-1]) if len(known) else None,
-            "link_length_final_tick": int(rep.link_length) if rep and rep.link_length else None,
-            "link_converged_s": first_conv,
-            "prediction_rms_mps": (None if not np.isfinite(tr.last_rms if tr else np.nan)
-                                   else float(tr.last_rms)),
-            "causal_fraction": float(causal.mean()), "final_causal": bool(rep.causal) if rep else False,
-            "kappa": rep.kappa if rep else 1.0, "cost_us": float(np.median(cost) * 1e6),
-            "n_series": nhat}
+            "link_length_at_convergence": int(nhat[cv[0]]) if len(cv) else None,
+            "link_converged_s": float(t[cv[0]]) if len(cv) else None,
+            "prediction_rms_mps": float(last_rms) if np.isfinite(last_rms) else None,
+            "causal_fraction": float(causal.mean()), "final_causal": bool(causal[-1]),
+            "kappa": pipe.calibrator.kappa if pipe.calibrator is not None else 1.0,
+            "cost_us": float(np.median(cost) * 1e6), "n_series": nhat}
+
+
+def lap_period_s(path: Path, min_s: float = 30.0, radius_m: float = 15.0) -> float:
+    """Time the leader needs to come back within ``radius_m`` of where it started (closed test tracks)."""
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    header = [c.strip() for c in rows[5]]
+    lead = min(int(h[5:]) for h in header if h.startswith("Speed"))
+    ie, iN = header.index(f"E{lead}"), header.index(f"N{lead}")
+    e = np.array([float(r[ie]) if r[ie].strip() else np.nan for r in rows[6:] if r])
+    n = np.array([float(r[iN]) if r[iN].strip() else np.nan for r in rows[6:] if r])
+    d = np.hypot(e - e[0], n - n[0])
+    idx = np.flatnonzero((d < radius_m) & (np.arange(len(d)) * 0.1 > min_s))
+    return float(idx[0] * 0.1) if len(idx) else math.nan
 
 
 def openacc_config(calibrate: bool) -> PipelineConfig:
@@ -256,7 +276,7 @@ def _openacc_job(args):
     fname, k, j, n, kind, calibrate, shift_s, other = args
     rec = read_openacc(DATA / fname)
     ser = openacc_series(rec, k, j)
-    if kind == "shifted":
+    if kind in ("shifted", "shifted_lap"):
         steps = int(round(shift_s / 0.1))
         ser["vj"] = np.roll(ser["vj"], steps)
     elif kind == "other_file":
@@ -267,19 +287,25 @@ def _openacc_job(args):
     res = run_series(ser, openacc_config(calibrate))
     res.pop("n_series")
     return {"file": fname, "observer": k, "sender": j, "n": n, "kind": kind, "calibrated": calibrate,
-            "other": other if kind == "other_file" else None, **res}
+            "other": other if kind == "other_file" else None,
+            "shift_s": shift_s if kind.startswith("shifted") else None, **res}
 
 
 def openacc_study(processes: int = 2, shift_s: float = 120.0, limit: int | None = None) -> list[dict]:
-    """Every OpenACC case: true links (fixed and calibrated H_av) and the two negative controls."""
+    """Every OpenACC case: true links (fixed and calibrated H_av) and three negative controls: the sender
+    shifted (circularly) by ``shift_s``, shifted by 1.5 laps of the closed track (the tracks are loops of
+    80-145 s per lap, so a shift near a whole lap leaves the lap-periodic speed pattern almost in phase),
+    and the sender's speed taken from another file."""
     jobs = []
     for f_idx, fname in enumerate(OPENACC_FILES):
         rec = read_openacc(DATA / fname)
         other = OPENACC_FILES[(f_idx + 1) % len(OPENACC_FILES)]
+        lap = lap_period_s(DATA / fname)
         for (k, j, n) in openacc_cases(rec)[:limit]:
             jobs.append((fname, k, j, n, "true", False, shift_s, other))
             jobs.append((fname, k, j, n, "true", True, shift_s, other))
             jobs.append((fname, k, j, n, "shifted", False, shift_s, other))
+            jobs.append((fname, k, j, n, "shifted_lap", False, round(1.5 * lap, 1), other))
             jobs.append((fname, k, j, n, "other_file", False, shift_s, other))
     if processes > 1:
         from multiprocessing import Pool
@@ -628,23 +654,26 @@ def openacc_tables(rows: list[dict]) -> list[str]:
     L.append(f"| all | {len(fx)} | {sum(r['causal_first_s'] is not None for r in fx)} | | "
              f"{sum(r['link_length'] == r['n'] for r in fx)} | {sum(r['link_length'] == r['n'] for r in cl)} | | |")
     L += ["", "Negative controls (must never be causal):", "", "| control | cases | ever marked causal |", "|---|---|---|"]
-    for kind, label in (("shifted", "sender shifted by 120 s"), ("other_file", "sender from another file")):
+    for kind, label in (("shifted", "sender shifted by 120 s (≈ 1.1 laps on the 109 s loops)"),
+                        ("shifted_lap", "sender shifted by 1.5 laps (120-216 s)"),
+                        ("other_file", "sender from another file")):
         rs = [r for r in rows if r["kind"] == kind]
         L.append(f"| {label} | {len(rs)} | {sum(r['causal_first_s'] is not None for r in rs)} |")
     L += ["", "Per case (fixed H_av | calibrated H_av):", "",
           "| file | k | j | n | first causal [s] | n̂ fixed | n̂ cal | κ | converged fixed / cal [s] | RMS [m/s] "
-          "| shifted: causal at | other file: causal at |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "| shifted 120 s: causal at | shifted 1.5 laps | other file |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     index = {(r["file"], r["observer"], r["sender"], r["kind"], r["calibrated"]): r for r in rows}
     for r in fx:
         key = (r["file"], r["observer"], r["sender"])
         c = index.get(key + ("true", True), {})
         sh = index.get(key + ("shifted", False), {})
         ot = index.get(key + ("other_file", False), {})
+        sl = index.get(key + ("shifted_lap", False), {})
         L.append(f"| {r['file'].replace('.csv', '')} | {r['observer']} | {r['sender']} | {r['n']} "
                  f"| {_f(r['causal_first_s'])} | {r['link_length'] or '—'} | {c.get('link_length') or '—'} "
                  f"| {c.get('kappa', 1.0):.2f} | {_f(r['link_converged_s'])} / {_f(c.get('link_converged_s'))} "
                  f"| {_f(r['prediction_rms_mps'], '{:.2f}')} | {_f(sh.get('causal_first_s'))} "
-                 f"| {_f(ot.get('causal_first_s'))} |")
+                 f"| {_f(sl.get('causal_first_s'))} | {_f(ot.get('causal_first_s'))} |")
     return L
 
 
