@@ -189,3 +189,22 @@ def test_trail_memory_is_bounded_and_bad_param():
         Trail(param="gps")
     tr.add(1e6, float("nan"), 0.0)        # a fix without position is ignored
     assert tr.head_s == pytest.approx(19999.0)
+
+
+def test_outage_of_the_ego_and_of_the_sender():
+    # 6 s without fixes of the ego, later 6 s without the sender (a logger / radio dropout) on the circle
+    tr = AlongRoadTracker(FRAME)
+    v = 10.0
+    for k in range(600):
+        t = k * 0.1
+        e, n = circle(v * t)
+        if not 200 <= k < 260:
+            tr.update_ego_enu(t, e, n, v)
+        e, n = circle(v * t + 35.0)
+        if not 400 <= k < 460:
+            tr.update_sender_enu(1, t, e, n, v)
+        if k in (262, 300, 462, 500):
+            est = tr.estimate(1, t)
+            assert est.gap == pytest.approx(35.0, abs=0.5), (k, est)
+    # the sender's odometer across its outage is the speed times the time, not the (shorter) chord
+    assert tr.senders[1].head_s == pytest.approx(v * 59.9, abs=0.5)

@@ -137,6 +137,7 @@ class Trail:
         self.jump_abs, self.jump_rel = jump_abs, jump_rel
         self.jumps = 0
         self._odo_v = self._odo_v_vertex = 0.0
+        self._hole_s = -math.inf    # odometer of the last vertex before the latest outage (> max_dt without fixes)
         self.min_spacing = float(min_spacing)
         self.max_length = float(max_length)
         self.param = param
@@ -175,12 +176,17 @@ class Trail:
             # speed odometer (trapezoid, dead band at stops; the straight step where speeds are missing)
             dt = t - self.head_t
             v0, v1 = self._last_v, speed
+            step = math.hypot(p[0] - self.head[0], p[1] - self.head[1])
             if math.isfinite(v0) and math.isfinite(v1) and 0.0 < dt <= self.max_dt:
                 v0 = 0.0 if v0 < self.stop_speed else v0
                 v1 = 0.0 if v1 < self.stop_speed else v1
                 self._odo_v += 0.5 * (v0 + v1) * dt
             else:
-                self._odo_v += math.hypot(p[0] - self.head[0], p[1] - self.head[1])
+                # an outage: the path is at least the chord; with both speeds known, the mean speed times the gap
+                if math.isfinite(v0) and math.isfinite(v1) and dt > 0.0:
+                    step = max(step, 0.5 * (v0 + v1) * dt)
+                self._odo_v += step
+                self._hole_s = self._s[self._n - 1]   # the last vertex before the outage
             last = self._p[self._n - 1]
             d = math.hypot(p[0] - last[0], p[1] - last[1])
             if self.param == "geometry":
@@ -230,10 +236,12 @@ class Trail:
             return None
         k = int(np.searchsorted(self._s[: self._n], self.head_s - back, side="right")) - 1
         k = max(0, min(k, self._n - 1))
+        if self._s[k] <= self._hole_s < self.head_s:
+            return None  # the stretch to the head spans an outage: its chord is no heading
         d = self.head - self._p[k]
         nd = math.hypot(d[0], d[1])
         if nd < 0.5:
-            if k == 0:
+            if k == 0 or self._s[0] <= self._hole_s:
                 return None
             d = self.head - self._p[0]
             nd = math.hypot(d[0], d[1])
