@@ -49,6 +49,13 @@ def add_parser(subparsers) -> None:
     k.add_argument("--xi", type=float, default=None, help="delay xi [s] (default: the tail's predecessor link)")
     k.set_defaults(func=run_critical_delay)
 
+    try:  # chapter-3 sub-command, maintained in its own module
+        from .design_nonlinear import add_nonlinear_parser
+    except ImportError:
+        add_nonlinear_parser = None
+    if add_nonlinear_parser is not None:
+        add_nonlinear_parser(sub)
+
 
 def _fail(exc: Exception) -> int:
     print(f"ccc design: error: {exc}", file=sys.stderr)
