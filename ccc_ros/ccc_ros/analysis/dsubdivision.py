@@ -47,10 +47,10 @@ class Curve:
                 "omega": np.asarray(self.omega)[ok].round(9).tolist()}
 
 
-def sample_adaptive(fn, omega, box, tol: float = 0.004, levels: int = 10):
+def sample_adaptive(fn, omega, box, tol: float = 0.004, levels: int = 14):
     """Sample a frequency-parametrised curve (beta(w), alpha(w)) = fn(w), halving the frequency step
     where consecutive points inside the box ((beta_lo, beta_hi), (alpha_lo, alpha_hi)) are more than
-    ``tol`` box sizes apart."""
+    ``tol`` box sizes apart or where the branch ends (finite next to NaN)."""
     w = np.asarray(omega, dtype=float)
     (b0, b1), (a0, a1) = box
     scale = (b1 - b0, a1 - a0)
@@ -59,7 +59,8 @@ def sample_adaptive(fn, omega, box, tol: float = 0.004, levels: int = 10):
         with np.errstate(invalid="ignore"):
             jump = np.hypot(np.diff(b) / scale[0], np.diff(a) / scale[1])
             inside = (b >= b0) & (b <= b1) & (a >= a0) & (a <= a1)
-        idx = np.flatnonzero((jump > tol) & (inside[:-1] | inside[1:]))
+        edge = np.isfinite(b[:-1]) != np.isfinite(b[1:])  # a branch ends (Delta < 0, not a maximum): locate it
+        idx = np.flatnonzero(((jump > tol) | edge) & (inside[:-1] | inside[1:]))
         if idx.size == 0:
             break
         mid = 0.5 * (w[idx] + w[idx + 1])
