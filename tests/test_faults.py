@@ -108,6 +108,28 @@ def test_respawn_after_kill_keeps_the_truck_safe_and_commanded(tmp_path, node):
     stamps = np.array(sorted(stamp_s(m.header.stamp) for _, _, m in read_messages(bag, ["/execution/command"])))
     # one command per 20 ms step throughout: the command topic never went silent in sim time
     assert np.max(np.diff(stamps)) < 0.3 and stamps[-1] == pytest.approx(40.0)
-    if node == "planning_node":
-        fallback = [m.fallback for _, _, m in read_messages(bag, ["/execution/command"])]
-        assert any(fallback) and not fallback[-1]       # fell back while planning was gone, then recovered
+
+
+def test_paused_planning_makes_execution_fall_back_and_recover(tmp_path):
+    """SIGSTOP the planner: after 0.3 s of sim time without a plan the truck decelerates at the bounded
+    fallback rate, commands never stop; SIGCONT: it tracks again."""
+    import os
+    proc, bag = start_run(tmp_path, 40.0)
+    wait_for_sim_time(bag, 10.0)
+    pid = node_pid(bag, "planning_node")
+    os.kill(pid, signal.SIGSTOP)
+    time.sleep(15.0)            # lockstep: each step waits 0.5 s wall for the plan until it is stale
+    os.kill(pid, signal.SIGCONT)
+    out, err = proc.communicate(timeout=240)
+    assert proc.returncode == 0, err[-3000:]
+    summary = json.loads(out)
+    assert summary["collision"] is False
+    cmds = [(stamp_s(m.header.stamp), m.fallback) for _, _, m in read_messages(bag, ["/execution/command"])]
+    t = np.array([c[0] for c in cmds])
+    fb = np.array([c[1] for c in cmds])
+    assert np.max(np.diff(np.sort(t))) < 0.05          # a command every step
+    assert fb.any() and not fb[-1]
+    start = t[fb][0]
+    state = {stamp_s(m.header.stamp): m for _, _, m in read_messages(bag, ["/vehicle/state"])}
+    acc = np.array([state[x].acceleration for x in t[fb] if x in state and x > start + 1.0])
+    assert acc.size and acc.min() > -2.0 - 0.5          # the bounded fallback deceleration (2 m/s^2)

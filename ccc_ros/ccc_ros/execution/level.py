@@ -70,6 +70,7 @@ class ExecutionLevel:
         self.gear: int | None = None
         self._last_t: float | None = None
         self._last_fraction = 0.3
+        self._fallback_from: tuple[float, float, float] | None = None
 
     @property
     def theta_hat(self):
@@ -101,16 +102,27 @@ class ExecutionLevel:
                                               self.benchmark.headwind_hat)
             hi = max(lo, min(hi, guard_torque))
         if stale:
-            # fallback: decelerate at fallback_decel with the benchmark's model; hold the brakes once stopped
-            a_fb = -self.fallback_decel
-            demand = feedforward_torque(self.benchmark.theta_hat, a_fb, v, grade, self.benchmark.headwind_hat)
+            # fallback: the ASMC tracks its own desired state, a constant deceleration from the state at the
+            # onset (a feedforward with the wrong mass estimate would brake twice as hard); brakes held at rest
+            if self._fallback_from is None:
+                self._fallback_from = (t, s, v)
+            t0, s0, v0 = self._fallback_from
+            b = self.fallback_decel
+            tau = min(t - t0, v0 / b)
+            v_d = v0 - b * tau
+            s_d = s0 + v0 * tau - 0.5 * b * tau * tau
+            a_d = -b if v_d > 0 else 0.0
+            self.asmc.update(s, v, s_d, v_d, a_d, grade, dt, axle_torque_limits=(lo, hi))
+            demand = self.asmc.last.demand
             name = "fallback"
         elif self.controller == "asmc":
+            self._fallback_from = None
             self.asmc.update(s, v, desired.position, desired.speed, desired.acceleration, grade, dt,
                              axle_torque_limits=(lo, hi))
             demand = self.asmc.last.demand
             name = "asmc"
         else:
+            self._fallback_from = None
             demand = self.benchmark.axle_torque(desired.accel_law_actual, v, grade)
             name = "benchmark"
         if demand > guard_torque:
