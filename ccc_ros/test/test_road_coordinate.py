@@ -208,3 +208,28 @@ def test_outage_of_the_ego_and_of_the_sender():
             assert est.gap == pytest.approx(35.0, abs=0.5), (k, est)
     # the sender's odometer across its outage is the speed times the time, not the (shorter) chord
     assert tr.senders[1].head_s == pytest.approx(v * 59.9, abs=0.5)
+
+
+def test_ego_gnss_jump_is_dead_reckoned():
+    # the ego's fix jumps 8 m sideways for 1 s: it is off every trail, so the last good gap is carried on by the
+    # odometers (which ride through the jump on the speed)
+    tr = AlongRoadTracker(FRAME)
+    v = 8.0
+    seen = set()
+    for k in range(400):
+        t = k * 0.1
+        e, n = circle(v * t)
+        if 300 <= k < 310:
+            e, n = e * (1 + 8.0 / R), n * (1 + 8.0 / R)
+        tr.update_ego_enu(t, e, n, v)
+        e, n = circle(v * t + 30.0)
+        tr.update_sender_enu(1, t, e, n, v)
+        if k >= 100:
+            est = tr.estimate(1, t)
+            seen.add(est.method)
+            # during the jump the displaced fixes still add ~5 % per step to the ego's odometer: <= 0.5 m here
+            assert est.gap == pytest.approx(30.0, abs=0.5), (k, est)
+    assert "dead-reckoning" in seen
+    tr2 = AlongRoadTracker(FRAME, dead_reckoning=0.0)
+    tr2.update_ego_enu(0.0, 0.0, 0.0, 1.0)
+    assert tr2.estimate(1).method == "none"

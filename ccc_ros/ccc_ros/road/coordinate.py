@@ -22,11 +22,14 @@ own path. The method (class :class:`AlongRoadTracker`):
 5. **Chain** (the sender's trail does not yet reach back to the ego: it just came into range, its first BSMs were
    lost...): ``gap(e, j) = gap(e, i) + gap_on_trail_j(i)`` through any vehicle i between them whose trail covers the
    ego and whose position lies on j's trail - i.e. the road ahead is stitched from the previous vehicles' paths.
-6. **Arc fallback** (no trail covers the pair, e.g. the first second of a log): the road between the two is taken as a
+6. **Dead reckoning** (nothing above works but a good estimate is at most ``dead_reckoning`` = 10 s old, e.g. the
+   ego's GNSS jumped and its apparent heading is wrong): the last good gap moved on by the difference of the two
+   odometers since then.
+7. **Arc fallback** (no trail covers the pair, e.g. the first second of a log): the road between the two is taken as a
    circular arc tangent to both headings: ``gap = c * (dpsi/2) / sin(dpsi/2)`` with chord c and heading change dpsi;
    sign from the ego's heading. Exact on a circle, the chord on a straight road - but wrong on a winding course
    (a handling track): treat ``method == 'arc'`` as low confidence.
-7. **Time alignment**: the sender's and the ego's last fixes may be of different times (latency, lost packets); each
+8. **Time alignment**: the sender's and the ego's last fixes may be of different times (latency, lost packets); each
    is moved along the road by its speed times its age to the query time.
 
 Each estimate reports which method produced it and the lateral offset of the projection (a quality indicator).
@@ -322,7 +325,7 @@ class Trail:
 class GapEstimate:
     """Along-road gap ``s_sender - s_ego`` [m] (positive: sender ahead) and how it was obtained.
 
-    ``method``: 'sender-trail', 'ego-trail', 'chain', 'arc' or 'none' (gap nan). ``lateral``: distance of the
+    ``method``: 'sender-trail', 'ego-trail', 'chain', 'dead-reckoning', 'arc' or 'none' (gap nan). ``lateral``: distance of the
     projected point from the trail [m] (nan for 'arc'). ``t``: the time the gap refers to.
     """
 
@@ -336,7 +339,8 @@ class AlongRoadTracker:
     """Turns the GNSS streams of the ego and of senders into along-road gaps (see the module doc)."""
 
     def __init__(self, frame: LocalFrame | None = None, *, min_spacing: float = 1.0, lateral_tol: float = 4.0,
-                 max_gap: float = 400.0, trail_length: float = 1500.0, chain: bool = True, param: str = "hybrid"):
+                 max_gap: float = 400.0, trail_length: float = 1500.0, chain: bool = True, param: str = "hybrid",
+                 dead_reckoning: float = 10.0):
         self.frame = frame
         self.param = param
         self.min_spacing = min_spacing
@@ -348,6 +352,8 @@ class AlongRoadTracker:
         self.senders: dict[Hashable, Trail] = {}
         self._version = 0
         self._memo: dict = {}
+        self.dead_reckoning = dead_reckoning
+        self._last_good: dict = {}   # sid -> (gap at the heads, sender odometer, ego odometer, time)
 
     # ---- input ---------------------------------------------------------------------------------------------
     def _enu(self, lat, lon):
@@ -436,6 +442,7 @@ class AlongRoadTracker:
         ego_dir = self.ego.direction()
         d = self._direct(tr, ego_dir)
         if d is not None:
+            self._last_good[sid] = (d[0], tr.head_s, self.ego.head_s, t)
             return GapEstimate(d[0] + shift, d[1], d[2], t)
         if self.chain:
             best = None
@@ -453,7 +460,13 @@ class AlongRoadTracker:
                 g_ei = d_ei[0]
                 best = (g_ei + (tr.head_s - loc_i[0]), g_ei, max(d_ei[2], loc_i[1]))
             if best is not None:
+                self._last_good[sid] = (best[0], tr.head_s, self.ego.head_s, t)
                 return GapEstimate(best[0] + shift, "chain", best[2], t)
+        lg = self._last_good.get(sid)
+        if lg is not None and 0.0 <= t - lg[3] <= self.dead_reckoning:
+            # dead reckoning: the last good gap moved on by both odometers (which ride through GNSS jumps)
+            g = lg[0] + (tr.head_s - lg[1]) - (self.ego.head_s - lg[2])
+            return GapEstimate(g + shift, "dead-reckoning", math.nan, t)
         g = self._arc_gap(tr, ego_dir)
         return GapEstimate(g + shift if math.isfinite(g) else g, "arc" if math.isfinite(g) else "none", math.nan, t)
 
