@@ -109,10 +109,10 @@ def main(argv=None) -> int:
     c = AdaptiveSlidingModeController(TUNED_GAINS)
     n = 20000
     rng = np.random.default_rng(0)
-    x = rng.normal(size=(n, 3))
+    x = rng.normal(size=(n, 3)).tolist()
     t0 = time.perf_counter()
     for k in range(n):
-        c.update(x[k, 0], 20.0 + x[k, 1], 0.0, 20.0, 0.1 * x[k, 2], 0.01, 0.02, axle_torque_limits=(-4e4, 6e3))
+        c.update(x[k][0], 20.0 + x[k][1], 0.0, 20.0, 0.1 * x[k][2], 0.01, 0.02, axle_torque_limits=(-4e4, 6e3))
     us = (time.perf_counter() - t0) / n * 1e6
     print(f"ASMC update cost: {us:.1f} us per call (mean of {n}, incl. limits / anti-windup)")
     return 0

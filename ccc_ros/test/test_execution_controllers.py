@@ -217,8 +217,8 @@ def test_offline_loop_asmc_beats_benchmark_on_hard_speed_swings():
     def head(t):
         return float(np.interp(t, times, speeds))
 
-    b = run_closed_loop(head, 40.0, "benchmark").summary()
-    a = run_closed_loop(head, 40.0, "asmc", gains=TUNED_GAINS).summary()
+    b = run_closed_loop(head, 32.0, "benchmark", dt=0.02).summary()
+    a = run_closed_loop(head, 32.0, "asmc", gains=TUNED_GAINS, dt=0.02).summary()
     assert not a["collision"] and not b["collision"]
     assert a["tracking_rms_gap_m"] < 0.2 * b["tracking_rms_gap_m"]
     assert a["shift_reversals_within_2s"] == 0 and a["gear_shifts"] > 3

@@ -230,6 +230,7 @@ def run_closed_loop(head_speed: Callable[[float], float], duration: float, contr
     gear = shift.initial_gear(float(sim.v[truck]))
     plant.gear = gear
     last_demand = 0.3
+    shift_end = -math.inf
     steps = int(round(duration / dt))
     every = max(int(round(control_period / dt)), 1)
     if abs(every * dt - control_period) > 1e-9 and control_period > dt:
@@ -247,9 +248,14 @@ def run_closed_loop(head_speed: Callable[[float], float], duration: float, contr
         s, v = float(sim.s[truck]), float(sim.v[truck])
         phi = float(grade(t))
         if k % every == 0:
-            gear = shift.select(gear, v, last_demand, t)
+            new_gear = shift.select(gear, v, last_demand, t)
+            if new_gear != gear:
+                shift_end = t + params.shift_time
+            gear = new_gear
             if controller == "asmc":
                 limits = axle_torque_range(params, gear, v)
+                if t < shift_end:       # clutch open: only the brakes act, so the ASMC knows it is saturated
+                    limits = (-params.max_brake_force * params.wheel_radius, 0.0)
                 c0 = time.perf_counter()
                 axle = asmc.update(s, v, planner.s_d, planner.v_d, planner.a_d, phi, every * dt,
                                    axle_torque_limits=limits)

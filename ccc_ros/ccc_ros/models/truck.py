@@ -224,9 +224,12 @@ class ShiftMap:
     least ``margin`` (15 %) above the down-shift curve and after a down-shift at least 15 % below the
     up-shift curve (the gear steps are ≤ 1.39), so a shift never triggers its own reversal at constant
     demand. Skip shifts: the new gear is the highest (up) / lowest (down) one that still respects that
-    margin. Dwell: no shift within ``min_dwell`` s of the previous one (except an up-shift forced by
-    engine overspeed), and no shift in the opposite direction within ``reverse_lockout`` s, so a change of
-    demand cannot make the gear hunt either.
+    margin. Dwell: no shift within ``min_dwell`` s of the previous one and no shift in the opposite
+    direction within ``reverse_lockout`` s, so a change of demand cannot make the gear hunt either.
+    Forced shifts — up when the engine passes the top of the up-shift curve (it is about to hit the
+    governor and lose all torque), down when it falls below idle — skip the dwell, and may reverse the
+    previous shift after ``min_reversal`` (2 s) instead of ``reverse_lockout``: no shift is ever reversed
+    within 2 s.
 
     All speeds in rpm for readability; :meth:`select` works in SI.
     """
@@ -239,14 +242,18 @@ class ShiftMap:
     margin: float = 0.15
     min_dwell: float = 1.0
     reverse_lockout: float = 3.0
+    min_reversal: float = 2.0
 
     def __post_init__(self) -> None:
         for name in ("up_lo_rpm", "up_hi_rpm", "down_lo_rpm", "down_hi_rpm", "margin", "min_dwell",
-                     "reverse_lockout"):
+                     "reverse_lockout", "min_reversal"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
                     or value < 0:
                 raise TruckParamsError(f"shift_map.{name}: {value!r} must be a finite number >= 0")
+        if self.min_reversal > self.reverse_lockout:
+            raise TruckParamsError(f"shift_map.min_reversal: {self.min_reversal!r} must be <= reverse_lockout "
+                                   f"= {self.reverse_lockout!r}")
         if not self.down_lo_rpm < self.up_lo_rpm or not self.down_hi_rpm < self.up_hi_rpm:
             raise TruckParamsError(f"shift_map: down-shift curve ({self.down_lo_rpm}, {self.down_hi_rpm}) rpm must "
                                    f"lie below the up-shift curve ({self.up_lo_rpm}, {self.up_hi_rpm}) rpm")
@@ -307,8 +314,8 @@ class ShiftMap:
 
     def _allowed(self, direction: int, t: float, forced: bool) -> bool:
         since = t - self.last_shift_time
-        if self.last_direction == -direction and since < self.reverse_lockout:
-            return False
+        if self.last_direction == -direction:
+            return since >= (self.min_reversal if forced else self.reverse_lockout)
         return forced or since >= self.min_dwell
 
     def select(self, gear: int, v: float, demand_fraction: float, t: float) -> int:
@@ -319,13 +326,13 @@ class ShiftMap:
         omega = engine_speed(p, v, gear)
         new = gear
         if omega > self.up_speed(d) and gear < p.n_gears:
-            if self._allowed(+1, t, forced=omega > p.max_engine_speed):
+            if self._allowed(+1, t, forced=omega > self.up_speed(1.0)):
                 floor = self.down_speed(d) * (1 + self.margin)
                 new = gear + 1
                 while new < p.n_gears and engine_speed(p, v, new + 1) >= floor:
                     new += 1
         elif omega < self.down_speed(d) and gear > 1:
-            if self._allowed(-1, t, forced=False):
+            if self._allowed(-1, t, forced=omega < p.idle_speed):
                 ceiling = self.up_speed(d) / (1 + self.margin)
                 new = gear - 1
                 while new > 1 and engine_speed(p, v, new - 1) <= ceiling:
