@@ -45,12 +45,18 @@ def test_fig28_J_two_separate_bands():
 
 
 def test_narrow_peak_is_found():
-    # near the Hopf boundary the peak is tall and narrow; the scan seeded by Im(lambda) must find it
+    # near the Hopf boundary the peak is tall and narrow (width ~ |Re lambda| ~ 1e-7); the scan seeded by
+    # Im(lambda) must find its top, not only its shoulder
     from ccc_ros.analysis.dsubdivision import m1_plant_boundary
     b, a = m1_plant_boundary(5.0, np.pi / 2, 0.2)
-    lin = motif_network(1, a * 0.999, b, 0.2)
-    r = string_stability(lin, points=200)
-    assert r.plant_stable and r.sup_gain > 20 and abs(r.peak_omega - 5.0) < 0.05
+    lin = motif_network(1, a * 0.9999999, b, 0.2)
+    r = string_stability(lin, points=100)
+    lam = r.plant.rightmost_root
+    assert r.plant_stable and -1e-6 < lam.real < 0
+    fine = np.linspace(abs(lam.imag) - 2e-6, abs(lam.imag) + 2e-6, 20001)
+    top = gain(lin, fine).max()
+    assert top > 1e7 and abs(r.peak_omega - fine[np.argmax(gain(lin, fine))]) < 1e-7
+    assert r.sup_gain > 0.995 * top
 
 
 @pytest.mark.parametrize("lin", [motif_network(1, 9.6, 3.1, 0.2), motif_network(2, A1, B1, TAU, -2.86, 1.6, 0.2)])
