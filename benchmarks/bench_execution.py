@@ -75,13 +75,36 @@ def compare(prof, net, duration, label, seed=1, **kw):
     return b, a
 
 
+def sweep_benchmark_mass(masses, args) -> int:
+    """Benchmark (4.6) with growing mass estimates: torque rate and shifts show when it starts to oscillate."""
+    from ccc_ros.execution.benchmark import ParameterEstimate
+    theta1 = TruckParams().theta()[0]
+    for spec in args.profile or ["scenario"]:
+        prof, net, desc, duration = get_profile(spec)
+        duration = args.duration or duration
+        print(f"profile {desc}, {duration:.0f} s, benchmark (4.6), k/r/R estimates of section 4.2")
+        for m in masses:
+            est = ParameterEstimate(mass=m)
+            r = run_closed_loop(prof, duration, "benchmark", network=net, seed=args.seed, estimate=est)
+            s = r.summary()
+            rate = float(np.mean(np.abs(np.diff(r.engine_torque))) / (r.t[1] - r.t[0]))
+            print(f"  m_hat {m:8.0f} kg  theta1_hat/theta1 {est.theta()[0] / theta1:5.2f}  rms gap err "
+                  f"{s['tracking_rms_gap_m']:6.2f} m  max {s['tracking_max_gap_m']:6.2f} m  mean |dT_e/dt| "
+                  f"{rate:7.0f} N m/s  shifts {s['gear_shifts']:3d}  collision {s['collision']}", flush=True)
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--profile", action="append", help="leader profile (repeatable); default: scenario")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--duration", type=float, default=None)
     ap.add_argument("--ablation", action="store_true", help="also show what each change contributes")
+    ap.add_argument("--benchmark-mass", type=str, default=None, metavar="M1,M2,...",
+                    help="benchmark only, with these mass estimates [kg]: when does (4.6) oscillate (Fig. 4.3)?")
     args = ap.parse_args(argv)
+    if args.benchmark_mass:
+        return sweep_benchmark_mass([float(x) for x in args.benchmark_mass.split(",")], args)
     old_shift = ShiftMap(up_hi_rpm=1900.0, down_hi_rpm=1150.0)
     no_brakes = TruckParams(min_engine_torque=0.0, max_brake_force=0.0)
     for spec in args.profile or ["scenario"]:

@@ -188,3 +188,22 @@ def test_plant_interrupts_torque_during_a_shift():
     assert plant.acceleration(1.6, 8.0, 1500.0, 6, 0.0, 0.0, 0.0) == truck_acceleration(P, 8.0, 1500.0, 6, 0.0, 0.0, 0.0)
     instant = TruckPlant(P, gear=5)
     assert instant.acceleration(1.0, 8.0, 1500.0, 6, 0.0, 0.0, 0.0) == truck_acceleration(P, 8.0, 1500.0, 6, 0.0, 0.0, 0.0)
+
+
+def test_forced_upshift_after_a_kickdown_waits_two_seconds_but_not_the_full_lockout():
+    """Kick-down, then full-throttle acceleration: the engine reaches the top of the map before the 3 s
+    reverse lockout ends; the up-shift comes as soon as 2 s have passed, before the governor cuts torque."""
+    sm = ShiftMap()
+    gear = sm.select(10, 12.4, 0.0, 0.0)           # cruising low in 8th/9th
+    gear = sm.select(gear, 12.4, 1.0, 5.0)         # kick-down at full demand
+    assert sm.last_direction == -1
+    t_kick, v = 5.0, 12.4
+    t = t_kick
+    while True:
+        t += 0.02
+        v += 0.02 * 1.5
+        new = sm.select(gear, v, 1.0, t)
+        if new != gear:
+            break
+        assert engine_speed(P, v, gear) <= P.max_engine_speed
+    assert new > gear and 2.0 <= t - t_kick < sm.reverse_lockout
