@@ -180,6 +180,17 @@ def test_state_is_serialisable_and_resettable():
         d.load_state_dict({"theta_hat": [1.0, 2.0]})
 
 
+def test_non_finite_input_is_rejected_without_poisoning_the_estimate():
+    c = AdaptiveSlidingModeController()
+    th0 = c.theta_hat
+    with pytest.raises(ValueError, match="non-finite"):
+        c.update(0.0, 20.0, float("nan"), 20.0, 0.0, 0.0, 0.02)
+    np.testing.assert_array_equal(c.theta_hat, th0)
+    # numpy scalars are fine and give plain floats
+    out = c.update(*np.array([1.0, 20.0, 0.0, 20.0, 0.1, 0.01]), np.float64(0.02), saturated=np.int64(-1))
+    assert type(out) is float and c.last.saturation == -1
+
+
 def test_gains_are_validated():
     with pytest.raises(ValueError, match="asmc.lambda2"):
         AsmcGains(lambda2=-1.0)

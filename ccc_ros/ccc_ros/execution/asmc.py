@@ -220,8 +220,12 @@ class AdaptiveSlidingModeController:
 
         Returns:
             The axle torque command (clipped when limits are given).
+
+        Raises:
+            ValueError: a non-finite input made the demand non-finite; theta_hat is left untouched.
         """
         g = self.gains
+        s, v, s_d, v_d, a_d, grade, dt = float(s), float(v), float(s_d), float(v_d), float(a_d), float(grade), float(dt)
         lam1 = g.lambda1
         ev = v - v_d
         S = ev + lam1 * (s - s_d)                                   # (4.15)
@@ -230,7 +234,7 @@ class AdaptiveSlidingModeController:
         th = self._theta
         dbar = self.bounds.disturbance_bound(v)                     # (4.14)
         phi = g.boundary_layer
-        switch = min(max(S / phi, -1.0), 1.0) if phi > 0 else (S > 0) - (S < 0)   # (4.19)
+        switch = min(max(S / phi, -1.0), 1.0) if phi > 0 else math.copysign(1.0, S) if S else 0.0   # (4.19)
         demand = (th[0] * w[0] + th[1] * w[1] + th[2] * w[2] + th[3] * w[3]
                   - dbar * switch - g.lambda2 * S)                  # (4.16)
         command = demand
@@ -244,10 +248,13 @@ class AdaptiveSlidingModeController:
         elif isinstance(saturated, (bool, np.bool_)):
             sat_dir = 2 if saturated else 0
         else:
-            sat_dir = (saturated > 0) - (saturated < 0)
+            sat_dir = 1 if saturated > 0 else (-1 if saturated < 0 else 0)
         gm = self._gamma_t
         rate = (-S * gm[0] * w[0], -S * gm[1] * w[1], -S * gm[2] * w[2], -S * gm[3] * w[3])   # (4.18)
         adapt = True
+        if not math.isfinite(demand):
+            raise ValueError(f"asmc: non-finite torque demand {demand!r} from s={s!r}, v={v!r}, s_d={s_d!r}, "
+                             f"v_d={v_d!r}, a_d={a_d!r}, grade={grade!r}")
         if self.anti_windup and sat_dir != 0:
             if sat_dir == 2:
                 adapt = False
