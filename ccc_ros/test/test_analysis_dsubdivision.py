@@ -107,3 +107,25 @@ def test_numerical_string_boundary_ends_its_curved_part_at_the_anchors():
     A, B = np.meshgrid(d.alpha, d.beta, indexing="ij")
     inside = d.string_stable
     assert np.all(A[inside] > -h) and np.all(A[inside] - 2 * (VP - B[inside]) > -2 * h)
+
+
+def test_numerical_tracing_of_string_boundaries_matches_253_and_works_for_combinations():
+    w = np.linspace(0.1, 6, 50)
+    lin = motif_network(2, A1, B1, TAU, 0.0, 0.0, 0.2)
+    curves = ds.trace_string_boundaries(lin, [2], (-1, 2.5), (-1.5, 4), w, grid=(40, 40))
+    pts = np.concatenate([np.column_stack([c.omega, c.beta, c.alpha]) for c in curves])
+    assert len(pts) > 30
+    br = ds.mn_string_boundary(pts[:, 0], 2, VP, A1, B1, TAU, TAU, 0.2)
+    dist = np.fmin(np.hypot(br[0] - pts[:, 1], br[1] - pts[:, 2]), np.hypot(br[2] - pts[:, 1], br[3] - pts[:, 2]))
+    assert np.mean(dist < 1e-6) > 0.95
+    # union M2 U M3 (2.66): no closed form; the traced points are where |G| touches 1 from below
+    from ccc_ros.analysis.linear_network import LinearNetwork
+    links = [(1, 0, A1, B1, TAU), (2, 1, A1, B1, TAU), (3, 2, A1, B1, TAU), (3, 1, 0.0, 0.8, 0.3), (3, 0, 0, 0, 0.3)]
+    un = LinearNetwork.from_links(links, VP, 4, ("head", "human", "human", "ccc"))
+    row = np.flatnonzero((un.follower == 3) & (un.source == 0))
+    curves = ds.trace_string_boundaries(un, row, (-1, 3), (-1.5, 5), w, grid=(40, 40))
+    pts = np.concatenate([np.column_stack([c.omega, c.beta, c.alpha]) for c in curves])
+    assert len(pts) > 20
+    for wk, b, a in pts[:: max(1, len(pts) // 8)]:
+        g, dg, ddg = _gain_and_slopes(un.with_gains(row, a, b), wk)
+        assert abs(g - 1) < 1e-8 and abs(dg) < 1e-5 and ddg < 0

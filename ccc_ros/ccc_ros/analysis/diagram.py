@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from .dsubdivision import Curve, detect_motif, motif_boundaries, plant_boundaries
+from .dsubdivision import Curve, detect_motif, motif_boundaries, plant_boundaries, trace_string_boundaries
 from .linear_network import LinearNetwork
 from .repetitive import theorem6_field
 from .roots import STABILITY_TOL, axis_grid, plant_stability, rhp_root_count, spectral_roots
@@ -66,7 +66,8 @@ def _grid_bound_network(lin: LinearNetwork, rows, beta_lim, alpha_lim) -> Linear
 
 def compute_diagram(lin: LinearNetwork, rows, beta_lim=(-1.0, 2.5), alpha_lim=(-1.5, 2.5), points=(200, 200),
                     omega_points: int = 300, axis_points: int = 300, progress: bool = False,
-                    theorem6: bool = False, chunk: int = 150_000) -> Diagram:
+                    theorem6: bool = False, chunk: int = 150_000, trace: bool | None = None,
+                    trace_omega=None) -> Diagram:
     """Masks and boundaries in the (beta, alpha) plane of the links ``rows`` (all get the same gains).
 
     Args:
@@ -77,6 +78,8 @@ def compute_diagram(lin: LinearNetwork, rows, beta_lim=(-1.0, 2.5), alpha_lim=(-
         axis_points: frequencies of the argument-principle plant test.
         progress: tqdm progress bar on stderr.
         theorem6: also evaluate Theorem 6 (2.42) for the tail's link pattern (repetitive chains).
+        trace: trace every w_cr branch of the string boundary numerically (2.36) (default: only when the
+            network is not a motif with closed forms); trace_omega: its frequencies (default 0.02..8, 240).
     """
     rows = np.atleast_1d(rows)
     base = lin.take([0])
@@ -125,9 +128,12 @@ def compute_diagram(lin: LinearNetwork, rows, beta_lim=(-1.0, 2.5), alpha_lim=(-
     plant = plant.reshape(shape)
     sfield = sfield.reshape(shape)
     string = plant & (sfield < 0)
-    curves = plant_boundaries(base, rows, np.linspace(1e-3, max(40.0, omega[-1]), 4000), beta_lim)
+    curves = plant_boundaries(base, rows, np.linspace(1e-3, max(40.0, omega[-1]), 2000), beta_lim, alpha_lim)
     curves += string_contours(beta, alpha, sfield, wcr.reshape(shape))
     motif = detect_motif(base, rows)
+    if trace if trace is not None else motif is None:
+        w_tr = np.linspace(0.02, 8.0, 240) if trace_omega is None else np.asarray(trace_omega)
+        curves += trace_string_boundaries(base, rows, beta_lim, alpha_lim, w_tr)
     if motif is not None:
         curves += motif_boundaries(motif, np.linspace(1e-4, max(40.0, omega[-1]), 2000), beta_lim, alpha_lim)
     curves = [clip_curve(c, beta_lim, alpha_lim) for c in curves]

@@ -213,30 +213,38 @@ def mn_string_boundary(omega, n: int, vprime: float, alpha1: float, beta1: float
 
 
 # ------------------------------------------------------------------------------- any network, plant
-def plant_boundaries(lin: LinearNetwork, rows, Omega, beta_range=(-10.0, 10.0)) -> list[Curve]:
+def plant_boundaries(lin: LinearNetwork, rows, Omega, beta_range=(-10.0, 10.0),
+                     alpha_range=(-10.0, 10.0)) -> list[Curve]:
     """Plant boundaries (2.34)-(2.35) in the (beta, alpha) plane of the varied links ``rows``.
 
     Each follower i owning a varied link r (span K, delay xi) has d_i(j W) = d_rest(j W)
     + (alpha (j W + V'/K) + beta j W) e^{-j W xi}: (2.34) is a 2x2 real linear system per W > 0, and
     W = 0 (2.35) gives the line alpha = -K sum_rest phi / V'. Fixed gains are those of design point 0.
+    The curves are sampled adaptively inside the box (beta_range, alpha_range).
     """
     Omega = np.asarray(Omega, dtype=float)
     Omega = Omega[Omega > 0]
     curves: list[Curve] = []
-    s = 1j * Omega
+    box = (tuple(beta_range), tuple(alpha_range))
     for r in np.atleast_1d(rows):
         i = lin.follower[r]
         others = [k for k in lin.links_of(i) if k != r]
         K = lin.span[r]
         vp = lin.vprime[r]
-        rest = s ** 2 + sum((lin.kappa[k, 0] * s + lin.phi[k, 0]) * np.exp(-s * lin.delay[k]) for k in others)
-        E = np.exp(-s * lin.delay[r])
-        ca, cb = (s + vp / K) * E, s * E
-        det = ca.real * cb.imag - ca.imag * cb.real
-        with np.errstate(invalid="ignore", divide="ignore"):
-            alpha = (-rest.real * cb.imag + rest.imag * cb.real) / det
-            beta = (-ca.real * rest.imag + ca.imag * rest.real) / det
-        curves.append(Curve("plant", f"vehicle {i}: d(jW) = 0 (2.34)", beta, alpha, Omega))
+
+        def solve(W, r=r, others=others, K=K, vp=vp):
+            s = 1j * W
+            rest = s ** 2 + sum((lin.kappa[k, 0] * s + lin.phi[k, 0]) * np.exp(-s * lin.delay[k]) for k in others)
+            E = np.exp(-s * lin.delay[r])
+            ca, cb = (s + vp / K) * E, s * E
+            det = ca.real * cb.imag - ca.imag * cb.real
+            with np.errstate(invalid="ignore", divide="ignore"):
+                alpha = (-rest.real * cb.imag + rest.imag * cb.real) / det
+                beta = (-ca.real * rest.imag + ca.imag * rest.real) / det
+            return beta, alpha
+
+        W, beta, alpha = sample_adaptive(solve, Omega, box)
+        curves.append(Curve("plant", f"vehicle {i}: d(jW) = 0 (2.34)", beta, alpha, W))
         a0 = -K * sum(lin.phi[k, 0] for k in others) / vp
         bb = np.linspace(beta_range[0], beta_range[1], 801)
         curves.append(Curve("plant", f"vehicle {i}: d(0) = 0 (2.35)", bb, np.full_like(bb, a0), 0 * bb))
@@ -326,4 +334,108 @@ def motif_boundaries(m: Motif, omega, beta_range, alpha_range=(-5.0, 10.0)) -> l
     a57, a58 = mn_string_boundary_zero(bb, m.n, m.vprime, m.alpha1, m.beta1)
     curves.append(Curve("string", f"M{m.n} (2.57)", bb, a57, 0 * bb))
     curves.append(Curve("string", f"M{m.n} (2.58)", bb, a58, 0 * bb))
+    return curves
+
+
+# ------------------------------------------------------------------------------ any network, string
+def _F_H(lin: LinearNetwork, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """F = |G_n,0(j w)|^2 - 1 and H = d|G_n,0(j w)|^2 / dw (2.36) at every design point, shape (G, W)."""
+    from .transfer import httf
+
+    G, dG = httf(lin, 1j * omega, derivative=True)
+    g, dg = G[lin.tail], dG[lin.tail]
+    return np.abs(g) ** 2 - 1.0, 2.0 * np.real(np.conj(g) * 1j * dg)
+
+
+def trace_string_boundaries(lin: LinearNetwork, rows, beta_lim, alpha_lim, omega, grid=(60, 60),
+                            newton_steps: int = 10, tol: float = 1e-10) -> list[Curve]:
+    """String boundaries (2.36) of any network by D-subdivision, numerically: for each w_cr, the gains
+    (beta, alpha) of the links ``rows`` with |G_n,0(j w_cr)| = 1, d|G_n,0|/dw = 0 and d^2|G|/dw^2 < 0.
+
+    Seeds are the cells of a coarse (beta, alpha) grid where both F = |G|^2 - 1 and H = d|G|^2/dw change
+    sign; Newton's method in (beta, alpha) (finite-difference Jacobian) polishes them; points of consecutive
+    frequencies closer than two cells are joined into curves. This draws every w_cr branch, also where it
+    is not the active boundary (as the paper's closed-form curves do).
+    """
+    rows = np.atleast_1d(rows)
+    base = lin.take([0])
+    nb, na = grid
+    beta = np.linspace(*beta_lim, nb)
+    alpha = np.linspace(*alpha_lim, na)
+    Bg, Ag = np.meshgrid(beta, alpha)
+    coarse = base.with_gains(rows, Ag.ravel(), Bg.ravel())
+    omega = np.asarray(omega, dtype=float)
+    db, da = beta[1] - beta[0], alpha[1] - alpha[0]
+    points: list[tuple[float, float, float]] = []
+    for k0 in range(0, len(omega), 16):
+        w = omega[k0:k0 + 16]
+        F, H = _F_H(coarse, w)
+        F, H = F.reshape(na, nb, -1), H.reshape(na, nb, -1)
+
+        def changes(X):
+            c = np.stack([X[:-1, :-1], X[1:, :-1], X[:-1, 1:], X[1:, 1:]])
+            return (c.min(axis=0) < 0) & (c.max(axis=0) > 0)
+
+        seeds = changes(F) & changes(H)
+        for m in range(len(w)):
+            ia, ib = np.nonzero(seeds[:, :, m])
+            if ia.size == 0:
+                continue
+            x = np.column_stack([beta[ib] + db / 2, alpha[ia] + da / 2])
+            wm = np.array([w[m]])
+            for _ in range(newton_steps):
+                h = 1e-6 * (1 + np.abs(x))
+                bb = np.concatenate([x[:, 0], x[:, 0] + h[:, 0], x[:, 0]])
+                aa = np.concatenate([x[:, 1], x[:, 1], x[:, 1] + h[:, 1]])
+                Fv, Hv = _F_H(base.with_gains(rows, aa, bb), wm)
+                Fv, Hv = Fv[:, 0].reshape(3, -1), Hv[:, 0].reshape(3, -1)
+                J = np.stack([np.stack([(Fv[1] - Fv[0]) / h[:, 0], (Fv[2] - Fv[0]) / h[:, 1]], -1),
+                              np.stack([(Hv[1] - Hv[0]) / h[:, 0], (Hv[2] - Hv[0]) / h[:, 1]], -1)], -2)
+                r = np.stack([Fv[0], Hv[0]], -1)
+                with np.errstate(all="ignore"):
+                    det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
+                    step = np.stack([(J[:, 1, 1] * r[:, 0] - J[:, 0, 1] * r[:, 1]) / det,
+                                     (-J[:, 1, 0] * r[:, 0] + J[:, 0, 0] * r[:, 1]) / det], -1)
+                step = np.where(np.isfinite(step), step, 0.0)
+                step = np.clip(step, -2 * np.array([db, da]), 2 * np.array([db, da]))
+                x = x - step
+                if np.abs(step).max() < 1e-13:
+                    break
+            Fv, Hv = _F_H(base.with_gains(rows, x[:, 1], x[:, 0]), wm)
+            hw = 1e-3 * max(w[m], 1e-2)
+            Fs, _ = _F_H(base.with_gains(rows, x[:, 1], x[:, 0]), np.array([w[m] - hw, w[m] + hw]))
+            ok = (np.abs(Fv[:, 0]) < tol) & (np.abs(Hv[:, 0]) < 1e-6) & (Fs[:, 0] < 0) & (Fs[:, 1] < 0)
+            ok &= (x[:, 0] >= beta_lim[0]) & (x[:, 0] <= beta_lim[1]) & (x[:, 1] >= alpha_lim[0]) & (x[:, 1] <= alpha_lim[1])
+            for bx, ax_ in _dedupe(x[ok], db / 4, da / 4):
+                points.append((float(w[m]), float(bx), float(ax_)))
+    return _join(points, 2 * db, 2 * da)
+
+
+def _dedupe(x: np.ndarray, tb: float, ta: float) -> list[tuple[float, float]]:
+    out: list[tuple[float, float]] = []
+    for b, a in x:
+        if all(abs(b - q[0]) > tb or abs(a - q[1]) > ta for q in out):
+            out.append((b, a))
+    return out
+
+
+def _join(points, tb: float, ta: float) -> list[Curve]:
+    """Greedy joining of (w, beta, alpha) points, by increasing w, into curves."""
+    branches: list[list[tuple[float, float, float]]] = []
+    for p in sorted(points):
+        best, dist = None, np.inf
+        for br in branches:
+            q = br[-1]
+            if q[0] < p[0] and abs(q[1] - p[1]) < tb * 3 and abs(q[2] - p[2]) < ta * 3:
+                d = np.hypot((q[1] - p[1]) / tb, (q[2] - p[2]) / ta)
+                if d < dist:
+                    best, dist = br, d
+        if best is None:
+            branches.append([p])
+        else:
+            best.append(p)
+    curves = []
+    for br in branches:
+        arr = np.array(br)
+        curves.append(Curve("string", "traced |G| = 1, |G|' = 0 (2.36)", arr[:, 1], arr[:, 2], arr[:, 0]))
     return curves
