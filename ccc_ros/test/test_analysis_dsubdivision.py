@@ -59,7 +59,8 @@ def test_mn_plant_boundary_251_closed_form_equals_generic_and_gives_imaginary_ro
         lin = motif_network(n, A1, B1, TAU, 0.0, 0.0, sigma)
         b, a = ds.mn_plant_boundary(W, n, VP, A1, B1, TAU, sigma)
         c = ds.plant_boundaries(lin, lin.ccc_links(n), W)
-        assert np.allclose(c[0].beta, b) and np.allclose(c[0].alpha, a)
+        bc, ac = ds.mn_plant_boundary(c[0].omega, n, VP, A1, B1, TAU, sigma)
+        assert np.allclose(c[0].beta, bc) and np.allclose(c[0].alpha, ac) and set(W) <= set(c[0].omega)
         assert np.allclose(c[1].alpha, -n * A1)  # (2.52)
         for k in (3, 12, 20):
             lk = lin.with_gains(lin.ccc_links(n), a[k], b[k])
