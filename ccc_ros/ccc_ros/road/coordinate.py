@@ -9,7 +9,7 @@ own path. The method (class :class:`AlongRoadTracker`):
 2. **Trails.** Each vehicle (the ego and every sender) keeps a *trail*: the polyline of its own past positions,
    decimated to one vertex per ``min_spacing`` (1 m) of travel so that stops and GNSS jitter do not add length, and
    parametrised by its odometer ``s``: by default the polyline length, but the speed integral over any segment that
-   disagrees with the reported speed by more than 0.3 m + 15 % (a GNSS jump; see :class:`Trail` for the ``param``
+   disagrees with the reported speed by more than 0.1 m + 10 % (a GNSS jump; see :class:`Trail` for the ``param``
    choices). A trail is kept for ``trail_length`` metres.
 3. **Sender ahead** (the normal case): the ego's own path does not reach the sender - but the sender's trail passes
    through the ego's current position (the sender was there gap/v seconds ago). So the ego's position is projected on
@@ -119,7 +119,7 @@ class Trail:
     add length). Their coordinate ``s`` is the vehicle's odometer:
 
     * ``param="hybrid"`` (default): the polyline length between vertices, except where a segment disagrees with the
-      speed integral over the same stretch by more than ``jump_abs + jump_rel * distance`` (0.3 m + 15 %): then the
+      speed integral over the same stretch by more than ``jump_abs + jump_rel * distance`` (0.1 m + 10 %): then the
       segment is a GNSS jump (RTK fix losses of several metres occur in the OpenACC data) and the speed integral is
       used for it instead.
     * ``param="speed"``: always the integral of the reported speed (trapezoid); positions then only locate *where*
@@ -134,7 +134,7 @@ class Trail:
     PARAMS = ("hybrid", "speed", "geometry")
 
     def __init__(self, min_spacing: float = 1.0, max_length: float = 1500.0, param: str = "hybrid",
-                 stop_speed: float = 0.1, max_dt: float = 2.0, jump_abs: float = 0.3, jump_rel: float = 0.15):
+                 stop_speed: float = 0.1, max_dt: float = 2.0, jump_abs: float = 0.1, jump_rel: float = 0.1):
         if param not in self.PARAMS:
             raise ValueError(f"param must be one of {self.PARAMS}, not {param!r}")
         self.jump_abs, self.jump_rel = jump_abs, jump_rel
