@@ -35,7 +35,8 @@ def test_m2_intersection_domain_converges_to_theorem6_domain():
     mismatch = []
     for n in (3, 15):
         lin = m2_intersection_network(n, A1, B1, TAU, 0.0, 0.0, SIGMA)
-        d = compute_diagram(lin, lin.ccc_links(2), (-1, 3), (-1.5, 4.5), (28, 28), omega_points=200, theorem6=True)
+        d = compute_diagram(lin, lin.ccc_links(2), (-1, 3), (-1.5, 4.5), (28, 28), omega_points=200, theorem6=True,
+                            trace=False)
         assert d.theorem6_stable.sum() > 20
         mismatch.append(int((d.string_stable != d.theorem6_stable).sum()))
     assert mismatch[1] < mismatch[0] / 3

@@ -192,7 +192,7 @@ def fig213(pts, numbers):
     mism = {}
     for ax, n in zip(axes, sizes):
         lin = m2_intersection_network(n, A1, B1, TAU, 0.0, 0.0, 0.2)
-        d = compute_diagram(lin, lin.ccc_links(2), (-1, 3), (-1.5, 4.5), (pts, pts), theorem6=True)
+        d = compute_diagram(lin, lin.ccc_links(2), (-1, 3), (-1.5, 4.5), (pts, pts), theorem6=True, trace=False)
         draw_diagram(ax, d, f"M2 intersections, n = {n} (cyan: Theorem 6)", True)
         mism[str(n)] = {"string_stable": int(d.string_stable.sum()), "theorem6": int(d.theorem6_stable.sum()),
                         "mismatch": int((d.string_stable != d.theorem6_stable).sum()), "grid": pts * pts}
