@@ -35,6 +35,9 @@ def add_parser(subparsers) -> None:
     d.add_argument("--omega-points", type=int, default=300, help="frequencies of the string scan (default 300)")
     d.add_argument("--theorem6", action="store_true",
                    help="also shade the infinite-chain attenuation domain of Theorem 6 (2.42)")
+    d.add_argument("--trace", choices=("auto", "yes", "no"), default="auto",
+                   help="trace every w_cr branch of the string boundary numerically (2.36) (auto: only when "
+                        "the network is not a motif M1/Mn with closed forms)")
     d.add_argument("--no-progress", action="store_true", help="no progress bar")
     d.set_defaults(func=run_diagram)
 
@@ -82,7 +85,8 @@ def run_diagram(args) -> int:
     except NetworkError as exc:
         return _fail(exc)
     d = compute_diagram(lin, rows, tuple(args.beta_range), tuple(args.alpha_range), tuple(pts),
-                        omega_points=args.omega_points, progress=not args.no_progress, theorem6=args.theorem6)
+                        omega_points=args.omega_points, progress=not args.no_progress, theorem6=args.theorem6,
+                        trace={"auto": None, "yes": True, "no": False}[args.trace])
     d.meta.update({"network": args.network, "h_star": net.h_star, "vary": args.vary})
     png, js = write_diagram(d, args.out, title=f"{args.network}: links of length {args.vary}")
     print(json.dumps({"png": str(png), "json": str(js), "motif": d.motif, "links": d.links,
