@@ -146,3 +146,17 @@ def test_bad_header_missing_file_binary_empty(tmp_path):
         read_spmd(str(b))
     recs, st = read_spmd(_write(tmp_path, "e.csv", ""))
     assert recs == [] and st.rows_read == 0
+
+
+def test_dsecond_offset_reveals_a_leap_second_counting_gentime(tmp_path):
+    # Gentime counted in elapsed SI seconds (3 leap seconds by 2012-10) while DSecond is the UTC ms-in-minute
+    t = 1350302400.0 + 12.3
+    g = int(round((t - GENTIME_EPOCH_UNIX + 3) * 1e6))
+    row = f"30,500,101,{g},1,0,{int(round((t % 60) * 1000))},42.28,-83.74,250,12,90,0,0,9.8,0,5,3276.7,95"
+    p = _write(tmp_path, "tai.csv", row + "\n")
+    recs, st = read_spmd(p)
+    assert st.dsecond_offset_s == 3 and recs[0].t_gen == pytest.approx(t + 3)
+    recs, st = read_spmd(p, time_scale="tai")
+    assert st.dsecond_offset_s == 0 and recs[0].t_gen == pytest.approx(t)
+    with pytest.raises(ValueError):
+        read_spmd(p, time_scale="gps")

@@ -86,11 +86,13 @@ def _vec(x, path, name, k=None) -> np.ndarray:
 
 def _match(t_from: np.ndarray, t_at: np.ndarray, tol: float = 1e-6) -> np.ndarray:
     """Index into t_from of each t_at (both increasing); -1 where no sample within tol."""
+    if len(t_from) == 0:
+        return np.full(len(t_at), -1)
     j = np.searchsorted(t_from, t_at)
     j = np.clip(j, 0, len(t_from) - 1)
     jm = np.clip(j - 1, 0, len(t_from) - 1)
     best = np.where(np.abs(t_from[jm] - t_at) < np.abs(t_from[j] - t_at), jm, j)
-    return np.where(np.abs(t_from[best] - t_at) <= tol, best, -1) if len(t_from) else np.full(len(t_at), -1)
+    return np.where(np.abs(t_from[best] - t_at) <= tol, best, -1)
 
 
 def _cumtrapz(t, v):
@@ -207,9 +209,9 @@ def _read_truck(path, m) -> RoadExperimentFile:
     zero = np.zeros(len(t))
     f.vehicles[1] = RoadVehicle(1, t, arc_lead, vals["v1"], vals["a1"], t.copy(), zero,
                                 np.where(np.isfinite(arc_lead), ARC_FROM_HEADWAY, ARC_MISSING).astype(np.int8))
-    f.vehicles[2] = RoadVehicle(2, t, arc_truck, vals["v"], vals["a"], t.copy(), vals["h"] - 0.0,
+    # the truck-file h is the bumper-to-bumper range itself: stored as hdwy (the platoon convention is the same)
+    f.vehicles[2] = RoadVehicle(2, t, arc_truck, vals["v"], vals["a"], t.copy(), vals["h"].copy(),
                                 np.full(len(t), ARC_INTEGRATED, np.int8))
-    # the truck-file h is the bumper-to-bumper range itself: store it as hdwy (the platoon convention is the same)
     return f
 
 
