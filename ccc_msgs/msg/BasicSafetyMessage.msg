@@ -15,3 +15,5 @@ float64 length           # [m] vehicle length
 float64 width            # [m] vehicle width
 uint8 brake_status       # J2735 BrakeAppliedStatus bits (0 = no wheel brake applied)
 float64 road_position    # [m] along-road position of the front bumper in the road frame; NaN when the source does not know it
+uint8[] certificate      # sender's X.509 certificate (DER) issued by the trusted CA; empty when unsigned
+uint8[] signature        # ECDSA P-256/SHA-256 signature (DER) over the core fields above; empty when unsigned

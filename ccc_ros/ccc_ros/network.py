@@ -95,6 +95,26 @@ class Radar:
 
 
 @dataclass(frozen=True)
+class Attacker:
+    """A misbehaving radio. ``outsider``: no valid certificate, forges BSMs under the id of vehicle
+    ``impersonate`` showing it braking at ``decel`` from ``start``. ``insider``: holds a valid certificate of
+    vehicle ``impersonate`` and adds kinematically implausible BSMs (teleports, sudden stops) to its stream."""
+
+    kind: str
+    impersonate: int
+    start: float = 0.0
+    decel: float = 8.0
+
+
+@dataclass(frozen=True)
+class Security:
+    """``sign``: every broadcaster signs with a certificate of the scenario's test CA; the truck verifies."""
+
+    sign: bool = False
+    attackers: tuple[Attacker, ...] = ()
+
+
+@dataclass(frozen=True)
 class Network:
     """A whole scenario; see the module docstring."""
 
@@ -107,6 +127,7 @@ class Network:
     dt: float = 0.01
     h_star: float | None = None
     disturbances: bool = False
+    security: Security = Security()
     source: str = "<dict>"
     extra: Mapping[str, Any] = field(default_factory=dict)
 
@@ -122,7 +143,10 @@ class Network:
 
 
 TOP_KEYS = {"range_policy", "vehicles", "channel", "radar", "duration", "seed", "dt", "h_star",
-            "disturbances", "name", "description", "execution", "planning"}
+            "disturbances", "name", "description", "execution", "planning", "security"}
+SECURITY_KEYS = {"sign", "attackers"}
+ATTACKER_KEYS = {"kind", "impersonate", "start", "decel"}
+ATTACKER_KINDS = ("outsider", "insider")
 VEHICLE_KEYS = {"kind", "length", "broadcasts", "links", "range_policy", "profile", "initial_gap",
                 "initial_speed", "sensing_range", "name"}
 LINK_KEYS = {"from", "alpha", "beta", "delay", "via"}
@@ -277,6 +301,27 @@ def _vehicle(index: int, data: Any, default_rp: RangePolicy, base_dir: Path) -> 
                    initial_speed=initial_speed, sensing_range=sensing)
 
 
+def _security(data: Any, vehicles: tuple[Vehicle, ...]) -> Security:
+    data = _check_keys("security", data, SECURITY_KEYS)
+    sign = data.get("sign", False)
+    if not isinstance(sign, bool):
+        raise NetworkError(f"security.sign: {sign!r} must be true or false")
+    attackers = []
+    for k, a in enumerate(data.get("attackers", []) or []):
+        where = f"security.attackers[{k}]"
+        a = _check_keys(where, a, ATTACKER_KEYS)
+        kind = a.get("kind")
+        if kind not in ATTACKER_KINDS:
+            raise NetworkError(f"{where}.kind: {kind!r} must be one of {', '.join(ATTACKER_KINDS)}")
+        target = a.get("impersonate")
+        if isinstance(target, bool) or not isinstance(target, int) or not 0 <= target < len(vehicles) \
+                or not vehicles[target].broadcasts:
+            raise NetworkError(f"{where}.impersonate: {target!r} must be the index of a broadcasting vehicle")
+        attackers.append(Attacker(kind, target, _number(f"{where}.start", a.get("start", 0.0), lo=0),
+                                  _number(f"{where}.decel", a.get("decel", 8.0), lo=0, lo_open=True)))
+    return Security(sign, tuple(attackers))
+
+
 def parse_network(data: Any, *, base_dir: str | Path = ".", source: str = "<dict>") -> Network:
     """Check and convert a scenario mapping (as loaded from YAML) into a :class:`Network`.
 
@@ -320,11 +365,12 @@ def parse_network(data: Any, *, base_dir: str | Path = ".", source: str = "<dict
     disturbances = data.get("disturbances", False)
     if not isinstance(disturbances, bool):
         raise NetworkError(f"disturbances: {disturbances!r} must be true or false")
+    security = _security(data.get("security", {}), vehicles)
     extra = {k: data[k] for k in ("name", "description", "execution", "planning") if k in data}
     return Network(vehicles=vehicles, range_policy=default_rp, channel=channel, radar=radar,
                    duration=_number("duration", data.get("duration", 300.0), lo=0, lo_open=True),
                    seed=seed, dt=_number("dt", data.get("dt", 0.01), lo=1e-4, hi=0.1),
-                   h_star=h_star, disturbances=disturbances, source=source, extra=extra)
+                   h_star=h_star, disturbances=disturbances, security=security, source=source, extra=extra)
 
 
 def load_network(path: str | Path) -> Network:

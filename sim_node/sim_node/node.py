@@ -44,7 +44,9 @@ class SimNode(Node):
         if self.mode not in ("lockstep", "realtime"):
             raise ValueError(f"parameter mode: {self.mode!r} must be 'lockstep' or 'realtime'")
         self.network = load_network(scenario)
-        self.world = World(self.network, step=step, seed=None if seed < 0 else seed)
+        creds, attackers = load_pki(p("pki_dir", "").value, self.network)
+        self.world = World(self.network, step=step, seed=None if seed < 0 else seed, credentials=creds,
+                           attacker_credentials=attackers)
         self.duration = self.network.duration if duration <= 0 else duration
         self.done = False
         self.exit_code = 0
@@ -177,7 +179,8 @@ class SimNode(Node):
             self.pub_bsm.publish(BasicSafetyMessage(
                 header=Header(stamp=to_time(d.time), frame_id="truck_radio"),
                 generation_time=to_time(b.generation_time), temporary_id=b.temporary_id,
-                msg_count=b.msg_count, sec_mark=int(round(b.generation_time * 1000)) % 60000,
+                msg_count=b.msg_count, sec_mark=b.sec_mark, certificate=list(b.certificate),
+                signature=list(b.signature),
                 latitude=b.latitude, longitude=b.longitude, elevation=b.elevation, speed=b.speed,
                 heading=b.heading, accel_long=b.accel_long, yaw_rate=b.yaw_rate, length=b.length,
                 width=b.width, brake_status=b.brake_status, road_position=b.road_position))
@@ -199,6 +202,21 @@ class SimNode(Node):
                 "bsm_lost_random": ch.lost_random, "bsm_lost_range": ch.lost_range,
                 "collision": chain.collision is not None}))
             self.stats.published[TOPIC_DIAGNOSTICS] += 1
+
+
+def load_pki(pki_dir: str, network) -> tuple[dict, dict]:
+    """Signing credentials of the broadcasters and attackers from the run's test PKI folder ('' = none)."""
+    if not pki_dir:
+        return {}, {}
+    from pathlib import Path
+
+    from ccc_ros.security.signing import read_credentials
+    d = Path(pki_dir)
+    creds = {v.index: read_credentials(d / f"vehicle_{v.index}.key.pem", d / f"vehicle_{v.index}.cert.der")
+             for v in network.vehicles if v.broadcasts and network.security.sign}
+    attackers = {n: read_credentials(d / f"attacker_{n}.key.pem", d / f"attacker_{n}.cert.der")
+                 for n in range(len(network.security.attackers))}
+    return creds, attackers
 
 
 def _parse_wait(items: list[str]) -> dict[str, int]:

@@ -10,7 +10,8 @@ from ccc_ros.models.chain import ChainSimulator
 from ccc_ros.models.disturbances import ConstantSignal, disturbances
 from ccc_ros.models.profiles import make_profile
 from ccc_ros.models.truck import ShiftMap, TruckParams, TruckPlant, engine_speed
-from ccc_ros.network import Network, bsm_temporary_id
+from ccc_ros.network import Channel, Network, bsm_temporary_id
+from ccc_ros.security.signing import Credentials, bsm_payload
 
 from .channel import Delivery, V2VChannel
 
@@ -24,7 +25,7 @@ BRAKE_LIGHT_DECEL = -0.5  # [m/s^2] below this a sender reports its wheel brakes
 
 @dataclass
 class BsmSample:
-    """What a sender puts in a BSM (J2735 core fields, SI units)."""
+    """What a sender puts in a BSM (J2735 core fields, SI units), with its signature when signed."""
 
     sender: int
     temporary_id: int
@@ -41,6 +42,28 @@ class BsmSample:
     width: float
     brake_status: int
     road_position: float
+    sec_mark: int = 65535
+    certificate: bytes = b""
+    signature: bytes = b""
+
+    @property
+    def generation_time_ns(self) -> int:
+        """Generation time in integer nanoseconds (as stamped in the message)."""
+        return int(round(self.generation_time * 1e9))
+
+    def payload(self) -> bytes:
+        """The signed bytes (:func:`ccc_ros.security.signing.bsm_payload`)."""
+        return bsm_payload(self.temporary_id, self.msg_count, self.sec_mark, self.generation_time_ns,
+                           self.latitude, self.longitude, self.elevation, self.speed, self.heading,
+                           self.accel_long, self.yaw_rate, self.length, self.width, self.brake_status,
+                           self.road_position)
+
+    def signed(self, cred: Credentials | None) -> "BsmSample":
+        """This sample with its certificate and signature (unchanged without credentials)."""
+        if cred is not None:
+            self.certificate = cred.certificate_der
+            self.signature = cred.sign(self.payload())
+        return self
 
 
 @dataclass
@@ -86,10 +109,14 @@ class World:
         step: control step [s]; a multiple of network.dt that divides the BSM period 0.1 s.
         seed: overrides the scenario seed.
         truck_params: the real truck (Appendix B by default).
+        credentials: vehicle index -> signing credentials (BSMs are unsigned without).
+        attacker_credentials: attacker number -> the credentials it signs with (an outsider's are not issued
+            by the trusted CA; an insider's are its target's).
     """
 
     def __init__(self, network: Network, step: float = 0.02, seed: int | None = None,
-                 truck_params: TruckParams | None = None) -> None:
+                 truck_params: TruckParams | None = None, credentials: dict[int, Credentials] | None = None,
+                 attacker_credentials: dict[int, Credentials] | None = None) -> None:
         self.network = network
         self.seed = network.seed if seed is None else seed
         self.substeps = int(round(step / network.dt))
@@ -109,6 +136,12 @@ class World:
         else:
             self.headwind, self.grade = ConstantSignal(0.0, "headwind_mps"), ConstantSignal(0.0, "grade_rad")
         self.channel = V2VChannel(network.channel, rng_channel)
+        # attackers use their own radio draws, so the genuine traffic is the same with and without them
+        self.attack_channel = V2VChannel(Channel(latency=network.channel.latency, range=network.channel.range),
+                                         np.random.default_rng([self.seed, 9]))
+        self.credentials = credentials or {}
+        self.attacker_credentials = attacker_credentials or {}
+        self._phantom: dict[int, list[float]] = {}
         self.head = make_profile(network.vehicles[0].profile)
         external = {self.truck_index: self._truck_accel} if self.truck_index is not None else {}
         self.chain = ChainSimulator(network, self.head, dt=network.dt, external=external,
@@ -172,7 +205,31 @@ class World:
                          generation_time=self.t, latitude=lat, longitude=lon, elevation=0.0, speed=v,
                          heading=90.0, accel_long=a, yaw_rate=0.0, length=float(self.lengths[index]),
                          width=2.5 if index == self.truck_index else 1.8,
-                         brake_status=0x0F if a < BRAKE_LIGHT_DECEL else 0, road_position=s)
+                         brake_status=0x0F if a < BRAKE_LIGHT_DECEL else 0, road_position=s,
+                         sec_mark=int(round(self.t * 1000)) % 60000).signed(self.credentials.get(index))
+
+    def _attack(self, k: int) -> None:
+        """The scenario's attackers transmit (outsider: a phantom braking hard; insider: implausible data)."""
+        for n, atk in enumerate(self.network.security.attackers):
+            if self.t < atk.start - 1e-9:
+                continue
+            j = atk.impersonate
+            if atk.kind == "outsider":
+                s, v, count = self._phantom.setdefault(n, [float(self.chain.s[j]), float(self.chain.v[j]), 0])
+                dt = BSM_PERIOD_S
+                v_new = max(0.0, v - atk.decel * dt)
+                s += 0.5 * (v + v_new) * dt
+                self._phantom[n] = [s, v_new, (count + 1) % 128]
+                accel = -atk.decel if v_new > 0 else 0.0
+            else:
+                s, v_new, accel, count = float(self.chain.s[j]) + 40.0, 0.0, -10.0, self._msg_count[j]
+            lat, lon = road_to_wgs84(s)
+            sample = BsmSample(sender=j, temporary_id=bsm_temporary_id(j), msg_count=int(count),
+                               generation_time=self.t, latitude=lat, longitude=lon, elevation=0.0, speed=v_new,
+                               heading=90.0, accel_long=accel, yaw_rate=0.0, length=float(self.lengths[j]),
+                               width=1.8, brake_status=0x0F, road_position=s,
+                               sec_mark=int(round(self.t * 1000)) % 60000).signed(self.attacker_credentials.get(n))
+            self.attack_channel.send(self.t, j, sample, float(s - self.chain.s[self.receiver]))
 
     def _sense(self, out: StepOutput, k: int) -> None:
         if len(self.network.vehicles) > 1 and k % self._radar_every == 0:
@@ -183,13 +240,21 @@ class World:
                     continue
                 distance = float(self.chain.s[index] - self.chain.s[self.receiver])
                 self.channel.send(self.t, index, self._bsm(index), distance)
+        if self.network.security.attackers and k % self._bsm_every == self._bsm_every // 2:
+            self._attack(k)     # attackers transmit half a period after the genuine senders
 
     def sense_initial(self) -> StepOutput:
         """Sensor outputs at t = 0, before the first step."""
         out = StepOutput(time=self.t)
         self._sense(out, self.chain.k)
-        out.bsm_deliveries = self.channel.deliver(self.t)
+        out.bsm_deliveries = self._deliver()
         return out
+
+    def _deliver(self) -> list[Delivery]:
+        got = self.channel.deliver(self.t)
+        if self.network.security.attackers:
+            got = sorted(got + self.attack_channel.deliver(self.t), key=lambda d: d.time)
+        return got
 
     def advance(self) -> StepOutput:
         """Advance one control step; return the radar samples and BSM deliveries that happened in it."""
@@ -204,5 +269,5 @@ class World:
                     * self.network.dt
             self._sense(out, self.chain.k)
         out.time = self.t
-        out.bsm_deliveries = self.channel.deliver(self.t)
+        out.bsm_deliveries = self._deliver()
         return out

@@ -108,6 +108,10 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
     pdir.mkdir(parents=True, exist_ok=True)
     sdir.mkdir(parents=True, exist_ok=True)
     lockstep = not opts.realtime
+    from ..security.signing import create_run_pki
+    duration = opts.duration or network.duration
+    anchor = create_run_pki(network, opts.run_dir / "pki", valid_until_s=duration + 3600.0)
+    pki = str(opts.run_dir / "pki") if (opts.run_dir / "pki").exists() else ""
     subs = {"/vehicle/state": 2, "/execution/command": 1, "/planning/desired": 1}
     if opts.record:
         subs = {k: v + 1 for k, v in subs.items()} | {"/sim/truth": 1, "/v2x/bsm": 2, "/radar/lead": 2}
@@ -116,9 +120,10 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
                      "seed": -1 if opts.seed is None else int(opts.seed),
                      "duration_s": -1.0 if opts.duration is None else float(opts.duration),
                      "wait_subscribers": [f"{k}={v}" for k, v in subs.items()], "step_s": CONTROL_STEP_S,
-                     "stats_file": str(sdir / "sim_node.json"), "use_sim_time": False},
+                     "stats_file": str(sdir / "sim_node.json"), "use_sim_time": False, "pki_dir": pki},
         "planning_node": {**planner_parameters(network), "stats_file": str(sdir / "planning_node.json"),
                           "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
+                          "trust_anchor": str(anchor) if anchor else "",
                           "use_sim_time": True},
         "execution_node": {"controller": opts.controller, "lockstep": lockstep, "guard": opts.guard,
                            "stats_file": str(sdir / "execution_node.json"), "use_sim_time": True},

@@ -20,6 +20,7 @@ from std_msgs.msg import Header
 from ..models.range_policy import RangePolicy
 from ..planning.planner import RADAR, CCCPlanner, PlannerLink
 from ..planning.supervision import LinkSupervisor
+from .input_gate import InputGate
 from .common import (QOS_BSM, QOS_SENSOR, TOPIC_BSM, TOPIC_DESIRED, TOPIC_DIAGNOSTICS, TOPIC_RADAR,
                      TOPIC_STATE, TopicStats, diagnostic, from_time, run_node)
 
@@ -49,6 +50,7 @@ class PlanningNode(Node):
                                                             p("link_rejoin_s", 1.0).value),
                                   radar_lost_decel=p("radar_lost_decel_mps2", 1.5).value)
         self.stats = TopicStats("planning_node", p("stats_file", "").value)
+        self.gate = InputGate(p("trust_anchor", "").value)
         self.pub = self.create_publisher(DesiredState, TOPIC_DESIRED, QOS_SENSOR)
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_SENSOR)
         # data subscriptions first: when several are ready together, the executor serves them before the state
@@ -64,17 +66,22 @@ class PlanningNode(Node):
             f"n={lk.link_length})" for lk in links))
 
     def on_bsm(self, msg: BasicSafetyMessage, info: dict) -> None:
-        """Keep the sender's along-road position and speed at its generation time."""
+        """Authenticate and validate, then keep the sender's along-road position and speed."""
         self.stats.received[TOPIC_BSM] += 1
         if len(self._transport_ns) < 1_000_000:
             # DDS source → reception (both system clock): the transport latency of the BSM path
             self._transport_ns.append(info["received_timestamp"] - info["source_timestamp"])
+        reason = self.gate.check(msg)
+        if reason is not None:
+            return
         self.planner.add_bsm(msg.temporary_id, from_time(msg.generation_time), msg.road_position, msg.speed,
                              received=from_time(msg.header.stamp))
 
     def on_radar(self, msg: RadarTrack) -> None:
-        """Keep the radar range and range rate at the measurement time."""
+        """Validate, then keep the radar range and range rate at the measurement time."""
         self.stats.received[TOPIC_RADAR] += 1
+        if self.gate.check_radar(msg) is not None:
+            return
         self.planner.add_radar(from_time(msg.header.stamp), msg.range, msg.range_rate, msg.valid)
 
     def on_state(self, msg: VehicleState) -> None:
@@ -105,6 +112,7 @@ class PlanningNode(Node):
         if events or t - self._last_diag >= 1.0 - 1e-9:
             self._last_diag = t
             values = {"links_active": sum(st.active for st in plan.links),
+                      **{f"rejected.{k}": n for k, n in self.gate.rejected().items()},
                       "events": "; ".join(f"{'radar' if e.source == RADAR else e.source} "
                                           f"{'rejoined' if e.active else 'dropped'}" for e in events)}
             level = 0
@@ -122,10 +130,11 @@ class PlanningNode(Node):
 
 
     def _latency_stats(self) -> dict:
+        out = {"rejected": self.gate.rejected(), "accepted_bsm": self.gate.bsm.accepted}
         if not self._transport_ns:
-            return {}
+            return out
         ms = np.asarray(self._transport_ns) * 1e-6
-        return {"bsm_transport_latency_ms": {"n": int(ms.size), "p50": float(np.percentile(ms, 50)),
+        return {**out, "bsm_transport_latency_ms": {"n": int(ms.size), "p50": float(np.percentile(ms, 50)),
                                              "p99": float(np.percentile(ms, 99)), "max": float(ms.max())}}
 
 

@@ -1,0 +1,1 @@
+"""Message validation and authentication of V2V data (IEEE 1609.2 in spirit)."""
