@@ -172,3 +172,17 @@ def test_along_road_positions(f):
     err = gaps[30:] - truth[30:]
     assert np.max(np.abs(err)) < 0.3
     assert c.ego[-1].road_position == pytest.approx(np.sum(f.vehicles[4].speed[1:]) * 0.1, rel=0.01)
+
+
+def test_ego_records_carry_the_gnss_fix_for_the_road_tracker(f):
+    c = openacc_case(f, ego=3, broadcasters=[2], along_road=False)
+    e = c.ego[100]
+    assert e.latitude == f.vehicles[3].lat[100] and e.longitude == f.vehicles[3].lon[100]
+    assert 0.0 <= e.heading < 360.0
+    from ccc_ros.road import AlongRoadTracker
+    tr = AlongRoadTracker()
+    for a, b in zip(c.ego, c.bsm):
+        tr.update_ego(a.t, a.latitude, a.longitude, a.speed)
+        tr.update_sender(b.temporary_id, b.t_gen, b.latitude, b.longitude, b.speed)
+    from ccc_ros.road.validate import pair_lengths
+    assert tr.gap(2) == pytest.approx(f.vehicles[2].ivs[-1] + pair_lengths(f)[2], abs=0.25)

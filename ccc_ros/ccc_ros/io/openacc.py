@@ -9,7 +9,8 @@ radar reports ``valid=False``.
 
 :func:`openacc_case` makes vehicle K the observer:
 
-* ego records: ``Speed{K}``; acceleration by a Savitzky-Golay derivative of the speed (quadratic fit over 11 samples
+* ego records: ``Speed{K}`` and its GNSS fix (lat/lon/alt, heading as for the BSMs); acceleration by a
+  Savitzky-Golay derivative of the speed (quadratic fit over 11 samples
   = 1.0 s, applied to each NaN-free run separately; runs shorter than that use a central difference; a single
   isolated sample gets nan). The same filter gives the broadcasters' ``accel_long``.
 * radar: ``range = IVS{K-1}``, ``range_rate = Speed{K-1} - Speed{K}``, ``valid`` where both exist and range >= 0
@@ -314,7 +315,10 @@ def openacc_case(path_or_file: str | os.PathLike | OpenAccFile, ego: int, broadc
     road_b = {k: np.full(t.shape, NAN) for k in broadcasters}
     if along_road:
         road_ego, road_b = _along_road(f, frame, ev, bvs, t)
-    ego_recs = [EgoRecord(float(tu[i]), float(ev.speed[i]), float(e_acc[i]), float(road_ego[i]))
+    ee, en, _ = frame.to_enu(ev.lat, ev.lon)
+    e_hd = headings_from_positions(ee, en)
+    ego_recs = [EgoRecord(float(tu[i]), float(ev.speed[i]), float(e_acc[i]), float(road_ego[i]), float(ev.lat[i]),
+                          float(ev.lon[i]), float(ev.alt[i]), float(e_hd[i]))
                 for i in np.flatnonzero(ego_ok)]
 
     # radar

@@ -79,12 +79,20 @@ class BsmRecord:
 
 @dataclass(slots=True)
 class EgoRecord:
-    """The observer vehicle's own state at time ``t`` [s, UNIX]: speed [m/s], accel [m/s^2], road_position [m]."""
+    """The observer vehicle's own state at time ``t`` [s, UNIX]: speed [m/s], accel [m/s^2], road_position [m].
+
+    The optional GNSS fix (latitude/longitude [deg], elevation [m], heading [deg from north]) is what the ego needs to
+    turn received BSM positions into along-road gaps (:class:`ccc_ros.road.AlongRoadTracker`); nan if unknown.
+    """
 
     t: float
     speed: float
     accel: float
     road_position: float = NAN
+    latitude: float = NAN
+    longitude: float = NAN
+    elevation: float = NAN
+    heading: float = NAN
 
 
 @dataclass(slots=True)

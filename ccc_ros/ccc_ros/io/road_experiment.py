@@ -232,6 +232,14 @@ def road_experiment_case(path_or_file, ego: int, broadcasters: list[int] | None 
         raise ValueError(f"synthetic_road must be None or 'straight', not {synthetic_road!r}")
     ego_recs = [EgoRecord(t0 + float(ev.time[i]), float(ev.vel[i]), float(ev.acc[i]), float(ev.arc[i]))
                 for i in range(len(ev.time)) if math.isfinite(ev.vel[i])]
+    if synthetic_road == "straight":
+        from ..road.coordinate import LocalFrame
+        fr = LocalFrame(*origin)
+        ue, un = math.sin(math.radians(road_heading)), math.cos(math.radians(road_heading))
+        for r in ego_recs:
+            if math.isfinite(r.road_position):
+                la, lo, _ = fr.to_geodetic(r.road_position * ue, r.road_position * un, 0.0)
+                r.latitude, r.longitude, r.elevation, r.heading = float(la), float(lo), 0.0, road_heading % 360.0
     radar: list[RadarRecord] = []
     pred = f.vehicles.get(ego - 1)
     if pred is not None:
