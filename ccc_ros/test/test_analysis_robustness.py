@@ -56,3 +56,25 @@ def test_m3_domain_shrinks_as_sigma_grows():
         d = compute_diagram(lin, rows, BETA, (-1.5, 6.0), (40, 40), omega_points=200)
         areas.append(d.string_stable.sum())
     assert areas[0] > areas[1] > areas[2] > 0
+
+
+def cascade(sigma):
+    """M1 + M2 (Fig. 2.10e): human 1, then the M2 block 1-2-3 with the CCC link 3 <- 1 (varied)."""
+    links = [(1, 0, A1, B1, TAU), (2, 1, A1, B1, TAU), (3, 2, A1, B1, TAU), (3, 1, 0, 0, sigma)]
+    lin = LinearNetwork.from_links(links, np.pi / 2, 4, ("head", "human", "human", "ccc"))
+    return lin, np.flatnonzero((lin.follower == 3) & (lin.source == 1))
+
+
+def embedment(sigma):
+    """M2 in M3 (Fig. 2.10g): CCC 2 <- 0 (alpha2 = 0, beta2 = 0.8), CCC 3 <- 0 (varied)."""
+    links = [(1, 0, A1, B1, TAU), (2, 1, A1, B1, TAU), (2, 0, 0.0, 0.8, sigma), (3, 2, A1, B1, TAU), (3, 0, 0, 0, sigma)]
+    lin = LinearNetwork.from_links(links, np.pi / 2, 4, ("head", "human", "ccc", "ccc"))
+    return lin, np.flatnonzero((lin.follower == 3) & (lin.source == 0))
+
+
+def test_fig211_cascade_loses_at_03_where_m2_survives_and_embedment_beats_m3():
+    # section 2.4.1: "for M1 + M2 the string stable domain disappears for sigma = 0.3 s, while M2 can still
+    # be stabilized"; section 2.4.3: the domains of M2 in M3 are larger than those of M3
+    assert exists(cascade, 0.25, FREE) and not exists(cascade, 0.30, FREE)
+    assert exists(lambda s: motif(2, s), 0.30, FREE)
+    assert exists(embedment, 0.35, FREE) and not exists(lambda s: motif(3, s), 0.35, FREE)
