@@ -4,5 +4,5 @@ float64 position              # [m] s_d, along-road
 float64 speed                 # [m/s] v_d
 float64 acceleration          # [m/s^2] a_d = u_d of (2.12) on the desired state
 float64 accel_law_actual      # [m/s^2] (2.12) evaluated on the measured state (the u of the benchmark (4.6))
-float64 desired_gap           # [m] gap to the vehicle ahead implied by the desired position, NaN without radar
+float64 desired_gap           # [m] gap to the vehicle ahead implied by the desired position, -1 without radar
 LinkUse[] links

@@ -95,11 +95,13 @@ class PlanningNode(Node):
             lk = st.link
             links.append(LinkUse(source_id=max(lk.source, 0), radar=lk.source == RADAR,
                                  link_length=lk.link_length, alpha=lk.alpha, beta=lk.beta, delay=lk.delay,
-                                 data_age=st.data_age, delay_excess=st.delay_excess, active=st.active))
+                                 data_age=st.data_age if math.isfinite(st.data_age) else -1.0,
+                                 delay_excess=st.delay_excess, active=st.active))
             self._max_excess[lk.source] = max(self._max_excess[lk.source], st.delay_excess)
         self.pub.publish(DesiredState(header=Header(stamp=msg.header.stamp, frame_id="road"),
                                       position=plan.position, speed=plan.speed, acceleration=plan.acceleration,
-                                      accel_law_actual=plan.accel_law_actual, desired_gap=plan.desired_gap,
+                                      accel_law_actual=plan.accel_law_actual,
+                                      desired_gap=plan.desired_gap if math.isfinite(plan.desired_gap) else -1.0,
                                       links=links))
         self.stats.published[TOPIC_DESIRED] += 1
         events = self.planner.supervisor.take_events()
