@@ -26,7 +26,7 @@ from .amplification import (default_omegas, eventual_string_condition, link_resp
                             sup_over_omega, taylor_amplification)
 from .nonlinear_lmi import linear_unstable_roots, network_lmi
 
-__all__ = ["with_link_gains", "section34_network_dict", "NonlinearDiagram", "nonlinear_diagram", "plot_diagram", "plot_feasible",
+__all__ = ["with_link_gains", "section34_network_dict", "point_verdicts", "NonlinearDiagram", "nonlinear_diagram", "plot_diagram", "plot_feasible",
            "write_outputs"]
 
 CCC_KINDS = ("ccc", "truck")
@@ -70,10 +70,17 @@ class NonlinearDiagram:
 
     @property
     def lmi_plant(self) -> np.ndarray:
-        """Theorem 8 mask on the main grid (nearest LMI grid point)."""
-        kb = np.abs(self.betas[None, :] - self.lmi_betas[:, None]).argmin(axis=0)
-        ka = np.abs(self.alphas[None, :] - self.lmi_alphas[:, None]).argmin(axis=0)
-        return self.lmi_feasible[np.ix_(ka, kb)]
+        """Theorem 8 mask on the main grid: the LMI-grid mask interpolated bilinearly, > 1/2 (the level of the
+        red boundary), or the nearest LMI point when that grid has a single row or column."""
+        if len(self.lmi_betas) < 2 or len(self.lmi_alphas) < 2:
+            kb = np.abs(self.betas[None, :] - self.lmi_betas[:, None]).argmin(axis=0)
+            ka = np.abs(self.alphas[None, :] - self.lmi_alphas[:, None]).argmin(axis=0)
+            return self.lmi_feasible[np.ix_(ka, kb)]
+        from scipy.interpolate import RegularGridInterpolator
+        f = RegularGridInterpolator((self.lmi_alphas, self.lmi_betas), self.lmi_feasible.astype(float),
+                                    bounds_error=False, fill_value=None)
+        A, B = np.meshgrid(self.alphas, self.betas, indexing="ij")
+        return f(np.stack([A, B], axis=-1)) > 0.5
 
     @property
     def linear_string(self) -> np.ndarray:
@@ -96,6 +103,18 @@ class NonlinearDiagram:
                 "eventual_sup": float(self.eventual_sup[ka, kb]),
                 "linear_string": bool(self.linear_string[ka, kb]), "linf_string": bool(self.linf_string[ka, kb]),
                 "eventual_string": bool(self.eventual_string[ka, kb])}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "NonlinearDiagram":
+        """Rebuild from :meth:`as_dict` output (e.g. to re-plot a stored diagram.json)."""
+        arr = (lambda key: np.array([[np.nan if x is None else x for x in row] for row in data[key]], dtype=float))
+        return cls(length=data["length"], betas=np.array(data["beta"]), alphas=np.array(data["alpha"]),
+                   h_star=data["h_star"], d_h=tuple(data["d_h"]), v_amp=data["v_amp"],
+                   linear_unstable=np.array(data["linear_unstable_roots"], dtype=int),
+                   linear_sup=arr("linear_sup_gain"), taylor_sup=arr("taylor_sup_phi"),
+                   eventual_sup=arr("eventual_sup_gain"), policy_ok=data["policy_condition"],
+                   lmi_betas=np.array(data["lmi_beta"]), lmi_alphas=np.array(data["lmi_alpha"]),
+                   lmi_feasible=np.array(data["lmi_feasible"], dtype=bool), timings=data.get("timings_s", {}))
 
     def as_dict(self) -> dict:
         """JSON-friendly view (grids, fields, masks, boundary polylines)."""
@@ -171,6 +190,27 @@ def nonlinear_diagram(network: Network, length: int, betas, alphas, *, d_h: tupl
                             v_amp=float(v_amp), linear_unstable=lin_unst, linear_sup=lin_sup, taylor_sup=tay_sup,
                             eventual_sup=ev_sup, policy_ok=pol, lmi_betas=lb, lmi_alphas=la, lmi_feasible=feas,
                             timings={"linear_taylor_eventual": t1 - t0, "lmi": t2 - t1})
+
+
+def point_verdicts(network: Network, length: int, beta: float, alpha: float, *, d_h: tuple[float, float],
+                   h_star: float | None = None, v_amp: float = 6.0, omegas=None, lmi_kwargs: dict | None = None
+                   ) -> dict:
+    """All verdicts of the diagram evaluated exactly at one gain pair (not snapped to a grid)."""
+    h_star = network.h_star if h_star is None else float(h_star)
+    net = with_link_gains(network, length, alpha, beta)
+    w = default_omegas(0.01, 3.0, 240) if omegas is None else np.asarray(omegas, dtype=float)
+    unstable = max(linear_unstable_roots(v, h_star) for v in net.vehicles[1:])
+    lin = sup_over_omega(lambda x: np.abs(link_response(net, 1j * x, h_star)[-1]), w)
+    tay = sup_over_omega(lambda x: taylor_amplification(net, x, v_amp, h_star)[0], w)
+    ev = eventual_string_condition(net, d_h, w)
+    lmi = network_lmi(net, d_h, **(lmi_kwargs or {}))
+    ok = unstable == 0
+    return {"beta": float(beta), "alpha": float(alpha), "linear_plant": ok, "lmi_plant": lmi["plant_stable"],
+            "linear_sup": lin[0], "linear_peak_omega": lin[1], "taylor_sup": tay[0], "taylor_peak_omega": tay[1],
+            "eventual_sup": ev["sup_gain"], "eventual_worst_h_star": ev["worst_h_star"],
+            "linear_string": bool(ok and lin[0] < 1.0),
+            "linf_string": bool(lmi["plant_stable"] and tay[0] < 1.0),
+            "eventual_string": bool(lmi["plant_stable"] and ev["string_stable"])}
 
 
 def _contours(x, y, field2d, level):
@@ -256,14 +296,16 @@ def plot_feasible(regions: dict, path: str | Path) -> None:
 
 
 def write_outputs(d: NonlinearDiagram, out_dir: str | Path, points: dict | None = None,
-                  extra: dict | None = None) -> tuple[Path, Path]:
-    """Write OUT/nonlinear_diagram.png and OUT/nonlinear_diagram.json."""
+                  extra: dict | None = None, point_data: dict | None = None) -> tuple[Path, Path]:
+    """Write OUT/nonlinear_diagram.png and OUT/nonlinear_diagram.json (``point_data``: exact verdicts of the
+    marked points, from :func:`point_verdicts`; default: the nearest grid point)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     png, js = out / "nonlinear_diagram.png", out / "nonlinear_diagram.json"
     plot_diagram(d, png, points)
     data = d.as_dict()
-    data["points"] = {k: {"beta": b, "alpha": a, **d.point(b, a)} for k, (b, a) in (points or {}).items()}
+    data["points"] = point_data if point_data is not None else {
+        k: {"grid_point": d.point(b, a), "beta": b, "alpha": a} for k, (b, a) in (points or {}).items()}
     data.update(extra or {})
     js.write_text(json.dumps(data, indent=1))
     return png, js

@@ -70,7 +70,8 @@ def _pair(values, name):
 def run_nonlinear(args) -> int:
     """Write DIR/nonlinear_diagram.png/.json (and feasible_regions.png with --feasible)."""
     from ..analysis.feasible_region import feasible_region
-    from ..analysis.nonlinear_diagram import nonlinear_diagram, plot_feasible, with_link_gains, write_outputs
+    from ..analysis.nonlinear_diagram import (nonlinear_diagram, plot_feasible, point_verdicts, with_link_gains,
+                                             write_outputs)
     from ..network import load_network
 
     try:
@@ -100,7 +101,8 @@ def run_nonlinear(args) -> int:
         regions = {}
         for label, (b, a) in points.items():
             tested = with_link_gains(net, args.vary, a, b)
-            i = max(v.index for v in tested.vehicles if v.kind in ("ccc", "truck")
+            # the first CCC vehicle with such a link: the vehicles ahead start in the uniform flow (Thm 8 setting)
+            i = min(v.index for v in tested.vehicles if v.kind in ("ccc", "truck")
                     and any(v.index - lk.source == args.vary for lk in v.links))
             regions[label] = feasible_region(tested, tuple(args.d_h), tuple(args.d_v), n_h=11, n_v=13,
                                              h_star=h_star, vehicle=i, duration=60.0,
@@ -109,8 +111,10 @@ def run_nonlinear(args) -> int:
         out.mkdir(parents=True, exist_ok=True)
         plot_feasible(regions, out / "feasible_regions.png")
         extra["feasible_regions"] = {k: r.as_dict() for k, r in regions.items()}
-    png, js = write_outputs(d, args.out, points, extra)
-    summary = {"png": str(png), "json": str(js), "timings_s": d.timings,
-               "points": {k: d.point(*v) for k, v in points.items()}}
+    pdata = {k: point_verdicts(net, args.vary, b, a, d_h=tuple(args.d_h), h_star=h_star, v_amp=args.v_amp,
+                               lmi_kwargs={"n_grid": args.lmi_grid, "solver": args.solver})
+             for k, (b, a) in points.items()}
+    png, js = write_outputs(d, args.out, points, extra, pdata)
+    summary = {"png": str(png), "json": str(js), "timings_s": d.timings, "points": pdata}
     print(json.dumps(summary, indent=1))
     return 0

@@ -72,6 +72,22 @@ def stage_diagram(res, quick):
         res["diagram"]["A_inside_lmi"] = d.point(d.betas[kb], d.alphas[ka])
 
 
+def stage_replot(res, quick):
+    """Re-plot the stored nonlinear_diagram.json and evaluate the marked points exactly (no grid snapping)."""
+    from ccc_ros.analysis.nonlinear_diagram import NonlinearDiagram, point_verdicts
+    data = json.loads((HERE / "nonlinear_diagram.json").read_text())
+    d = NonlinearDiagram.from_dict(data)
+    pts = {k: v for k, v in POINTS.items() if v}
+    pdata = {k: point_verdicts(network("B"), 3, b, a, d_h=D_H, h_star=H_STAR, v_amp=V_AMP)
+             for k, (b, a) in pts.items()}
+    write_outputs(d, HERE, pts, {k: data[k] for k in ("network", "vary") if k in data}, pdata)
+    plot_diagram(d, HERE / "fig3_2b_zoom.png", pts, title="zoom (cf. Fig. 3.2b)", zoom=(-1.0, 1.2, -0.6, 2.0))
+    res.setdefault("diagram", {})["points"] = pdata
+    res["diagram"]["area_fraction"] = {k: float(np.mean(getattr(d, k))) for k in
+                                       ("linear_plant", "lmi_plant", "linear_string", "linf_string",
+                                        "eventual_string")}
+
+
 def stage_feasible(res, quick):
     regions, out = {}, {}
     for key in ("A", "B"):
@@ -162,6 +178,11 @@ def stage_sims(res, quick):
         ax[0, c].plot(range(41), o["ratios_linear"], "g-", lw=0.8, label="linear |G_i,0|")
         ax[0, c].plot(range(41), o["ratios_taylor"], "k--", lw=0.8, label="Taylor A.4")
         ax[0, c].axhline(1.0, color="0.5", lw=0.5)
+        top = 1.15 * max(max(o["ratios_sim"]), max(o["ratios_linear"]))
+        if max(o["ratios_taylor"]) > top:  # the M = 3 expansion diverges once the range policy saturates
+            ax[0, c].set_ylim(0.0, top)
+            ax[0, c].text(0.02, 0.9, f"Taylor off scale (max {max(o['ratios_taylor']):.0f})",
+                          transform=ax[0, c].transAxes, fontsize=7)
         ax[0, c].set_title(f"{key} {POINTS[key] or '(no V2V)'}", fontsize=9)
         ax[0, c].set_xlabel("vehicle index i")
         ax[0, c].set_ylabel("||v~_i||∞ / ||v~_0||∞")
@@ -264,11 +285,11 @@ def stage_scenarios(res, quick):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--stage", default="all", choices=["all", "diagram", "feasible", "sims", "freq", "lmi", "scenarios"])
+    ap.add_argument("--stage", default="all", choices=["all", "diagram", "replot", "feasible", "sims", "freq", "lmi", "scenarios"])
     ap.add_argument("--quick", action="store_true")
     a = ap.parse_args()
     res = load_results()
-    stages = ["scenarios", "lmi", "sims", "freq", "feasible", "diagram"] if a.stage == "all" else [a.stage]
+    stages = ["scenarios", "lmi", "sims", "freq", "feasible", "diagram", "replot"] if a.stage == "all" else [a.stage]
     for st in stages:
         t0 = time.perf_counter()
         globals()[f"stage_{st}"](res, a.quick)
