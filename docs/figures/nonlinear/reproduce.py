@@ -181,7 +181,7 @@ def stage_sims(res, quick):
         top = 1.15 * max(max(o["ratios_sim"]), max(o["ratios_linear"]))
         if max(o["ratios_taylor"]) > top:  # the M = 3 expansion diverges once the range policy saturates
             ax[0, c].set_ylim(0.0, top)
-            ax[0, c].text(0.02, 0.9, f"Taylor off scale (max {max(o['ratios_taylor']):.0f})",
+            ax[0, c].text(0.3, 0.05, f"Taylor off scale (max {max(o['ratios_taylor']):.0f})",
                           transform=ax[0, c].transAxes, fontsize=7)
         ax[0, c].set_title(f"{key} {POINTS[key] or '(no V2V)'}", fontsize=9)
         ax[0, c].set_xlabel("vehicle index i")
