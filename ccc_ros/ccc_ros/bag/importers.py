@@ -1,0 +1,294 @@
+"""Real V2V / platoon logs -> rosbag2 bags, without rclpy: records (:mod:`ccc_ros.io`) -> messages -> bag.
+
+* :func:`import_spmd`: UMTRI Safety Pilot BSM CSV files -> one ``ccc_msgs/BasicSafetyMessage`` per row on /v2x/bsm.
+* :func:`import_openacc`: an OpenACC platoon CSV, observer K -> /vehicle/state (K's own speed/acceleration),
+  /radar/lead (to K-1 from IVS{K-1}) and /v2x/bsm (the broadcasters, from their GNSS).
+* :func:`import_road_experiment`: a ccc road-experiment .mat, observer K -> the same three topics.
+
+Conventions (docs/bags.md):
+
+* **message time = log time**: every message is written with ``log_time = publish_time = header.stamp``. For a BSM
+  the stamp (reception time) is the generation time (the logs carry no separate reception time), so the
+  message's ``generation_time`` equals its ``header.stamp``. Times are rounded to the microsecond (SPMD's Gentime
+  resolution; float seconds since 1970 carry no finer digits).
+* messages are written in log-time order; for equal times /vehicle/state, then /radar/lead, then /v2x/bsm (by
+  temporary id). The QoS offered in the metadata is the topic contract's (``nodes/common.py``): /v2x/bsm best effort
+  depth 200, /vehicle/state and /radar/lead reliable depth 100 - so ``ccc bag play`` republishes them the same way.
+* quantities a source does not have are NaN (VehicleState engine_speed/engine_torque/brake_force/grade, gear 0 =
+  unknown), never invented; BSMs are unsigned (empty certificate/signature).
+* ``road_position``: along-road position from :class:`ccc_ros.road.AlongRoadTracker` where GNSS exists (the
+  reference point is documented per source below and in docs/bags.md).
+* any failure (bad input, unknown type, value out of a field's range) raises :class:`BagImportError` naming the file
+  (and line/column where known) and removes the partly written bag (``BagWriter.abort``).
+"""
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from ..io.records import BsmRecord, Case, DataError, EgoRecord, RadarRecord
+from .types import typestore
+from .writer import BagError, BagWriter, qos_dict
+
+TOPIC_BSM = "/v2x/bsm"
+TOPIC_STATE = "/vehicle/state"
+TOPIC_RADAR = "/radar/lead"
+BSM_TYPE = "ccc_msgs/msg/BasicSafetyMessage"
+STATE_TYPE = "ccc_msgs/msg/VehicleState"
+RADAR_TYPE = "ccc_msgs/msg/RadarTrack"
+# the topic contract's QoS (ccc_ros/nodes/common.py), written as the offered QoS of each imported topic
+QOS = {TOPIC_BSM: [qos_dict("best_effort", depth=200)], TOPIC_STATE: [qos_dict("reliable", depth=100)],
+       TOPIC_RADAR: [qos_dict("reliable", depth=100)]}
+_TOPIC_ORDER = {TOPIC_STATE: 0, TOPIC_RADAR: 1, TOPIC_BSM: 2}
+NAN = float("nan")
+
+
+class BagImportError(BagError):
+    """An import that failed; the message names the file (line/column where known). No bag is left behind."""
+
+
+@dataclass
+class ImportResult:
+    """What an import wrote."""
+
+    bag: str
+    counts: dict[str, int] = field(default_factory=dict)
+    start_ns: int = 0
+    end_ns: int = 0
+    rows: int = 0                 # input rows / samples turned into messages
+    skipped: int = 0              # malformed rows skipped (SPMD --skip-bad)
+    filtered: int = 0             # rows excluded by a filter
+    road_position: dict = field(default_factory=dict)   # messages with / without a road_position, per topic
+    errors: list[str] = field(default_factory=list)
+    seconds: float = 0.0
+
+    def as_dict(self) -> dict:
+        return {"bag": self.bag, "messages": self.counts, "start_s": self.start_ns / 1e9, "end_s": self.end_ns / 1e9,
+                "rows": self.rows, "skipped": self.skipped, "filtered": self.filtered,
+                "road_position": self.road_position, "errors": self.errors, "seconds": round(self.seconds, 3)}
+
+
+# ---- records -> messages ---------------------------------------------------------------------------------------
+def time_ns(t: float) -> int:
+    """Integer nanoseconds of a time in seconds, rounded to the microsecond (see the module doc)."""
+    if not math.isfinite(t):
+        raise ValueError(f"time {t} is not finite")
+    return int(round(t * 1e6)) * 1000
+
+
+def _stamp(ns: int):
+    T = typestore().types["builtin_interfaces/msg/Time"]
+    return T(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def _header(ns: int, frame_id: str):
+    H = typestore().types["std_msgs/msg/Header"]
+    return H(stamp=_stamp(ns), frame_id=frame_id)
+
+
+_EMPTY = np.zeros(0, dtype=np.uint8)
+
+
+def bsm_message(r: BsmRecord, frame_id: str = ""):
+    """A BasicSafetyMessage (rosbags object) of a record; stamp = generation time."""
+    ns = time_ns(r.t_gen)
+    B = typestore().types[BSM_TYPE]
+    heading = r.heading % 360.0 if math.isfinite(r.heading) else NAN
+    return B(header=_header(ns, frame_id), generation_time=_stamp(ns), temporary_id=int(r.temporary_id),
+             msg_count=int(r.msg_count), sec_mark=int(r.sec_mark), latitude=float(r.latitude),
+             longitude=float(r.longitude), elevation=float(r.elevation), speed=float(r.speed), heading=heading,
+             accel_long=float(r.accel_long), yaw_rate=float(r.yaw_rate), length=float(r.length),
+             width=float(r.width), brake_status=int(r.brake_status), road_position=float(r.road_position),
+             certificate=_EMPTY, signature=_EMPTY)
+
+
+def state_message(r: EgoRecord, frame_id: str = ""):
+    """A VehicleState of an ego record (position = road_position; what the logs lack is NaN, gear 0)."""
+    V = typestore().types[STATE_TYPE]
+    return V(header=_header(time_ns(r.t), frame_id), position=float(r.road_position), speed=float(r.speed),
+             acceleration=float(r.accel), gear=0, engine_speed=NAN, engine_torque=NAN, brake_force=NAN, grade=NAN)
+
+
+def radar_message(r: RadarRecord, frame_id: str = "radar"):
+    """A RadarTrack (range/range_rate NaN when not valid)."""
+    R = typestore().types[RADAR_TYPE]
+    return R(header=_header(time_ns(r.t), frame_id), range=float(r.range) if r.valid else NAN,
+             range_rate=float(r.range_rate) if r.valid else NAN, valid=bool(r.valid))
+
+
+def _check_ranges(r: BsmRecord) -> str | None:
+    if not 0 <= int(r.temporary_id) <= 0xFFFFFFFF:
+        return f"TxDevice/temporary id {r.temporary_id} outside the 4-octet range 0..4294967295"
+    if not 0 <= int(r.msg_count) <= 255:
+        return f"MsgCount {r.msg_count} outside 0..255"
+    if not 0 <= int(r.sec_mark) <= 65535:
+        return f"DSecond {r.sec_mark} outside 0..65535"
+    return None
+
+
+# ---- writing ---------------------------------------------------------------------------------------------------
+def write_messages(out: str | Path, items: Iterable[tuple[str, int, object]], source: str) -> ImportResult:
+    """Write ``(topic, log_time_ns, message)`` (any order; sorted here) to a new bag; abort on any error."""
+    t0 = time.perf_counter()
+    store = typestore()
+    types = {TOPIC_BSM: BSM_TYPE, TOPIC_STATE: STATE_TYPE, TOPIC_RADAR: RADAR_TYPE}
+    rows = sorted(items, key=lambda x: (x[1], _TOPIC_ORDER.get(x[0], 9), getattr(x[2], "temporary_id", 0)))
+    if not rows:
+        raise BagImportError(f"{source}: nothing to import (no message survived reading and filtering)")
+    writer = BagWriter(out)
+    try:
+        for topic in sorted({r[0] for r in rows}, key=lambda t: _TOPIC_ORDER.get(t, 9)):
+            writer.add_topic(topic, types[topic], QOS[topic])
+        res = ImportResult(str(out))
+        for topic, ns, msg in rows:
+            try:
+                data = store.serialize_cdr(msg, types[topic])
+            except Exception as exc:  # noqa: BLE001 - a value that does not fit its field
+                raise BagImportError(f"{source}: cannot serialise a {types[topic]} at t={ns / 1e9:.6f} s ({exc})") \
+                    from None
+            writer.write(topic, ns, data)
+        writer.close()
+    except BaseException:
+        writer.abort()
+        raise
+    res.counts = {t: i["count"] for t, i in writer.topics.items()}
+    res.start_ns, res.end_ns = writer.t_min or 0, writer.t_max or 0
+    for topic, _, msg in rows:
+        rp = getattr(msg, "road_position", getattr(msg, "position", None))
+        if rp is not None and topic != TOPIC_RADAR:
+            c = res.road_position.setdefault(topic, {"known": 0, "nan": 0})
+            c["known" if math.isfinite(rp) else "nan"] += 1
+    res.seconds = time.perf_counter() - t0
+    return res
+
+
+def case_messages(case: Case, frame_id: str) -> list[tuple[str, int, object]]:
+    """The messages of an observer case: ego state, radar, BSMs."""
+    out: list[tuple[str, int, object]] = []
+    for r in case.ego:
+        m = state_message(r, frame_id)
+        out.append((TOPIC_STATE, time_ns(r.t), m))
+    for r in case.radar:
+        out.append((TOPIC_RADAR, time_ns(r.t), radar_message(r)))
+    for r in case.bsm:
+        bad = _check_ranges(r)
+        if bad:
+            raise BagImportError(f"{case.meta.get('file', '?')}: vehicle {r.temporary_id}: {bad}")
+        out.append((TOPIC_BSM, time_ns(r.t_gen), bsm_message(r, frame_id)))
+    return out
+
+
+def _guard_out(out: str | Path) -> None:
+    """The output must be a new or empty folder: a failed import removes it (BagWriter.abort)."""
+    out = Path(out)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise BagImportError(f"{out}: exists and is not an empty folder; choose another --out")
+
+
+def _data_error(exc: DataError) -> BagImportError:
+    return BagImportError(str(exc))
+
+
+# ---- SPMD ------------------------------------------------------------------------------------------------------
+def spmd_road_positions(records: list[BsmRecord], ego_tx: int | None = None) -> dict:
+    """Fill ``road_position`` of SPMD records in place where the receiver's own BSMs are in the file.
+
+    Per trip (RxDevice, FileId), the ego is ``ego_tx`` if given, else the TxDevice equal to the RxDevice (a host
+    vehicle's own transmissions, as SPMD logs them) - if there is none the trip's records stay NaN. The ego's
+    road_position is its odometer along its own GNSS trail (0 at its first fix of the trip); a sender's is that
+    odometer + the along-road gap from :class:`AlongRoadTracker` at the sender's generation time (the tracker's
+    reference point is the GNSS antenna of each vehicle: no lever arm is known for SPMD).
+    Returns per trip the ego used (or None).
+    """
+    from ..road.coordinate import AlongRoadTracker
+    trips: dict[tuple[int, int], list[BsmRecord]] = {}
+    for r in records:
+        trips.setdefault((r.rx_device, r.file_id), []).append(r)
+    used = {}
+    for (rx, fid), recs in trips.items():
+        ego = ego_tx if ego_tx is not None else (rx if any(r.temporary_id == rx for r in recs) else None)
+        used[f"{rx}/{fid}"] = ego
+        if ego is None or not any(r.temporary_id == ego for r in recs):
+            continue
+        tr = AlongRoadTracker()
+        for r in recs:  # time order (read_spmd sorts)
+            if r.temporary_id == ego:
+                tr.update_ego(r.t_gen, r.latitude, r.longitude, r.speed)
+                r.road_position = tr.ego_odometer if tr.ego.head is not None else NAN
+            else:
+                tr.update_sender(r.temporary_id, r.t_gen, r.latitude, r.longitude, r.speed)
+                if tr.ego.head is not None:
+                    g = tr.estimate(r.temporary_id, r.t_gen).gap
+                    r.road_position = tr.ego_odometer + g if math.isfinite(g) else NAN
+    return used
+
+
+def import_spmd(paths: Sequence[str | os.PathLike], out: str | Path, rx_device: int | Sequence[int] | None = None,
+                file_id: int | Sequence[int] | None = None, skip_bad: bool = False,
+                ego_tx: int | None = None) -> ImportResult:
+    """SPMD CSV file(s) -> bag at ``out`` (see :func:`spmd_road_positions` for road_position)."""
+    from ..io.spmd import read_spmd
+    t0 = time.perf_counter()
+    _guard_out(out)
+    try:
+        records, stats = read_spmd(list(paths), rx_device=rx_device, file_id=file_id, skip_bad=skip_bad)
+    except DataError as exc:
+        raise _data_error(exc) from None
+    for r in records:
+        bad = _check_ranges(r)
+        if bad:
+            raise BagImportError(f"{', '.join(stats.files)}: {bad}")
+    egos = spmd_road_positions(records, ego_tx)
+    items = [(TOPIC_BSM, time_ns(r.t_gen), bsm_message(r, f"rx{r.rx_device}")) for r in records]
+    res = write_messages(out, items, ", ".join(stats.files))
+    res.rows, res.skipped, res.filtered, res.errors = stats.rows_ok, stats.rows_bad, stats.rows_filtered, stats.errors
+    res.road_position["ego_per_trip"] = egos
+    res.road_position["per_tx"] = dict(Counter(r.temporary_id for r in records))
+    res.seconds = time.perf_counter() - t0
+    return res
+
+
+# ---- OpenACC and road experiments ------------------------------------------------------------------------------
+def import_openacc(path: str | os.PathLike, out: str | Path, ego: int,
+                   broadcasters: Sequence[int] | None = None) -> ImportResult:
+    """OpenACC CSV, observer ``ego`` -> bag. road_position: the ego's odometer along its own GNSS trail (0 at its
+    first fix; /vehicle/state position) and, for a BSM, that + the tracker's along-road gap (GNSS antenna to GNSS
+    antenna; the same reference as the IVS-based validation in docs/road_coordinate.md)."""
+    from ..io.openacc import openacc_case
+    t0 = time.perf_counter()
+    _guard_out(out)
+    try:
+        case = openacc_case(path, ego=ego, broadcasters=list(broadcasters) if broadcasters is not None else None,
+                            along_road=True)
+    except DataError as exc:
+        raise _data_error(exc) from None
+    res = write_messages(out, case_messages(case, f"vehicle{ego}"), os.fspath(path))
+    res.rows = len(case.ego)
+    res.seconds = time.perf_counter() - t0
+    return res
+
+
+def import_road_experiment(path: str | os.PathLike, out: str | Path, ego: int,
+                           broadcasters: Sequence[int] | None = None) -> ImportResult:
+    """Road-experiment .mat, observer ``ego`` (1 = leader) -> bag. road_position = the file's ``arc`` (rebuilt from
+    the headways where NaN; see :mod:`ccc_ros.io.road_experiment`); the files have no GNSS, so latitude/longitude/
+    heading are NaN and the tracker is not used."""
+    from ..io.road_experiment import road_experiment_case
+    t0 = time.perf_counter()
+    _guard_out(out)
+    try:
+        case = road_experiment_case(path, ego=ego,
+                                    broadcasters=list(broadcasters) if broadcasters is not None else None)
+    except DataError as exc:
+        raise _data_error(exc) from None
+    res = write_messages(out, case_messages(case, f"vehicle{ego}"), os.fspath(path))
+    res.rows = len(case.ego)
+    res.seconds = time.perf_counter() - t0
+    return res
