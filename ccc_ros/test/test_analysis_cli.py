@@ -93,3 +93,14 @@ def test_vary_without_ccc_link_is_an_error(tmp_path, capsys):
     assert main(["design", "diagram", write(tmp_path, m2()), "--vary", "3", "--out", str(tmp_path / "x")]) == 2
     assert "no CCC vehicle" in capsys.readouterr().err
     assert not Path(tmp_path / "x").exists()
+
+
+def test_h_star_option_supplies_the_equilibrium(tmp_path, capsys):
+    data = m2()
+    data.pop("h_star")
+    path = write(tmp_path, data)
+    assert main(["design", "check", path]) == 2 and "h_star: missing" in capsys.readouterr().err
+    assert main(["design", "check", path, "--h-star", "20"]) == 0
+    assert json.loads(capsys.readouterr().out)["string_stable"] is True
+    assert main(["design", "check", path, "--h-star", "36"]) == 2
+    assert "h_star: 36" in capsys.readouterr().err

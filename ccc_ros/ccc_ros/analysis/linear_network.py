@@ -182,8 +182,9 @@ def design_network(data: Any, *, base_dir: str | Path = ".", source: str = "<dic
     return net
 
 
-def load_design_network(path: str | Path) -> Network:
-    """Read a network YAML for the design tools (see :func:`design_network`).
+def load_design_network(path: str | Path, h_star: float | None = None) -> Network:
+    """Read a network YAML for the design tools (see :func:`design_network`); ``h_star`` [m] overrides or
+    supplies the file's equilibrium gap.
 
     Raises:
         NetworkError: unreadable file, bad YAML, or a bad field (named with its value).
@@ -195,6 +196,8 @@ def load_design_network(path: str | Path) -> Network:
         raise NetworkError(f"{path}: cannot read ({exc.strerror})") from None
     except yaml.YAMLError as exc:
         raise NetworkError(f"{path}: not valid YAML ({exc})") from None
+    if h_star is not None and isinstance(data, Mapping):
+        data = {**data, "h_star": h_star}
     try:
         return design_network(data, base_dir=path.parent, source=str(path))
     except NetworkError as exc:

@@ -22,6 +22,8 @@ def add_parser(subparsers) -> None:
     sub = p.add_subparsers(dest="design_command", required=True)
 
     d = sub.add_parser("diagram", help="stability diagram in the (beta, alpha) plane (Fig. 2.6 style)")
+    d.add_argument("--h-star", type=float, default=None, metavar="H",
+                   help="equilibrium gap h* [m] (overrides the file's h_star)")
     d.add_argument("network", help="network YAML (range_policy, vehicles, links, h_star)")
     d.add_argument("--vary", type=int, required=True, metavar="K",
                    help="vary the gains of the links of length K of the CCC vehicles (kind ccc/truck)")
@@ -42,12 +44,16 @@ def add_parser(subparsers) -> None:
     d.set_defaults(func=run_diagram)
 
     c = sub.add_parser("check", help="plant and string stability of the network (Theorems 3 and 4)")
+    c.add_argument("--h-star", type=float, default=None, metavar="H",
+                   help="equilibrium gap h* [m] (overrides the file's h_star)")
     c.add_argument("network", help="network YAML")
     c.add_argument("--vehicle", type=int, default=None, help="judge G_i,0 of this vehicle (default: the tail)")
     c.add_argument("--bode", metavar="FILE.png", help="plot |G_n,0(jw)| and every |G_i,0(jw)|")
     c.set_defaults(func=run_check)
 
     k = sub.add_parser("critical-delay", help="anchor points (2.63) and critical delay (2.64) of motif M1")
+    k.add_argument("--h-star", type=float, default=None, metavar="H",
+                   help="equilibrium gap h* [m] (overrides the file's h_star)")
     k.add_argument("network", help="network YAML (V'(h*) of the tail vehicle; xi of its predecessor link)")
     k.add_argument("--xi", type=float, default=None, help="delay xi [s] (default: the tail's predecessor link)")
     k.set_defaults(func=run_critical_delay)
@@ -71,7 +77,7 @@ def run_diagram(args) -> int:
     from ..analysis.linear_network import LinearNetwork, load_design_network
 
     try:
-        net = load_design_network(args.network)
+        net = load_design_network(args.network, args.h_star)
         lin = LinearNetwork.from_network(net)
         rows = lin.ccc_links(args.vary)
         if args.vary < 1:
@@ -101,7 +107,7 @@ def run_check(args) -> int:
     from ..analysis.string_stability import string_stability
 
     try:
-        net = load_design_network(args.network)
+        net = load_design_network(args.network, args.h_star)
         lin = LinearNetwork.from_network(net)
         if args.vehicle is not None and not 1 <= args.vehicle <= lin.tail:
             raise NetworkError(f"--vehicle: {args.vehicle} is not a follower (1..{lin.tail})")
@@ -148,7 +154,7 @@ def run_critical_delay(args) -> int:
     from ..analysis.linear_network import load_design_network
 
     try:
-        net = load_design_network(args.network)
+        net = load_design_network(args.network, args.h_star)
         rep = network_anchor_report(net, args.xi)
     except (NetworkError, ValueError) as exc:
         return _fail(exc)
