@@ -108,7 +108,8 @@ def bench_jitcdde(net, reference):
     t0 = time.perf_counter()
     dde = jitcdde(f, max_delay=0.5, verbose=False)
     # constant-speed history through the initial state, as ChainSimulator uses
-    dde.past_from_function(lambda tt: np.ravel([[s0[i] + v0[i] * tt, v0[i]] for i in range(1, n)]), times_of_interest=np.linspace(-0.5, 0.0, 6))
+    dde.past_from_function(lambda tt: np.ravel([[s0[i] + v0[i] * tt, v0[i]] for i in range(1, n)]),
+                           times_of_interest=np.linspace(-0.5, 0.0, 6))
     dde.compile_C(simplify=False, do_cse=False, verbose=False)
     dde.set_integration_parameters(rtol=1e-6, atol=1e-6)
     t1 = time.perf_counter()

@@ -241,13 +241,13 @@ def simulated_amplification(network: Network, omega: float, v_amp: float, h_star
 
 
 def default_omegas(lo: float = 0.01, hi: float = 3.0, n: int = 300) -> np.ndarray:
-    """A frequency grid [rad/s] dense at low frequency (where the ch. 3 chains amplify)."""
+    """Frequency grid [rad/s] for the sups (3.20)/(3.23), dense at low frequency where ch. 3 chains amplify."""
     return np.unique(np.concatenate([np.geomspace(lo, hi, n // 2), np.linspace(lo, hi, n - n // 2)]))
 
 
 def sup_over_omega(fn: Callable[[np.ndarray], np.ndarray], omegas=None, refine: bool = True
                    ) -> tuple[float, float]:
-    """sup_{omega > 0} fn(omega) by a grid scan plus a bounded local refinement around the best grid point."""
+    """sup_{omega > 0} fn(omega) of (3.20)/(3.23) by a grid scan plus a bounded local refinement at the best point."""
     w = default_omegas() if omegas is None else np.asarray(omegas, dtype=float)
     vals = np.asarray(fn(w), dtype=float)
     k = int(np.nanargmax(vals))

@@ -24,7 +24,7 @@ __all__ = ["FeasibleRegion", "feasible_point", "feasible_region"]
 
 @dataclass
 class FeasibleRegion:
-    """Result of :func:`feasible_region`: ``feasible[k_v, k_h]`` on the grids ``h`` and ``v``."""
+    """Definition 6 on a grid: ``feasible[k_v, k_h]`` on the grids ``h`` and ``v`` of D_h x D_v (3.2)."""
 
     h: np.ndarray
     v: np.ndarray
@@ -36,7 +36,7 @@ class FeasibleRegion:
     d_v: tuple
 
     def as_dict(self) -> dict:
-        """JSON-friendly view."""
+        """JSON-friendly view of the Definition 6 grid."""
         return {"h": self.h.tolist(), "v": self.v.tolist(), "feasible": self.feasible.tolist(),
                 "reason": self.reason.tolist(), "h_star": self.h_star, "v_star": self.v_star,
                 "d_h": list(self.d_h), "d_v": list(self.d_v)}

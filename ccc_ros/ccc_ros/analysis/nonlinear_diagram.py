@@ -26,7 +26,8 @@ from .amplification import (default_omegas, eventual_string_condition, link_resp
                             sup_over_omega, taylor_amplification)
 from .nonlinear_lmi import linear_unstable_roots, network_lmi
 
-__all__ = ["with_link_gains", "section34_network_dict", "point_verdicts", "NonlinearDiagram", "nonlinear_diagram", "plot_diagram", "plot_feasible",
+__all__ = ["with_link_gains", "section34_network_dict", "point_verdicts", "NonlinearDiagram", "nonlinear_diagram",
+           "plot_diagram", "plot_feasible",
            "write_outputs"]
 
 CCC_KINDS = ("ccc", "truck")
@@ -66,6 +67,7 @@ class NonlinearDiagram:
 
     @property
     def linear_plant(self) -> np.ndarray:
+        """No root of any D_i(s) (2.23) in Re s >= 0 at h* (2.31)."""
         return self.linear_unstable == 0
 
     @property
@@ -84,18 +86,21 @@ class NonlinearDiagram:
 
     @property
     def linear_string(self) -> np.ndarray:
+        """Linear plant stability and sup |G_n,0(j w, h*)| < 1 (2.33)."""
         return self.linear_plant & (self.linear_sup < 1.0)
 
     @property
     def linf_string(self) -> np.ndarray:
+        """Theorem 8 and sup Phi_n,0 < 1 (3.20) with the Taylor Phi (A.35)."""
         return self.lmi_plant & (self.taylor_sup < 1.0)
 
     @property
     def eventual_string(self) -> np.ndarray:
+        """Theorem 8, (3.22) and (3.23)."""
         return self.lmi_plant & (self.eventual_sup < 1.0) & self.policy_ok
 
     def point(self, beta: float, alpha: float) -> dict:
-        """The verdicts at the grid point nearest to (beta, alpha)."""
+        """The Fig. 3.2 verdicts at the grid point nearest to (beta, alpha)."""
         kb, ka = int(np.abs(self.betas - beta).argmin()), int(np.abs(self.alphas - alpha).argmin())
         return {"beta": float(self.betas[kb]), "alpha": float(self.alphas[ka]),
                 "linear_plant": bool(self.linear_plant[ka, kb]), "lmi_plant": bool(self.lmi_plant[ka, kb]),
@@ -106,7 +111,7 @@ class NonlinearDiagram:
 
     @classmethod
     def from_dict(cls, data: dict) -> "NonlinearDiagram":
-        """Rebuild from :meth:`as_dict` output (e.g. to re-plot a stored diagram.json)."""
+        """Rebuild a Fig. 3.2 diagram from :meth:`as_dict` output (e.g. to re-plot a stored diagram.json)."""
         arr = (lambda key: np.array([[np.nan if x is None else x for x in row] for row in data[key]], dtype=float))
         return cls(length=data["length"], betas=np.array(data["beta"]), alphas=np.array(data["alpha"]),
                    h_star=data["h_star"], d_h=tuple(data["d_h"]), v_amp=data["v_amp"],
@@ -117,7 +122,7 @@ class NonlinearDiagram:
                    lmi_feasible=np.array(data["lmi_feasible"], dtype=bool), timings=data.get("timings_s", {}))
 
     def as_dict(self) -> dict:
-        """JSON-friendly view (grids, fields, masks, boundary polylines)."""
+        """JSON-friendly view of Fig. 3.2 (grids, fields, masks, boundary polylines)."""
         f = (lambda a: np.where(np.isfinite(a), a, None).tolist())
         return {"length": self.length, "beta": self.betas.tolist(), "alpha": self.alphas.tolist(),
                 "h_star": self.h_star, "d_h": list(self.d_h), "v_amp": self.v_amp,
@@ -195,7 +200,7 @@ def nonlinear_diagram(network: Network, length: int, betas, alphas, *, d_h: tupl
 def point_verdicts(network: Network, length: int, beta: float, alpha: float, *, d_h: tuple[float, float],
                    h_star: float | None = None, v_amp: float = 6.0, omegas=None, lmi_kwargs: dict | None = None
                    ) -> dict:
-    """All verdicts of the diagram evaluated exactly at one gain pair (not snapped to a grid)."""
+    """Thm 8, linear (2.31, 2.33), Thm 10 (3.20) and Thm 11 (3.23) verdicts exactly at one gain pair."""
     h_star = network.h_star if h_star is None else float(h_star)
     net = with_link_gains(network, length, alpha, beta)
     w = default_omegas(0.01, 3.0, 240) if omegas is None else np.asarray(omegas, dtype=float)
@@ -222,7 +227,7 @@ def _contours(x, y, field2d, level):
 
 
 def _boundaries(d: NonlinearDiagram) -> dict:
-    """Boundary polylines [(beta, alpha), ...] of every region (level sets of the fields)."""
+    """Boundary polylines [(beta, alpha), ...] of every Fig. 3.2 region (level sets of the fields)."""
     out = {"linear_plant": _contours(d.betas, d.alphas, d.linear_plant.astype(float), 0.5),
            "linear_string": _contours(d.betas, d.alphas, np.where(d.linear_plant, d.linear_sup, 2.0), 1.0),
            "linf_string": _contours(d.betas, d.alphas, np.where(d.linear_plant, d.taylor_sup, 2.0), 1.0),
@@ -297,8 +302,10 @@ def plot_feasible(regions: dict, path: str | Path) -> None:
 
 def write_outputs(d: NonlinearDiagram, out_dir: str | Path, points: dict | None = None,
                   extra: dict | None = None, point_data: dict | None = None) -> tuple[Path, Path]:
-    """Write OUT/nonlinear_diagram.png and OUT/nonlinear_diagram.json (``point_data``: exact verdicts of the
-    marked points, from :func:`point_verdicts`; default: the nearest grid point)."""
+    """Write the Fig. 3.2 OUT/nonlinear_diagram.png and OUT/nonlinear_diagram.json.
+
+    ``point_data``: exact verdicts of the marked points from :func:`point_verdicts` (default: the nearest grid
+    point's)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     png, js = out / "nonlinear_diagram.png", out / "nonlinear_diagram.json"

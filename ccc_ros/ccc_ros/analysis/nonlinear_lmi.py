@@ -85,7 +85,7 @@ class LMIResult:
     solve_time: float = 0.0
 
     def as_dict(self) -> dict:
-        """JSON-friendly view."""
+        """JSON-friendly view of the Theorem 8 certificate (3.13)-(3.14)."""
         f = (lambda M: None if M is None else np.asarray(M).tolist())
         return {"vehicle": self.vehicle, "feasible": self.feasible, "status": self.status, "sigma": self.sigma,
                 "P": f(self.P), "Q": [f(m) for m in self.Q], "R": [f(m) for m in self.R],
@@ -117,6 +117,7 @@ def _xi_blocks(A, sig, P, Q, R, W, cat, zeros, transpose):
 
 
 def _slope_points(vehicle: Vehicle, vp_range, n_grid: int) -> list[dict]:
+    """Grid of V'(psi_ij) values (3.6) over D_h for the links with alpha != 0 (the discretised D_h^{i-p})."""
     sources = sorted({lk.source for lk in vehicle.links if lk.alpha != 0.0})
     grid = np.linspace(vp_range[0], vp_range[1], n_grid) if vp_range[1] > vp_range[0] else np.array([vp_range[0]])
     return [dict(zip(sources, combo)) for combo in itertools.product(grid, repeat=len(sources))]
@@ -204,6 +205,7 @@ def vehicle_lmi(vehicle: Vehicle, d_h: tuple[float, float], *, n_grid: int = 5, 
 
 
 def _signature(vehicle: Vehicle) -> tuple:
+    """What (3.9) depends on: link lengths, gains, delays and the range policy."""
     return (tuple((vehicle.index - lk.source, lk.alpha, lk.beta, lk.delay) for lk in vehicle.links),
             vehicle.range_policy)
 
@@ -228,7 +230,7 @@ def network_lmi(network: Network, d_h: tuple[float, float], *, cache: dict | Non
 
 
 def linear_unstable_roots(vehicle: Vehicle, h_star: float, w_max: float = 400.0, n: int = 40001) -> int:
-    """Number of roots of D_i(s) = s^2 + sum (kappa_ij s + phi_ij) e^{-s xi_ij} (denominator of 2.23) in Re s > 0.
+    """Number of roots of D_i(s) = s^2 + sum (kappa_ij s + phi_ij) e^{-s xi_ij} (2.23, 2.31) in Re s > 0.
 
     Stepan's formula for a retarded quasi-polynomial of degree 2: N = 1 - Delta arg D(j w)|_{w=0}^{inf} / pi,
     with the phase unwrapped on a grid (dense at low w) up to ``w_max`` where s^2 dominates. D(0) = sum phi must

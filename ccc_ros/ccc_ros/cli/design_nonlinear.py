@@ -30,7 +30,7 @@ def _mark(text: str) -> tuple[str, tuple[float, float]]:
 
 
 def add_nonlinear_parser(design_subparsers) -> None:
-    """Add ``nonlinear`` to the sub-commands of ``ccc design``."""
+    """Add ``nonlinear`` (Fig. 3.2: Theorems 8, 10, 11) to the sub-commands of ``ccc design``."""
     p = design_subparsers.add_parser("nonlinear", help="nonlinear stability diagram (ch. 3, Fig. 3.2 style)",
                                      description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("network", help="network YAML (range_policy, vehicles, links, h_star)")
@@ -68,7 +68,7 @@ def _pair(values, name):
 
 
 def run_nonlinear(args) -> int:
-    """Write DIR/nonlinear_diagram.png/.json (and feasible_regions.png with --feasible)."""
+    """Write the Fig. 3.2 DIR/nonlinear_diagram.png/.json (and feasible_regions.png with --feasible)."""
     from ..analysis.feasible_region import feasible_region
     from ..analysis.nonlinear_diagram import (nonlinear_diagram, plot_feasible, point_verdicts, with_link_gains,
                                              write_outputs)

@@ -20,8 +20,8 @@ import numpy as np
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from ccc_ros.analysis.amplification import (default_omegas, head_cosine, linear_gains,  # noqa: E402
-                                            simulated_amplification, taylor_amplification, taylor_steady_state)
+from ccc_ros.analysis.amplification import (head_cosine, linear_gains, simulated_amplification,  # noqa: E402
+                                            taylor_amplification, taylor_steady_state)
 from ccc_ros.analysis.feasible_region import feasible_region  # noqa: E402
 from ccc_ros.analysis.nonlinear_diagram import (nonlinear_diagram, plot_diagram, plot_feasible,  # noqa: E402
                                                 section34_network_dict, write_outputs)
