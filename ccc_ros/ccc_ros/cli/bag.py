@@ -69,3 +69,4 @@ def cmd_reindex(args: argparse.Namespace) -> int:
     print(f"{args.bag}: {out['messages']} messages recovered on {len(out['topics'])} topics"
           + (f"; the tail was damaged ({out['damage']})" if out["damage"] else "; no damage found"))
     return 0
+from . import bag_tools  # noqa: E402,F401 - registers record, play, plot and the importers
