@@ -74,3 +74,19 @@ def test_root_count_agrees_with_spectral_roots():
         phi = [lk.alpha * vp / (4 - lk.source) for lk in veh.links]
         lam = roots.spectral_roots(kappa, phi, [lk.delay for lk in veh.links])
         assert (linear_unstable_roots(veh, 25.0) == 0) == bool(lam[0].real < 0), (beta3, alpha3, lam[0])
+
+
+def test_delay_dependence_is_conservative_but_sound():
+    # human driver (0.3, 0.5): linearly stable up to a delay near 1.1 s; Theorem 8 certifies 0.2 and 0.5 s, never
+    # a delay where the linearisation at some h in D_h is unstable
+    for tau, lmi_expected in [(0.2, True), (0.5, True), (1.2, False), (2.0, False)]:
+        data = {"range_policy": {"v_max": 30, "h_st": 5, "h_go": 35}, "h_star": 25.0,
+                "vehicles": [{"profile": {"kind": "constant", "speed": 22.5}},
+                             {"links": [{"from": 0, "alpha": 0.3, "beta": 0.5, "delay": tau}]}]}
+        veh = parse_network(data).vehicles[1]
+        feasible = vehicle_lmi(veh, D_H).feasible
+        assert feasible == lmi_expected, tau
+        if feasible:
+            assert all(linear_unstable_roots(veh, h) == 0 for h in np.linspace(*D_H, 5))
+        if tau >= 1.2:
+            assert linear_unstable_roots(veh, 25.0) > 0
