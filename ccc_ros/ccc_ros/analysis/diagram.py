@@ -161,8 +161,8 @@ def _axis_values(lg: LinearNetwork, i: int, w: np.ndarray, points=None) -> np.nd
 
 
 def vehicle_stable_mask(lg: LinearNetwork, i: int, w_axis: np.ndarray, todo: np.ndarray) -> tuple[np.ndarray, int]:
-    """Plant stability of follower i at every design point (2.31): argument principle on w_axis, then on an
-    8x finer axis, then the spectral method where the phase sampling is still not conclusive."""
+    """Plant stability of follower i at every design point (2.31): argument principle on w_axis, then on
+    8x and 64x finer axes, then the spectral method where the phase sampling is still not conclusive."""
     count, reliable = rhp_root_count(_axis_values(lg, i, w_axis))
     stable = (count == 0) & reliable
     bad = np.flatnonzero(~reliable & todo)
@@ -171,8 +171,14 @@ def vehicle_stable_mask(lg: LinearNetwork, i: int, w_axis: np.ndarray, todo: np.
         fine = np.linspace(w_axis[0], w_axis[-1], 8 * len(w_axis))
         c2, r2 = rhp_root_count(_axis_values(lg, i, fine, bad))
         stable[bad] = (c2 == 0) & r2
+        bad = bad[~r2]
+        if bad.size:
+            finer = np.linspace(w_axis[0], w_axis[-1], 64 * len(w_axis))
+            c3, r3 = rhp_root_count(_axis_values(lg, i, finer, bad))
+            stable[bad] = (c3 == 0) & r3
+            bad = bad[~r3]
         lr = lg.links_of(i)
-        for p in bad[~r2]:
+        for p in bad:
             fallback += 1
             r = spectral_roots(lg.kappa[lr, p], lg.phi[lr, p], lg.delay[lr], N=24, count=2)
             stable[p] = r[0].real < -STABILITY_TOL

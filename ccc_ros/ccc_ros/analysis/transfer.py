@@ -70,7 +70,8 @@ def _vehicle_types(lin: LinearNetwork, starts: np.ndarray) -> tuple[np.ndarray, 
 
 
 def _type_tfs(lin: LinearNetwork, s: np.ndarray, starts: np.ndarray, reps: list[int], derivative: bool):
-    """T_i,j(s) (2.23) (and dT/ds) of the links of each representative vehicle, list of (l, G, S) arrays."""
+    """T_i,j(s) (2.23) and dT/ds of the links of each representative vehicle (list of (l, G, S) arrays), or,
+    without ``derivative``, the numerators of (2.23) with 1/d_i (the recursion then divides once per vehicle)."""
     ud, inv = np.unique(lin.delay, return_inverse=True)
     E_u = np.exp(-np.outer(ud, s))
     phi, kap, bet = lin.phi, lin.kappa, lin.beta
@@ -90,9 +91,17 @@ def _type_tfs(lin: LinearNetwork, s: np.ndarray, starts: np.ndarray, reps: list[
         E = E_u[inv[rows]][:, None, :]
         sE = s * E
         b, p, k = bet[rows, :, None], phi[rows, :, None], kap[rows, :, None]
-        num = b * sE + p * E
-        den_terms = k * sE + p * E
-        d = (s ** 2 + np.add.reduceat(den_terms, local, axis=0))[row_veh] if len(rows) > 1 else s ** 2 + den_terms
+        pE = p * E
+        num = b * sE + pE
+        den_terms = k * sE + pE
+        dv = s ** 2 + np.add.reduceat(den_terms, local, axis=0) if len(rows) > 1 else s ** 2 + den_terms
+        if not derivative:  # the recursion divides once per vehicle: return numerators and 1/d
+            inv_dv = 1.0 / dv
+            for m in range(u - t):
+                Ts.append((num[local[m]:local[m] + sizes[m]], inv_dv[m]))
+            t = u
+            continue
+        d = dv[row_veh]
         T = num / d
         if derivative:
             xi = lin.delay[rows, None, None]
@@ -138,11 +147,18 @@ def httf(lin: LinearNetwork, s, vehicles=None, derivative: bool = False):
     dout = {0: dG[0]} if derivative and 0 in keep else {}
     src_list = [src[starts[v]:starts[v + 1]].tolist() for v in range(n)]
     for v in range(1, n):
-        T = Ts[vtype[v]]
         srcs = src_list[v]
-        gi = T[0] * G[srcs[0]]
-        for r in range(1, len(srcs)):
-            gi += T[r] * G[srcs[r]]
+        if derivative:
+            T = Ts[vtype[v]]
+            gi = T[0] * G[srcs[0]]
+            for r in range(1, len(srcs)):
+                gi += T[r] * G[srcs[r]]
+        else:
+            num, inv_d = Ts[vtype[v]]
+            gi = num[0] * G[srcs[0]]
+            for r in range(1, len(srcs)):
+                gi += num[r] * G[srcs[r]]
+            gi *= inv_d
         G[v] = gi
         if derivative:
             dT = dTs[vtype[v]]
