@@ -170,18 +170,42 @@ def fig29(pts, numbers):
     numbers["fig29_string_stable_fraction"] = areas
 
 
+def cascade(sigma):
+    links = [(1, 0, A1, B1, TAU), (2, 1, A1, B1, TAU), (3, 2, A1, B1, TAU), (3, 1, 0, 0, sigma)]
+    lin = LinearNetwork.from_links(links, VP, 4, ("head", "human", "human", "ccc"))
+    return lin, np.flatnonzero((lin.follower == 3) & (lin.source == 1))
+
+
+def embedment(sigma):
+    links = [(1, 0, A1, B1, TAU), (2, 1, A1, B1, TAU), (2, 0, 0.0, 0.8, sigma), (3, 2, A1, B1, TAU), (3, 0, 0, 0, sigma)]
+    lin = LinearNetwork.from_links(links, VP, 4, ("head", "human", "ccc", "ccc"))
+    return lin, np.flatnonzero((lin.follower == 3) & (lin.source == 0))
+
+
+def intersection(sigma):
+    lin = m2_intersection_network(3, A1, B1, TAU, 0.0, 0.0, sigma)
+    return lin, lin.ccc_links(2)
+
+
 def fig211(pts, numbers):
-    sigmas = (0.2, 0.3, 0.4)
-    fig, axes = plt.subplots(2, 3, figsize=(12, 7))
+    sigmas = (0.1, 0.2, 0.3, 0.4)
+    rows_ = (("M1 + M2", cascade, 2), ("M2 U M3", union, 3), ("M2 in M3", embedment, 3),
+             ("M2 n M2", intersection, 2), ("M3", lambda s: motif(3, s), 3))
+    fig, axes = plt.subplots(len(rows_), 4, figsize=(15, 3.4 * len(rows_)))
     areas = {}
-    for row, (name, build) in enumerate((("M3", lambda s: motif(3, s)), ("M2 U M3", union))):
+    for row, (name, build, ref_n) in enumerate(rows_):
         for ax, sigma in zip(axes[row], sigmas):
             lin, rows = build(sigma)
-            d = compute_diagram(lin, rows, (-1, 3), (-1.5, 5), (pts, pts))
+            d = compute_diagram(lin, rows, (-1, 3), (-1.5, 5), (pts, pts), trace=name != "M3")
             draw_diagram(ax, d, f"{name}, sigma = {sigma} s", True)
+            ref, rrows = motif(ref_n, sigma)
+            dr = compute_diagram(ref, rrows, (-1, 3), (-1.5, 5), (pts // 2, pts // 2), trace=False)
+            if dr.string_stable.any() and name != "M3":
+                ax.contour(dr.beta, dr.alpha, dr.string_stable.astype(float), levels=[0.5],
+                           colors="k" if ref_n == 2 else "m", linestyles="-.", linewidths=1.0)
             areas[f"{name} sigma={sigma}"] = float(d.string_stable.mean())
     fig.tight_layout()
-    fig.savefig(OUT / "fig211_union.png", dpi=110)
+    fig.savefig(OUT / "fig211_combinations.png", dpi=100)
     plt.close(fig)
     numbers["fig211_string_stable_fraction"] = areas
 
@@ -209,7 +233,10 @@ def sigma_cr(numbers):
              ("M3, alpha3 >= 0", lambda s: motif(3, s), pos, 0.25, 0.4),
              ("M3, alpha3 free", lambda s: motif(3, s), free, 0.25, 0.4),
              ("M2 U M3, alpha3 >= 0", union, pos, 0.3, 0.6),
-             ("M2 U M3, alpha3 free", union, free, 0.3, 0.7)]
+             ("M2 U M3, alpha3 free", union, free, 0.3, 0.7),
+             ("M1 + M2, alpha free", cascade, free, 0.2, 0.4),
+             ("M2 in M3, alpha3 free", embedment, free, 0.3, 1.0),
+             ("M2 n M2, alpha2 free", intersection, free, 0.2, 0.8)]
     out = {}
     for name, build, alim, lo, hi in cases:
         try:
@@ -230,16 +257,20 @@ def sigma_cr(numbers):
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--quick", action="store_true")
+    p.add_argument("--only", nargs="+", help="only these steps (fig26 ... fig213, sigma_cr); merges numbers.json")
     args = p.parse_args(argv)
     pts = 80 if args.quick else 200
-    numbers: dict = {}
+    path = OUT / "numbers.json"
+    numbers: dict = json.loads(path.read_text()) if args.only and path.exists() else {}
     for fn in (fig26, fig27, fig28, fig29, fig211, fig213):
+        if args.only and fn.__name__ not in args.only:
+            continue
         t = time.perf_counter()
         fn(pts if fn is not fig213 else pts // 2, numbers)
         log(f"{fn.__name__}: {time.perf_counter() - t:.1f} s")
-    if not args.quick:
+    if not args.quick and (not args.only or "sigma_cr" in args.only):
         sigma_cr(numbers)
-    (OUT / "numbers.json").write_text(json.dumps(numbers, indent=1, default=float))
+    path.write_text(json.dumps(numbers, indent=1, default=float))
     return 0
 
 
