@@ -44,7 +44,7 @@ def test_equilibrium_input_gives_zero_acceleration_and_constant_speed():
 
 
 def test_link_is_evaluated_at_t_minus_xi():
-    """A speed step of the sender at t = 1 s reaches the law exactly xi = 0.4 s later."""
+    """A speed step of the sender at t = 1 s (10 -> 11 m/s) reaches the law exactly xi = 0.4 s later."""
     link = PlannerLink(7, 0.0, 1.0, 0.4, 2, 0.0)
     p = CCCPlanner([PlannerLink(RADAR, 0.0, 0.0, 0.0, 1, 0.0), link], RP)
     accels = {}
@@ -52,11 +52,11 @@ def test_link_is_evaluated_at_t_minus_xi():
         t = round(0.01 * k, 10)
         p.add_state(t, 10.0 * t, 10.0)
         p.add_radar(t, 30.0, 0.0, True)
-        p.add_bsm(7, t, 100.0 + 10 * t, 10.0 if t < 1.0 else 12.0)
+        p.add_bsm(7, t, 100.0 + 10 * t, 10.0 if t < 1.0 else 11.0)
         accels[t] = p.step(t).acceleration
     # beta (v_j(t - xi) - v_d(t - xi)): v_d stays 10 until the step is felt
     assert accels[1.39] == pytest.approx(0.0, abs=1e-9)
-    assert accels[1.41] > 1.5
+    assert accels[1.41] == pytest.approx(1.0, abs=0.05)
 
 
 def test_missing_data_drops_the_link_and_late_data_reports_excess():
@@ -123,3 +123,14 @@ def test_radar_loss_makes_the_law_decelerate_gently():
             p.add_radar(t, 20.0, 0.0, True)
         out = p.step(t)
     assert out.acceleration == pytest.approx(-1.5) and not out.links[0].active
+
+
+def test_desired_acceleration_is_bounded_and_reanchored_when_the_truck_cannot_follow():
+    p = CCCPlanner([PlannerLink(RADAR, 0.3, 0.5, 0.0, 1, 0.0)], RP, accel_limits=(-6.0, 1.5), reanchor_m=3.0)
+    for k in range(500):
+        t = round(0.02 * k, 10)
+        p.add_state(t, 5.0 * t, 5.0)               # the truck stays at 5 m/s whatever the plan says
+        p.add_radar(t, 200.0, 10.0, True)           # a free road ahead: the law wants v_max
+        out = p.step(t)
+        assert out.acceleration <= 1.5
+    assert p.reanchors >= 1 and abs(out.position - 5.0 * 0.02 * 499) <= 3.0 + 1e-9

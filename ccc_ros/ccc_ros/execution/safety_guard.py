@@ -1,13 +1,14 @@
 """Safety guard between planning and execution: whatever planning asks, keep a minimum gap and time to collision.
 
-Independent of the planner (it reads the radar itself). With d = range - min_gap and the closing speed
-w = -range_rate, the constant relative deceleration that stops the closing within d is w^2 / (2 d); with the
-lead itself decelerating at a_lead (estimated from the range rate and own acceleration, braking only), the
-truck needs a_req = a_lead - w^2 / (2 d). The guard takes over when the time to collision d / w falls below
-``ttc_min_s``, when a_req is harder than ``engage_decel_mps2``, or when the gap is inside the minimum
-(range < min_gap + standstill margin); it then asks for max(a_req, -max_decel) and never more than the
-controller asked. Documented thresholds (defaults): min_gap 3 m, ttc_min 3 s, engage at 1.5 m/s^2, truck
-limit 5.5 m/s^2 (80 kN service brakes + engine brake on 15.9 t).
+Independent of the planner (it reads the radar itself). With d = range - min_gap, the closing speed
+w = -range_rate and the lead's acceleration a_lead (estimated from the range rate and own acceleration):
+a lead braking (a_lead < -0.5 m/s^2) stops within D = v_lead^2 / (2 |a_lead|), so the truck must stop within
+d + D: a_stop = -v^2 / (2 (d + D)); closing on the lead must end within d: a_close = -w^2 / (2 d).
+a_req = min(a_stop, a_close) (only the terms that apply). The guard takes over when the time to collision
+d / w falls below ``ttc_min_s``, when a_req is harder than ``engage_decel_mps2``, or when the gap is inside
+the minimum; it then asks for max(a_req, -max_decel) and never more than the controller asked. Documented
+thresholds (defaults): min_gap 3 m, ttc_min 3 s, engage at 3 m/s^2 (ordinary braking of the lead is left to
+the CCC law), truck limit 5.5 m/s^2 (80 kN service brakes + engine brake on 15.9 t).
 """
 from __future__ import annotations
 
@@ -37,7 +38,7 @@ class SafetyGuard:
         lead_filter_s: time constant of the lead-acceleration estimate [s].
     """
 
-    def __init__(self, min_gap_m: float = 3.0, ttc_min_s: float = 3.0, engage_decel_mps2: float = 1.5,
+    def __init__(self, min_gap_m: float = 3.0, ttc_min_s: float = 3.0, engage_decel_mps2: float = 3.0,
                  max_decel_mps2: float = 5.5, lead_filter_s: float = 0.2) -> None:
         for name, value in (("min_gap_m", min_gap_m), ("ttc_min_s", ttc_min_s),
                             ("engage_decel_mps2", engage_decel_mps2), ("max_decel_mps2", max_decel_mps2),
@@ -71,7 +72,12 @@ class SafetyGuard:
         w = -range_rate
         a_lead = min(self._lead_accel, 0.0)
         ttc = d / w if w > 0 else math.inf
-        a_req = a_lead - w * w / (2 * d) if w > 0 else (a_lead if rng < self.min_gap + 2.0 else 0.0)
+        a_req = 0.0
+        if a_lead < -0.5:
+            v_lead = max(v + range_rate, 0.0)
+            a_req = -v * v / (2 * (d + v_lead * v_lead / (2 * -a_lead)))
+        if w > 0:
+            a_req = min(a_req, -w * w / (2 * d))
         if rng <= self.min_gap and v > 0.0:
             a_req = -self.max_decel
         active = ttc < self.ttc_min or a_req < -self.engage or rng <= self.min_gap

@@ -69,3 +69,7 @@ class SampleHistory:
         t0, t1 = self._t[k - 1], self._t[k]
         w = (t - t0) / (t1 - t0)
         return Lookup(tuple(a + w * (b - a) for a, b in zip(self._v[k - 1], self._v[k])), 0.0)
+
+    def shift(self, *offsets: float) -> None:
+        """Add ``offsets`` to every kept sample (re-anchoring a whole trajectory, its past included)."""
+        self._v = [tuple(a + b for a, b in zip(v, offsets)) for v in self._v]

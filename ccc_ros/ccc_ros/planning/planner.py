@@ -83,11 +83,17 @@ class CCCPlanner:
         input_delay: [s] radar and BSM data stamped later than t - input_delay are held back from the step at
             t (a fixed processing pipeline of that length). In lockstep one control period makes the run
             deterministic: a message stamped in step k-1 has surely arrived when the state of step k does.
+        accel_limits: [m/s^2] (min, max) of u_d: the desired state never asks for more than a loaded truck
+            can do (the paper's x_d is unbounded; a 15.9 t truck accelerates at about 1 m/s^2 at best).
+        reanchor_m: when the truck falls behind or ahead of x_d by more than this (the guard braked, the
+            engine saturated, a fallback ran), x_d and its history are shifted onto the measured state so
+            that the plan stays one the truck can follow; ``reanchors`` counts it. 0 disables it.
     """
 
     def __init__(self, links: list[PlannerLink], range_policy: RangePolicy, history_s: float = 10.0,
                  input_delay: float = 0.0, supervisor: LinkSupervisor | None = None,
-                 radar_lost_decel: float = 1.5) -> None:
+                 radar_lost_decel: float = 1.5, accel_limits: tuple[float, float] = (-6.0, 1.5),
+                 reanchor_m: float = 3.0) -> None:
         if not links:
             raise ValueError("links: the planner needs at least the link to the vehicle right ahead")
         self.links = list(links)
@@ -111,6 +117,14 @@ class CCCPlanner:
             raise ValueError(f"radar_lost_decel: {radar_lost_decel!r} must be >= 0 m/s^2")
         self.radar_lost_decel = radar_lost_decel
         self._in_use: dict[int, bool] = {}
+        lo, hi = accel_limits
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < 0 < hi):
+            raise ValueError(f"accel_limits: {accel_limits!r} must be finite with min < 0 < max")
+        if not (math.isfinite(reanchor_m) and reanchor_m >= 0):
+            raise ValueError(f"reanchor_m: {reanchor_m!r} must be >= 0")
+        self.accel_limits = (lo, hi)
+        self.reanchor_m = reanchor_m
+        self.reanchors = 0
 
     # ---- inputs --------------------------------------------------------------------------------
     def add_state(self, t: float, position: float, speed: float) -> None:
@@ -225,8 +239,15 @@ class CCCPlanner:
             self._vd = v_new
             self._t = t
             self.desired.add(t, self._sd, self._vd)
+            s_now, v_now = self.own.at(t).values
+            if self.reanchor_m > 0 and abs(s_now - self._sd) > self.reanchor_m:
+                ds, dv = s_now - self._sd, v_now - self._vd
+                self.desired.shift(ds, dv)
+                self._sd, self._vd = s_now, v_now
+                self.reanchors += 1
         self._supervise(t)
-        a_d = self._u = self._law(t, True, statuses)
+        lo, hi = self.accel_limits
+        a_d = self._u = min(max(self._law(t, True, statuses), lo), hi)
         a_act = self._law(t, False, None)
         gap = math.nan
         if len(self.radar) and len(self.own):
