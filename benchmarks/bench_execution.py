@@ -7,6 +7,8 @@ and their ratio, plus the cost of one ASMC update in microseconds. Usage:
     PYTHONPATH=ccc_ros python benchmarks/bench_execution.py                 # default scenario, paper + tuned
     PYTHONPATH=ccc_ros python benchmarks/bench_execution.py --profile stopgo --profile csv:FILE:COLUMN
     PYTHONPATH=ccc_ros python benchmarks/bench_execution.py --ablation       # what each change buys
+    PYTHONPATH=ccc_ros python benchmarks/bench_execution.py --benchmark-mass 30000,40000,50000   # Fig. 4.3?
+    PYTHONPATH=ccc_ros python benchmarks/bench_execution.py --plot /tmp/exec_figs   # PNG panels
 
 Profiles: ``scenario`` (the leader of scenarios/default.yaml), ``stopgo`` (synthetic 0-20 m/s ramps with
 stops), ``csv:PATH:COLUMN[:TIME_COLUMN]``, ``mat:PATH:VAR`` (a plain vector at 0.1 s, e.g. truck_1.mat:v1).
@@ -75,6 +77,36 @@ def compare(prof, net, duration, label, seed=1, **kw):
     return b, a
 
 
+def plot_panels(r, path: Path, title: str) -> None:
+    """Fig. 4.3 / 4.4 style panels of one offline run: gap, speed, torque, gear, brake, theta_hat vs truth."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(5, 2, figsize=(11, 13), sharex=True)
+    ax = ax.ravel()
+    ax[0].plot(r.t, r.gap, label="h3,2"); ax[0].plot(r.t, r.gap_d, "k-.", label="h3d,2"); ax[0].set_ylabel("gap [m]")
+    ax[1].plot(r.t, r.v, label="v3"); ax[1].plot(r.t, r.v_d, "k-.", label="v3d")
+    ax[1].plot(r.t, r.v_head, ":", color="grey", label="v0"); ax[1].set_ylabel("speed [m/s]")
+    ax[2].plot(r.t, r.engine_torque); ax[2].set_ylabel("engine torque [N m]")
+    ax[3].plot(r.t, r.gear, drawstyle="steps-post"); ax[3].set_ylabel("gear")
+    ax[4].plot(r.t, r.brake / 1e3); ax[4].set_ylabel("service brake [kN]")
+    ax[5].plot(r.t, r.gap - r.gap_d); ax[5].set_ylabel("gap error [m]")
+    names = ["theta1 = m_eff R", "theta2 = m g R", "theta3 = r m g R", "theta4 = k R"]
+    for j in range(4):
+        ax[6 + j].plot(r.t, r.theta_hat[:, j], label="estimate")
+        ax[6 + j].axhline(r.theta_true[j], color="k", ls="--", label="true")
+        ax[6 + j].set_ylabel(names[j])
+    for a in ax:
+        a.grid(alpha=0.3)
+    ax[0].legend(); ax[1].legend(); ax[6].legend()
+    ax[-1].set_xlabel("t [s]"); ax[-2].set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
 def sweep_benchmark_mass(masses, args) -> int:
     """Benchmark (4.6) with growing mass estimates: torque rate and shifts show when it starts to oscillate."""
     from ccc_ros.execution.benchmark import ParameterEstimate
@@ -100,9 +132,21 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--duration", type=float, default=None)
     ap.add_argument("--ablation", action="store_true", help="also show what each change contributes")
+    ap.add_argument("--plot", metavar="DIR", help="write Fig. 4.3/4.4-style PNG panels of both controllers")
     ap.add_argument("--benchmark-mass", type=str, default=None, metavar="M1,M2,...",
                     help="benchmark only, with these mass estimates [kg]: when does (4.6) oscillate (Fig. 4.3)?")
     args = ap.parse_args(argv)
+    if args.plot:
+        prof, net, desc, duration = get_profile((args.profile or ["scenario"])[0])
+        duration = args.duration or duration
+        out = Path(args.plot)
+        for ctrl, name in (("benchmark", "fig43_benchmark"), ("asmc", "fig44_asmc")):
+            r = run_closed_loop(prof, duration, ctrl, network=net, seed=args.seed, gains=TUNED_GAINS)
+            s = r.summary()
+            plot_panels(r, out / f"{name}.png", f"offline {ctrl}: {desc}, rms gap error "
+                        f"{s['tracking_rms_gap_m']:.3f} m")
+            print(f"wrote {out / (name + '.png')}  ({ctrl}: rms gap error {s['tracking_rms_gap_m']:.4f} m)")
+        return 0
     if args.benchmark_mass:
         return sweep_benchmark_mass([float(x) for x in args.benchmark_mass.split(",")], args)
     old_shift = ShiftMap(up_hi_rpm=1900.0, down_hi_rpm=1150.0)
