@@ -199,7 +199,7 @@ def _profile(where: str, data: Any, base_dir: Path) -> Profile:
         raise NetworkError(f"{where}: expected a mapping with 'kind' in {PROFILE_KINDS}, got {data!r}")
     kind = data["kind"]
     allowed = {"constant": {"kind", "speed"},
-               "sinusoid": {"kind", "mean", "amplitude", "omega", "start"},
+               "sinusoid": {"kind", "mean", "amplitude", "omega", "start", "phase"},
                "steps": {"kind", "times", "speeds"},
                "csv": {"kind", "path", "column", "time_column", "dt", "start"}}
     if kind not in allowed:
@@ -212,6 +212,7 @@ def _profile(where: str, data: Any, base_dir: Path) -> Profile:
         data["amplitude"] = _number(f"{where}.amplitude", data.get("amplitude", 0.0), lo=0)
         data["omega"] = _number(f"{where}.omega", data.get("omega"), lo=0)
         data["start"] = _number(f"{where}.start", data.get("start", 0.0), lo=0)
+        data["phase"] = _number(f"{where}.phase", data.get("phase", 0.0))
     elif kind == "steps":
         times, speeds = data.get("times"), data.get("speeds")
         if not isinstance(times, list) or not isinstance(speeds, list) or len(times) != len(speeds) or not times:

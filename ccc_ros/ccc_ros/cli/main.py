@@ -6,8 +6,10 @@ import importlib
 import sys
 
 # Each module named here defines ``add_parser(subparsers)`` which adds its sub-command(s) and sets
-# ``func`` (called with the parsed args, returns the exit code).
-COMMAND_MODULES = ["run", "bag"] + (["design"] if (__import__("pathlib").Path(__file__).parent / "design.py").exists() else [])
+# ``func`` (called with the parsed args, returns the exit code). Studies that need the simulated world live
+# in the sim_node package (which depends on this one), so they are loaded only when it is installed.
+COMMAND_MODULES = ["ccc_ros.cli.run", "ccc_ros.cli.bag", "ccc_ros.cli.design"]
+OPTIONAL_MODULES = ["sim_node.study"]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -15,7 +17,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ccc", description="Connected Cruise Control for heavy-duty trucks")
     sub = parser.add_subparsers(dest="command", required=True)
     for name in COMMAND_MODULES:
-        importlib.import_module(f"ccc_ros.cli.{name}").add_parser(sub)
+        importlib.import_module(name).add_parser(sub)
+    for name in OPTIONAL_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError:
+            continue
+        module.add_parser(sub)
     return parser
 
 

@@ -69,9 +69,10 @@ def make_profile(profile: Profile) -> SpeedProfile:
         speed = p["speed"]
         return SpeedProfile(lambda t: np.full_like(t, speed), f"constant {speed} m/s")
     if profile.kind == "sinusoid":
-        mean, amp, om, t0 = p["mean"], p["amplitude"], p["omega"], p["start"]
-        return SpeedProfile(lambda t: mean + np.where(t >= t0, amp * np.sin(om * (t - t0)), 0.0),
-                            f"{mean} + {amp} sin({om} (t - {t0})) m/s")
+        mean, amp, om, t0, ph = p["mean"], p["amplitude"], p["omega"], p["start"], p.get("phase", 0.0)
+        # before ``start`` the head holds the value the sinusoid starts from (phase pi/2 gives a cosine)
+        return SpeedProfile(lambda t: mean + amp * np.sin(om * np.maximum(t - t0, 0.0) + ph),
+                            f"{mean} + {amp} sin({om} (t - {t0}) + {ph}) m/s")
     if profile.kind == "steps":
         times, speeds = np.asarray(p["times"]), np.asarray(p["speeds"])
         return SpeedProfile(lambda t: np.interp(t, times, speeds), f"ramps through {list(speeds)} m/s")

@@ -1,0 +1,109 @@
+"""``ccc study degraded-v2v``: loss (Bernoulli and bursty) x latency sweeps of the truck loop (issue 4).
+
+Each grid point runs the in-process loop (:mod:`sim_node.inprocess`: the same planner, guard and execution
+objects as the nodes, without DDS) and reports the truck's min gap, tracking error, speed amplification,
+time with V2V links dropped and guard time; a markdown table, results.json and heatmaps are written.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from ccc_ros.network import NetworkError, load_network
+
+from .inprocess import run_in_process
+
+METRICS = (("min_gap_m", "min gap [m]"), ("tracking_rms_gap_m", "tracking RMS [m]"),
+           ("speed_amplification", "speed amplification"), ("time_in_fallback_s", "time with links dropped [s]"))
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _point(job):
+    scenario, model, loss, latency, duration, burst = job
+    net = load_network(scenario)
+    channel = dataclasses.replace(net.channel, model=model, loss=loss, latency=latency,
+                                  burst_length=burst if model == "gilbert_elliott" else 1.0)
+    net = dataclasses.replace(net, channel=channel)
+    m = run_in_process(net, duration=duration).metrics()
+    return {"scenario": Path(scenario).stem, "model": model, "loss": loss, "latency": latency, **m}
+
+
+def add_parser(sub) -> None:
+    """Add ``study`` with ``degraded-v2v``."""
+    p = sub.add_parser("study", help="parameter studies of the truck loop")
+    ssub = p.add_subparsers(dest="study", required=True)
+    d = ssub.add_parser("degraded-v2v", help="loss x latency sweep, Bernoulli and bursty loss")
+    d.add_argument("scenarios", nargs="*", type=Path,
+                   default=[REPO / "scenarios" / "default.yaml", REPO / "scenarios" / "chain41.yaml"])
+    d.add_argument("--loss", type=float, nargs="+", default=[0.0, 0.3, 0.6, 0.9])
+    d.add_argument("--latency", type=float, nargs="+", default=[0.0, 0.2, 0.4, 0.6])
+    d.add_argument("--burst-length", type=float, default=5.0, help="mean burst length of the bursty model")
+    d.add_argument("--duration", type=float, default=120.0, help="sim seconds per point")
+    d.add_argument("--jobs", type=int, default=2)
+    d.add_argument("--out", type=Path, default=REPO / "docs" / "studies" / "degraded_v2v")
+    d.set_defaults(func=degraded_v2v)
+
+
+def degraded_v2v(args: argparse.Namespace) -> int:
+    """Run the sweep, write table, JSON and heatmaps."""
+    from tqdm import tqdm
+    for s in args.scenarios:
+        try:
+            load_network(s)
+        except NetworkError as exc:
+            print(f"ccc study: {exc}", file=sys.stderr)
+            return 2
+    bad = [x for x in args.loss if not 0 <= x < 1] + [x for x in args.latency if x < 0]
+    if bad:
+        print(f"ccc study: loss must be in [0, 1) and latency >= 0, got {bad}", file=sys.stderr)
+        return 2
+    jobs = [(str(s), m, loss, lat, args.duration, args.burst_length) for s in args.scenarios
+            for m in ("bernoulli", "gilbert_elliott") for loss in args.loss for lat in args.latency]
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        rows = list(tqdm(pool.map(_point, jobs), total=len(jobs), desc="degraded-v2v", unit="run"))
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "results.json").write_text(json.dumps(rows, indent=1))
+    lines = ["| scenario | loss model | loss | latency [s] | collision | min gap [m] | tracking RMS [m] | "
+             "speed ampl. | links dropped [s] | guard [s] |", "|" + "---|" * 10]
+    for r in rows:
+        lines.append(f"| {r['scenario']} | {r['model']} | {r['loss']:.1f} | {r['latency']:.1f} | "
+                     f"{'YES' if r['collision'] else 'no'} | {r['min_gap_m']:.2f} | {r['tracking_rms_gap_m']:.3f} | "
+                     f"{r['speed_amplification']:.3f} | {r['time_in_fallback_s']:.1f} | {r['guard_time_s']:.1f} |")
+    (args.out / "table.md").write_text("\n".join(lines) + "\n")
+    _heatmaps(rows, args)
+    print("\n".join(lines))
+    collisions = [r for r in rows if r["collision"]]
+    print(f"\n{len(rows)} runs, {len(collisions)} with a collision; written to {args.out}")
+    return 1 if collisions else 0
+
+
+def _heatmaps(rows, args) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    for scen in sorted({r["scenario"] for r in rows}):
+        fig, axes = plt.subplots(2, len(METRICS), figsize=(4.2 * len(METRICS), 7), constrained_layout=True)
+        for row, model in enumerate(("bernoulli", "gilbert_elliott")):
+            sel = [r for r in rows if r["scenario"] == scen and r["model"] == model]
+            for col, (key, label) in enumerate(METRICS):
+                grid = np.array([[next(r[key] for r in sel if r["loss"] == lo and r["latency"] == la)
+                                  for la in args.latency] for lo in args.loss])
+                ax = axes[row, col]
+                im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
+                ax.set_xticks(range(len(args.latency)), [f"{x:.1f}" for x in args.latency])
+                ax.set_yticks(range(len(args.loss)), [f"{x:.0%}" for x in args.loss])
+                ax.set_xlabel("latency [s]")
+                ax.set_ylabel("loss")
+                ax.set_title(f"{label}\n{model.replace('_', '-')}", fontsize=9)
+                for (a, b), v in np.ndenumerate(grid):
+                    ax.text(b, a, f"{v:.2g}", ha="center", va="center", color="w", fontsize=8)
+                fig.colorbar(im, ax=ax, shrink=0.8)
+        fig.suptitle(f"degraded V2V — {scen} ({args.duration:.0f} s per run, bursts of {args.burst_length:g})")
+        fig.savefig(args.out / f"heatmap_{scen}.png", dpi=110)
+        plt.close(fig)
