@@ -169,3 +169,14 @@ def test_dot_ccc_says_to_build_first(tmp_path):
     shutil.copy(REPO / "ccc", fake / "ccc")
     proc = subprocess.run([str(fake / "ccc"), "run"], capture_output=True, text=True)
     assert proc.returncode == 2 and "run 'make'" in proc.stderr
+
+
+def test_the_in_process_loop_reproduces_the_graph(runs, tmp_path):
+    """sim_node.inprocess (used by the sweeps) calls the same objects in the same order as the graph."""
+    from ccc_ros.network import parse_network
+    from sim_node.inprocess import run_in_process
+    bag, _ = runs[0]
+    truth = {round(stamp_s(m.header.stamp), 6): m.position[3] for _, _, m in read_messages(bag, ["/sim/truth"])}
+    res = run_in_process(parse_network(SCENARIO, base_dir=REPO))
+    graph = np.array([truth[round(t, 6)] for t in res.t])
+    assert np.max(np.abs(graph - res.positions[:, 3])) < 1e-6
