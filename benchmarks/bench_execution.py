@@ -171,6 +171,11 @@ def main(argv=None) -> int:
                     params=TruckParams(shift_time=0.5))
             compare(prof, net, duration, "tuned, no disturbances", args.seed, gains=TUNED_GAINS,
                     with_disturbances=False)
+            for lag in (0.05, 0.1):
+                compare(prof, net, duration, f"tuned, {lag} s actuation delay", args.seed, gains=TUNED_GAINS,
+                        actuation_delay=lag)
+            compare(prof, net, duration, "l1=2, l2=5e4, 0.1 s actuation delay", args.seed,
+                    gains=AsmcGains(lambda1=2.0, lambda2=5.0e4), actuation_delay=0.1)
     # cost of one update, isolated from the loop
     from ccc_ros.execution.asmc import AdaptiveSlidingModeController
     c = AdaptiveSlidingModeController(TUNED_GAINS)

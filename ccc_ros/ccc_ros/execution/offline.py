@@ -197,11 +197,13 @@ def run_closed_loop(head_speed: Callable[[float], float], duration: float, contr
                     gains: AsmcGains = AsmcGains(), bounds: UncertaintyBounds = UncertaintyBounds(),
                     anti_windup: bool = True, with_disturbances: bool = True,
                     shift_map: ShiftMap | None = None, record_every: int = 1,
-                    control_period: float = 0.02) -> ClosedLoopResult:
+                    control_period: float = 0.02, actuation_delay: float = 0.0) -> ClosedLoopResult:
     """Run the chapter-4 loop for ``duration`` s with ``controller`` in {"asmc", "benchmark"}.
 
     The execution level runs every ``control_period`` s (a multiple of dt; 0.02 s = the node's 50 Hz) and
-    its command is held in between; the planner and the chain run every dt.
+    its command is held in between; the planner and the chain run every dt. ``actuation_delay`` [s] (a
+    multiple of dt) delays every command before the plant sees it, as a measurement -> command -> plant
+    round trip through the ROS graph would.
 
     The headwind and grade come from (4.20) seeded with ``seed`` (both controllers see the same ones);
     with_disturbances=False gives no wind and a flat road.
@@ -217,7 +219,7 @@ def run_closed_loop(head_speed: Callable[[float], float], duration: float, contr
     shift = shift_map or ShiftMap(params)
     shift.reset()
     plant = TruckPlant(params)
-    cmd = {"T_e": 0.0, "gear": 1, "brake": 0.0}
+    cmd = {"T_e": 0.0, "gear": 1, "brake": 0.0}     # what the plant applies now
 
     def truck_accel(t, s, v):
         return plant.acceleration(t, v[truck], cmd["T_e"], cmd["gear"], cmd["brake"], wind(t), grade(t))
@@ -229,6 +231,7 @@ def run_closed_loop(head_speed: Callable[[float], float], duration: float, contr
     bench = BenchmarkController(estimate)
     gear = shift.initial_gear(float(sim.v[truck]))
     plant.gear = gear
+    cmd["gear"] = gear
     last_demand = 0.3
     shift_end = -math.inf
     steps = int(round(duration / dt))
@@ -236,6 +239,10 @@ def run_closed_loop(head_speed: Callable[[float], float], duration: float, contr
     if abs(every * dt - control_period) > 1e-9 and control_period > dt:
         raise ValueError(f"control_period: {control_period!r} must be a multiple of dt = {dt!r}")
     n_updates = 0
+    lag = int(round(actuation_delay / dt))
+    if lag < 0 or abs(lag * dt - actuation_delay) > 1e-9:
+        raise ValueError(f"actuation_delay: {actuation_delay!r} must be a non-negative multiple of dt = {dt!r}")
+    pending: list[tuple[int, float, int, float]] = []
     n_rec = steps // record_every + 1
     rec = {k: np.empty(n_rec) for k in ("t", "s", "v", "s_d", "v_d", "a_d", "gap", "gap_d", "v_head",
                                          "axle_demand", "engine_torque", "brake", "gear", "headwind", "grade")}
@@ -270,7 +277,10 @@ def run_closed_loop(head_speed: Callable[[float], float], duration: float, contr
                 theta = bench.theta_hat
             last_demand = demand_fraction(params, demand, gear)
             t_e, brake = allocate_axle_torque(params, axle, gear, v)
-            cmd.update(T_e=t_e, gear=gear, brake=brake)
+            pending.append((k + lag, t_e, gear, brake))
+        while pending and pending[0][0] <= k:
+            _, t_e_now, gear_now, brake_now = pending.pop(0)
+            cmd.update(T_e=t_e_now, gear=gear_now, brake=brake_now)
         if k % record_every == 0:
             ahead = float(sim.s[truck - 1]) - lead_len
             for key, val in (("t", t), ("s", s), ("v", v), ("s_d", planner.s_d), ("v_d", planner.v_d),
