@@ -21,6 +21,7 @@ setup(
             "planning_node = ccc_ros.nodes.planning_node:main",
             "execution_node = ccc_ros.nodes.execution_node:main",
             "recorder_node = ccc_ros.nodes.recorder_node:main",
+            "perception_node = ccc_ros.nodes.perception_node:main",
             "ccc = ccc_ros.cli.main:main",
         ],
     },

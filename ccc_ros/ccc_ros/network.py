@@ -367,6 +367,9 @@ def parse_network(data: Any, *, base_dir: str | Path = ".", source: str = "<dict
     if not isinstance(disturbances, bool):
         raise NetworkError(f"disturbances: {disturbances!r} must be true or false")
     security = _security(data.get("security", {}), vehicles)
+    planning = _check_keys("planning", data.get("planning", {}), {"mode"})
+    if planning.get("mode", "configured") not in ("configured", "perception"):
+        raise NetworkError(f"planning.mode: {planning['mode']!r} must be 'configured' or 'perception'")
     extra = {k: data[k] for k in ("name", "description", "execution", "planning") if k in data}
     return Network(vehicles=vehicles, range_policy=default_rp, channel=channel, radar=radar,
                    duration=_number("duration", data.get("duration", 300.0), lo=0, lo_open=True),

@@ -32,6 +32,9 @@ def add_parser(sub) -> None:
                    help="execution-level controller (default asmc)")
     p.add_argument("--respawn", action="store_true",
                    help="restart a node that dies (except the sim) instead of stopping the run")
+    p.add_argument("--links", choices=("configured", "perception"), default=None,
+                   help="V2V links of the truck: as configured in the scenario, or chosen and sized by perception "
+                        "(default: the scenario's planning.mode, else configured)")
     p.add_argument("--no-guard", action="store_true", help="disable the execution level's safety guard")
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: derived from the pid)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
@@ -59,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     run_dir.mkdir(parents=True, exist_ok=True)
     opts = RunOptions(scenario=Path(args.scenario), run_dir=run_dir, realtime=args.realtime,
                       duration=args.duration, seed=args.seed, controller=args.controller,
-                      domain_id=args.domain_id, guard=not args.no_guard, respawn=args.respawn)
+                      domain_id=args.domain_id, guard=not args.no_guard, respawn=args.respawn, links=args.links)
     graph = Graph(network, opts)
     print(f"ccc run: {args.scenario} → {run_dir} (ROS_DOMAIN_ID={graph.domain_id}, "
           f"{'real time' if args.realtime else 'lockstep'})", file=sys.stderr)

@@ -18,7 +18,8 @@ from ..network import Network, NetworkError, bsm_temporary_id
 from ..planning.planner import RADAR
 
 CONTROL_STEP_S = 0.02  # lockstep control period: /vehicle/state, /planning/desired, /execution/command at 50 Hz
-NODES = (("recorder", "ccc_ros", "recorder_node"), ("planning", "ccc_ros", "planning_node"),
+NODES = (("recorder", "ccc_ros", "recorder_node"), ("perception", "ccc_ros", "perception_node"),
+         ("planning", "ccc_ros", "planning_node"),
          ("execution", "ccc_ros", "execution_node"), ("sim", "sim_node", "sim_node"))
 
 
@@ -76,6 +77,7 @@ class RunOptions:
     record: bool = True
     guard: bool = True
     respawn: bool = False
+    links: str | None = None      # "configured" | "perception" (default: the scenario's planning.mode)
 
 
 @dataclass
@@ -112,9 +114,15 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
     duration = opts.duration or network.duration
     anchor = create_run_pki(network, opts.run_dir / "pki", valid_until_s=duration + 3600.0)
     pki = str(opts.run_dir / "pki") if (opts.run_dir / "pki").exists() else ""
-    subs = {"/vehicle/state": 2, "/execution/command": 1, "/planning/desired": 1}
+    mode = opts.links or (network.extra.get("planning") or {}).get("mode", "configured")
+    if mode not in ("configured", "perception"):
+        raise NetworkError(f"planning.mode: {mode!r} must be 'configured' or 'perception'")
+    # subscribers the sim waits for before its first step (so nothing of the run goes unheard)
+    subs = {"/vehicle/state": 3, "/v2x/bsm": 2, "/radar/lead": 3, "/planning/desired": 1,
+            "/execution/command": 1, "/perception/links": 1 if mode == "perception" else 0, "/sim/truth": 0}
     if opts.record:
-        subs = {k: v + 1 for k, v in subs.items()} | {"/sim/truth": 1, "/v2x/bsm": 2, "/radar/lead": 2}
+        subs = {k: v + 1 for k, v in subs.items()}
+    subs = {k: v for k, v in subs.items() if v > 0}
     params = {
         "sim_node": {"scenario": str(opts.scenario.resolve()), "mode": "lockstep" if lockstep else "realtime",
                      "seed": -1 if opts.seed is None else int(opts.seed),
@@ -124,7 +132,10 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
         "planning_node": {**planner_parameters(network), "stats_file": str(sdir / "planning_node.json"),
                           "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
                           "trust_anchor": str(anchor) if anchor else "",
+                          "use_perception": mode == "perception",
                           "use_sim_time": True},
+        "perception_node": {"trust_anchor": str(anchor) if anchor else "",
+                            "stats_file": str(sdir / "perception_node.json"), "use_sim_time": True},
         "execution_node": {"controller": opts.controller, "lockstep": lockstep, "guard": opts.guard,
                            "stats_file": str(sdir / "execution_node.json"), "use_sim_time": True},
         "recorder_node": {"output": str(opts.run_dir), "stats_file": str(sdir / "recorder_node.json"),

@@ -12,17 +12,17 @@ import sys
 
 import numpy as np
 
-from ccc_msgs.msg import BasicSafetyMessage, DesiredState, LinkUse, RadarTrack, VehicleState
+from ccc_msgs.msg import BasicSafetyMessage, DesiredState, LinkUse, PerceptionReport, RadarTrack, VehicleState
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from std_msgs.msg import Header
 
 from ..models.range_policy import RangePolicy
-from ..planning.planner import RADAR, CCCPlanner, PlannerLink
+from ..planning.planner import NO_SOURCE, RADAR, CCCPlanner, PlannerLink
 from ..planning.supervision import LinkSupervisor
 from .input_gate import InputGate
-from .common import (QOS_BSM, QOS_SENSOR, TOPIC_BSM, TOPIC_DESIRED, TOPIC_DIAGNOSTICS, TOPIC_RADAR,
-                     TOPIC_STATE, TopicStats, diagnostic, from_time, run_node)
+from .common import (QOS_BSM, QOS_SENSOR, TOPIC_BSM, TOPIC_DESIRED, TOPIC_DIAGNOSTICS, TOPIC_LINKS,
+                     TOPIC_RADAR, TOPIC_STATE, TopicStats, diagnostic, from_time, run_node)
 
 
 class PlanningNode(Node):
@@ -53,6 +53,16 @@ class PlanningNode(Node):
         self.gate = InputGate(p("trust_anchor", "").value)
         self.pub = self.create_publisher(DesiredState, TOPIC_DESIRED, QOS_SENSOR)
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_SENSOR)
+        self.use_perception = p("use_perception", False).value
+        self.l_av = p("l_av_m", 4.5).value
+        self._lengths: dict[int, float] = {}
+        if self.use_perception:
+            # the configured V2V links are slots keyed by link length, filled by the senders perception
+            # marks causal with a converged link length of that value
+            for k, lk in enumerate(self.planner.links):
+                if lk.source != RADAR:
+                    self.planner.assign(k, NO_SOURCE, 0.0)
+            self.create_subscription(PerceptionReport, TOPIC_LINKS, self.on_perception, QOS_SENSOR)
         # data subscriptions first: when several are ready together, the executor serves them before the state
         self.create_subscription(BasicSafetyMessage, TOPIC_BSM, self.on_bsm, QOS_BSM)
         self.create_subscription(RadarTrack, TOPIC_RADAR, self.on_radar, QOS_SENSOR)
@@ -60,7 +70,7 @@ class PlanningNode(Node):
         self._last_diag = -math.inf
         self._transport_ns: list[int] = []
         self.stats.extra_fn = self._latency_stats
-        self._max_excess = {lk.source: 0.0 for lk in links}
+        self._max_excess: dict[int, float] = {}
         self.get_logger().info("links: " + ", ".join(
             f"{'radar' if lk.source == RADAR else lk.source}(a={lk.alpha}, b={lk.beta}, xi={lk.delay}, "
             f"n={lk.link_length})" for lk in links))
@@ -74,8 +84,35 @@ class PlanningNode(Node):
         reason = self.gate.check(msg)
         if reason is not None:
             return
+        self._lengths[msg.temporary_id] = msg.length
         self.planner.add_bsm(msg.temporary_id, from_time(msg.generation_time), msg.road_position, msg.speed,
                              received=from_time(msg.header.stamp))
+
+    def on_perception(self, msg: PerceptionReport) -> None:
+        """Fill each V2V link slot with the causal, converged sender of its link length (or empty it)."""
+        self.stats.received[TOPIC_LINKS] += 1
+        usable = {}
+        for s in msg.senders:
+            if s.causal and s.converged and s.link_length >= 2:
+                best = usable.get(s.link_length)
+                if best is None or s.concentration > best.concentration:
+                    usable[s.link_length] = s
+        for k, lk in enumerate(self.planner.links):
+            if lk.source == RADAR:
+                continue
+            s = usable.get(lk.link_length)
+            if s is None:
+                changed = self.planner.assign(k, NO_SOURCE, 0.0)
+            else:
+                # sum of lengths from j to the vehicle ahead: j's own (from its BSM), l_av for the others
+                lsum = self._lengths.get(s.temporary_id, self.l_av) + (lk.link_length - 1) * self.l_av
+                changed = self.planner.assign(k, int(s.temporary_id), lsum)
+            if changed:
+                self.get_logger().warning(f"link of length {lk.link_length}: "
+                                          + (f"sender {s.temporary_id}" if s is not None else "no sender"))
+                self.stats.extra.setdefault("perception_assignments", []).append(
+                    {"time": from_time(msg.header.stamp), "link_length": lk.link_length,
+                     "sender": None if s is None else int(s.temporary_id)})
 
     def on_radar(self, msg: RadarTrack) -> None:
         """Validate, then keep the radar range and range rate at the measurement time."""
@@ -97,7 +134,7 @@ class PlanningNode(Node):
                                  link_length=lk.link_length, alpha=lk.alpha, beta=lk.beta, delay=lk.delay,
                                  data_age=st.data_age if math.isfinite(st.data_age) else -1.0,
                                  delay_excess=st.delay_excess, active=st.active))
-            self._max_excess[lk.source] = max(self._max_excess[lk.source], st.delay_excess)
+            self._max_excess[lk.source] = max(self._max_excess.get(lk.source, 0.0), st.delay_excess)
         self.pub.publish(DesiredState(header=Header(stamp=msg.header.stamp, frame_id="road"),
                                       position=plan.position, speed=plan.speed, acceleration=plan.acceleration,
                                       accel_law_actual=plan.accel_law_actual,
@@ -123,7 +160,7 @@ class PlanningNode(Node):
                 values[f"{name}.active"] = st.active
                 values[f"{name}.data_age_s"] = st.data_age
                 values[f"{name}.delay_excess_s"] = st.delay_excess
-                values[f"{name}.max_delay_excess_s"] = self._max_excess[st.link.source]
+                values[f"{name}.max_delay_excess_s"] = self._max_excess.get(st.link.source, 0.0)
                 if not st.active or st.delay_excess > 0:
                     level = 1
             self.pub_diag.publish(diagnostic(self, msg.header.stamp, level,

@@ -13,6 +13,7 @@ from .history import SampleHistory
 from .supervision import LinkSupervisor
 
 RADAR = -1  # source id of the link measured by radar (the vehicle right ahead)
+NO_SOURCE = -2  # a link slot (perception mode) that no perceived sender fills at the moment
 
 
 @dataclass(frozen=True)
@@ -160,6 +161,16 @@ class CCCPlanner:
                 self.bsm.setdefault(item[1], SampleHistory(self._horizon)).add(*item[2:])
             k += 1
         del self._pending[:k]
+
+    def assign(self, index: int, source: int, length_sum: float) -> bool:
+        """Point link ``index`` at another sender (perception mode); NO_SOURCE empties it. True if changed."""
+        old = self.links[index]
+        if old.source == RADAR:
+            raise ValueError(f"link {index} is the radar link; its source cannot change")
+        if old.source == source and (source == NO_SOURCE or abs(old.length_sum - length_sum) < 1e-9):
+            return False
+        self.links[index] = PlannerLink(source, old.alpha, old.beta, old.delay, old.link_length, length_sum)
+        return True
 
     # ---- law -----------------------------------------------------------------------------------
     @staticmethod
