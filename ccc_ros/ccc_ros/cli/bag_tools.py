@@ -32,7 +32,10 @@ def _ids(text: str) -> list[int]:
 
 
 def _fail(cmd: str, exc: Exception) -> int:
-    print(f"ccc bag {cmd}: error: {exc}", file=sys.stderr)
+    text = str(exc)
+    if "cannot open bag" in text and "magic" in text.lower():
+        text += " - a truncated or damaged MCAP; 'ccc bag reindex BAG' recovers its complete chunks"
+    print(f"ccc bag {cmd}: error: {text}", file=sys.stderr)
     return 2
 
 
