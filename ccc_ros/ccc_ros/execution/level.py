@@ -9,7 +9,7 @@ import math
 from dataclasses import dataclass
 
 from ..models.truck import (ShiftMap, TruckParams, allocate_axle_torque, axle_torque_range, demand_fraction)
-from .asmc import AdaptiveSlidingModeController
+from .asmc import TUNED_GAINS, AdaptiveSlidingModeController
 from .benchmark import BenchmarkController, feedforward_torque
 
 CONTROLLERS = ("asmc", "benchmark")
@@ -64,7 +64,7 @@ class ExecutionLevel:
         self.params = params or TruckParams()
         self.stale_after = stale_after
         self.fallback_decel = fallback_decel
-        self.asmc = asmc or AdaptiveSlidingModeController()
+        self.asmc = asmc or AdaptiveSlidingModeController(TUNED_GAINS)
         self.benchmark = benchmark or BenchmarkController()
         self.shift = shift_map or ShiftMap(self.params)
         self.gear: int | None = None
