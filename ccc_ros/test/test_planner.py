@@ -134,3 +134,15 @@ def test_desired_acceleration_is_bounded_and_reanchored_when_the_truck_cannot_fo
         out = p.step(t)
         assert out.acceleration <= 1.5
     assert p.reanchors >= 1 and abs(out.position - 5.0 * 0.02 * 499) <= 3.0 + 1e-9
+
+
+def test_radar_without_a_target_means_an_open_road_not_a_sensor_failure():
+    p = CCCPlanner([PlannerLink(RADAR, 0.3, 0.5, 0.5, 1, 0.0)], RP)
+    for k in range(100):
+        t = round(0.02 * k, 10)
+        p.add_state(t, 10.0 * t, 10.0)
+        p.add_radar(t, float("nan"), float("nan"), False)
+        out = p.step(t)
+    # alpha (v_max - v): accelerate towards v_max (bounded by the truck's 1.5 m/s^2), not brake
+    assert out.acceleration == pytest.approx(min(0.3 * (30.0 - out.speed), 1.5), abs=1e-6)
+    assert out.links[0].active

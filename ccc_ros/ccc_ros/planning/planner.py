@@ -113,6 +113,7 @@ class CCCPlanner:
         self.input_delay = input_delay
         self._pending: list[tuple[float, int, tuple]] = []
         self._seq = 0
+        self._radar_none_t = -math.inf
         self.supervisor = supervisor or LinkSupervisor()
         if not (math.isfinite(radar_lost_decel) and radar_lost_decel >= 0):
             raise ValueError(f"radar_lost_decel: {radar_lost_decel!r} must be >= 0 m/s^2")
@@ -136,6 +137,8 @@ class CCCPlanner:
         """Radar range [m] and range rate [m/s] to the vehicle right ahead, measured at ``t``."""
         if valid and math.isfinite(rng) and math.isfinite(range_rate):
             self._hold(t, ("radar", t, rng, range_rate))
+        elif not valid:
+            self._hold(t, ("radar_none", t))   # the radar works and sees nothing ahead: an open road
 
     def add_bsm(self, source: int, generation_time: float, road_position: float, speed: float,
                 received: float | None = None) -> None:
@@ -157,6 +160,8 @@ class CCCPlanner:
             item = self._pending[k][2]
             if item[0] == "radar":
                 self.radar.add(*item[1:])
+            elif item[0] == "radar_none":
+                self._radar_none_t = max(self._radar_none_t, item[1])
             else:
                 self.bsm.setdefault(item[1], SampleHistory(self._horizon)).add(*item[2:])
             k += 1
@@ -197,11 +202,17 @@ class CCCPlanner:
         s_j, v_j = self._motion_at(hist, t)
         return s_j - link.length_sum, v_j, b.excess, hist.newest
 
+    def _open_road(self) -> bool:
+        """The newest radar message said 'no target' (later than any measured range)."""
+        return self._radar_none_t > (self.radar.newest if len(self.radar) else -math.inf)
+
     def _supervise(self, t: float) -> None:
         """Decide which links the law uses at t (stale V2V links drop out, rejoin after the hysteresis)."""
         for lk in self.links:
             hist = self.radar if lk.source == RADAR else self.bsm.get(lk.source)
             age = t - hist.newest if hist is not None and len(hist) else math.inf
+            if lk.source == RADAR and self._open_road():
+                age = t - self._radar_none_t
             self._in_use[lk.source] = self.supervisor.update(t, lk.source, lk.delay, age)
 
     def _law(self, t: float, use_desired: bool, statuses: list[LinkStatus] | None) -> float:
@@ -214,6 +225,13 @@ class CCCPlanner:
             return -self.radar_lost_decel if (self._vd if use_desired else self.own.at(t).values[1]) > 0 else 0.0
         for lk in self.links:
             td = t - lk.delay
+            if lk.source == RADAR and self._open_road() and self._in_use.get(RADAR, True):
+                # nothing ahead within radar range: the distance term asks for v_max (2.9), no speed term
+                v_i = self._motion_at(self.desired if use_desired else self.own, td)[1]
+                total += lk.alpha * (self.rp.v_max - v_i)
+                if statuses is not None:
+                    statuses.append(LinkStatus(lk, True, t - self._radar_none_t, 0.0))
+                continue
             ahead = self._ahead(lk, td) if self._in_use.get(lk.source, True) else None
             if ahead is None:
                 if statuses is not None:
