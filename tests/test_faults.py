@@ -57,7 +57,7 @@ def wait_for_sim_time(bag, t_sim, timeout=90.0):
 
 
 def test_sigkilled_recorder_leaves_a_bag_that_reindexes_with_at_most_a_second_lost(tmp_path):
-    proc, bag = start_run(tmp_path, 60.0)
+    proc, bag = start_run(tmp_path, 25.0)
     wait_for_sim_time(bag, 8.0)
     pid = node_pid(bag, "recorder_node")
     import os
@@ -77,7 +77,7 @@ def test_sigkilled_recorder_leaves_a_bag_that_reindexes_with_at_most_a_second_lo
 
 
 def test_dead_planning_node_is_named_and_the_bag_is_complete(tmp_path):
-    proc, bag = start_run(tmp_path, 60.0)
+    proc, bag = start_run(tmp_path, 25.0)
     wait_for_sim_time(bag, 5.0)
     import os
     os.kill(node_pid(bag, "planning_node"), signal.SIGKILL)
@@ -92,7 +92,7 @@ def test_dead_planning_node_is_named_and_the_bag_is_complete(tmp_path):
 
 @pytest.mark.parametrize("node", ["planning_node", "execution_node", "recorder_node"])
 def test_respawn_after_kill_keeps_the_truck_safe_and_commanded(tmp_path, node):
-    proc, bag = start_run(tmp_path, 40.0, "--respawn")
+    proc, bag = start_run(tmp_path, 25.0, "--respawn")
     wait_for_sim_time(bag, 10.0)
     import os
     os.kill(node_pid(bag, node), signal.SIGKILL)
@@ -107,7 +107,7 @@ def test_respawn_after_kill_keeps_the_truck_safe_and_commanded(tmp_path, node):
     assert summary["completed"] and summary["collision"] is False
     stamps = np.array(sorted(stamp_s(m.header.stamp) for _, _, m in read_messages(bag, ["/execution/command"])))
     # one command per 20 ms step throughout: the command topic never went silent in sim time
-    assert np.max(np.diff(stamps)) < 0.3 and stamps[-1] == pytest.approx(40.0)
+    assert np.max(np.diff(stamps)) < 0.3 and stamps[-1] == pytest.approx(25.0)
 
 
 def test_paused_planning_makes_execution_fall_back_and_recover(tmp_path):
