@@ -13,8 +13,9 @@ from the radar gap and speed of the vehicle right ahead (an option beyond the di
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from typing import Callable
 
 import numpy as np
@@ -73,9 +74,23 @@ class EmpiricalRangePolicy:
         return _h_av_table(self.samples, self.seed, tuple(self.h_st_m), tuple(self.h_go_m),
                            tuple(self.v_max_mps), float(self.v_max_mps[1]), self.dv_mps)
 
-    def __call__(self, v):
-        """H_av(v) [m] (5.20) by interpolation in the table."""
+    @cached_property
+    def _lookup(self) -> tuple[np.ndarray, np.ndarray, float, float, list]:
         grid, table = self.table()
+        return grid, table, float(grid[0]), float(grid[1] - grid[0]), table.tolist()
+
+    def __call__(self, v):
+        """H_av(v) [m] (5.20) by linear interpolation in the table (held outside it)."""
+        grid, table, v0, dv, tab = self._lookup
+        if isinstance(v, (float, int)):                 # scalar fast path (the estimator's 10 Hz call)
+            x = (v - v0) / dv
+            if x <= 0:
+                return tab[0]
+            k = int(x)
+            if k >= len(tab) - 1:
+                return tab[-1]
+            f = x - k
+            return tab[k] + f * (tab[k + 1] - tab[k])
         out = np.interp(v, grid, table)
         return out if np.ndim(out) else float(out)
 
@@ -141,7 +156,8 @@ class SpacingCalibrator:
 
     def __call__(self, v):
         """Calibrated H_cal(v) = κ H_av(v) [m]."""
-        return self.kappa * np.asarray(self.h_av(v))
+        h = self.h_av(v)
+        return self.kappa * (h if isinstance(h, float) else np.asarray(h))
 
 
 @dataclass(frozen=True)
@@ -192,14 +208,15 @@ class LinkLengthEstimator:
     @property
     def estimate(self) -> int | None:
         """n̂ = int(ξ3) (5.24), rounded to the nearest integer; None before the first sample."""
-        return int(np.floor(self.xi3 + 0.5)) if self.k else None
+        return int(math.floor(self.xi3 + 0.5)) if self.k else None
 
     def update(self, distance_m: float, v_j: float, v_i: float) -> int | None:
         """One step of (5.26): distance s_j − s_i [m], speeds of broadcaster j and vehicle i [m/s] → n̂.
 
         Samples with a non-finite value are skipped (state unchanged).
         """
-        if not (np.isfinite(distance_m) and np.isfinite(v_j) and np.isfinite(v_i)):
+        distance_m, v_j, v_i = float(distance_m), float(v_j), float(v_i)
+        if not (math.isfinite(distance_m) and math.isfinite(v_j) and math.isfinite(v_i)):
             return self.estimate
         c = self.config
         self.k += 1

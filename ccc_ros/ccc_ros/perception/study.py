@@ -337,6 +337,9 @@ def benchmark(repeats: int = 3000) -> dict:
         res[f"detector_us_N{n_lags}"] = (time.perf_counter() - c0) / repeats * 1e6
     est = LinkLengthEstimator(LinkLengthConfig(), EmpiricalRangePolicy())
     c0 = time.perf_counter()
+    est.h_av(10.0)                                            # builds (and caches) the H_av table
+    res["h_av_table_build_s"] = time.perf_counter() - c0
+    c0 = time.perf_counter()
     for k in range(repeats):
         est.update(60.0 + vi[k], vj[k], vi[k])
     res["estimator_us"] = (time.perf_counter() - c0) / repeats * 1e6
