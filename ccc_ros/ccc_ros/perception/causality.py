@@ -125,7 +125,7 @@ def discrepancy(p_prev: np.ndarray, lag_index: int) -> float:
 
 @dataclass(frozen=True)
 class CausalityState:
-    """The detector's output after one sample (all times in seconds).
+    """The detector's output after one sample, (5.11)-(5.13) (all times in seconds).
 
     ready is False until Δ+1+N·δτ/δt samples have arrived (until then nothing below is updated).
     """
@@ -234,7 +234,7 @@ class CausalityDetector:
         return self.state
 
     def run(self, v_i: np.ndarray, v_j: np.ndarray) -> dict[str, np.ndarray]:
-        """Feed whole series (offline use); returns per-sample arrays of every :class:`CausalityState` field."""
+        """Feed whole series through (5.1)-(5.13) (offline use); returns per-sample arrays of every :class:`CausalityState` field."""
         out = {k: [] for k in CausalityState.__dataclass_fields__}
         for a, b in zip(np.asarray(v_i, float), np.asarray(v_j, float)):
             st = self.update(a, b)

@@ -134,7 +134,7 @@ class ArxModel:
 
     @property
     def dc_gain(self) -> float:
-        """Steady-state gain Σ b / (1 + Σ a) from v_p to v_{i−1} (1 for a chain in equilibrium)."""
+        """Steady-state gain of (5.27), Σ b / (1 + Σ a) from v_p to v_{i−1} (1 for a chain in equilibrium)."""
         return float(np.sum(self.b) / (1.0 + np.sum(self.a)))
 
     def predict(self, u: np.ndarray, y_init: np.ndarray) -> np.ndarray:
@@ -152,7 +152,7 @@ class ModelPredictor:
         self._u = list(np.asarray(u_past, float)[-n:][::-1])
 
     def step(self, u_now: float) -> float:
-        """Predict v̂(t_k) from v̂(t_{k−1..k−N}) and v_p(t_{k−1..k−N}); then store v_p(t_k)."""
+        """(5.27): predict v̂(t_k) from v̂(t_{k−1..k−N}) and v_p(t_{k−1..k−N}); then store v_p(t_k)."""
         m = self.model
         y = float(-np.dot(m.a, self._y) + np.dot(m.b, self._u))
         self._y = [y] + self._y[:-1]

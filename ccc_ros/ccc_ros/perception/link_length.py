@@ -144,7 +144,7 @@ class SpacingCalibrator:
         return self._w
 
     def update(self, gap_m: float, ahead_speed_mps: float, own_speed_mps: float) -> float:
-        """Add one radar sample (gap to the vehicle ahead, its speed, own speed); returns κ."""
+        """Add one radar sample (gap to the vehicle ahead, its speed, own speed) to the H_av (5.20) scale; returns κ."""
         if (np.isfinite(gap_m) and gap_m > 0 and np.isfinite(ahead_speed_mps) and np.isfinite(own_speed_mps)
                 and ahead_speed_mps >= self.min_speed
                 and abs(ahead_speed_mps - own_speed_mps) <= self.max_rel_speed):
@@ -155,7 +155,7 @@ class SpacingCalibrator:
         return self.kappa
 
     def __call__(self, v):
-        """Calibrated H_cal(v) = κ H_av(v) [m]."""
+        """Calibrated H_cal(v) = κ H_av(v) [m], used in place of H_av in (5.26)."""
         h = self.h_av(v)
         return self.kappa * (h if isinstance(h, float) else np.asarray(h))
 
@@ -228,7 +228,7 @@ class LinkLengthEstimator:
         return self.estimate
 
     def run(self, distance_m, v_j, v_i) -> np.ndarray:
-        """Feed whole series; returns ξ3 after every sample (round it for n̂)."""
+        """Feed whole series through (5.26); returns ξ3 after every sample (round it for n̂)."""
         out = np.empty(len(distance_m))
         for k, (d, a, b) in enumerate(zip(distance_m, v_j, v_i)):
             self.update(d, a, b)

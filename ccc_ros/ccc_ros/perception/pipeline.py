@@ -75,7 +75,7 @@ class PipelineConfig:
 
 @dataclass(frozen=True)
 class SenderReport:
-    """What perception says about one broadcaster at one tick (times [s] on the caller's clock).
+    """What perception (5.7)-(5.35), Fig. 5.2, says about one broadcaster at one tick (times [s] on the caller's clock).
 
     link_length is 0 while unknown (the estimator is inactive); model_a/model_b are empty until the
     identifier has frozen a model.
@@ -99,7 +99,7 @@ class SenderReport:
 
 
 class _Track:
-    """State of one sender (detector, buffers, estimator, identifier)."""
+    """State of one sender in the Fig. 5.2 sequence (detector, buffers, estimator, identifier)."""
 
     def __init__(self, sender, cfg: PipelineConfig) -> None:
         self.sender = sender
@@ -245,7 +245,7 @@ class PerceptionPipeline:
 
     def update(self, t: float, own_speed: float, ahead_speed: float, ahead_gap: float,
                senders: Mapping[object, tuple[float, float]]) -> dict[object, SenderReport]:
-        """One 10 Hz tick.
+        """One 10 Hz tick of the Fig. 5.2 sequence for every sender.
 
         Args:
             t: time [s].

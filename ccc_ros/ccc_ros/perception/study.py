@@ -1,9 +1,12 @@
 """Offline reproduction of dissertation §5.4 (Figs. 5.4-5.6) and the OpenACC runs of issue 9 (ROS-free).
 
-    python -m ccc_ros.perception.study [--out docs/figures/perception] [--quick]
+    python -m ccc_ros.perception.study [--out docs/figures/perception] [--gamma 1] [--skip-openacc]
+    python -m ccc_ros.perception.study --openacc-only --openacc-gamma 0.1
+    python -m ccc_ros.perception.study --benchmark
 
-writes the figures, ``report.json`` (the issue's output contract per case) and ``report.md`` (tables) into
-the output folder. Everything is deterministic (fixed seeds, fixed data files).
+writes the figures, ``report.json`` (the issue's output contract per OpenACC run under "runs", every §5.4
+number) and ``report.md`` (tables) into the output folder. Everything is deterministic (fixed seeds, fixed
+data files). The OpenACC folder is ../shared/data/openacc next to the checkout, or $CCC_OPENACC_DIR.
 
 The §5.4 chain: vehicle 0 (l = 4.8 m) on a recorded leader profile (no UMTRI Safety Pilot trace is in the
 repository: the leader of the OpenACC handling file, which starts from rest, stands in for it); vehicles 1-3
@@ -18,6 +21,7 @@ import argparse
 import csv
 import json
 import math
+import os
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -31,7 +35,8 @@ from .causality import CausalityConfig, CausalityDetector
 from .link_length import EmpiricalRangePolicy, LinkLengthConfig, LinkLengthEstimator
 from .pipeline import PerceptionPipeline, PipelineConfig
 
-DATA = Path(__file__).resolve().parents[3].parent / "shared" / "data" / "openacc"
+DATA = Path(os.environ.get("CCC_OPENACC_DIR",
+                           Path(__file__).resolve().parents[3].parent / "shared" / "data" / "openacc"))
 LEADER_FILE = "no_ACC_handling_part22.csv"
 LEADER_COLUMN = "Speed2"
 
