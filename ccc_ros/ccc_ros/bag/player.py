@@ -97,6 +97,8 @@ class BagPlayer:
         from ..nodes.recorder_node import message_class
         reader = open_bag(self.bag)
         try:
+            if not reader.message_count:
+                raise BagError(f"{self.bag}: the bag holds no messages: nothing to play")
             self.t_start = reader.start_time
             self.t_end = reader.end_time
             conns = list(reader.connections)
