@@ -7,8 +7,8 @@ Panels (x = log time since the bag's start, seconds):
    road_position and /vehicle/state position, matched to the latest ego sample), /planning/desired desired_gap,
    /sim/truth bumper-to-bumper gap ahead of the truck.
 3. acceleration: ego, BSM accel_long, desired acceleration.
-4. perception: /perception/links link length per sender (steps; filled marker = causal) - or "no perception
-   output in this bag" when the topic is absent.
+4. perception: /perception/links link length per sender (steps; dot = causal, square = converged) and its
+   concentration C_k (dashed, right axis) - or "no perception output in this bag" when the topic is absent.
 Topics a bag lacks are simply missing from the panels.
 """
 from __future__ import annotations
@@ -35,7 +35,7 @@ def collect(bag: str | Path) -> dict:
     des_t, des_v, des_a, des_g = [], [], [], []
     truth_t, truth_v, truth_gap = [], [], []
     bsm = defaultdict(lambda: {"t": [], "v": [], "a": [], "rp": []})
-    links = defaultdict(lambda: {"t": [], "n": [], "causal": []})
+    links = defaultdict(lambda: {"t": [], "n": [], "causal": [], "conc": [], "converged": []})
     for topic, ns, m in read_messages(bag, TOPICS):
         t = (ns - t0) / 1e9
         if topic == "/vehicle/state":
@@ -57,6 +57,7 @@ def collect(bag: str | Path) -> dict:
             for s in m.senders:
                 lk = links[int(s.temporary_id)]
                 lk["t"].append(t); lk["n"].append(int(s.link_length)); lk["causal"].append(bool(s.causal))
+                lk["conc"].append(float(s.concentration)); lk["converged"].append(bool(s.converged))
     a = np.asarray
     out = {"t0_ns": t0, "ego": {"t": a(ego_t), "v": a(ego_v), "a": a(ego_a), "p": a(ego_p)},
            "radar": {"t": a(radar_t), "r": a(radar_r)},
@@ -115,17 +116,28 @@ def plot_bag(bag: str | Path, png: str | Path) -> dict:
     line(ax_a, "acceleration", des["t"], des["a"], "desired", lw=1.0, ls="--", color="C3")
     ax_a.set_ylabel("acceleration [m/s²]")
 
+    ax_c = None
     for sid, d in data["links"].items():
         if not d["t"].size:
             continue
-        (ln,) = ax_p.step(d["t"], d["n"], where="post", label=f"sender {sid}")
+        (ln,) = ax_p.step(d["t"], d["n"], where="post", label=f"sender {sid}: link length")
         c = d["causal"]
         ax_p.plot(d["t"][c], d["n"][c], "o", ms=2.5, color=ln.get_color())
+        cv = d["converged"]
+        ax_p.plot(d["t"][cv], d["n"][cv], "s", ms=3.5, mfc="none", color=ln.get_color())
+        if ax_c is None:
+            ax_c = ax_p.twinx()
+            ax_c.set_ylim(0, 1.05)
+            ax_c.set_ylabel("concentration C_k (dashed)")
+        ax_c.plot(d["t"], d["conc"], ls="--", lw=0.8, color=ln.get_color())
         drawn["perception"].append(f"sender {sid}")
-    if not drawn["perception"]:
+    if drawn["perception"]:
+        top = max(int(d["n"].max()) for d in data["links"].values() if d["n"].size)
+        ax_p.set_ylim(-0.5, max(5, top) + 0.5)
+    else:
         ax_p.text(0.5, 0.5, "no perception output (/perception/links) in this bag", ha="center", va="center",
                   transform=ax_p.transAxes, color="grey")
-    ax_p.set_ylabel("link length n\n(dot = causal)")
+    ax_p.set_ylabel("link length n\n(dot = causal, square = converged)")
     ax_p.set_xlabel(f"time since the bag start [s] (start {data['t0_ns'] / 1e9:.3f} s UNIX)")
     for ax in axes:
         ax.grid(alpha=0.3)
