@@ -93,15 +93,15 @@ def test_out_of_range_values_and_failures_while_writing_leave_no_bag(tmp_path, m
     assert not (tmp_path / "bag").exists()
     # and a failure inside the writer itself (after messages were written)
     import ccc_ros.bag.importers as imp
-    real = imp.typestore().serialize_cdr
+    real = imp.encode_bsm
     calls = {"n": 0}
 
-    def flaky(msg, typ):
+    def flaky(rec, frame_id):
         calls["n"] += 1
         if calls["n"] == 10:
             raise ValueError("simulated failure")
-        return real(msg, typ)
-    monkeypatch.setattr(imp.typestore(), "serialize_cdr", flaky)
+        return real(rec, frame_id)
+    monkeypatch.setattr(imp, "encode_bsm", flaky)
     with pytest.raises(BagImportError, match="simulated failure"):
         import_spmd([HDR], tmp_path / "bag3")
     assert not (tmp_path / "bag3").exists()
@@ -243,3 +243,25 @@ def test_road_experiment_bad_file(tmp_path):
         import_road_experiment(bad, tmp_path / "bag", ego=2)
     assert not (tmp_path / "bag").exists()
     assert not os.path.exists(tmp_path / "bag")
+
+
+def test_fast_bsm_packer_gives_rosbags_bytes():
+    """bsm_cdr (used for every imported BSM) is byte-identical to building the message and serialising it."""
+    import random
+
+    from ccc_ros.bag.importers import BSM_TYPE, bsm_cdr, bsm_message
+    from ccc_ros.bag.types import typestore
+    from ccc_ros.io.records import BsmRecord
+    from ccc_ros.io.spmd import read_spmd
+    store = typestore()
+    recs, _ = read_spmd([HDR, NOHDR, CRLF])
+    rng = random.Random(3)
+    for k in range(200):
+        recs.append(BsmRecord(rng.uniform(0, 2e9), rng.randrange(2**32), rng.randrange(128), rng.randrange(65536),
+                              rng.choice([math.nan, rng.uniform(-90, 90)]), rng.uniform(-180, 180),
+                              rng.choice([math.nan, 250.0]), rng.uniform(0, 40), rng.choice([math.nan, 725.0, -5.0]),
+                              rng.uniform(-5, 5), rng.uniform(-30, 30), 4.8, 1.9, rng.randrange(256),
+                              rng.choice([math.nan, rng.uniform(-1e4, 1e4)])))
+    for k, r in enumerate(recs):
+        fid = "x" * (k % 11)
+        assert bsm_cdr(r, fid) == bytes(store.serialize_cdr(bsm_message(r, fid), BSM_TYPE)), (k, r)

@@ -133,9 +133,82 @@ def _check_ranges(r: BsmRecord) -> str | None:
     return None
 
 
+@dataclass(slots=True)
+class PendingBsm:
+    """A BSM record waiting to be serialised (see :func:`encode_bsm`), with its receiver frame id."""
+
+    rec: BsmRecord
+    frame_id: str
+
+    @property
+    def temporary_id(self) -> int:
+        return self.rec.temporary_id
+
+    @property
+    def road_position(self) -> float:
+        return self.rec.road_position
+
+
+_CDR_LE = b"\x00\x01\x00\x00"
+
+
+def bsm_cdr(r: BsmRecord, frame_id: str = "") -> bytes:
+    """The CDR (little endian) of :func:`bsm_message` ``(r, frame_id)`` packed directly (≈ 10x faster than
+    building the rosbags object and serialising it; :func:`encode_bsm` checks it against rosbags once)."""
+    ns = time_ns(r.t_gen)
+    sec, nsec = divmod(ns, 1_000_000_000)
+    fid = frame_id.encode() + b"\0"
+    out = bytearray(_CDR_LE)
+    out += _pack("<iII", sec, nsec, len(fid))
+    out += fid
+    out += b"\0" * (-(len(out) - 4) % 4)
+    out += _pack("<iIIB", sec, nsec, int(r.temporary_id), int(r.msg_count))
+    out += b"\0" * (-(len(out) - 4) % 2)
+    out += _pack("<H", int(r.sec_mark))
+    out += b"\0" * (-(len(out) - 4) % 8)
+    heading = r.heading % 360.0 if math.isfinite(r.heading) else NAN
+    out += _pack("<9dB", r.latitude, r.longitude, r.elevation, r.speed, heading, r.accel_long, r.yaw_rate,
+                 r.length, r.width, int(r.brake_status))
+    out += b"\0" * (-(len(out) - 4) % 8)
+    out += _pack("<dII", r.road_position, 0, 0)      # road_position, empty certificate, empty signature
+    return bytes(out)
+
+
+def _pack(fmt, *values):
+    import struct
+    return struct.pack(fmt, *values)
+
+
+_FAST_BSM: bool | None = None
+
+
+def _fast_bsm_ok() -> bool:
+    """True when :func:`bsm_cdr` gives exactly rosbags' bytes (checked once on a few records)."""
+    global _FAST_BSM
+    if _FAST_BSM is None:
+        store = typestore()
+        samples = [BsmRecord(1350302459.5, 101, 17, 59500, 42.28, -83.74, 250.5, 12.5, 90.25, 0.1, 0.5),
+                   BsmRecord(1.25, 4294967295, 127, 65535, NAN, NAN, NAN, 0.0, 359.9, -3.0, NAN, 4.8, 1.9, 3, 12.5)]
+        try:
+            _FAST_BSM = all(bsm_cdr(r, f) == bytes(store.serialize_cdr(bsm_message(r, f), BSM_TYPE))
+                            for r in samples for f in ("", "a", "rx30", "vehicle12", "abcdefgh"))
+        except Exception:  # noqa: BLE001 - any doubt: use rosbags
+            _FAST_BSM = False
+    return _FAST_BSM
+
+
+def encode_bsm(r: BsmRecord, frame_id: str = "") -> bytes:
+    """CDR bytes of the BSM of ``r`` (fast packer when it matches rosbags, else rosbags)."""
+    if _fast_bsm_ok():
+        return bsm_cdr(r, frame_id)
+    return bytes(typestore().serialize_cdr(bsm_message(r, frame_id), BSM_TYPE))
+
+
 # ---- writing ---------------------------------------------------------------------------------------------------
 def write_messages(out: str | Path, items: Iterable[tuple[str, int, object]], source: str) -> ImportResult:
-    """Write ``(topic, log_time_ns, message)`` (any order; sorted here) to a new bag; abort on any error."""
+    """Write ``(topic, log_time_ns, message)`` (any order; sorted here) to a new bag; abort on any error.
+
+    ``message`` is a rosbags message object or a :class:`PendingBsm` (serialised by :func:`encode_bsm`)."""
     t0 = time.perf_counter()
     store = typestore()
     types = {TOPIC_BSM: BSM_TYPE, TOPIC_STATE: STATE_TYPE, TOPIC_RADAR: RADAR_TYPE}
@@ -149,7 +222,10 @@ def write_messages(out: str | Path, items: Iterable[tuple[str, int, object]], so
         res = ImportResult(str(out))
         for topic, ns, msg in rows:
             try:
-                data = store.serialize_cdr(msg, types[topic])
+                if isinstance(msg, PendingBsm):
+                    data = encode_bsm(msg.rec, msg.frame_id)
+                else:
+                    data = store.serialize_cdr(msg, types[topic])
             except Exception as exc:  # noqa: BLE001 - a value that does not fit its field
                 raise BagImportError(f"{source}: cannot serialise a {types[topic]} at t={ns / 1e9:.6f} s ({exc})") \
                     from None
@@ -181,7 +257,7 @@ def case_messages(case: Case, frame_id: str) -> list[tuple[str, int, object]]:
         bad = _check_ranges(r)
         if bad:
             raise BagImportError(f"{case.meta.get('file', '?')}: vehicle {r.temporary_id}: {bad}")
-        out.append((TOPIC_BSM, time_ns(r.t_gen), bsm_message(r, frame_id)))
+        out.append((TOPIC_BSM, time_ns(r.t_gen), PendingBsm(r, frame_id)))
     return out
 
 
@@ -246,7 +322,7 @@ def import_spmd(paths: Sequence[str | os.PathLike], out: str | Path, rx_device: 
         if bad:
             raise BagImportError(f"{', '.join(stats.files)}: {bad}")
     egos = spmd_road_positions(records, ego_tx)
-    items = [(TOPIC_BSM, time_ns(r.t_gen), bsm_message(r, f"rx{r.rx_device}")) for r in records]
+    items = [(TOPIC_BSM, time_ns(r.t_gen), PendingBsm(r, f"rx{r.rx_device}")) for r in records]
     res = write_messages(out, items, ", ".join(stats.files))
     res.rows, res.skipped, res.filtered, res.errors = stats.rows_ok, stats.rows_bad, stats.rows_filtered, stats.errors
     res.road_position["ego_per_trip"] = egos
