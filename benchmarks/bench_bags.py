@@ -270,13 +270,15 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--domain-id", type=int, default=None)
     ap.add_argument("--json", type=Path, default=None, help="also write the numbers as JSON")
+    ap.add_argument("--imports-only", action="store_true", help="only the import speed (section 3)")
     a = ap.parse_args(argv)
     domain = a.domain_id if a.domain_id is not None else 1 + (os.getpid() * 13) % 101
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores", flush=True)
     out = {"load": os.getloadavg()[0]}
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        for label, msgs in (("run mix", run_mix(a.messages)), ("SimTruth 1000 vehicles", big_truth(a.big))):
+        sets = () if a.imports_only else (("run mix", run_mix(a.messages)), ("SimTruth 1000 vehicles", big_truth(a.big)))
+        for label, msgs in sets:
             mean = sum(len(m[2]) for m in msgs) / len(msgs)
             print(f"\n== {label}: {len(msgs)} messages, mean {mean:.0f} B", flush=True)
             rates = (3000, 10000, 20000, 40000, 0) if label == "run mix" else (1000, 3000, 6000, 0)
