@@ -53,6 +53,7 @@ class ExecutionNode(Node):
         self.desired: DesiredState | None = None
         self.pending: VehicleState | None = None
         self._pending_since = 0.0
+        self._last_desired_wall = time.monotonic()
         self._last_diag = -math.inf
         self._fallback_steps = 0
         self._was_fallback = False
@@ -70,6 +71,7 @@ class ExecutionNode(Node):
         """Keep the newest plan; answer a state that waits for exactly this plan."""
         self.stats.received[TOPIC_DESIRED] += 1
         self.desired = msg
+        self._last_desired_wall = time.monotonic()
         if self.pending is not None and same_stamp(self.pending.header.stamp, msg.header.stamp):
             self._answer()
 
@@ -79,9 +81,10 @@ class ExecutionNode(Node):
         self.pending = msg
         self._pending_since = time.monotonic()
         d = self.desired
-        # lockstep waits for the plan of this stamp, unless planning is already gone (then answer at once)
-        stale = d is not None and from_time(msg.header.stamp) - from_time(d.header.stamp) > self.level.stale_after
-        if not self.lockstep or stale or (d is not None and same_stamp(d.header.stamp, msg.header.stamp)):
+        # lockstep waits for the plan of this stamp while planning is alive (it sent a plan within the wait);
+        # once it has been silent that long, states are answered at once (fallback) until plans come again
+        silent = time.monotonic() - self._last_desired_wall > self.wait_s
+        if not self.lockstep or silent or (d is not None and same_stamp(d.header.stamp, msg.header.stamp)):
             self._answer()
 
     def on_watch(self) -> None:
