@@ -13,6 +13,7 @@ from .asmc import TUNED_GAINS, AdaptiveSlidingModeController
 from .benchmark import BenchmarkController, feedforward_torque
 
 CONTROLLERS = ("asmc", "benchmark")
+FALLBACK_JERK = 4.0  # [m/s^3] how fast the stale-plan fallback ramps its deceleration in
 
 
 @dataclass(frozen=True)
@@ -70,7 +71,7 @@ class ExecutionLevel:
         self.gear: int | None = None
         self._last_t: float | None = None
         self._last_fraction = 0.3
-        self._fallback_from: tuple[float, float, float] | None = None
+        self._fallback_from: tuple[float, float, float] | None = None   # fallback's own (s_d, v_d, a_d)
 
     @property
     def theta_hat(self):
@@ -82,7 +83,7 @@ class ExecutionLevel:
         """The command for the state (t, s, v, grade) given the newest desired state (None = none yet).
 
         ``accel_limit`` [m/s^2] is the safety guard's ceiling: the command never asks for more acceleration
-        than that (converted to axle torque with the benchmark's model); the controller then sees the
+        than that (converted to axle torque with the running controller's model); the controller then sees the
         actuator as saturated, so its adaptation does not wind up.
         """
         for name, value in (("t", t), ("s", s), ("v", v), ("grade", grade)):
@@ -98,20 +99,27 @@ class ExecutionLevel:
         lo, hi = axle_torque_range(p, gear, v)
         guard_torque = math.inf
         if math.isfinite(accel_limit):
-            guard_torque = feedforward_torque(self.benchmark.theta_hat, accel_limit, v, grade,
-                                              self.benchmark.headwind_hat)
+            # the ceiling in axle torque through the model of the controller that runs: the ASMC's adapted
+            # estimate (the benchmark's wrong mass, twice the true one, made the guard brake twice as hard as
+            # it asked), the benchmark's fixed one for the benchmark
+            if stale or self.controller == "asmc":
+                model, wind = self.asmc.theta_hat, self.asmc.headwind_hat
+            else:
+                model, wind = self.benchmark.theta_hat, self.benchmark.headwind_hat
+            guard_torque = feedforward_torque(model, accel_limit, v, grade, wind)
             hi = max(lo, min(hi, guard_torque))
         if stale:
             # fallback: the ASMC tracks its own desired state, a constant deceleration from the state at the
             # onset (a feedforward with the wrong mass estimate would brake twice as hard); brakes held at rest
+            # a jerk-limited ramp (4 m/s^3) from 0 to -fallback_decel, integrated from the state at the onset
             if self._fallback_from is None:
-                self._fallback_from = (t, s, v)
-            t0, s0, v0 = self._fallback_from
-            b = self.fallback_decel
-            tau = min(t - t0, v0 / b)
-            v_d = v0 - b * tau
-            s_d = s0 + v0 * tau - 0.5 * b * tau * tau
-            a_d = -b if v_d > 0 else 0.0
+                self._fallback_from = (s, v, 0.0)
+            s_d, v_d, a_d = self._fallback_from
+            a_d = max(-self.fallback_decel, a_d - FALLBACK_JERK * dt) if v_d > 0 else 0.0
+            v_new = max(0.0, v_d + a_d * dt)
+            s_d += 0.5 * (v_d + v_new) * dt
+            v_d = v_new
+            self._fallback_from = (s_d, v_d, a_d)
             self.asmc.update(s, v, s_d, v_d, a_d, grade, dt, axle_torque_limits=(lo, hi))
             demand = self.asmc.last.demand
             name = "fallback"
