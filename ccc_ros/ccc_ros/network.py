@@ -20,7 +20,7 @@ class NetworkError(ValueError):
     """A scenario / network file that cannot be used; the message names the field and the value."""
 
 
-VEHICLE_KINDS = ("head", "human", "ccc", "truck")
+VEHICLE_KINDS = ("head", "human", "ccc", "truck", "replay")
 
 
 def bsm_temporary_id(index: int) -> int:
@@ -49,6 +49,16 @@ class Profile:
 
 
 @dataclass(frozen=True)
+class ReplaySource:
+    """Where a ``replay`` vehicle's motion comes from: vehicle ``vehicle`` (1-based platoon position) of the
+    OpenACC CSV ``path``, from ``start`` seconds into the file (sim t = 0 is the file row at ``start``)."""
+
+    path: str
+    vehicle: int
+    start: float = 0.0
+
+
+@dataclass(frozen=True)
 class Vehicle:
     """One vehicle of the chain."""
 
@@ -62,6 +72,7 @@ class Vehicle:
     initial_gap: float | None = None
     initial_speed: float | None = None
     sensing_range: float = math.inf
+    replay: ReplaySource | None = None
 
     def link_from(self, source: int) -> Link | None:
         """The link from ``source`` (the radar one for the predecessor), or None."""
@@ -148,7 +159,9 @@ SECURITY_KEYS = {"sign", "attackers"}
 ATTACKER_KEYS = {"kind", "impersonate", "start", "decel"}
 ATTACKER_KINDS = ("outsider", "insider")
 VEHICLE_KEYS = {"kind", "length", "broadcasts", "links", "range_policy", "profile", "initial_gap",
-                "initial_speed", "sensing_range", "name"}
+                "initial_speed", "sensing_range", "name", "source"}
+REPLAY_SOURCE_KEYS = {"path", "vehicle", "start"}
+REPLAY_FOLLOWER_KINDS = ("truck",)
 LINK_KEYS = {"from", "alpha", "beta", "delay", "via"}
 CHANNEL_KEYS = {"latency", "jitter", "loss", "range", "model", "burst_length"}
 CHANNEL_MODELS = ("bernoulli", "gilbert_elliott")
@@ -236,14 +249,51 @@ def _profile(where: str, data: Any, base_dir: Path) -> Profile:
     return Profile(kind=kind, params=data)
 
 
+def _replay_source(where: str, data: Any, base_dir: Path) -> ReplaySource:
+    data = _check_keys(where, data, REPLAY_SOURCE_KEYS)
+    path = data.get("path")
+    if not isinstance(path, str):
+        raise NetworkError(f"{where}.path: {path!r} is not a file path")
+    resolved = (base_dir / path).resolve() if not Path(path).is_absolute() else Path(path)
+    if not resolved.is_file():
+        raise NetworkError(f"{where}.path: {path!r} does not exist (resolved to {resolved})")
+    veh = data.get("vehicle")
+    if isinstance(veh, bool) or not isinstance(veh, int) or veh < 1:
+        raise NetworkError(f"{where}.vehicle: {veh!r} must be a 1-based vehicle number of the recording")
+    return ReplaySource(str(resolved), veh, _number(f"{where}.start", data.get("start", 0.0), lo=0))
+
+
+def _replay_vehicle(index: int, where: str, data: Mapping[str, Any], default_rp: RangePolicy,
+                    base_dir: Path) -> Vehicle:
+    """A vehicle whose motion is replayed from a recording: it follows no law and ignores everything behind it."""
+    for key in ("links", "profile", "initial_gap", "initial_speed", "sensing_range"):
+        if key in data:
+            raise NetworkError(f"{where}.{key}: a replay vehicle's motion comes from its recording, "
+                               f"it takes no {key}")
+    if "source" not in data:
+        raise NetworkError(f"{where}.source: missing (a replay vehicle needs {{path: CSV, vehicle: N}})")
+    length = _number(f"{where}.length", data.get("length", 4.8), lo=0, lo_open=True)
+    broadcasts = data.get("broadcasts", False)
+    if not isinstance(broadcasts, bool):
+        raise NetworkError(f"{where}.broadcasts: {broadcasts!r} must be true or false")
+    rp = _range_policy(f"{where}.range_policy", data.get("range_policy"), default_rp)
+    return Vehicle(index=index, kind="replay", length=length, broadcasts=broadcasts, range_policy=rp,
+                   replay=_replay_source(f"{where}.source", data["source"], base_dir))
+
+
 def _vehicle(index: int, data: Any, default_rp: RangePolicy, base_dir: Path) -> Vehicle:
     where = f"vehicles[{index}]"
     data = _check_keys(where, data, VEHICLE_KEYS)
     kind = data.get("kind", "head" if index == 0 else "human")
     if kind not in VEHICLE_KINDS:
         raise NetworkError(f"{where}.kind: {kind!r} must be one of {', '.join(VEHICLE_KINDS)}")
-    if (index == 0) != (kind == "head"):
-        raise NetworkError(f"{where}.kind: {kind!r} — vehicle 0 and only vehicle 0 is the head")
+    if kind == "replay":
+        return _replay_vehicle(index, where, data, default_rp, base_dir)
+    if "source" in data:
+        raise NetworkError(f"{where}.source: only a replay vehicle has a recorded source")
+    if index == 0 and kind != "head" or index > 0 and kind == "head":
+        raise NetworkError(f"{where}.kind: {kind!r} — vehicle 0 and only vehicle 0 is the head "
+                           "(or a replay vehicle)")
     length = _number(f"{where}.length", data.get("length", 4.5), lo=0, lo_open=True)
     broadcasts = data.get("broadcasts", False)
     if not isinstance(broadcasts, bool):
@@ -302,6 +352,31 @@ def _vehicle(index: int, data: Any, default_rp: RangePolicy, base_dir: Path) -> 
                    initial_speed=initial_speed, sensing_range=sensing)
 
 
+def _check_replay(vehicles: tuple[Vehicle, ...]) -> None:
+    """Replay vehicles form the front of the chain (from vehicle 0 on, one recording, one start time) and only a
+    truck may follow them (the replayed traffic does not react to anyone behind it)."""
+    replay = [v for v in vehicles if v.kind == "replay"]
+    if not replay:
+        return
+    if vehicles[0].kind != "replay":
+        raise NetworkError(f"vehicles[{replay[0].index}].kind: 'replay' — replayed vehicles must start the chain "
+                           "(vehicle 0 is replayed too)")
+    first = replay[0].replay
+    for k, v in enumerate(replay):
+        if v.index != k:
+            raise NetworkError(f"vehicles[{v.index}].kind: 'replay' — replayed vehicles must be consecutive from 0")
+        if (v.replay.path, v.replay.start) != (first.path, first.start):
+            raise NetworkError(f"vehicles[{v.index}].source: every replayed vehicle must come from the same "
+                               f"recording and start ({first.path}, start {first.start})")
+        if k and v.replay.vehicle <= replay[k - 1].replay.vehicle:
+            raise NetworkError(f"vehicles[{v.index}].source.vehicle: {v.replay.vehicle} must follow "
+                               f"{replay[k - 1].replay.vehicle} (platoon order)")
+    for v in vehicles[len(replay):]:
+        if v.kind not in REPLAY_FOLLOWER_KINDS:
+            raise NetworkError(f"vehicles[{v.index}].kind: {v.kind!r} — only a truck may follow replayed "
+                               "vehicles (they do not react to it)")
+
+
 def _security(data: Any, vehicles: tuple[Vehicle, ...]) -> Security:
     data = _check_keys("security", data, SECURITY_KEYS)
     sign = data.get("sign", False)
@@ -336,6 +411,7 @@ def parse_network(data: Any, *, base_dir: str | Path = ".", source: str = "<dict
     if not isinstance(vehicles_data, list) or len(vehicles_data) < 1:
         raise NetworkError(f"vehicles: {vehicles_data!r} must be a non-empty list (index 0 = head)")
     vehicles = tuple(_vehicle(i, vd, default_rp, base_dir) for i, vd in enumerate(vehicles_data))
+    _check_replay(vehicles)
     trucks = [v.index for v in vehicles if v.kind == "truck"]
     if len(trucks) > 1:
         raise NetworkError(f"vehicles[{trucks[1]}].kind: 'truck' — only one CCC truck per scenario")

@@ -6,11 +6,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ccc_ros.models.chain import ChainSimulator
+from ccc_ros.models.chain import ChainSimulator, Collision
 from ccc_ros.models.disturbances import ConstantSignal, disturbances
 from ccc_ros.models.profiles import make_profile
 from ccc_ros.models.truck import ShiftMap, TruckParams, TruckPlant, engine_speed
-from ccc_ros.network import Channel, Network, bsm_temporary_id
+from ccc_ros.network import Channel, Network, NetworkError, bsm_temporary_id
 from ccc_ros.security.signing import Credentials, bsm_payload
 
 from .channel import Delivery, V2VChannel
@@ -101,6 +101,110 @@ def road_to_wgs84(s: float) -> tuple[float, float]:
     return lat, lon
 
 
+class ReplayTraffic:
+    """The replayed vehicles of a scenario (kind ``replay``): motion and BSM contents from one OpenACC recording.
+
+    Along-road positions come from GNSS through the road-coordinate module (:class:`ccc_ros.road.AlongRoadTracker`
+    via :func:`ccc_ros.io.openacc.openacc_case`), not from summed IVS + lengths: a BSM carries GNSS, so this is the
+    coordinate a truck gets from the messages; it also spans vehicles whose logger failed (the handling file has no
+    vehicle 9, hence no IVS8/IVS9) and it is exact on the circle (docs/road_coordinate.md: p95 error 0.25 m to the
+    next car, 0.84 m three cars ahead). The frame is the truck's: the last replayed vehicle (the truck's
+    predecessor, the tracker's ego) is at the integral of its recorded speed, every other replayed vehicle at that
+    plus its GNSS along-road gap to it. Between the 10 Hz rows, positions and speeds are interpolated linearly; a
+    missing sample is bridged by interpolation for the motion, but sends no BSM (its msg_count is skipped).
+    The replayed vehicles never react to the truck.
+    """
+
+    def __init__(self, network: Network) -> None:
+        from ccc_ros.io.openacc import headings_from_positions, openacc_case, read_openacc, smooth_derivative, \
+            yaw_rate_from_heading
+        from ccc_ros.io.records import DataError
+        from ccc_ros.road.coordinate import LocalFrame
+        self.indices = [v.index for v in network.vehicles if v.kind == "replay"]
+        src = network.vehicles[0].replay
+        nums = [network.vehicles[i].replay.vehicle for i in self.indices]
+        try:
+            f = read_openacc(src.path)
+            case = openacc_case(f, ego=nums[-1], broadcasters=nums[:-1], along_road=True)
+        except DataError as exc:
+            raise NetworkError(f"vehicles[0].source: {exc}") from None
+        t_file = f.time - f.time[0]
+        self.i0 = int(np.searchsorted(t_file, src.start - 1e-6))
+        self.time = t_file[self.i0:] - t_file[self.i0]          # sim time of each row from i0 on
+        self.available_s = float(self.time[-1]) if len(self.time) else 0.0
+        if network.duration > self.available_s + 1e-6:
+            raise NetworkError(f"duration: {network.duration} s is longer than the recording from start "
+                               f"{src.start} s ({self.available_s:.1f} s of {src.path})")
+        rows = len(f.time)
+        t_unix0 = case.meta["t0"]
+        ego_road = np.full(rows, np.nan)
+        for r in case.ego:
+            ego_road[self._row(f.time, r.t - t_unix0)] = r.road_position
+        gaps = {k: np.full(rows, np.nan) for k in nums[:-1]}
+        for b in case.bsm:
+            row = self._row(f.time, b.t_gen - t_unix0)
+            gaps[b.temporary_id][row] = b.road_position - ego_road[row]
+        frame = LocalFrame(*case.meta["frame_origin"])
+        self.speed, self.pos, self.acc, self.fields, self.valid = {}, {}, {}, {}, {}
+        v_last = self._fill(f.time, f.vehicle(nums[-1]).speed)
+        s_last = np.concatenate([[0.0], np.cumsum(0.5 * (v_last[1:] + v_last[:-1]) * np.diff(f.time))])
+        for idx, k in zip(self.indices, nums):
+            veh = f.vehicle(k)
+            v = self._fill(f.time, veh.speed)
+            s = s_last if k == nums[-1] else s_last + self._fill(f.time, gaps[k])
+            e, n, _ = frame.to_enu(veh.lat, veh.lon)
+            heading = headings_from_positions(e, n)
+            accel = smooth_derivative(f.time, veh.speed)
+            self.speed[idx], self.pos[idx] = v[self.i0:], s[self.i0:]
+            self.acc[idx] = self._fill(f.time, accel)[self.i0:]
+            self.fields[idx] = np.column_stack([veh.lat, veh.lon, veh.alt, veh.speed, heading, accel,
+                                                yaw_rate_from_heading(f.time, heading)])[self.i0:]
+            self.valid[idx] = (veh.valid & np.isfinite(heading))[self.i0:]
+        self.recorded_vehicles = nums
+        self.file = src.path
+        # rows x vehicles, for interpolation at every integration stage
+        self._P, self._V, self._A = (np.column_stack([d[i] for i in self.indices])
+                                     for d in (self.pos, self.speed, self.acc))
+
+    @staticmethod
+    def _row(time: np.ndarray, t: float) -> int:
+        return int(np.clip(np.searchsorted(time, t - 0.05), 0, len(time) - 1))
+
+    @staticmethod
+    def _fill(t: np.ndarray, x: np.ndarray) -> np.ndarray:
+        ok = np.isfinite(x)
+        if not ok.any():
+            raise NetworkError("vehicles[0].source: a replayed vehicle has no valid sample")
+        return np.interp(t, t[ok], x[ok])
+
+    def _at(self, t: float) -> tuple[int, float]:
+        x = t / BSM_PERIOD_S
+        k = int(math.floor(x + 1e-9))
+        k = min(max(k, 0), len(self.time) - 2)
+        return k, min(max(x - k, 0.0), 1.0)
+
+    def state(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Positions, speeds and accelerations of the replayed vehicles (in ``indices`` order) at sim time t."""
+        k, w = self._at(t)
+        return tuple((1 - w) * m[k] + w * m[k + 1] for m in (self._P, self._V, self._A))
+
+    def head_speed(self, t: float) -> float:
+        """Speed of replayed vehicle 0 at t (the chain's head profile)."""
+        k, w = self._at(t)
+        return float((1 - w) * self.speed[0][k] + w * self.speed[0][k + 1])
+
+    def row(self, t: float) -> int:
+        """The recording row (from the start row) sampled at sim time t."""
+        return int(round(t / BSM_PERIOD_S))
+
+    def sample(self, index: int, t: float):
+        """(lat, lon, alt, speed, heading, accel, yaw_rate, road position, row) recorded at t, or None if missing."""
+        r = self.row(t)
+        if r >= len(self.time) or not self.valid[index][r]:
+            return None
+        return (*self.fields[index][r], float(self.pos[index][r]), r + self.i0)
+
+
 class World:
     """The simulated chain, stepped in control steps of ``step`` seconds (substeps of network.dt).
 
@@ -142,10 +246,19 @@ class World:
         self.credentials = credentials or {}
         self.attacker_credentials = attacker_credentials or {}
         self._phantom: dict[int, list[float]] = {}
-        self.head = make_profile(network.vehicles[0].profile)
         external = {self.truck_index: self._truck_accel} if self.truck_index is not None else {}
-        self.chain = ChainSimulator(network, self.head, dt=network.dt, external=external,
-                                    stop_on_collision=False)
+        self.replay = ReplayTraffic(network) if network.vehicles[0].kind == "replay" else None
+        if self.replay is None:
+            self.head = make_profile(network.vehicles[0].profile)
+            self.chain = ChainSimulator(network, self.head, dt=network.dt, external=external,
+                                        stop_on_collision=False)
+        else:
+            self.head = self.replay.head_speed
+            for idx in self.replay.indices[1:]:
+                external[idx] = self._replay_accel(idx)
+            s0, v0 = self._replay_initial_state()
+            self.chain = ChainSimulator(network, self.head, dt=network.dt, s0=s0, v0=v0, external=external,
+                                        stop_on_collision=False)
         self.lengths = self.chain.lengths
         self.accel = np.zeros(len(network.vehicles))
         self._msg_count = {v.index: 0 for v in network.vehicles if v.broadcasts}
@@ -157,6 +270,45 @@ class World:
             gear = ShiftMap(self.params).initial_gear(float(self.chain.v[self.truck_index]))
             self.plant = TruckPlant(self.params, gear=gear)
             self.command = TruckCommand(0.0, gear, 0.0)
+
+    # ---- replayed traffic ----------------------------------------------------------------------
+    def _replay_accel(self, idx: int):
+        k = self.replay.indices.index(idx)
+
+        def accel(t: float, s: np.ndarray, v: np.ndarray) -> float:
+            j, w = self.replay._at(t)
+            return float((1 - w) * self.replay._A[j, k] + w * self.replay._A[j + 1, k])
+        return accel
+
+    def _replay_initial_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Replayed vehicles where the recording has them at t = 0; a truck behind the last one at the
+        uniform-flow gap V^-1(v) of its range policy for that vehicle's speed (or its initial_gap/_speed)."""
+        n = len(self.network.vehicles)
+        s, v = np.zeros(n), np.zeros(n)
+        m = len(self.replay.indices)
+        s[:m], v[:m], _ = self.replay.state(0.0)
+        for veh in self.network.vehicles[m:]:
+            i = veh.index
+            v_ahead = float(v[i - 1])
+            gap = veh.initial_gap if veh.initial_gap is not None else \
+                float(veh.range_policy.gap(min(v_ahead, veh.range_policy.v_max)))
+            s[i] = s[i - 1] - self.network.vehicles[i - 1].length - gap
+            v[i] = veh.initial_speed if veh.initial_speed is not None else v_ahead
+        return s, v
+
+    def _replay_apply(self) -> None:
+        """Put the replayed vehicles where the recording has them; only the truck can collide (the recorded
+        gaps are GNSS-derived and may touch zero in a stop; the replayed cars do not see the truck anyway)."""
+        m = len(self.replay.indices)
+        ch = self.chain
+        ch.s[:m], ch.v[:m], _ = self.replay.state(ch.t)
+        if ch.collision is not None and ch.collision.follower != self.truck_index:
+            ch.collision = None
+        i = self.truck_index
+        if ch.collision is None and i is not None:
+            gap = float(ch.s[i - 1] - self.lengths[i - 1] - ch.s[i])
+            if gap < 0.0:
+                ch.collision = Collision(time=ch.t, follower=i, gap=gap)
 
     # ---- truck plant ---------------------------------------------------------------------------
     def _truck_accel(self, t: float, s: np.ndarray, v: np.ndarray) -> float:
@@ -196,7 +348,9 @@ class World:
         rate = float(self.chain.v[i - 1] - self.chain.v[i])
         return RadarSample(self.t, rng if valid else math.nan, rate if valid else math.nan, valid)
 
-    def _bsm(self, index: int) -> BsmSample:
+    def _bsm(self, index: int) -> BsmSample | None:
+        if self.replay is not None and index in self.replay.indices:
+            return self._replay_bsm(index)
         s, v, a = float(self.chain.s[index]), float(self.chain.v[index]), float(self.accel[index])
         lat, lon = road_to_wgs84(s)
         count = self._msg_count[index]
@@ -206,6 +360,20 @@ class World:
                          heading=90.0, accel_long=a, yaw_rate=0.0, length=float(self.lengths[index]),
                          width=2.5 if index == self.truck_index else 1.8,
                          brake_status=0x0F if a < BRAKE_LIGHT_DECEL else 0, road_position=s,
+                         sec_mark=int(round(self.t * 1000)) % 60000).signed(self.credentials.get(index))
+
+    def _replay_bsm(self, index: int) -> BsmSample | None:
+        """The BSM of a replayed vehicle from its recorded GNSS sample of this instant (None if missing)."""
+        got = self.replay.sample(index, self.t)
+        if got is None:
+            return None
+        lat, lon, alt, speed, heading, accel, yaw, road, row = got
+        return BsmSample(sender=index, temporary_id=bsm_temporary_id(index), msg_count=row % 128,
+                         generation_time=self.t, latitude=float(lat), longitude=float(lon), elevation=float(alt),
+                         speed=float(speed), heading=float(heading),
+                         accel_long=float(accel) if math.isfinite(accel) else 0.0,
+                         yaw_rate=float(yaw) if math.isfinite(yaw) else 0.0, length=float(self.lengths[index]),
+                         width=1.9, brake_status=0x0F if accel < BRAKE_LIGHT_DECEL else 0, road_position=road,
                          sec_mark=int(round(self.t * 1000)) % 60000).signed(self.credentials.get(index))
 
     def _attack(self, k: int) -> None:
@@ -239,7 +407,9 @@ class World:
                 if index == self.receiver:
                     continue
                 distance = float(self.chain.s[index] - self.chain.s[self.receiver])
-                self.channel.send(self.t, index, self._bsm(index), distance)
+                sample = self._bsm(index)
+                if sample is not None:
+                    self.channel.send(self.t, index, sample, distance)
         if self.network.security.attackers and k % self._bsm_every == self._bsm_every // 2:
             self._attack(k)     # attackers transmit half a period after the genuine senders
 
@@ -262,6 +432,8 @@ class World:
         for _ in range(self.substeps):
             v_before = self.chain.v.copy()
             self.chain.step()
+            if self.replay is not None:
+                self._replay_apply()
             self.accel = (self.chain.v - v_before) / self.network.dt
             if self.truck_index is not None:
                 self.truck_accel = float(self.accel[self.truck_index])
