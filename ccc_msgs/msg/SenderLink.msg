@@ -8,3 +8,4 @@ uint8 link_length             # estimated number of vehicles from the sender to 
 bool converged                # link length held for the required time
 float64[] model_a             # identified ARX denominator a_1..a_N (5.27), empty until identified
 float64[] model_b             # identified ARX numerator b_1..b_N
+float64 prediction_rms        # [m/s] RMS of the vehicle ahead's speed minus the model's prediction since it froze; -1 before

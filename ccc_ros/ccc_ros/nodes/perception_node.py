@@ -88,7 +88,8 @@ class PerceptionNode(Node):
                 concentration=float(r.concentration) if math.isfinite(r.concentration) else 0.0,
                 discrepancy=float(r.discrepancy) if math.isfinite(r.discrepancy) else 0.0,
                 link_length=int(r.link_length) + 1 if r.link_length > 0 else 0, converged=bool(r.converged),
-                model_a=[float(x) for x in r.model_a], model_b=[float(x) for x in r.model_b]))
+                model_a=[float(x) for x in r.model_a], model_b=[float(x) for x in r.model_b],
+                prediction_rms=float(r.prediction_rms_mps) if math.isfinite(r.prediction_rms_mps) else -1.0))
         self.pub.publish(out)
         self.stats.published[TOPIC_LINKS] += 1
         if t - self._last_diag >= 1.0 - 1e-9:

@@ -1,0 +1,46 @@
+"""``ccc replay BAG [--out DIR] [--report FILE.json] [--rate R] [--calibrate-h-av]``."""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+from ..bag.writer import BagError
+from ..launch.replay import run_replay, write_report
+
+RUNS = Path(__file__).resolve().parents[3] / "bags" / "runs"
+
+
+def add_parser(sub) -> None:
+    """Add ``replay``."""
+    p = sub.add_parser("replay", help="run perception and planning open loop on a recorded/imported bag")
+    p.add_argument("bag", type=Path)
+    p.add_argument("--out", type=Path, default=None, help="output bag (default bags/runs/<time>_replay_<bag>)")
+    p.add_argument("--report", type=Path, default=None, help="write the perception report here (JSON)")
+    p.add_argument("--rate", type=float, default=1.0, help="playback speed")
+    p.add_argument("--calibrate-h-av", action="store_true", help="calibrate H_av online from the radar gap")
+    p.add_argument("--domain-id", type=int, default=None)
+    p.set_defaults(func=cmd_replay)
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    """Replay and report."""
+    if not args.rate > 0:
+        print(f"ccc replay: --rate {args.rate} must be > 0", file=sys.stderr)
+        return 2
+    out = args.out or RUNS / f"{time.strftime('%Y%m%d-%H%M%S')}_replay_{args.bag.name}"
+    if (out / "metadata.yaml").exists():
+        print(f"ccc replay: {out} already holds a bag", file=sys.stderr)
+        return 2
+    try:
+        report = run_replay(args.bag, out, args.domain_id if args.domain_id is not None else 1 + os.getpid() % 100,
+                            rate=args.rate, calibrate=args.calibrate_h_av)
+    except (BagError, FileNotFoundError) as exc:
+        print(f"ccc replay: {exc}", file=sys.stderr)
+        return 2
+    write_report(report, args.report or out / "report.json")
+    import json
+    print(json.dumps(report, indent=1))
+    return 0

@@ -1,0 +1,30 @@
+"""``ccc replay``: an imported OpenACC excerpt through perception and planning, open loop."""
+import json
+
+from ccc_ros.bag.reader import read_messages, stamp_s
+
+from .conftest import REPO, ccc, unique_domain_id
+
+
+def test_openacc_excerpt_replays_through_perception_and_planning(tmp_path):
+    src = REPO / "ccc_ros" / "test" / "data" / "openacc" / "short4_v1-4_45s.csv"
+    imported = tmp_path / "imported"
+    assert ccc("bag", "import-openacc", str(src), "--ego", "4", "--out", str(imported)).returncode == 0
+    out = tmp_path / "replayed"
+    proc = ccc("replay", str(imported), "--out", str(out), "--rate", "4", "--report", str(tmp_path / "r.json"),
+               "--domain-id", str(unique_domain_id()))
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert set(report["senders"]) == {"1", "2", "3"}          # the three vehicles ahead of observer 4
+    for rec in report["senders"].values():
+        assert set(rec) == {"causal_first_s", "link_length", "link_converged_s", "prediction_rms_mps"}
+    links = [stamp_s(m.header.stamp) for _, _, m in read_messages(out, ["/perception/links"])]
+    desired = [m for _, _, m in read_messages(out, ["/planning/desired"])]
+    # 45 s of bag at 10 Hz (perception) and at the ego-state rate (planning), allowing the first second
+    assert len(links) > 0.9 * 45 / 0.1 and max(links) - min(links) > 40.0
+    assert len(desired) > 0.8 * 450 and all(m.links[0].radar for m in desired)
+
+
+def test_replay_of_a_missing_bag_is_a_clear_error(tmp_path):
+    proc = ccc("replay", str(tmp_path / "nothing"), "--out", str(tmp_path / "o"))
+    assert proc.returncode == 2 and "not a bag folder" in proc.stderr
