@@ -205,6 +205,36 @@ def truck_acceleration(p: TruckParams, v: float, engine_torque: float, gear: int
     return acc
 
 
+def acceleration_envelope(p: TruckParams, v: float, grade: float = 0.0, headwind: float = 0.0,
+                          max_engine_speed: float | None = None,
+                          min_engine_speed: float | None = None) -> tuple[float, float]:
+    """(min, max) acceleration [m/s^2] the truck can reach at speed v: the physics (4.2) in the best gear.
+
+    max: full engine torque in the gear that gives the most tractive force while the engine speed stays at or
+    below ``max_engine_speed`` (default: the governed speed); with ``min_engine_speed`` (e.g. the full-demand
+    down-shift speed of a :class:`ShiftMap`) the highest gear still above that speed is used instead when it
+    is higher — the gear a shift map may hold at full demand, so the value is what the truck surely gives.
+    min: engine brake plus full service brakes in the gear with the strongest engine brake.
+    Both for the given grade [rad] and headwind [m/s]; never below 0 (max) or above 0 (min).
+    """
+    v = max(float(v), 0.0)
+    cap = p.max_engine_speed if max_engine_speed is None else float(max_engine_speed)
+    usable = [g for g in range(1, p.n_gears + 1) if engine_speed(p, v, g) <= cap] or [p.n_gears]
+    drive = usable[0]                                   # lowest usable gear: most tractive force
+    if min_engine_speed is not None:
+        above = [g for g in usable if engine_speed(p, v, g) >= float(min_engine_speed)]
+        if above:
+            drive = max(drive, above[-1])
+    air = v + float(headwind)
+    resist = (p.mass * p.g * math.sin(grade) + p.rolling_resistance * p.mass * p.g * math.cos(grade)
+              + p.drag * abs(air) * air)
+    t_min_best = min(engine_torque_limits(p, engine_speed(p, v, g))[0] * p.eta(g) for g in usable)
+    t_max = engine_torque_limits(p, engine_speed(p, v, drive))[1] * p.eta(drive)
+    a_max = (t_max / p.wheel_radius - resist) / p.effective_mass
+    a_min = (t_min_best / p.wheel_radius - p.max_brake_force - resist) / p.effective_mass
+    return min(a_min, 0.0), max(a_max, 0.0)
+
+
 def demand_fraction(p: TruckParams, axle_torque: float, gear: int) -> float:
     """Torque demand as a fraction of the maximum engine torque, in [0, 1] (the abscissa of Fig. 4.2a)."""
     return min(max(float(axle_torque) / (p.eta(gear) * p.max_engine_torque), 0.0), 1.0)
