@@ -8,7 +8,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..models.ccc_law import link_terms
+from ..execution.safety_guard import SafetyGuard
+from ..models.disturbances import GRADE_DEG
 from ..models.range_policy import RangePolicy
+from ..models.truck import ShiftMap, TruckParams, acceleration_envelope
 from .history import SampleHistory
 from .supervision import LinkSupervisor
 
@@ -43,6 +46,46 @@ class PlannerLink:
             raise ValueError(f"link {self.source}: delay = {self.delay} must be >= 0")
         if self.link_length < 1:
             raise ValueError(f"link {self.source}: link_length = {self.link_length} must be >= 1")
+
+
+@dataclass(frozen=True)
+class TruckAccelBound:
+    """Speed-dependent bound of u_d: what the truck can surely do at speed v (physics (4.2), Appendix B).
+
+    The upper bound is ``reserve`` x the acceleration at full engine torque in the gear the shift map may
+    hold at full demand (engine speed between the full-demand down- and up-shift curves; see
+    :func:`ccc_ros.models.truck.acceleration_envelope`) on a grade ``grade`` [rad] (default: the steepest
+    uphill of the road process (4.20), +1.30 deg; the planner does not measure the grade) against a headwind
+    ``headwind`` [m/s] (the upper bound of (4.7)); ``reserve`` < 1 leaves the execution level torque to
+    correct tracking errors. The lower bound is the engine brake plus the service brakes on a flat road in
+    still air (no reserve: braking is never planned softer than the truck brakes).
+    On a flat road the 15.9 t truck gives 1.9 m/s^2 at 12 m/s, 1.3 at 17 m/s and 0.8 at 25 m/s (less than the
+    fixed 1.5 m/s^2 above 15.6 m/s); with these defaults the plan asks at most 1.5 / 1.0 / 0.28 m/s^2 there.
+    A plan asking for more than the truck gives cannot be tracked, whatever the controller.
+    """
+
+    params: TruckParams = TruckParams()
+    headwind: float = 4.0
+    grade: float = math.radians(GRADE_DEG.bounds[1])
+    reserve: float = 0.9
+    hold_gear: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("headwind", "grade", "reserve"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"accel bound {name}: {getattr(self, name)!r} is not finite")
+        if not 0 < self.reserve <= 1:
+            raise ValueError(f"accel bound reserve: {self.reserve!r} must be in (0, 1]")
+        sm = ShiftMap(self.params)
+        object.__setattr__(self, "_omega", (sm.down_speed(1.0), sm.up_speed(1.0)))
+
+    def __call__(self, v: float) -> tuple[float, float]:
+        """(min, max) acceleration [m/s^2] to plan with at speed v [m/s]."""
+        lo_w, hi_w = self._omega
+        hi = acceleration_envelope(self.params, v, self.grade, self.headwind, max_engine_speed=hi_w,
+                                   min_engine_speed=lo_w if self.hold_gear else None)[1]
+        lo = acceleration_envelope(self.params, v)[0]     # braking: flat road, still air
+        return lo, self.reserve * hi
 
 
 @dataclass
@@ -86,6 +129,14 @@ class CCCPlanner:
             deterministic: a message stamped in step k-1 has surely arrived when the state of step k does.
         accel_limits: [m/s^2] (min, max) of u_d: the desired state never asks for more than a loaded truck
             can do (the paper's x_d is unbounded; a 15.9 t truck accelerates at about 1 m/s^2 at best).
+        accel_bound: a function of the desired speed v_d giving a further (min, max) of u_d (default
+            :class:`TruckAccelBound`: the truck's physics at that speed); None for the fixed limits only.
+        guard_cap: a :class:`ccc_ros.execution.safety_guard.SafetyGuard` run on the planner's own radar data
+            (default: one with the execution guard's default thresholds; None disables the cap): while it
+            would take over, u_d is capped at max(its limit, 0) — the plan never asks the truck to
+            accelerate while the execution level's guard forbids it (otherwise x_d runs away from the truck
+            during the intervention and the tracking error after it is the guard's, not the controller's).
+            It never makes the plan brake harder than the law: braking stays the guard's job.
         reanchor_m: when the truck falls behind or ahead of x_d by more than this (the guard braked, the
             engine saturated, a fallback ran), x_d and its history are shifted onto the measured state so
             that the plan stays one the truck can follow; ``reanchors`` counts it. 0 disables it.
@@ -94,7 +145,7 @@ class CCCPlanner:
     def __init__(self, links: list[PlannerLink], range_policy: RangePolicy, history_s: float = 10.0,
                  input_delay: float = 0.0, supervisor: LinkSupervisor | None = None,
                  radar_lost_decel: float = 1.5, accel_limits: tuple[float, float] = (-6.0, 1.5),
-                 reanchor_m: float = 3.0) -> None:
+                 reanchor_m: float = 3.0, accel_bound=TruckAccelBound(), guard_cap="default") -> None:
         if not links:
             raise ValueError("links: the planner needs at least the link to the vehicle right ahead")
         self.links = list(links)
@@ -125,6 +176,12 @@ class CCCPlanner:
         if not (math.isfinite(reanchor_m) and reanchor_m >= 0):
             raise ValueError(f"reanchor_m: {reanchor_m!r} must be >= 0")
         self.accel_limits = (lo, hi)
+        if accel_bound is not None and not callable(accel_bound):
+            raise ValueError(f"accel_bound: {accel_bound!r} must be a function of speed or None")
+        self.accel_bound = accel_bound
+        self.guard_cap = SafetyGuard() if guard_cap == "default" else guard_cap
+        self._guard_fed = -math.inf
+        self.guard_capped_steps = 0
         self.reanchor_m = reanchor_m
         self.reanchors = 0
 
@@ -248,6 +305,23 @@ class CCCPlanner:
                 statuses.append(LinkStatus(lk, True, t - newest, excess))
         return total
 
+    def _guard_limit(self, t: float) -> float:
+        """The guard's acceleration limit on the planner's newest released radar sample (inf: no cap)."""
+        g = self.guard_cap
+        if g is None or not len(self.radar) or self._open_road():
+            return math.inf
+        tr = self.radar.newest
+        rng, rate = self.radar.at(tr).values
+        own_v = self.own.at(t).values[1]
+        if tr > self._guard_fed:
+            # own acceleration at the radar time from the own history (the guard's lead estimate needs it)
+            a_own = (self.own.at(tr).values[1] - self.own.at(tr - 0.1).values[1]) / 0.1
+            g.observe_radar(tr, rate, a_own)
+            self._guard_fed = tr
+        if t - tr >= 0.5:
+            return math.inf
+        return g.decide(own_v, rng, rate).accel_limit
+
     def step(self, t: float) -> PlanStep:
         """Advance the desired state to ``t`` (needs an own state at or before t) and return the plan."""
         if not len(self.own):
@@ -276,6 +350,13 @@ class CCCPlanner:
                 self.reanchors += 1
         self._supervise(t)
         lo, hi = self.accel_limits
+        if self.accel_bound is not None:
+            b_lo, b_hi = self.accel_bound(self._vd)
+            lo, hi = max(lo, b_lo), min(hi, b_hi)
+        cap = self._guard_limit(t)
+        if cap < hi:
+            hi = max(cap, 0.0)
+            self.guard_capped_steps += 1
         a_d = self._u = min(max(self._law(t, True, statuses), lo), hi)
         a_act = self._law(t, False, None)
         gap = math.nan
