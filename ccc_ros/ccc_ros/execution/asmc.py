@@ -123,11 +123,15 @@ class AsmcGains:
         object.__setattr__(self, "gamma", tuple(float(x) for x in g))
 
 
-TUNED_GAINS = AsmcGains(lambda1=2.0, lambda2=1.0e5)
-"""Gains tuned on the offline loop (:mod:`ccc_ros.execution.offline`), inside the paper's feasible ranges
-(§4.2: lambda1 0.1-10, lambda2 1e4-1e5): the remaining tracking error is parameter error theta_tilde' w / lambda2
-(theta_hat_1 hardly adapts), so the error falls with lambda2; a larger lambda1 turns a given S into a smaller
-position error. Default scenario: RMS gap error 0.126 m (paper gains) -> 0.051 m (these)."""
+TUNED_GAINS = AsmcGains(lambda1=2.0, lambda2=1.0e5, gamma=(3.0e4, 1.0, 500.0, 0.1))
+"""Gains tuned on the offline loop (:mod:`ccc_ros.execution.offline`) and the graph, inside the paper's feasible
+ranges (§4.2: lambda1 0.1-10, lambda2 1e4-1e5): the remaining tracking error is parameter error
+theta_tilde' w / lambda2, so the error falls with lambda2; a larger lambda1 turns a given S into a smaller
+position error. Default scenario (offline): RMS gap error 0.126 m (paper gains) -> 0.051 m (lambdas).
+Gamma_1 = 3e4 instead of 100: with the paper's 100, theta_hat_1 = m_eff R moved from the wrong 18008 to
+only 16987 kg m in 300 s (truth 8011; w_1 = a_d - lambda1 (v - v_d) is small); with 3e4 it is within 2 % of
+the truth after 100 s, and the gap error outside the hard-braking episode of the default scenario falls from
+0.025 m to 0.006 m in the graph loop (docs/execution.md)."""
 
 
 @dataclass
