@@ -68,7 +68,8 @@ def test_sigkilled_recorder_leaves_a_bag_that_reindexes_with_at_most_a_second_lo
     sim = json.loads((bag / "stats" / "sim_node.json").read_text())
     result = ccc("bag", "reindex", str(bag))
     assert result.returncode == 0, result.stderr
-    last = max(stamp_s(m.clock) for _, _, m in read_messages(bag, ["/clock"]))
+    # bag (log) time of the last recovered message: the recorder's clock, as wait_for_sim_time reads it
+    last = max(log_ns for _, log_ns, _ in read_messages(bag, ["/clock"])) / 1e9
     # the sim ran on a little after the kill (until the launcher stopped it): what is lost is at most ~1 s
     # of sim time plus what the sim did between the kill and its stop
     stopped = sim["sim_time_s_at_exit"]

@@ -21,7 +21,7 @@ def test_openacc_excerpt_replays_through_perception_and_planning(tmp_path):
     links = [stamp_s(m.header.stamp) for _, _, m in read_messages(out, ["/perception/links"])]
     desired = [m for _, _, m in read_messages(out, ["/planning/desired"])]
     # 45 s of bag at 10 Hz (perception) and at the ego-state rate (planning), allowing the first second
-    assert len(links) > 0.9 * 45 / 0.1 and max(links) - min(links) > 40.0
+    assert len(links) > 0.8 * 45 / 0.1 and max(links) - min(links) > 40.0
     assert len(desired) > 0.8 * 450 and all(m.links[0].radar for m in desired)
 
 

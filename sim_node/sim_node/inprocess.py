@@ -72,15 +72,20 @@ def run_in_process(network: Network, controller: str = "asmc", duration: float |
     rows = {k: [] for k in ("t", "s", "v", "sd", "vd", "te", "gear", "fb", "guard")}
     out = world.sense_initial()
     radar = None
+    guard_queue = []
     for k in range(steps + 1):
         t = out.time
         for r in out.radar:
             planner.add_radar(r.time, r.range, r.range_rate, r.valid)
+        guard_queue += out.radar
+        # the guard sees radar one control period after its stamp, as execution_node does in lockstep
+        for r in [r for r in guard_queue if r.time <= t - CONTROL_STEP_S + 1e-9]:
             if r.valid:
                 radar = r
                 sg.observe_radar(r.time, r.range_rate, world.truck_accel)
             else:
                 radar = None
+        guard_queue = [r for r in guard_queue if r.time > t - CONTROL_STEP_S + 1e-9]
         for d in out.bsm_deliveries:
             b = d.payload
             planner.add_bsm(b.temporary_id, b.generation_time, b.road_position, b.speed, received=d.time)

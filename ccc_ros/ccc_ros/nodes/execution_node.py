@@ -39,11 +39,18 @@ class ExecutionNode(Node):
                                  max_decel_mps2=p("guard_max_decel_mps2", 5.5).value)
         self.guard_enabled = p("guard", True).value
         self.radar: RadarTrack | None = None
+        self._radar_queue: list[RadarTrack] = []
+        self.input_delay = p("input_delay_s", 0.0).value
         self._own_accel = 0.0
         self._guard_steps = 0
         self.lockstep = p("lockstep", False).value
         self.wait_s = p("lockstep_wait_s", 0.5).value
         self.stats = TopicStats("execution_node", p("stats_file", "").value)
+        self.stats.extra_fn = self._timing_stats
+        self._t_pub: list[float] = []       # wall (monotonic) time of every published command
+        self._stamps: list[float] = []      # its stamp (state time)
+        self._cost: list[float] = []        # wall time of ExecutionLevel.step [s]
+        self._latency: list[float] = []     # state received -> command published [s]
         self.pub = self.create_publisher(ActuatorCommand, TOPIC_COMMAND, QOS_SENSOR)
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_SENSOR)
         self.create_subscription(RadarTrack, TOPIC_RADAR, self.on_radar, QOS_SENSOR)
@@ -53,19 +60,30 @@ class ExecutionNode(Node):
         self.desired: DesiredState | None = None
         self.pending: VehicleState | None = None
         self._pending_since = 0.0
-        self._last_desired_wall = time.monotonic()
+        self._answer_since = 0.0
+        self._last_desired_wall: float | None = None     # wall time of the newest plan (None: none yet)
         self._last_diag = -math.inf
         self._fallback_steps = 0
         self._was_fallback = False
 
     def on_radar(self, msg: RadarTrack) -> None:
-        """The guard's own view of the vehicle ahead."""
+        """The guard's own view of the vehicle ahead (used from ``input_delay_s`` after its stamp)."""
         self.stats.received[TOPIC_RADAR] += 1
-        if msg.valid:
-            self.radar = msg
-            self.guard.observe_radar(from_time(msg.header.stamp), msg.range_rate, self._own_accel)
-        else:
-            self.radar = None
+        self._radar_queue.append(msg)
+
+    def _release_radar(self, t: float) -> None:
+        """Feed the guard the radar samples stamped at or before t - input_delay, in stamp order (lockstep:
+        a sample of step k-1 has surely arrived by step k, so the run is deterministic)."""
+        cut = t - self.input_delay + 1e-9
+        ready = sorted((m for m in self._radar_queue if from_time(m.header.stamp) <= cut),
+                       key=lambda m: from_time(m.header.stamp))
+        self._radar_queue = [m for m in self._radar_queue if from_time(m.header.stamp) > cut]
+        for msg in ready:
+            if msg.valid:
+                self.radar = msg
+                self.guard.observe_radar(from_time(msg.header.stamp), msg.range_rate, self._own_accel)
+            else:
+                self.radar = None
 
     def on_desired(self, msg: DesiredState) -> None:
         """Keep the newest plan; answer a state that waits for exactly this plan."""
@@ -83,7 +101,7 @@ class ExecutionNode(Node):
         d = self.desired
         # lockstep waits for the plan of this stamp while planning is alive (it sent a plan within the wait);
         # once it has been silent that long, states are answered at once (fallback) until plans come again
-        silent = time.monotonic() - self._last_desired_wall > self.wait_s
+        silent = self._last_desired_wall is not None and time.monotonic() - self._last_desired_wall > self.wait_s
         if not self.lockstep or silent or (d is not None and same_stamp(d.header.stamp, msg.header.stamp)):
             self._answer()
 
@@ -94,6 +112,7 @@ class ExecutionNode(Node):
 
     def _answer(self) -> None:
         st, self.pending = self.pending, None
+        self._answer_since = self._pending_since
         if st is None:
             return
         d = self.desired
@@ -101,18 +120,25 @@ class ExecutionNode(Node):
                                                  d.accel_law_actual)
         t = from_time(st.header.stamp)
         self._own_accel = st.acceleration
+        self._release_radar(t)
         limit = math.inf
         decision = None
         if self.guard_enabled and self.radar is not None and t - from_time(self.radar.header.stamp) < 0.5:
             decision = self.guard.decide(st.speed, self.radar.range, self.radar.range_rate)
             limit = decision.accel_limit
+        c0 = time.perf_counter()
         cmd = self.level.step(t, st.position, st.speed, st.grade, desired, accel_limit=limit)
+        self._cost.append(time.perf_counter() - c0)
         self._guard_steps += cmd.controller == "guard"
         self.pub.publish(ActuatorCommand(header=Header(stamp=st.header.stamp, frame_id="truck"),
                                          engine_torque=cmd.engine_torque, gear=cmd.gear,
                                          brake_force=cmd.brake_force, axle_torque_demand=cmd.axle_torque_demand,
                                          controller=cmd.controller, fallback=cmd.fallback))
         self.stats.published[TOPIC_COMMAND] += 1
+        now = time.monotonic()
+        self._t_pub.append(now)
+        self._stamps.append(t)
+        self._latency.append(now - self._answer_since)
         self._fallback_steps += cmd.fallback
         changed = cmd.fallback != self._was_fallback
         if changed:
@@ -133,6 +159,23 @@ class ExecutionNode(Node):
                                                  "theta_hat_1": theta[0], "theta_hat_2": theta[1],
                                                  "theta_hat_3": theta[2], "theta_hat_4": theta[3]}))
             self.stats.published[TOPIC_DIAGNOSTICS] += 1
+
+
+    def _timing_stats(self) -> dict:
+        """Loop timing for the stats file: wall period between commands, step cost, state->command latency."""
+        import numpy as np
+
+        def q(x, scale):
+            x = np.asarray(x, dtype=float) * scale
+            if not x.size:
+                return {}
+            return {"n": int(x.size), "mean": float(x.mean()), "std": float(x.std()), "p1": float(np.percentile(x, 1)),
+                    "p50": float(np.percentile(x, 50)), "p99": float(np.percentile(x, 99)), "max": float(x.max())}
+        wall = np.diff(self._t_pub) if len(self._t_pub) > 1 else []
+        stamps = np.diff(self._stamps) if len(self._stamps) > 1 else []
+        return {"timing": {"period_wall_ms": q(wall, 1e3), "period_stamp_ms": q(stamps, 1e3),
+                           "step_cost_us": q(self._cost, 1e6), "state_to_command_ms": q(self._latency, 1e3),
+                           "sim_time_s": float(self._stamps[-1] - self._stamps[0]) if self._stamps else 0.0}}
 
 
 def main(args=None) -> int:
