@@ -14,6 +14,6 @@ float64 yaw_rate         # [deg/s] + clockwise seen from above
 float64 length           # [m] vehicle length
 float64 width            # [m] vehicle width
 uint8 brake_status       # J2735 BrakeAppliedStatus bits (0 = no wheel brake applied)
-float64 road_position    # [m] along-road position of the front bumper in the road frame; NaN when the source does not know it
+float64 road_position    # [m] along-road position in the road frame (front bumper in the sim; the GNSS antenna for imported OpenACC/SPMD logs); NaN when unknown
 uint8[] certificate      # sender's X.509 certificate (DER) issued by the trusted CA; empty when unsigned
 uint8[] signature        # ECDSA P-256/SHA-256 signature (DER) over the core fields above; empty when unsigned

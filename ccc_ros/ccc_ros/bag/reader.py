@@ -21,7 +21,8 @@ def open_bag(path: str | Path) -> Reader:
         reader = Reader(path)
         reader.open()
     except Exception as exc:  # noqa: BLE001 - rosbags raises several types; report them all the same way
-        raise BagError(f"{path}: cannot open bag ({exc})") from None
+        hint = f"; if its recorder was killed, run 'ccc bag reindex {path}'" if "magic" in str(exc).lower() else ""
+        raise BagError(f"{path}: cannot open bag ({exc}){hint}") from None
     return reader
 
 
