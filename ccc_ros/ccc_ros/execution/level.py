@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..models.truck import (ShiftMap, TruckParams, allocate_axle_torque, axle_torque_range, demand_fraction)
+from ..models.truck import ShiftMap, TruckParams, allocate_axle_torque, axle_torque_range, demand_ratio
 from .asmc import TUNED_GAINS, AdaptiveSlidingModeController
 from .benchmark import BenchmarkController, feedforward_torque
 
@@ -139,6 +139,6 @@ class ExecutionLevel:
         engine_torque, brake = allocate_axle_torque(p, axle, gear, v)
         if stale and v <= 0.05:
             brake = max(brake, 0.3 * p.max_brake_force)
-        self._last_fraction = demand_fraction(p, demand, gear)
+        self._last_fraction = demand_ratio(p, demand, gear)   # > 1: the shift map kicks down
         self.gear = gear
         return Command(engine_torque, gear, brake, demand, name, stale)

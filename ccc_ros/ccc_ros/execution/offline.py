@@ -22,7 +22,7 @@ from ..models.ccc_law import link_terms
 from ..models.chain import ChainSimulator
 from ..models.disturbances import ConstantSignal, disturbances as make_disturbances
 from ..models.truck import (ShiftMap, TruckParams, TruckPlant, allocate_axle_torque, axle_torque_range,
-                            demand_fraction)
+                            demand_ratio)
 from ..network import Network, parse_network
 from .asmc import AdaptiveSlidingModeController, AsmcGains, UncertaintyBounds
 from .benchmark import PAPER_ESTIMATE, BenchmarkController, ParameterEstimate
@@ -275,7 +275,7 @@ def run_closed_loop(head_speed: Callable[[float], float], duration: float, contr
                 u = law.u(sim, s_own[:, truck], v_own[:, truck])
                 axle = demand = bench.axle_torque(u, v, phi)
                 theta = bench.theta_hat
-            last_demand = demand_fraction(params, demand, gear)
+            last_demand = demand_ratio(params, demand, gear)
             t_e, brake = allocate_axle_torque(params, axle, gear, v)
             pending.append((k + lag, t_e, gear, brake))
         while pending and pending[0][0] <= k:

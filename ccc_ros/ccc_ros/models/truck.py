@@ -240,6 +240,14 @@ def demand_fraction(p: TruckParams, axle_torque: float, gear: int) -> float:
     return min(max(float(axle_torque) / (p.eta(gear) * p.max_engine_torque), 0.0), 1.0)
 
 
+def demand_ratio(p: TruckParams, axle_torque: float, gear: int) -> float:
+    """Axle-torque demand over what ``gear`` gives at full engine torque, >= 0 and NOT clipped at 1.
+
+    Above 1 the gear cannot deliver the demand: :meth:`ShiftMap.select` then kicks down.
+    """
+    return max(float(axle_torque) / (p.eta(gear) * p.max_engine_torque), 0.0)
+
+
 @dataclass
 class ShiftMap:
     """Gear selection from a shift map in (speed, torque demand) with hysteresis and dwell, cf. Fig. 4.2(a).
@@ -259,7 +267,12 @@ class ShiftMap:
     Forced shifts — up when the engine passes the top of the up-shift curve (it is about to hit the
     governor and lose all torque), down when it falls below idle — skip the dwell, and may reverse the
     previous shift after ``min_reversal`` (2 s) instead of ``reverse_lockout``: no shift is ever reversed
-    within 2 s.
+    within 2 s. Kick-down: when the demand exceeds what the gear gives at full torque (a demand fraction
+    above 1, :func:`demand_ratio`), the map shifts down to the lowest gear whose engine speed stays at least
+    ``margin`` below the full-demand up-shift curve (so it never triggers an up-shift back); like a forced
+    shift it skips the dwell but never reverses an up-shift within ``min_reversal``. Without it the truck
+    sat in 8th at 12-15 m/s at full demand (1.35 m/s^2) while 7th gives 1.9 m/s^2: above 12.8 m/s the
+    engine speed in 8th stays over the full-demand down-shift curve.
 
     All speeds in rpm for readability; :meth:`select` works in SI.
     """
@@ -349,12 +362,25 @@ class ShiftMap:
         return forced or since >= self.min_dwell
 
     def select(self, gear: int, v: float, demand_fraction: float, t: float) -> int:
-        """Gear to use at time t [s] given the current gear, speed v [m/s] and torque demand fraction in [0, 1]."""
+        """Gear to use at time t [s] given the current gear, speed v [m/s] and torque demand fraction.
+
+        The fraction is clipped to [0, 1] for the curves; above 1 (:func:`demand_ratio`) it asks for a kick-down.
+        """
         p = self.params
         gear = check_gear(p, gear)
-        d = min(max(float(demand_fraction), 0.0), 1.0)
+        d_raw = float(demand_fraction)
+        d = min(max(d_raw, 0.0), 1.0)
         omega = engine_speed(p, v, gear)
         new = gear
+        kick_ceiling = self.up_speed(1.0) / (1 + self.margin)
+        if (d_raw > 1.0 and gear > 1 and engine_speed(p, v, gear - 1) <= kick_ceiling
+                and self._allowed(-1, t, forced=True)):
+            new = gear - 1
+            while new > 1 and engine_speed(p, v, new - 1) <= kick_ceiling:
+                new -= 1
+            self.last_direction = -1
+            self.last_shift_time = float(t)
+            return new
         if omega > self.up_speed(d) and gear < p.n_gears:
             if self._allowed(+1, t, forced=omega > self.up_speed(1.0)):
                 floor = self.down_speed(d) * (1 + self.margin)
