@@ -36,7 +36,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.signal import savgol_filter
 
-from .records import DEFAULT_LENGTH_M, DEFAULT_WIDTH_M, NAN, BsmRecord, Case, DataError, EgoRecord, RadarRecord
+from .records import (DEFAULT_LENGTH_M, DEFAULT_WIDTH_M, NAN, BsmRecord, Case, DataError, EgoRecord, RadarRecord,
+                      choose_broadcasters)
 
 QUANTITIES = ("Speed", "E", "N", "Lon", "Lat", "Alt")
 _COL_RE = re.compile(r"^(Speed|E|N|Lon|Lat|Alt|IVS)(\d+)$")
@@ -292,11 +293,7 @@ def openacc_case(path_or_file: str | os.PathLike | OpenAccFile, ego: int, broadc
     """Build the observer case of vehicle ``ego`` (see the module doc). Returns a :class:`Case`."""
     f = path_or_file if isinstance(path_or_file, OpenAccFile) else read_openacc(path_or_file)
     ev = f.vehicle(ego)
-    if broadcasters is None:
-        broadcasters = [k for k in f.present if k < ego]
-    broadcasters = [int(k) for k in broadcasters]
-    if ego in broadcasters:
-        raise DataError(f"the ego ({ego}) cannot also be a broadcaster", f.path)
+    broadcasters = choose_broadcasters(f.present, ego, broadcasters, f.path)
     bvs = [f.vehicle(k) for k in broadcasters]
     t0 = f.t0_default if t0 is None else float(t0)
     t = f.time

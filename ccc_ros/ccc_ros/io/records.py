@@ -128,3 +128,15 @@ def sec_mark_of(t_unix: float) -> int:
     if not math.isfinite(t_unix):
         return 65535  # J2735 "unavailable"
     return int(round((t_unix % 60.0) * 1000.0)) % 60000
+
+
+def choose_broadcasters(present, ego: int, broadcasters, path) -> list[int]:
+    """The broadcasting vehicles of an observer case: the asked ones, or every present vehicle ahead of the ego.
+
+    Raises:
+        DataError: the ego is among them.
+    """
+    chosen = [k for k in present if k < ego] if broadcasters is None else [int(k) for k in broadcasters]
+    if ego in chosen:
+        raise DataError(f"the ego ({ego}) cannot also be a broadcaster", path)
+    return chosen

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .records import DEFAULT_WIDTH_M, NAN, BsmRecord, Case, DataError, EgoRecord, RadarRecord
+from .records import DEFAULT_WIDTH_M, NAN, BsmRecord, Case, DataError, EgoRecord, RadarRecord, choose_broadcasters
 
 HDWY_LENGTH_M = 5.0
 PLATOON_VARS = ("time", "arc", "vel", "acc", "tCom", "hdwy")
@@ -222,11 +222,7 @@ def road_experiment_case(path_or_file, ego: int, broadcasters: list[int] | None 
     """Observer case of vehicle ``ego`` (1 = leader). ``t0`` is added to the files' relative times."""
     f = path_or_file if isinstance(path_or_file, RoadExperimentFile) else read_road_experiment(path_or_file)
     ev = f.vehicle(ego)
-    if broadcasters is None:
-        broadcasters = [k for k in f.present if k < ego]
-    broadcasters = [int(k) for k in broadcasters]
-    if ego in broadcasters:
-        raise DataError(f"the ego ({ego}) cannot also be a broadcaster", f.path)
+    broadcasters = choose_broadcasters(f.present, ego, broadcasters, f.path)
     bvs = [f.vehicle(k) for k in broadcasters]
     if synthetic_road not in (None, "straight"):
         raise ValueError(f"synthetic_road must be None or 'straight', not {synthetic_road!r}")
