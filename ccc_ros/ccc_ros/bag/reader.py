@@ -27,14 +27,23 @@ def open_bag(path: str | Path) -> Reader:
 
 
 def read_messages(path: str | Path, topics: list[str] | None = None) -> Iterator[tuple[str, int, object]]:
-    """(topic, log_time_ns, message) for every message, in log-time order."""
-    store = typestore()
-    reader = open_bag(path)
+    """(topic, log_time_ns, message) for every message, in log-time order.
+
+    Messages are decoded with the definitions stored in the bag itself (so a bag recorded before a message
+    changed still reads), falling back to the current ccc_msgs and Jazzy definitions.
+    """
+    from rosbags.highlevel import AnyReader
+    open_bag(path).close()                       # the clear errors for a missing or broken bag
+    try:
+        reader = AnyReader([Path(path)], default_typestore=typestore())
+        reader.open()
+    except Exception as exc:  # noqa: BLE001
+        raise BagError(f"{path}: cannot open bag ({exc})") from None
     try:
         conns = [c for c in reader.connections if topics is None or c.topic in topics]
         for conn, timestamp, raw in reader.messages(connections=conns):
             try:
-                msg = store.deserialize_cdr(raw, conn.msgtype)
+                msg = reader.deserialize(raw, conn.msgtype)
             except Exception as exc:  # noqa: BLE001
                 raise BagError(f"{path}: topic {conn.topic}: cannot decode a {conn.msgtype} ({exc})") from None
             yield conn.topic, timestamp, msg
