@@ -59,8 +59,11 @@ class TruckAccelBound:
     ``headwind`` [m/s] (the upper bound of (4.7)); ``reserve`` < 1 leaves the execution level torque to
     correct tracking errors. The lower bound is the engine brake plus the service brakes on a flat road in
     still air (no reserve: braking is never planned softer than the truck brakes).
-    On a flat road the 15.9 t truck gives 1.9 m/s^2 at 12 m/s, 1.3 at 17 m/s and 0.8 at 25 m/s (less than the
-    fixed 1.5 m/s^2 above 15.6 m/s); with these defaults the plan asks at most 1.5 / 1.0 / 0.28 m/s^2 there.
+    On a flat road in still air the 15.9 t truck gives 1.95 m/s^2 at 12 m/s, 1.36 at 17 m/s and 0.87 at 25 m/s
+    (less than the fixed 1.5 m/s^2 above 15.6 m/s); with these defaults the plan asks at most 1.5 / 0.99 / 0.53
+    m/s^2 there. ``hold_gear``: assume the shift map may hold the higher gear (engine above the full-demand
+    down-shift curve) instead of the best one — more conservative; off by default since the shift map kicks
+    down when a gear cannot deliver the demand.
     A plan asking for more than the truck gives cannot be tracked, whatever the controller.
     """
 
