@@ -238,7 +238,7 @@ def plot(path: Path, title: str, raws: dict[str, dict]) -> None:
 
 def study_file(csv: Path, out: Path, broadcasters: list[int] | None = None, duration: float | None = None,
                inprocess: bool = False, variants: tuple[str, ...] = VARIANTS, keep_bags: Path | None = None,
-               log=print, domain_id: int | None = None) -> dict:
+               log=print, domain_id: int | None = None, start: float = 0.0) -> dict:
     """All variants on one file; writes OUT/<stem>/{report.json, speeds.png, scenario_*.yaml}."""
     from ccc_ros.network import load_network
     stem = Path(csv).stem
@@ -251,7 +251,7 @@ def study_file(csv: Path, out: Path, broadcasters: list[int] | None = None, dura
         for variant in variants:
             if inprocess and variant == "ccc_perceived":
                 continue
-            scen = build_scenario(csv, variant, broadcasters, duration)
+            scen = build_scenario(csv, variant, broadcasters, duration, start)
             sp = fdir / f"scenario_{variant}.yaml"
             sp.write_text(yaml.safe_dump(scen, sort_keys=False, width=120))
             t0 = time.monotonic()
@@ -275,13 +275,13 @@ def study_file(csv: Path, out: Path, broadcasters: list[int] | None = None, dura
                                                    if isinstance(v, float)) + f" ({info['wall_time_s']:.0f} s)")
         first = next(iter(raws.values()))
         report["real_last_car"] = metrics(real_last_car(first))
-        scen = build_scenario(csv, "ccc_configured", broadcasters, duration)
+        scen = build_scenario(csv, "ccc_configured", broadcasters, duration, start)
         report["setup"] = {"replayed": [v["name"] for v in scen["vehicles"][:-1]],
                            "broadcasters_linked": [scen["vehicles"][lk["from"]]["name"]
                                                    for lk in scen["vehicles"][-1]["links"][1:]],
                            "radar_link": RADAR_LINK, "baseline_radar_link": BASELINE_RADAR_LINK,
                            "v2v_beta": V2V_BETA, "v2v_delay_s": V2V_DELAY_S, "range_policy": RANGE_POLICY,
-                           "transient_s": TRANSIENT_S, "duration_s": scen["duration"], "code": _revision()}
+                           "transient_s": TRANSIENT_S, "start_s": start, "duration_s": scen["duration"], "code": _revision()}
         plot(fdir / "speeds.png", f"{Path(csv).name}: head, last real car and the virtual truck", raws)
         (fdir / "report.json").write_text(json.dumps(report, indent=2, allow_nan=True) + "\n")
     finally:
@@ -354,6 +354,7 @@ def add_parser(sub) -> None:
                    help="recorded vehicle numbers the configured variant links to (default: the 2nd and 3rd "
                         "present vehicle ahead of the truck)")
     p.add_argument("--duration", type=float, default=None, help="sim seconds per run (default: the whole file)")
+    p.add_argument("--start", type=float, default=0.0, help="seconds into the file where the replay starts")
     p.add_argument("--inprocess", action="store_true", help="variants a and b in the in-process loop (tuning)")
     p.add_argument("--variants", nargs="+", choices=VARIANTS, default=list(VARIANTS))
     p.add_argument("--keep-bags", type=Path, default=None, help="keep the runs' bags under this folder")
@@ -373,7 +374,7 @@ def virtual_truck(args: argparse.Namespace) -> int:
             keep = args.keep_bags / Path(csv).stem if args.keep_bags else None
             reports.append(study_file(csv, args.out, args.broadcasters, args.duration, args.inprocess,
                                       tuple(args.variants), keep, log=lambda m: print(m, file=sys.stderr),
-                                      domain_id=args.domain_id))
+                                      domain_id=args.domain_id, start=args.start))
         except (DataError, ValueError) as exc:
             print(f"ccc study virtual-truck: {exc}", file=sys.stderr)
             return 2
