@@ -93,7 +93,10 @@ def test_dead_planning_node_is_named_and_the_bag_is_complete(tmp_path):
 
 @pytest.mark.parametrize("node", ["planning_node", "execution_node", "recorder_node"])
 def test_respawn_after_kill_keeps_the_truck_safe_and_commanded(tmp_path, node):
-    proc, bag = start_run(tmp_path, 25.0, "--respawn")
+    # the planner case needs sim time for the fallback and the restarted planner's catch-up: while the
+    # planner is gone execution answers at once, so the world runs on quickly
+    duration = 60.0 if node == "planning_node" else 25.0
+    proc, bag = start_run(tmp_path, duration, "--respawn")
     wait_for_sim_time(bag, 10.0)
     import os
     os.kill(node_pid(bag, node), signal.SIGKILL)
@@ -108,7 +111,7 @@ def test_respawn_after_kill_keeps_the_truck_safe_and_commanded(tmp_path, node):
     assert summary["completed"] and summary["collision"] is False
     stamps = np.array(sorted(stamp_s(m.header.stamp) for _, _, m in read_messages(bag, ["/execution/command"])))
     # one command per 20 ms step throughout: the command topic never went silent in sim time
-    assert np.max(np.diff(stamps)) < 0.3 and stamps[-1] == pytest.approx(25.0)
+    assert np.max(np.diff(stamps)) < 0.3 and stamps[-1] == pytest.approx(duration)
     if node == "planning_node":
         # while the planner was gone (> 0.3 s of sim time without a plan) the truck braked at the bounded
         # fallback rate (2 m/s^2); it tracked the plan again once the planner was back

@@ -41,6 +41,11 @@ def read_messages(path: str | Path, topics: list[str] | None = None) -> Iterator
         raise BagError(f"{path}: cannot open bag ({exc})") from None
     try:
         conns = [c for c in reader.connections if topics is None or c.topic in topics]
+        known = typestore().types
+        for c in conns:
+            if c.msgtype not in known:
+                raise BagError(f"{path}: topic {c.topic}: message type {c.msgtype} is not known "
+                               "(neither ccc_msgs nor ROS 2 Jazzy)")
         for conn, timestamp, raw in reader.messages(connections=conns):
             try:
                 msg = reader.deserialize(raw, conn.msgtype)

@@ -235,7 +235,7 @@ class Graph:
         finally:
             others = [n for n in self.procs if n.name not in ("recorder_node",)]
             self._stop([n for n in others if n.name != "sim_node"] + [n for n in others if n.name == "sim_node"])
-            time.sleep(0.3)
+            time.sleep(1.0)        # let the recorder take what is still in flight before it closes the bag
             self._stop([n for n in self.procs if n.name == "recorder_node"])
             signal.signal(signal.SIGINT, previous)
             signal.signal(signal.SIGTERM, previous_term)

@@ -91,6 +91,23 @@ class TopicStats:
         os.replace(tmp, self.path)
 
 
+def drain(subscription, callback) -> int:
+    """Hand every message already waiting in ``subscription``'s reader to ``callback(msg, info)``.
+
+    An rclpy executor takes one message per subscription per wait; a node that computes on one topic (the
+    state) while another floods in (BSMs of many senders, faster than real time in lockstep) falls behind on
+    the flood. Draining before each step keeps every delivered message in the step, as the design assumes.
+    """
+    n = 0
+    with subscription.handle:
+        while True:
+            got = subscription.handle.take_message(subscription.msg_type, subscription.raw)
+            if got is None:
+                return n
+            callback(got[0], got[1])
+            n += 1
+
+
 def run_node(factory: Callable[[], Node], args=None) -> int:
     """init → create the node → spin until done, Ctrl-C or external shutdown → write stats → 0.
 

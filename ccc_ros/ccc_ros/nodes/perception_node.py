@@ -19,7 +19,7 @@ from std_msgs.msg import Header
 
 from ..perception.pipeline import PerceptionPipeline, PipelineConfig
 from .common import (QOS_BSM, QOS_SENSOR, TOPIC_BSM, TOPIC_DIAGNOSTICS, TOPIC_LINKS, TOPIC_RADAR, TOPIC_STATE,
-                     TopicStats, diagnostic, from_time, run_node)
+                     TopicStats, diagnostic, drain, from_time, run_node)
 from .input_gate import InputGate
 
 
@@ -36,8 +36,8 @@ class PerceptionNode(Node):
         self.stats = TopicStats("perception_node", p("stats_file", "").value)
         self.pub = self.create_publisher(PerceptionReport, TOPIC_LINKS, QOS_SENSOR)
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_SENSOR)
-        self.create_subscription(BasicSafetyMessage, TOPIC_BSM, self.on_bsm, QOS_BSM)
-        self.create_subscription(RadarTrack, TOPIC_RADAR, self.on_radar, QOS_SENSOR)
+        self._sub_bsm = self.create_subscription(BasicSafetyMessage, TOPIC_BSM, self.on_bsm, QOS_BSM)
+        self._sub_radar = self.create_subscription(RadarTrack, TOPIC_RADAR, self.on_radar, QOS_SENSOR)
         self.create_subscription(VehicleState, TOPIC_STATE, self.on_state, QOS_SENSOR)
         self.latest: dict[int, BasicSafetyMessage] = {}
         self.radar: RadarTrack | None = None
@@ -62,6 +62,8 @@ class PerceptionNode(Node):
     def on_state(self, msg: VehicleState) -> None:
         """Tick the pipeline every 0.1 s of state time (deterministic in lockstep)."""
         self.stats.received[TOPIC_STATE] += 1
+        drain(self._sub_bsm, lambda m, info: self.on_bsm(m))
+        drain(self._sub_radar, lambda m, info: self.on_radar(m))
         self.state = msg
         t = from_time(msg.header.stamp)
         if self._next_tick is None:

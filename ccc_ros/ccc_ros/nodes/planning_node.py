@@ -22,7 +22,7 @@ from ..planning.planner import NO_SOURCE, RADAR, CCCPlanner, PlannerLink
 from ..planning.supervision import LinkSupervisor
 from .input_gate import InputGate
 from .common import (QOS_BSM, QOS_SENSOR, TOPIC_BSM, TOPIC_DESIRED, TOPIC_DIAGNOSTICS, TOPIC_LINKS,
-                     TOPIC_RADAR, TOPIC_STATE, TopicStats, diagnostic, from_time, run_node)
+                     TOPIC_RADAR, TOPIC_STATE, TopicStats, diagnostic, drain, from_time, run_node)
 
 
 class PlanningNode(Node):
@@ -64,8 +64,8 @@ class PlanningNode(Node):
                     self.planner.assign(k, NO_SOURCE, 0.0)
             self.create_subscription(PerceptionReport, TOPIC_LINKS, self.on_perception, QOS_SENSOR)
         # data subscriptions first: when several are ready together, the executor serves them before the state
-        self.create_subscription(BasicSafetyMessage, TOPIC_BSM, self.on_bsm, QOS_BSM)
-        self.create_subscription(RadarTrack, TOPIC_RADAR, self.on_radar, QOS_SENSOR)
+        self._sub_bsm = self.create_subscription(BasicSafetyMessage, TOPIC_BSM, self.on_bsm, QOS_BSM)
+        self._sub_radar = self.create_subscription(RadarTrack, TOPIC_RADAR, self.on_radar, QOS_SENSOR)
         self.create_subscription(VehicleState, TOPIC_STATE, self.on_state, QOS_SENSOR)
         self._last_diag = -math.inf
         self._transport_ns: list[int] = []
@@ -124,6 +124,8 @@ class PlanningNode(Node):
     def on_state(self, msg: VehicleState) -> None:
         """One planning step at the state's time."""
         self.stats.received[TOPIC_STATE] += 1
+        drain(self._sub_bsm, self.on_bsm)
+        drain(self._sub_radar, lambda m, info: self.on_radar(m))
         t = from_time(msg.header.stamp)
         self.planner.add_state(t, msg.position, msg.speed)
         plan = self.planner.step(t)
