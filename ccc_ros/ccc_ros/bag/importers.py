@@ -338,11 +338,16 @@ def import_openacc(path: str | os.PathLike, out: str | Path, ego: int,
     first fix; /vehicle/state position) and, for a BSM, that + the tracker's along-road gap (GNSS antenna to GNSS
     antenna; the same reference as the IVS-based validation in docs/road_coordinate.md)."""
     from ..io.openacc import openacc_case
+    return _import_case(path, out, ego, lambda b: openacc_case(path, ego=ego, broadcasters=b, along_road=True),
+                        broadcasters)
+
+
+def _import_case(path, out, ego: int, build, broadcasters) -> ImportResult:
+    """Build an observer case with ``build(broadcasters)`` and write it as a bag (timed, errors named)."""
     t0 = time.perf_counter()
     _guard_out(out)
     try:
-        case = openacc_case(path, ego=ego, broadcasters=list(broadcasters) if broadcasters is not None else None,
-                            along_road=True)
+        case = build(list(broadcasters) if broadcasters is not None else None)
     except DataError as exc:
         raise _data_error(exc) from None
     res = write_messages(out, case_messages(case, f"vehicle{ego}"), os.fspath(path))
@@ -357,14 +362,5 @@ def import_road_experiment(path: str | os.PathLike, out: str | Path, ego: int,
     the headways where NaN; see :mod:`ccc_ros.io.road_experiment`); the files have no GNSS, so latitude/longitude/
     heading are NaN and the tracker is not used."""
     from ..io.road_experiment import road_experiment_case
-    t0 = time.perf_counter()
-    _guard_out(out)
-    try:
-        case = road_experiment_case(path, ego=ego,
-                                    broadcasters=list(broadcasters) if broadcasters is not None else None)
-    except DataError as exc:
-        raise _data_error(exc) from None
-    res = write_messages(out, case_messages(case, f"vehicle{ego}"), os.fspath(path))
-    res.rows = len(case.ego)
-    res.seconds = time.perf_counter() - t0
-    return res
+    return _import_case(path, out, ego, lambda b: road_experiment_case(path, ego=ego, broadcasters=b),
+                        broadcasters)
