@@ -108,6 +108,27 @@ def drain(subscription, callback) -> int:
             n += 1
 
 
+class MatchedGate:
+    """Open once a publisher has matched its expected subscribers; stays open afterwards.
+
+    A restarted node's publisher is discovered by each subscriber on its own schedule; in lockstep the sim
+    can run seconds of sim time on the commands it already hears while the recorder has not matched the new
+    publisher yet, and those messages are lost from the bag. A node holds its output until the gate opens.
+    """
+
+    def __init__(self, publisher, expected: int) -> None:
+        if expected < 0:
+            raise ValueError(f"parameter min_subscribers: {expected} must be >= 0")
+        self.publisher = publisher
+        self.expected = int(expected)
+        self.is_open = self.expected == 0
+
+    def ready(self) -> bool:
+        if not self.is_open:
+            self.is_open = self.publisher.get_subscription_count() >= self.expected
+        return self.is_open
+
+
 def run_node(factory: Callable[[], Node], args=None) -> int:
     """init → create the node → spin until done, Ctrl-C or external shutdown → write stats → 0.
 

@@ -21,7 +21,7 @@ from std_msgs.msg import Header
 from ..execution.level import Desired, ExecutionLevel
 from ..execution.safety_guard import SafetyGuard
 from .common import (QOS_SENSOR, TOPIC_COMMAND, TOPIC_DESIRED, TOPIC_DIAGNOSTICS, TOPIC_RADAR, TOPIC_STATE,
-                     TopicStats,
+                     MatchedGate, TopicStats,
                      diagnostic, from_time, run_node, same_stamp)
 
 
@@ -52,6 +52,7 @@ class ExecutionNode(Node):
         self._cost: list[float] = []        # wall time of ExecutionLevel.step [s]
         self._latency: list[float] = []     # state received -> command published [s]
         self.pub = self.create_publisher(ActuatorCommand, TOPIC_COMMAND, QOS_SENSOR)
+        self.matched = MatchedGate(self.pub, p("min_subscribers", 0).value)
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_SENSOR)
         self.create_subscription(RadarTrack, TOPIC_RADAR, self.on_radar, QOS_SENSOR)
         self.create_subscription(DesiredState, TOPIC_DESIRED, self.on_desired, QOS_SENSOR)
@@ -65,6 +66,7 @@ class ExecutionNode(Node):
         self._last_diag = -math.inf
         self._fallback_steps = 0
         self._was_fallback = False
+        self._held = False
 
     def on_radar(self, msg: RadarTrack) -> None:
         """The guard's own view of the vehicle ahead (used from ``input_delay_s`` after its stamp)."""
@@ -107,10 +109,15 @@ class ExecutionNode(Node):
 
     def on_watch(self) -> None:
         """Lockstep: do not block the world forever when planning is gone; answer with the newest plan."""
-        if self.pending is not None and time.monotonic() - self._pending_since > self.wait_s:
+        if self.pending is not None and (time.monotonic() - self._pending_since > self.wait_s
+                                         or self._held and self.matched.ready()):
             self._answer()
 
     def _answer(self) -> None:
+        # a (re)started node holds the state until the sim and the recorder both hear its commands
+        self._held = not self.matched.ready()
+        if self._held:
+            return
         st, self.pending = self.pending, None
         self._answer_since = self._pending_since
         if st is None:

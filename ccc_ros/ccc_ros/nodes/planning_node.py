@@ -22,7 +22,7 @@ from ..planning.planner import NO_SOURCE, RADAR, CCCPlanner, PlannerLink
 from ..planning.supervision import LinkSupervisor
 from .input_gate import InputGate
 from .common import (QOS_BSM, QOS_SENSOR, TOPIC_BSM, TOPIC_DESIRED, TOPIC_DIAGNOSTICS, TOPIC_LINKS,
-                     TOPIC_RADAR, TOPIC_STATE, TopicStats, diagnostic, drain, from_time, run_node)
+                     TOPIC_RADAR, TOPIC_STATE, MatchedGate, TopicStats, diagnostic, drain, from_time, run_node)
 
 
 class PlanningNode(Node):
@@ -52,6 +52,7 @@ class PlanningNode(Node):
         self.stats = TopicStats("planning_node", p("stats_file", "").value)
         self.gate = InputGate(p("trust_anchor", "").value)
         self.pub = self.create_publisher(DesiredState, TOPIC_DESIRED, QOS_SENSOR)
+        self.matched = MatchedGate(self.pub, p("min_subscribers", 0).value)
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_SENSOR)
         self.use_perception = p("use_perception", False).value
         self.l_av = p("l_av_m", 4.5).value
@@ -137,12 +138,17 @@ class PlanningNode(Node):
                                  data_age=st.data_age if math.isfinite(st.data_age) else -1.0,
                                  delay_excess=st.delay_excess, active=st.active))
             self._max_excess[lk.source] = max(self._max_excess.get(lk.source, 0.0), st.delay_excess)
-        self.pub.publish(DesiredState(header=Header(stamp=msg.header.stamp, frame_id="road"),
-                                      position=plan.position, speed=plan.speed, acceleration=plan.acceleration,
-                                      accel_law_actual=plan.accel_law_actual,
-                                      desired_gap=plan.desired_gap if math.isfinite(plan.desired_gap) else -1.0,
-                                      links=links))
-        self.stats.published[TOPIC_DESIRED] += 1
+        # a (re)started planner publishes once execution and the recorder both hear it (until then the
+        # truck is on the fallback, and the bag shows that instead of plans only execution saw)
+        if self.matched.ready():
+            self.pub.publish(DesiredState(header=Header(stamp=msg.header.stamp, frame_id="road"),
+                                          position=plan.position, speed=plan.speed,
+                                          acceleration=plan.acceleration, accel_law_actual=plan.accel_law_actual,
+                                          desired_gap=plan.desired_gap if math.isfinite(plan.desired_gap) else -1.0,
+                                          links=links))
+            self.stats.published[TOPIC_DESIRED] += 1
+        else:
+            self.stats.extra["held_before_matched"] = self.stats.extra.get("held_before_matched", 0) + 1
         events = self.planner.supervisor.take_events()
         for ev in events:
             name = "radar" if ev.source == RADAR else f"bsm_{ev.source}"
