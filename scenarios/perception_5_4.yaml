@@ -6,6 +6,7 @@
 name: perception-5.4
 range_policy: {v_max: 30.0, h_st: 5.0, h_go: 40.0}
 planning: {mode: perception}
+perception: {method: paper}     # Fig. 5.5 is the dissertation's detector and estimator
 vehicles:
   - {length: 4.8, broadcasts: true,
      profile: {kind: csv, path: ../bags/profiles/openacc_handling22_leader.csv, column: speed, time_column: time}}

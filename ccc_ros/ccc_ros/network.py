@@ -154,7 +154,7 @@ class Network:
 
 
 TOP_KEYS = {"range_policy", "vehicles", "channel", "radar", "duration", "seed", "dt", "h_star",
-            "disturbances", "name", "description", "execution", "planning", "security"}
+            "disturbances", "name", "description", "execution", "planning", "security", "perception"}
 SECURITY_KEYS = {"sign", "attackers"}
 ATTACKER_KEYS = {"kind", "impersonate", "start", "decel"}
 ATTACKER_KINDS = ("outsider", "insider")
@@ -446,7 +446,10 @@ def parse_network(data: Any, *, base_dir: str | Path = ".", source: str = "<dict
     planning = _check_keys("planning", data.get("planning", {}), {"mode"})
     if planning.get("mode", "configured") not in ("configured", "perception"):
         raise NetworkError(f"planning.mode: {planning['mode']!r} must be 'configured' or 'perception'")
-    extra = {k: data[k] for k in ("name", "description", "execution", "planning") if k in data}
+    perception = _check_keys("perception", data.get("perception") or {}, {"method"})
+    if perception.get("method", "posterior") not in ("posterior", "paper"):
+        raise NetworkError(f"perception.method: {perception['method']!r} must be 'posterior' or 'paper'")
+    extra = {k: data[k] for k in ("name", "description", "execution", "planning", "perception") if k in data}
     return Network(vehicles=vehicles, range_policy=default_rp, channel=channel, radar=radar,
                    duration=_number("duration", data.get("duration", 300.0), lo=0, lo_open=True),
                    seed=seed, dt=_number("dt", data.get("dt", 0.01), lo=1e-4, hi=0.1),

@@ -25,7 +25,7 @@ def chain_run(duration=100.0, dt=0.05):
 
 RUN = chain_run()
 CFG = PipelineConfig(causality=CausalityConfig(window=200, n_lags=60, gamma=1.0),
-                     identifier=IdentifierConfig(pool=1500, clusters=25, iterations=30))
+                     identifier=IdentifierConfig(pool=1500, clusters=25, iterations=30), method="paper")
 
 
 def feed(cfg, senders_fn):

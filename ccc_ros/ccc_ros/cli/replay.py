@@ -1,4 +1,4 @@
-"""``ccc replay BAG [--out DIR] [--report FILE.json] [--rate R] [--calibrate-h-av]``."""
+"""``ccc replay BAG [--out DIR] [--report FILE.json] [--rate R] [--calibrate-h-av] [--method posterior|paper]``."""
 from __future__ import annotations
 
 import argparse
@@ -21,6 +21,9 @@ def add_parser(sub) -> None:
     p.add_argument("--report", type=Path, default=None, help="write the perception report here (JSON)")
     p.add_argument("--rate", type=float, default=1.0, help="playback speed")
     p.add_argument("--calibrate-h-av", action="store_true", help="calibrate H_av online from the radar gap")
+    p.add_argument("--method", choices=("posterior", "paper"), default="posterior",
+                   help="perception method: the significance test + integer posterior (default) or the "
+                        "dissertation's (5.1)-(5.26)")
     p.add_argument("--domain-id", type=int, default=None)
     p.set_defaults(func=cmd_replay)
 
@@ -36,7 +39,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         return 2
     try:
         report = run_replay(args.bag, out, args.domain_id if args.domain_id is not None else 1 + os.getpid() % 100,
-                            rate=args.rate, calibrate=args.calibrate_h_av)
+                            rate=args.rate, calibrate=args.calibrate_h_av, method=args.method)
     except (BagError, FileNotFoundError) as exc:
         print(f"ccc replay: {exc}", file=sys.stderr)
         return 2

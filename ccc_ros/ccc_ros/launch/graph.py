@@ -103,6 +103,15 @@ class GraphResult:
     respawned: list[dict] = field(default_factory=list)
 
 
+def perception_method(network: Network) -> str:
+    """The scenario's ``perception.method`` ("posterior", the default, or "paper")."""
+    from ..perception.pipeline import METHODS
+    method = (network.extra.get("perception") or {}).get("method", METHODS[0])
+    if method not in METHODS:
+        raise NetworkError(f"perception.method: {method!r} must be one of {', '.join(METHODS)}")
+    return method
+
+
 def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
     """Write one ROS 2 params YAML per node into run_dir/params and return their paths."""
     pdir = opts.run_dir / "params"
@@ -136,6 +145,7 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
                           "min_subscribers": subs.get("/planning/desired", 0),
                           "use_sim_time": True},
         "perception_node": {"trust_anchor": str(anchor) if anchor else "",
+                            "method": perception_method(network),
                             "stats_file": str(sdir / "perception_node.json"), "use_sim_time": True},
         "execution_node": {"controller": opts.controller, "lockstep": lockstep, "guard": opts.guard,
                            "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,

@@ -26,7 +26,7 @@ RADAR_GAINS = (0.3, 0.5, 0.5)                       # alpha, beta, delay of the 
 V2V_GAINS = {2: (0.0, 0.5, 0.3), 3: (0.1, 0.2, 0.3), 4: (0.1, 0.2, 0.3), 5: (0.1, 0.2, 0.3)}
 
 
-def replay_parameters(out: Path, calibrate: bool) -> dict[str, dict]:
+def replay_parameters(out: Path, calibrate: bool, method: str = "posterior") -> dict[str, dict]:
     """The nodes' parameters of a replay."""
     n = sorted(V2V_GAINS)
     planning = {"link_source": [-1] + [0] * len(n),
@@ -36,14 +36,14 @@ def replay_parameters(out: Path, calibrate: bool) -> dict[str, dict]:
                 "link_length": [1] + n, "link_length_sum_m": [0.0] * (len(n) + 1),
                 "use_perception": True, "use_sim_time": True, "stats_file": str(out / "stats" / "planning.json")}
     return {"planning_node": planning,
-            "perception_node": {"use_sim_time": True, "calibrate_h_av": calibrate,
+            "perception_node": {"use_sim_time": True, "calibrate_h_av": calibrate, "method": method,
                                 "stats_file": str(out / "stats" / "perception.json")},
             "recorder_node": {"use_sim_time": True, "output": str(out),
                               "topics": ["/perception/links", "/planning/desired", "/diagnostics"]}}
 
 
 def run_replay(bag: Path, out: Path, domain_id: int, rate: float = 1.0, calibrate: bool = False,
-               timeout_s: float | None = None) -> dict:
+               timeout_s: float | None = None, method: str = "posterior") -> dict:
     """Play ``bag`` through perception and planning, record to ``out``; returns the report."""
     reader = open_bag(bag)
     duration = reader.duration / 1e9
@@ -55,7 +55,7 @@ def run_replay(bag: Path, out: Path, domain_id: int, rate: float = 1.0, calibrat
                PYTHONUNBUFFERED="1")
     procs = []
     try:
-        for node, values in replay_parameters(out, calibrate).items():
+        for node, values in replay_parameters(out, calibrate, method).items():
             path = out / "params" / f"{node}.yaml"
             path.write_text(yaml.safe_dump({node: {"ros__parameters": values}}))
             with open(out / "logs" / f"{node}.log", "w") as fh:
@@ -83,7 +83,7 @@ def run_replay(bag: Path, out: Path, domain_id: int, rate: float = 1.0, calibrat
                 p.wait(15)
             except subprocess.TimeoutExpired:
                 p.kill()
-    return perception_report(out)
+    return {"method": method, **perception_report(out)}
 
 
 def perception_report(bag: Path) -> dict:

@@ -30,7 +30,8 @@ class PerceptionNode(Node):
         super().__init__("perception_node")
         p = self.declare_parameter
         self.pipeline = PerceptionPipeline(PipelineConfig(calibrate_h_av=p("calibrate_h_av", False).value,
-                                                          distance_reference="observer"))
+                                                          distance_reference="observer",
+                                                          method=p("method", "posterior").value))
         self.max_bsm_age = p("max_bsm_age_s", 0.3).value
         self.gate = InputGate(p("trust_anchor", "").value)
         self.stats = TopicStats("perception_node", p("stats_file", "").value)

@@ -14,6 +14,12 @@ Per sender j, at every 0.1 s tick:
    the identifier are dropped (and, on a discrepancy event, the detector history returns to (5.10)); if n̂
    changes after convergence, the identifier is dropped and convergence is awaited again.
 
+Two methods (``PipelineConfig.method``): ``"paper"`` runs the dissertation's detector (5.1)-(5.13) and
+estimator (5.26) as above; ``"posterior"`` (the product's default, issue 8) runs the same sequence with the
+surrogate significance test of :mod:`.significance` as the detector and the integer posterior of
+:mod:`.link_posterior` as the estimator (one spacing model shared by the observer's radar and every causal
+sender). The identifier and the restart rules are the same for both.
+
 Link-length convention: ``link_length`` = n_i,j = i − j (5.14) with i the vehicle right ahead — the number of
 vehicles from j (exclusive) to the vehicle ahead (inclusive); the planning law's (2.15) needs the truck's
 own link length n + 1.
@@ -29,6 +35,10 @@ import numpy as np
 from .causality import CausalityConfig, CausalityDetector
 from .identifier import IdentifierConfig, IdentifierError, ModelPredictor, NetworkIdentifier
 from .link_length import EmpiricalRangePolicy, LinkLengthConfig, LinkLengthEstimator, SpacingCalibrator
+from .link_posterior import LinkPosteriorConfig, LinkPosteriorEstimator, PlatoonSpacing
+from .significance import SignificanceConfig, SignificanceDetector
+
+METHODS = ("posterior", "paper")
 
 
 @dataclass(frozen=True)
@@ -48,6 +58,9 @@ class PipelineConfig:
         discrepancy_threshold: S (5.13) above this counts as a disagreeing lag.
         discrepancy_hold_s: how long S must stay above the threshold to restart the track.
         sender_timeout_s: a sender silent for longer is forgotten.
+        method: "posterior" (significance test + integer posterior, the default) or "paper" ((5.1)-(5.26)).
+        identify: fit the identifier (5.27)-(5.35) at convergence (off for relevance/link-length studies).
+        significance, posterior: the settings of the "posterior" method's detector and estimator.
     """
 
     causality: CausalityConfig = field(default_factory=CausalityConfig)
@@ -61,8 +74,14 @@ class PipelineConfig:
     discrepancy_threshold: float = 0.5
     discrepancy_hold_s: float = 2.0
     sender_timeout_s: float = 5.0
+    method: str = "posterior"
+    identify: bool = True
+    significance: SignificanceConfig = field(default_factory=SignificanceConfig)
+    posterior: LinkPosteriorConfig = field(default_factory=LinkPosteriorConfig)
 
     def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"method: {self.method!r} must be one of {', '.join(METHODS)}")
         if self.distance_reference not in ("observer", "ahead"):
             raise ValueError(f"distance_reference: {self.distance_reference!r} must be 'observer' or 'ahead'")
 
@@ -96,15 +115,21 @@ class SenderReport:
     converged_s: float | None = None
     kappa: float = 1.0           # H_av scale in use (1 without calibration)
     restarts: int = 0
+    link_probability: float = float("nan")   # posterior mass of link_length ("posterior" method)
+    p_value: float = float("nan")            # p of the last significance test ("posterior" method)
 
 
 class _Track:
     """State of one sender in the Fig. 5.2 sequence (detector, buffers, estimator, identifier)."""
 
-    def __init__(self, sender, cfg: PipelineConfig) -> None:
+    def __init__(self, sender, cfg: PipelineConfig, spacing: PlatoonSpacing | None = None) -> None:
         self.sender = sender
         self.cfg = cfg
-        self.detector = CausalityDetector(cfg.causality)
+        self.spacing = spacing
+        if cfg.method == "paper":
+            self.detector = CausalityDetector(cfg.causality)
+        else:
+            self.detector = SignificanceDetector(cfg.significance)
         span = cfg.causality.window + 1
         self.buf_t: deque = deque(maxlen=span)
         self.buf_d: deque = deque(maxlen=span)
@@ -119,7 +144,9 @@ class _Track:
         self._stop_estimator()
 
     def _stop_estimator(self) -> None:
-        self.estimator: LinkLengthEstimator | None = None
+        if getattr(self, "estimator", None) is not None and self.spacing is not None:
+            self.spacing.forget(self.sender)          # a sender no longer causal leaves the spacing model
+        self.estimator: LinkLengthEstimator | LinkPosteriorEstimator | None = None
         self.n_hat: int | None = None
         self.n_since: float | None = None
         self._stop_identifier()
@@ -153,7 +180,7 @@ class _Track:
                 self._err2 += (vi - self.prediction) ** 2
                 self._nerr += 1
                 self.last_rms = float(np.sqrt(self._err2 / self._nerr))
-        st = self.detector.update(vi, vj)
+        st = self.detector.update(vi, vj) if cfg.method == "paper" else self.detector.update(vi, vj, d)
         # configuration change by discrepancy (5.13)
         if st.ready and st.discrepancy > cfg.discrepancy_threshold:
             if self._above_since is None:
@@ -174,7 +201,8 @@ class _Track:
         if self.first_causal is None:
             self.first_causal = t
         if self.estimator is None:                       # activation at t1: replay [t1 − Δ·δt, t1]
-            self.estimator = LinkLengthEstimator(cfg.link, h_av)
+            self.estimator = (LinkLengthEstimator(cfg.link, h_av) if cfg.method == "paper"
+                              else LinkPosteriorEstimator(self.spacing, self.sender))
             for tq, dq, vjq, viq in zip(self.buf_t, self.buf_d, self.buf_vj, self.buf_vi):
                 self._estimate(tq, dq, vjq, viq)
         else:
@@ -185,7 +213,8 @@ class _Track:
             self.converged_at = t
             if self.first_converged is None:
                 self.first_converged = t
-            self._fit(identifier)
+            if cfg.identify:
+                self._fit(identifier)
 
     def _fit(self, identifier: NetworkIdentifier) -> None:
         u = np.asarray(self.buf_vj, float)
@@ -217,7 +246,9 @@ class _Track:
             prediction_rms_mps=float(np.sqrt(self._err2 / self._nerr)) if self._nerr else float("nan"),
             first_causal_s=None if self.first_causal is None else float(self.first_causal),
             converged_s=None if self.converged_at is None else float(self.converged_at),
-            kappa=float(kappa), restarts=self.restarts)
+            kappa=float(kappa), restarts=self.restarts,
+            link_probability=float(getattr(self.estimator, "probability", float("nan"))),
+            p_value=float(getattr(st, "p_value", float("nan"))))
 
 
 class PerceptionPipeline:
@@ -236,6 +267,8 @@ class PerceptionPipeline:
         self.config = config or PipelineConfig()
         self.identifier = NetworkIdentifier(self.config.identifier)
         self.calibrator = SpacingCalibrator(self.config.h_av) if self.config.calibrate_h_av else None
+        self.spacing = (PlatoonSpacing(self.config.posterior, self.config.h_av)
+                        if self.config.method == "posterior" else None)
         self.tracks: dict[object, _Track] = {}
 
     @property
@@ -262,10 +295,12 @@ class PerceptionPipeline:
         kappa = 1.0
         if self.calibrator is not None:
             kappa = self.calibrator.update(ahead_gap, ahead_speed, own_speed)
+        if self.spacing is not None:
+            self.spacing.observe_own(ahead_gap, cfg.ahead_length_m, ahead_speed, own_speed)
         for sid, (dist, vj) in senders.items():
             tr = self.tracks.get(sid)
             if tr is None:
-                tr = self.tracks[sid] = _Track(sid, cfg)
+                tr = self.tracks[sid] = _Track(sid, cfg, self.spacing)
             tr.last_seen = t
             d = float(dist)
             if cfg.distance_reference == "observer":
@@ -276,9 +311,12 @@ class PerceptionPipeline:
                 continue
             tr = self.tracks[sid]
             if t - tr.last_seen > cfg.sender_timeout_s:
+                tr._stop_estimator()
                 del self.tracks[sid]
             else:
                 tr.step(t, np.nan, np.nan, float(ahead_speed), self.h_av, self.identifier)
+        if self.spacing is not None:
+            kappa = self.spacing.kappa if self.tracks else 1.0
         return {sid: tr.report(kappa) for sid, tr in self.tracks.items()}
 
 

@@ -53,7 +53,7 @@ PAPER_T1_S, PAPER_T2_S = 96.4, 100.9
 def section54_config(**causality) -> PipelineConfig:
     """§5.4 settings: Δ = 400, C̄ = 0.5, μ = 0.99, η = 0.5, l_av = 4.5, N = 60 (Fig. 5.5(d)), γ = 1."""
     cc = replace(CausalityConfig(window=400, n_lags=60, gamma=1.0, threshold=0.5), **causality)
-    return PipelineConfig(causality=cc, link=LinkLengthConfig(mu=0.99, eta=0.5, l_av_m=4.5))
+    return PipelineConfig(causality=cc, link=LinkLengthConfig(mu=0.99, eta=0.5, l_av_m=4.5), method="paper")
 
 
 def _human(p: dict, source: int, gap: float, speed: float, sensing: float) -> dict:

@@ -1,0 +1,244 @@
+"""Link length as a posterior over integers, with a platoon spacing learned from radar and BSMs (beyond the paper).
+
+(5.26) divides the distance s_j − s_i by an assumed spacing l_av + H_av(v) and rounds. Theorem 13 says why
+that fails on real traffic: the ratio must be within 1 ± 1/(2n) of the true average spacing, and real
+platoons keep spacings 0.9-1.6 × H_av (the ACC time-gap setting; issue 8). Calibrating to the observer's own
+radar gap helps when the observer drives like the others, and hurts when it does not. This estimator makes
+the uncertainty explicit (a hierarchical model):
+
+* every vehicle m of the traffic around keeps a spacing  κ_p e^{ε_m} (l_av + H_av(v))  at speed v, with a
+  traffic-wide scale log κ_p ~ N(μ_κ, σ_between²) (the population is H_av, §5.4) and a per-vehicle
+  deviation ε_m ~ N(0, σ_within²);
+* the observer's radar spacing (gap + length of the vehicle ahead) is one such vehicle: its forgetting mean
+  of log(spacing/(l_av + H_av)) over quasi-steady samples, m_0, has likelihood N(m_0; log κ_p, σ_within² + σ_obs²);
+* a broadcaster j at distance D_j = s_j − s_i has n_j vehicles' spacings in between: the forgetting mean of
+  log(D_j/(l_av + H_av(v̄))), L_j, has likelihood N(L_j; log n_j + log κ_p, σ_within²/n_j + σ_obs²);
+* several broadcasters fuse: sorted by distance, the segments between consecutive ones hold m_k ≥ 1
+  vehicles each (uniform on 1..n_max a priori), every segment's length is an independent sum of m_k
+  spacings and n of the k-th broadcaster is m_1 + … + m_k. κ_p is shared by the observer and every
+  segment, so two broadcasters one car apart pin κ_p whatever the observer's own gap.
+
+The posterior p(n_j | everything) = Σ_κ p(κ | all) p(n_j | κ, all) on a grid of log κ. ``n_hat`` is its argmax and ``probability`` its mass. Link-length convention as in (5.14): n = i − j.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from .link_length import EmpiricalRangePolicy
+
+
+class LinkPosteriorError(ValueError):
+    """An impossible setting of the link-length posterior."""
+
+
+@dataclass(frozen=True)
+class LinkPosteriorConfig:
+    """Settings (log-scale spreads are natural-log standard deviations).
+
+    Args:
+        n_max: largest link length considered.
+        l_av_m: vehicle length in the spacing l_av + H_av(v).
+        mu_kappa, sigma_between: prior of the traffic's log spacing scale around H_av.
+        sigma_within: spread of one vehicle's spacing around the traffic's.
+        sigma_obs: spread of the time-averaged observations (speed changes, sensor noise).
+        memory_s: time constant of the forgetting means [s].
+        dt_s: sample time [s].
+        min_speed_mps: samples below this speed are not used (standstill spacings follow other rules).
+        max_rel_speed_mps: samples with a larger speed difference between the two ends are not used
+            (the spacing is in transit).
+        grid: number of log κ grid points over μ_κ ± 5 σ_between.
+    """
+
+    n_max: int = 8
+    l_av_m: float = 4.5
+    mu_kappa: float = 0.0
+    sigma_between: float = 0.35
+    sigma_within: float = 0.15
+    sigma_obs: float = 0.05
+    memory_s: float = 100.0
+    dt_s: float = 0.1
+    min_speed_mps: float = 2.0
+    max_rel_speed_mps: float = 1.0
+    grid: int = 401
+
+    def __post_init__(self) -> None:
+        if int(self.n_max) < 1:
+            raise LinkPosteriorError(f"n_max: {self.n_max} must be >= 1")
+        for name in ("l_av_m", "sigma_between", "sigma_within", "sigma_obs", "memory_s", "dt_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise LinkPosteriorError(f"{name}: {v!r} must be a finite number > 0")
+        if not math.isfinite(self.mu_kappa):
+            raise LinkPosteriorError(f"mu_kappa: {self.mu_kappa!r} must be finite")
+        if self.grid < 11:
+            raise LinkPosteriorError(f"grid: {self.grid} must be >= 11")
+
+    @property
+    def forgetting(self) -> float:
+        return math.exp(-self.dt_s / self.memory_s)
+
+
+class _ForgettingMean:
+    """Exponentially forgetting mean of one log-ratio series."""
+
+    def __init__(self, forgetting: float) -> None:
+        self.f = forgetting
+        self.w = 0.0
+        self.s = 0.0
+
+    def add(self, x: float) -> None:
+        self.w = self.f * self.w + 1.0
+        self.s = self.f * self.s + x
+
+    @property
+    def mean(self) -> float:
+        return self.s / self.w if self.w > 0 else math.nan
+
+
+class PlatoonSpacing:
+    """The shared spacing model: the observer's radar spacing and every broadcaster's distance ratio.
+
+    Args:
+        config: :class:`LinkPosteriorConfig`.
+        h_av: the population's average range policy (§5.4's H_av by default).
+    """
+
+    def __init__(self, config: LinkPosteriorConfig | None = None, h_av: Callable | None = None) -> None:
+        self.config = config or LinkPosteriorConfig()
+        self.h_av = h_av if h_av is not None else EmpiricalRangePolicy()
+        c = self.config
+        self.log_kappa = c.mu_kappa + np.linspace(-5, 5, c.grid) * c.sigma_between
+        self.log_prior = -0.5 * ((self.log_kappa - c.mu_kappa) / c.sigma_between) ** 2
+        self.n = np.arange(1, int(c.n_max) + 1)
+        self._own = _ForgettingMean(c.forgetting)
+        self._senders: dict[object, _ForgettingMean] = {}
+
+    def spacing(self, v: float) -> float:
+        """Population spacing l_av + H_av(v) [m]."""
+        return self.config.l_av_m + float(self.h_av(v))
+
+    def observe_own(self, gap_m: float, ahead_length_m: float, ahead_speed: float, own_speed: float) -> None:
+        """One radar sample: gap to the vehicle ahead, its length, its speed and the observer's speed."""
+        c = self.config
+        if (math.isfinite(gap_m) and gap_m > 0 and math.isfinite(ahead_speed) and math.isfinite(own_speed)
+                and ahead_speed >= c.min_speed_mps and abs(ahead_speed - own_speed) <= c.max_rel_speed_mps):
+            self._own.add(math.log((gap_m + ahead_length_m) / self.spacing(ahead_speed)))
+
+    def observe_sender(self, sender, distance_m: float, v_j: float, v_i: float) -> None:
+        """One broadcaster sample: D = s_j − s_i [m] and the speeds at both ends."""
+        c = self.config
+        if not (math.isfinite(distance_m) and distance_m > 0 and math.isfinite(v_j) and math.isfinite(v_i)):
+            return
+        if min(v_j, v_i) < c.min_speed_mps or abs(v_j - v_i) > c.max_rel_speed_mps:
+            return
+        m = self._senders.get(sender)
+        if m is None:
+            m = self._senders[sender] = _ForgettingMean(c.forgetting)
+        m.add(math.log(distance_m / self.spacing(0.5 * (v_j + v_i))))
+
+    def forget(self, sender) -> None:
+        """Drop a broadcaster (it left, or its link was reset)."""
+        self._senders.pop(sender, None)
+
+    def has(self, sender) -> bool:
+        return sender in self._senders
+
+    def _segment_loglik(self, ratio: float, scale: float) -> np.ndarray:
+        """log N(log ratio; log m + log κ, σ_w²/m + σ) on the (κ grid) × (m = 1..n_max) table; ``scale`` (≥ 1)
+        inflates the observation spread of a difference of two distances."""
+        c = self.config
+        var = c.sigma_within ** 2 / self.n + (c.sigma_obs * scale) ** 2
+        r = math.log(ratio) - np.log(self.n)[None, :] - self.log_kappa[:, None]
+        return -0.5 * r ** 2 / var[None, :] - 0.5 * np.log(var)[None, :]
+
+    def _chain(self) -> tuple[list, np.ndarray, list[np.ndarray]]:
+        """Broadcasters sorted by distance, log κ posterior, and per broadcaster p(n | κ) (grid × n_max).
+
+        The distance to the nearest broadcaster spans m_1 spacings, the next one m_1 + m_2, …: the segments
+        between consecutive broadcasters are independent sums of m_k ≥ 1 vehicles' spacings, so n of the
+        k-th broadcaster is m_1 + … + m_k (a convolution) and every segment informs κ.
+        """
+        c = self.config
+        lp = self.log_prior.copy()
+        m0 = self._own.mean
+        if math.isfinite(m0):
+            lp += -0.5 * (m0 - self.log_kappa) ** 2 / (c.sigma_within ** 2 + c.sigma_obs ** 2)
+        items = sorted(((math.exp(m.mean), sid) for sid, m in self._senders.items() if math.isfinite(m.mean)),
+                       key=lambda x: x[0])
+        order, dists = [sid for _, sid in items], []
+        prev_ratio = 0.0
+        nmax = len(self.n)
+        cum = None
+        for ratio, _ in items:
+            seg = ratio - prev_ratio
+            if seg <= 1e-6 * ratio:                   # two broadcasters at one distance: the same vehicle's
+                seg = 1e-6 * ratio                    # place; the segment model cannot hold them apart
+            # the time variation of the spacings is common to the whole chain (a speed change stretches all
+            # of them), so it cancels in the difference of two distances: the same σ_obs for every segment
+            ll = self._segment_loglik(seg, 1.0)
+            top = ll.max(axis=1, keepdims=True)
+            like = np.exp(ll - top)                   # p(segment | m, κ) up to a per-κ factor exp(top)
+            lp += top[:, 0] + np.log(like.sum(axis=1) / nmax)
+            seg_p = like / like.sum(axis=1, keepdims=True)   # p(m | segment, κ), m = 1..n_max
+            if cum is None:
+                cum = seg_p
+            else:                                      # n_k = n_{k−1} + m_k (truncated at n_max)
+                nxt = np.zeros_like(cum)
+                for m in range(nmax):
+                    nxt[:, m + 1:] += cum[:, :nmax - m - 1] * seg_p[:, m:m + 1]
+                s = nxt.sum(axis=1, keepdims=True)
+                cum = np.where(s > 0, nxt / np.maximum(s, 1e-300), cum)
+            dists.append(cum)
+            prev_ratio = ratio
+        return order, lp, dists
+
+    def log_kappa_posterior(self) -> np.ndarray:
+        """Unnormalised log p(log κ | observer, every broadcaster) on the grid."""
+        return self._chain()[1]
+
+    def posterior(self, sender) -> np.ndarray | None:
+        """p(n = 1..n_max | everything) for one broadcaster; None before its first usable sample."""
+        if sender not in self._senders or not math.isfinite(self._senders[sender].mean):
+            return None
+        order, lp, dists = self._chain()
+        w = np.exp(lp - lp.max())
+        p = (w[:, None] * dists[order.index(sender)]).sum(axis=0)
+        return p / p.sum()
+
+    @property
+    def kappa(self) -> float:
+        """Posterior mean of the traffic's spacing scale κ_p (1 = H_av)."""
+        lp = self.log_kappa_posterior()
+        w = np.exp(lp - lp.max())
+        return float(np.sum(w * np.exp(self.log_kappa)) / w.sum())
+
+
+class LinkPosteriorEstimator:
+    """One broadcaster's link length from a shared :class:`PlatoonSpacing` (same interface as (5.26)'s)."""
+
+    def __init__(self, spacing: PlatoonSpacing, sender) -> None:
+        self.spacing = spacing
+        self.sender = sender
+        self.probability = math.nan
+
+    def reset(self) -> None:
+        self.spacing.forget(self.sender)
+        self.probability = math.nan
+
+    @property
+    def estimate(self) -> int | None:
+        p = self.spacing.posterior(self.sender)
+        if p is None:
+            return None
+        k = int(np.argmax(p))
+        self.probability = float(p[k])
+        return k + 1
+
+    def update(self, distance_m: float, v_j: float, v_i: float) -> int | None:
+        """Add one sample (D = s_j − s_i, v_j, v_i) → the MAP link length (None before a usable sample)."""
+        self.spacing.observe_sender(self.sender, float(distance_m), float(v_j), float(v_i))
+        return self.estimate

@@ -1,0 +1,297 @@
+"""Perception on real traffic: both methods over every OpenACC file and every road-experiment platoon file (issue 8).
+
+    python -m ccc_ros.perception.real_traffic [--out docs/figures/real_traffic] [--processes 2]
+                                              [--excerpt SECONDS] [--limit N]
+
+For every observer k and broadcaster j of a file with true link length n = (k − 1) − j in 2..5 (the cars in
+between are silent), the observer's view at 10 Hz — own speed, radar gap and speed of k − 1, the BSM
+distance s_j − s_k and v_j, with the recorded packet losses — runs through :class:`PerceptionPipeline` with
+``method="paper"`` ((5.1)-(5.26)) and with ``method="posterior"`` (significance test + integer posterior),
+and once more with v_j taken from another file of the same dataset (the negative control: a plausible
+distance, an unrelated vehicle). Writes report.json (every case), report.md (tables per dataset, method
+and n) and PNGs. The identifier (5.27)-(5.35) is off here: the report measures relevance and link length.
+
+Metrics per case: detected (causal at any time), detection delay from the first informative speed change
+of v_j (a 1 m/s change within 10 s), final link length, the fraction of time after detection with the
+right n̂, settling time (from detection to the start of the last stretch with the right n̂), cost per update.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from .pipeline import PerceptionPipeline, PipelineConfig
+from .study import OPENACC_FILES, VEHICLE_LENGTH_M, read_openacc, openacc_cases, openacc_series
+
+SHARED = Path(__file__).resolve().parents[3].parent / "shared" / "data"
+OPENACC = Path(os.environ.get("CCC_OPENACC_DIR", SHARED / "openacc"))
+ROAD = Path(os.environ.get("CCC_ROAD_DIR", SHARED / "ccc-road-experiments"))
+ROAD_FILES = ["8vehicles_1.mat", "8vehicles_2.mat", "8vehicles_4.mat", "4vehicles_1.mat", "4vehicles_3.mat"]
+ROAD_LENGTH_M = 5.0          # the road experiments' own vehicle length (hdwy = distance − 5 m)
+METHODS = ("paper", "posterior")
+INFORMATIVE_CHANGE_MPS, INFORMATIVE_WINDOW_S = 1.0, 10.0
+
+
+def method_config(method: str, ahead_length: float) -> PipelineConfig:
+    """The pipeline settings of the report: §5.4's for the paper (N = 150 lags, 15 s), defaults otherwise."""
+    from .study import section54_config
+    if method == "paper":
+        return replace(section54_config(n_lags=150), ahead_length_m=ahead_length, identify=False)
+    return PipelineConfig(method="posterior", ahead_length_m=ahead_length, identify=False)
+
+
+# ------------------------------------------------------------------------------------------------ cases
+def road_series(veh: dict, k: int, j: int) -> dict:
+    """The observer k's view of broadcaster j in a road-experiment file, on a 0.1 s grid (lost samples NaN)."""
+    keys = range(j, k + 1)
+    t0 = max(veh[m].time[0] for m in keys)
+    t1 = min(veh[m].time[-1] for m in keys)
+    grid = np.round(np.arange(t0, t1 + 1e-9, 0.1), 1)
+
+    def on_grid(times, values):
+        out = np.full(len(grid), np.nan)
+        idx = np.round((np.asarray(times) - t0) / 0.1).astype(int)
+        ok = (idx >= 0) & (idx < len(grid)) & (np.abs(grid[np.clip(idx, 0, len(grid) - 1)] - times) < 0.02)
+        out[idx[ok]] = np.asarray(values)[ok]
+        return out
+    arc_k, arc_j = on_grid(veh[k].time, veh[k].arc), on_grid(veh[j].time, veh[j].arc)
+    return {"t": grid - t0, "own": on_grid(veh[k].time, veh[k].vel), "ahead": on_grid(veh[k - 1].time, veh[k - 1].vel),
+            "gap": on_grid(veh[k].tcom, veh[k].hdwy), "dist": arc_j - arc_k, "vj": on_grid(veh[j].time, veh[j].vel)}
+
+
+def all_cases(excerpt_s: float | None = None, limit: int | None = None) -> list[dict]:
+    """Every (dataset, file, k, j, n) with n = 2..5, with its series and a control file."""
+    cases = []
+    if OPENACC.is_dir():
+        recs = {f: read_openacc(OPENACC / f) for f in OPENACC_FILES if (OPENACC / f).exists()}
+        names = list(recs)
+        for i, f in enumerate(names):
+            other = names[(i + 1) % len(names)]
+            for k, j, n in openacc_cases(recs[f])[:limit]:
+                ser = openacc_series(recs[f], k, j)
+                ctrl = recs[other]["speed"].get(j, recs[other]["speed"][min(recs[other]["speed"])])
+                cases.append({"dataset": "openacc", "file": f, "observer": k, "sender": j, "n": n, "series": ser,
+                              "control_file": other, "control_vj": ctrl, "ahead_length": VEHICLE_LENGTH_M})
+    if ROAD.is_dir():
+        from ..io.road_experiment import read_road_experiment
+        files = {f: read_road_experiment(ROAD / f).vehicles for f in ROAD_FILES if (ROAD / f).exists()}
+        names = list(files)
+        for i, f in enumerate(names):
+            veh = files[f]
+            other = names[(i + 1) % len(names)]
+            found = []
+            for k in sorted(veh):
+                for n in range(2, 6):
+                    j = k - 1 - n
+                    if j >= 1 and all(m in veh for m in range(j, k + 1)):
+                        found.append((k, j, n))
+            for k, j, n in found[:limit]:
+                ser = road_series(veh, k, j)
+                ov = files[other]
+                src = ov[j] if j in ov else ov[min(ov)]
+                cases.append({"dataset": "road", "file": f, "observer": k, "sender": j, "n": n, "series": ser,
+                              "control_file": other, "control_vj": np.asarray(src.vel, float),
+                              "ahead_length": ROAD_LENGTH_M})
+    if excerpt_s is not None:
+        m = int(round(excerpt_s / 0.1))
+        for c in cases:
+            c["series"] = {key: np.asarray(v)[:m] for key, v in c["series"].items()}
+    return cases
+
+
+def control_series(case: dict) -> dict:
+    """The case's series with v_j replaced by the control file's speed (tiled to length)."""
+    ser = dict(case["series"])
+    src = np.asarray(case["control_vj"], float)
+    src = src[np.isfinite(src)]
+    ser["vj"] = np.tile(src, int(np.ceil(len(ser["t"]) / len(src))))[:len(ser["t"])]
+    return ser
+
+
+# ---------------------------------------------------------------------------------------------- metrics
+def first_informative_s(t: np.ndarray, vj: np.ndarray) -> float | None:
+    """First time v_j changed by ≥ 1 m/s within the preceding 10 s (before: nothing to learn)."""
+    w = int(round(INFORMATIVE_WINDOW_S / 0.1))
+    v = np.where(np.isfinite(vj), vj, np.nan)
+    for m in range(w, len(v)):
+        seg = v[m - w:m + 1]
+        seg = seg[np.isfinite(seg)]
+        if len(seg) and np.ptp(seg) >= INFORMATIVE_CHANGE_MPS:
+            return float(t[m])
+    return None
+
+
+def evaluate(series: dict, config: PipelineConfig, n_true: int | None) -> dict:
+    """Run one observer series through the pipeline; the case's metrics."""
+    pipe = PerceptionPipeline(config)
+    t = series["t"]
+    causal = np.zeros(len(t), bool)
+    nhat = np.zeros(len(t), int)
+    cost = np.zeros(len(t))
+    for m in range(len(t)):
+        senders = {}
+        if np.isfinite(series["vj"][m]):
+            senders[1] = (series["dist"][m], series["vj"][m])
+        c0 = time.perf_counter()
+        rep = pipe.update(float(t[m]), series["own"][m], series["ahead"][m], series["gap"][m], senders).get(1)
+        cost[m] = time.perf_counter() - c0
+        if rep is not None:
+            causal[m], nhat[m] = rep.causal, rep.link_length
+    on = np.flatnonzero(causal)
+    inf = first_informative_s(t, series["vj"])
+    out = {"detected": bool(len(on)), "first_causal_s": float(t[on[0]]) if len(on) else None,
+           "first_informative_s": inf, "causal_fraction": float(causal.mean()),
+           "cost_us": float(np.median(cost) * 1e6), "cost_p99_us": float(np.percentile(cost, 99) * 1e6)}
+    out["delay_s"] = (out["first_causal_s"] - inf) if (len(on) and inf is not None) else None
+    if n_true is not None:
+        known = nhat[nhat > 0]
+        out["link_length"] = int(known[-1]) if len(known) else None
+        out["link_correct"] = out["link_length"] == n_true
+        if len(on):
+            after = nhat[on[0]:]
+            right = after == n_true
+            out["correct_fraction"] = float(right.mean())
+            wrong = np.flatnonzero(~right)
+            out["settle_s"] = (0.0 if not len(wrong) else float(t[on[0] + wrong[-1] + 1] - t[on[0]])
+                               if wrong[-1] + 1 < len(after) else None)
+        else:
+            out["correct_fraction"], out["settle_s"] = 0.0, None
+    return out
+
+
+def _job(args):
+    case, method, kind = args
+    cfg = method_config(method, case["ahead_length"])
+    ser = case["series"] if kind == "true" else control_series(case)
+    res = evaluate(ser, cfg, case["n"] if kind == "true" else None)
+    return {k: case[k] for k in ("dataset", "file", "observer", "sender", "n", "control_file")} | {
+        "method": method, "kind": kind, **res}
+
+
+def run_report(cases: list[dict], processes: int = 2) -> list[dict]:
+    """Every case × method × (true link, control) (a progress bar on stderr)."""
+    jobs = [(c, m, kind) for c in cases for m in METHODS for kind in ("true", "control")]
+    from tqdm import tqdm
+    if processes > 1:
+        from multiprocessing import Pool
+        with Pool(processes) as pool:
+            return list(tqdm(pool.imap(_job, jobs, chunksize=2), total=len(jobs), desc="cases", mininterval=2))
+    return [_job(j) for j in tqdm(jobs, desc="cases", mininterval=2)]
+
+
+def summarise(rows: list[dict]) -> dict:
+    """Per dataset and method: detection rate and delay per n, false positives, link accuracy, settling, cost."""
+    out: dict = {}
+    for ds in sorted({r["dataset"] for r in rows}):
+        for method in METHODS:
+            true = [r for r in rows if r["dataset"] == ds and r["method"] == method and r["kind"] == "true"]
+            ctrl = [r for r in rows if r["dataset"] == ds and r["method"] == method and r["kind"] == "control"]
+            per_n = {}
+            for n in range(2, 6):
+                rs = [r for r in true if r["n"] == n]
+                if not rs:
+                    continue
+                delays = [r["delay_s"] for r in rs if r["delay_s"] is not None]
+                settle = [r["settle_s"] for r in rs if r.get("settle_s") is not None]
+                per_n[n] = {"cases": len(rs), "detected": sum(r["detected"] for r in rs),
+                            "delay_median_s": float(np.median(delays)) if delays else None,
+                            "link_correct": sum(bool(r["link_correct"]) for r in rs),
+                            "correct_fraction_mean": float(np.mean([r["correct_fraction"] for r in rs])),
+                            "settle_median_s": float(np.median(settle)) if settle else None}
+            delays = [r["delay_s"] for r in true if r["delay_s"] is not None]
+            out[f"{ds}/{method}"] = {
+                "cases": len(true), "detected": sum(r["detected"] for r in true),
+                "detected_within_20s": sum(1 for d in delays if d <= 20.0),
+                "false_positive_pairs": sum(r["detected"] for r in ctrl), "controls": len(ctrl),
+                "false_positive_time_fraction": float(np.mean([r["causal_fraction"] for r in ctrl])) if ctrl else None,
+                "link_correct": sum(bool(r["link_correct"]) for r in true),
+                "cost_median_us": float(np.median([r["cost_us"] for r in true])) if true else None,
+                "per_n": per_n}
+    return out
+
+
+def markdown(summary: dict, rows: list[dict]) -> str:
+    """The report's tables."""
+    lines = ["# Perception on real traffic: paper vs posterior method", "",
+             "Generated by `python -m ccc_ros.perception.real_traffic`. Goal (issue 8): ≥ 95 % of true links",
+             "found within 20 s of the first informative speed change, ≤ 1 % false positives on pairs with v_j",
+             "from another file, link length ≥ 95 % right for n = 2-5, settled within 30 s of detection.", "",
+             "| dataset / method | true links found | within 20 s | false-positive pairs | FP time fraction "
+             "| final n right | median cost per update |", "|---|---|---|---|---|---|---|"]
+    for key, s in summary.items():
+        c = s["cases"] or 1
+        lines.append(f"| {key} | {s['detected']}/{s['cases']} ({100 * s['detected'] / c:.0f} %) "
+                     f"| {s['detected_within_20s']}/{s['cases']} | {s['false_positive_pairs']}/{s['controls']} "
+                     f"({100 * s['false_positive_pairs'] / max(s['controls'], 1):.1f} %) "
+                     f"| {100 * (s['false_positive_time_fraction'] or 0):.2f} % "
+                     f"| {s['link_correct']}/{s['cases']} ({100 * s['link_correct'] / c:.0f} %) "
+                     f"| {s['cost_median_us']:.0f} µs |")
+    lines += ["", "Per link length n:", "",
+              "| dataset / method | n | cases | found | median delay [s] | final n right | time right after detection "
+              "| median settling [s] |", "|---|---|---|---|---|---|---|---|"]
+    for key, s in summary.items():
+        for n, p in s["per_n"].items():
+            d = "–" if p["delay_median_s"] is None else f"{p['delay_median_s']:.1f}"
+            st = "–" if p["settle_median_s"] is None else f"{p['settle_median_s']:.1f}"
+            lines.append(f"| {key} | {n} | {p['cases']} | {p['detected']} | {d} | {p['link_correct']} "
+                         f"| {100 * p['correct_fraction_mean']:.0f} % | {st} |")
+    lines += ["", "![detection and link length per n](real_traffic.png)", ""]
+    return "\n".join(lines)
+
+
+def plot(summary: dict, path: Path) -> None:
+    """Bars per n: detection rate and final link-length accuracy, both methods, both datasets."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    keys = list(summary)
+    width = 0.8 / max(len(keys), 1)
+    for ax, field, title in ((axes[0], "detected", "true links found"), (axes[1], "link_correct", "final n̂ = n")):
+        for q, key in enumerate(keys):
+            per = summary[key]["per_n"]
+            ns = sorted(per)
+            ax.bar(np.array(ns) + (q - len(keys) / 2 + 0.5) * width,
+                   [100 * per[n][field] / per[n]["cases"] for n in ns], width, label=key)
+        ax.axhline(95, color="k", lw=0.8, ls="--")
+        ax.set_xlabel("true link length n")
+        ax.set_ylabel("%")
+        ax.set_title(title)
+        ax.set_xticks(range(2, 6))
+        ax.set_ylim(0, 105)
+    axes[0].legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", type=Path, default=Path("docs/figures/real_traffic"))
+    ap.add_argument("--processes", type=int, default=2)
+    ap.add_argument("--excerpt", type=float, default=None, help="use only the first SECONDS of every case")
+    ap.add_argument("--limit", type=int, default=None, help="at most N cases per file")
+    args = ap.parse_args(argv)
+    cases = all_cases(args.excerpt, args.limit)
+    if not cases:
+        raise SystemExit(f"no data: neither {OPENACC} nor {ROAD} holds the recordings")
+    t0 = time.monotonic()
+    rows = run_report(cases, args.processes)
+    summary = summarise(rows)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "report.json").write_text(json.dumps({"summary": summary, "cases": rows}, indent=1, default=str) + "\n")
+    plot(summary, args.out / "real_traffic.png")
+    (args.out / "report.md").write_text(markdown(summary, rows))
+    print(markdown(summary, rows))
+    print(f"{len(cases)} cases, {len(rows)} runs in {time.monotonic() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,285 @@
+"""Causality as a significance test against surrogates, with a physically plausible lag (beyond the dissertation).
+
+The dissertation's detector (5.1)-(5.13) flags a link once a lag distribution is concentrated (C > C̄). On
+the OpenACC platoons that flags 19 % of pairs taken from different files and misses 38 % of true links (issue
+8): concentration says "one lag wins", not "this lag is better than chance". This detector asks the second
+question, on accelerations (speed changes carry the information; a steady speed carries none):
+
+1. Every ``eval_every_s`` it takes the last ``window_s`` of v_i (vehicle right ahead) and v_j (broadcaster),
+   differences them (accelerations), smooths over ``smooth_s`` and normalises them to zero mean and unit
+   norm (a_i, a_j). A window in which v_j spans less than ``min_speed_change_mps`` (or v_i less than half
+   of it) is *uninformative*: the
+   decision is held (a steady leader teaches nothing — neither a link nor its absence).
+2. The circular cross-correlation c(s) = Σ_t a_i(t) a_j(t − s mod W) for every shift s (one FFT).
+3. Plausible lags: a disturbance travels upstream one vehicle per reaction lag τ while each vehicle keeps a
+   spacing s̄, so the lag from j to i is T = n τ with s_j − s_i = n s̄, i.e. T = (s_j − s_i)·τ/s̄. The lag
+   band is [lag_per_m[0]·D, lag_per_m[1]·D] ∩ [lag_min_s, lag_max_s] (D = s_j − s_i from the BSM positions);
+   on OpenACC τ/s̄ is 0.05-0.09 s/m for every ACC setting (long gaps come with long lags), the default band
+   (0.035-0.13 s/m) is wide around that. Without a distance (NaN) the band is [lag_min_s, lag_max_s].
+4. Statistic: the peak r = max over the band of c; null: the same peak over the band shifted by each
+   offset that keeps it ``guard_s`` away from the band and from lag 0 (circularly shifted surrogates of a_j — they keep its spectrum and its events but
+   break their timing with a_i). p = (1 + #null ≥ r)/(1 + #null). A test *passes* when p ≤ ``alpha`` and
+   r ≥ ``min_correlation``.
+5. Decision: causal after ``confirm`` passing tests in a row whose lags agree within ``lag_tolerance_s``;
+   not causal again after ``drop_after`` informative tests in a row that fail (a cut-out, a lane change).
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class SignificanceError(ValueError):
+    """An impossible setting of the significance detector."""
+
+
+@dataclass(frozen=True)
+class SignificanceConfig:
+    """Settings of :class:`SignificanceDetector` (times in seconds, speeds in m/s).
+
+    Args:
+        dt_s: sample time (BSM rate).
+        window_s: length of the tested window.
+        eval_every_s: time between tests.
+        smooth_s: moving-average length applied to the accelerations.
+        min_valid: fraction of samples of both speeds a window needs (lost packets are held).
+        min_speed_change_mps: range of v_j within the window below which it is uninformative.
+        lag_min_s, lag_max_s: absolute lag bounds.
+        lag_per_m: plausible lag per metre of s_j − s_i (τ/s̄ bounds).
+        alpha: significance level of one test.
+        min_correlation: smallest peak correlation that can pass.
+        confirm: passing tests in a row with agreeing lags needed to flag the link.
+        lag_tolerance_s: how far two confirming lags may differ.
+        drop_after: failing informative tests in a row that clear the flag.
+        max_speed_mismatch_mps: largest RMS of v_i(t) − v_j(t − lag) over the window that can pass (vehicles
+            of one chain keep the same speed on average: after the lag, i repeats j's speed, not only the
+            timing of its changes).
+        guard_s: surrogate shifts keep this far from the tested band and from lag 0 (the accelerations'
+            own correlation time is 1-3 s).
+    """
+
+    dt_s: float = 0.1
+    window_s: float = 40.0
+    eval_every_s: float = 1.0
+    smooth_s: float = 1.0
+    min_valid: float = 0.8
+    min_speed_change_mps: float = 1.0
+    lag_min_s: float = 0.3
+    lag_max_s: float = 15.0
+    lag_per_m: tuple[float, float] = (0.035, 0.13)
+    alpha: float = 0.001
+    min_correlation: float = 0.6
+    confirm: int = 3
+    lag_tolerance_s: float = 1.0
+    drop_after: int = 10
+    guard_s: float = 3.0
+    max_speed_mismatch_mps: float = 1.5
+
+    def __post_init__(self) -> None:
+        for name in ("dt_s", "window_s", "eval_every_s", "smooth_s", "lag_max_s", "lag_tolerance_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise SignificanceError(f"{name}: {v!r} must be a finite number > 0")
+        if not 0 <= self.lag_min_s < self.lag_max_s:
+            raise SignificanceError(f"lag_min_s: {self.lag_min_s} must lie in [0, lag_max_s = {self.lag_max_s})")
+        if self.lag_max_s + 2 * self.guard_s > 0.75 * self.window_s:
+            raise SignificanceError(f"lag_max_s: {self.lag_max_s} leaves too few surrogate shifts in a window of "
+                                    f"{self.window_s} s: need lag_max_s + 2 guard_s <= 0.75 window_s")
+        lo, hi = self.lag_per_m
+        if not 0 <= lo < hi:
+            raise SignificanceError(f"lag_per_m: {self.lag_per_m} must be (low, high) with 0 <= low < high")
+        if not 0 < self.alpha < 1:
+            raise SignificanceError(f"alpha: {self.alpha} must lie in (0, 1)")
+        if not -1 <= self.min_correlation < 1:
+            raise SignificanceError(f"min_correlation: {self.min_correlation} must lie in [-1, 1)")
+        if not 0 < self.min_valid <= 1:
+            raise SignificanceError(f"min_valid: {self.min_valid} must lie in (0, 1]")
+        for name in ("confirm", "drop_after"):
+            if int(getattr(self, name)) < 1:
+                raise SignificanceError(f"{name}: {getattr(self, name)} must be >= 1")
+
+    @property
+    def samples(self) -> int:
+        """W: samples per window."""
+        return int(round(self.window_s / self.dt_s))
+
+
+@dataclass
+class SignificanceState:
+    """The detector's output after one sample (same fields as the dissertation's state where they mean the same)."""
+
+    ready: bool = False            # at least one test was made
+    indicator: bool = False        # the link is flagged
+    informative: bool = False      # the last test window carried a speed change
+    lag_s: float = math.nan        # lag of the flagged link (median of the confirming tests) [s]
+    correlation: float = math.nan  # peak r of the last test
+    p_value: float = math.nan      # p of the last test
+    concentration: float = math.nan   # 1 − p (kept for the report's concentration column)
+    discrepancy: float = 0.0       # |lag of the last passing test − flagged lag| / (2 lag_tolerance): > 0.5 disagrees
+    speed_mismatch: float = math.nan   # RMS of v_i(t) − v_j(t − lag) of the last test [m/s]
+    tests: int = 0
+    passes: int = 0
+
+
+def circular_xcorr(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """c(s) = Σ_t a(t) b(t − s mod W) for s = 0..W−1 (FFT)."""
+    n = len(a)
+    return np.fft.irfft(np.fft.rfft(a) * np.conj(np.fft.rfft(b)), n)
+
+
+def normalised_acceleration(v: np.ndarray, dt: float, smooth: int) -> np.ndarray | None:
+    """Zero-mean, unit-norm smoothed first difference of a speed window; None if it is flat."""
+    a = np.diff(v) / dt
+    if smooth > 1:
+        a = np.convolve(a, np.ones(smooth) / smooth, mode="same")
+    a = a - a.mean()
+    norm = float(np.linalg.norm(a))
+    return a / norm if norm > 1e-9 else None
+
+
+def lag_band(distance_m: float, cfg: SignificanceConfig) -> tuple[float, float]:
+    """Plausible lags [s] for a broadcaster ``distance_m`` ahead of the vehicle right ahead (step 3)."""
+    lo, hi = cfg.lag_min_s, cfg.lag_max_s
+    if math.isfinite(distance_m) and distance_m > 0:
+        lo = max(lo, cfg.lag_per_m[0] * distance_m)
+        hi = min(hi, cfg.lag_per_m[1] * distance_m)
+    return lo, hi
+
+
+def surrogate_test(a_i: np.ndarray, a_j: np.ndarray, band: tuple[int, int], guard: int,
+                   min_surrogates: int = 20) -> tuple[float, int, float]:
+    """(peak r, its lag in samples, p) of steps 2-4 for normalised windows and a lag band in samples.
+
+    The surrogate bands are the tested band shifted so that they start more than ``guard`` samples after
+    its end and end more than ``guard`` samples before the window wraps to lag 0; with fewer than
+    ``min_surrogates`` of them the test cannot pass (p = 1).
+    """
+    from numpy.lib.stride_tricks import sliding_window_view
+    c = circular_xcorr(a_i, a_j)
+    w = len(c)
+    lo, hi = band
+    width = hi - lo + 1
+    peak_lag = lo + int(np.argmax(c[lo:hi + 1]))
+    r = float(c[peak_lag])
+    starts = np.arange(hi + guard + 1, w - guard - width + 1)
+    if len(starts) < min_surrogates:
+        return r, peak_lag, 1.0
+    null = sliding_window_view(c, width)[starts].max(axis=1)
+    # the surrogate peaks overlap (neighbouring shifts share most of their band): too few and too
+    # dependent for an empirical tail at 1 %; their mean and spread give a Gaussian tail instead
+    sd = float(null.std())
+    z = (r - float(null.mean())) / max(sd, 1e-6)
+    p = 0.5 * math.erfc(z / math.sqrt(2.0))
+    return r, peak_lag, p
+
+
+class SignificanceDetector:
+    """Per (vehicle ahead i, broadcaster j) pair, fed at δt: ``update(v_i, v_j, distance)``.
+
+    ``distance`` is s_j − s_i [m] (NaN when unknown); a NaN speed is a lost sample (held for the test).
+    """
+
+    def __init__(self, config: SignificanceConfig | None = None) -> None:
+        self.config = config or SignificanceConfig()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything (a new pair)."""
+        w = self.config.samples + 1
+        self._vi: deque = deque(maxlen=w)
+        self._vj: deque = deque(maxlen=w)
+        self._d: deque = deque(maxlen=w)
+        self._since_test = 0
+        self._lags: deque = deque(maxlen=self.config.confirm)
+        self._fails = 0
+        self.state = SignificanceState()
+
+    def reset_history(self) -> None:
+        """Drop the decision but keep the data (a configuration change)."""
+        self._lags.clear()
+        self._fails = 0
+        self.state = SignificanceState(ready=self.state.ready)
+
+    def update(self, v_i: float, v_j: float, distance_m: float = math.nan) -> SignificanceState:
+        cfg = self.config
+        self._vi.append(float(v_i))
+        self._vj.append(float(v_j))
+        self._d.append(float(distance_m))
+        self._since_test += 1
+        every = max(1, int(round(cfg.eval_every_s / cfg.dt_s)))
+        if len(self._vi) == self._vi.maxlen and self._since_test >= every:
+            self._since_test = 0
+            self._test()
+        return self.state
+
+    def _test(self) -> None:
+        cfg = self.config
+        st = self.state
+        vi = np.asarray(self._vi, float)
+        vj = np.asarray(self._vj, float)
+        ok = np.isfinite(vi) & np.isfinite(vj)
+        if ok.mean() < cfg.min_valid:
+            st.informative = False
+            return
+        vi, vj = _hold(vi), _hold(vj)
+        # both ends must have moved: j's change, and (half as much) the vehicle ahead's response
+        st.informative = (float(np.ptp(vj)) >= cfg.min_speed_change_mps
+                          and float(np.ptp(vi)) >= 0.5 * cfg.min_speed_change_mps)
+        if not st.informative:
+            return
+        smooth = max(1, int(round(cfg.smooth_s / cfg.dt_s)))
+        a_i = normalised_acceleration(vi, cfg.dt_s, smooth)
+        a_j = normalised_acceleration(vj, cfg.dt_s, smooth)
+        if a_i is None or a_j is None:
+            st.informative = False
+            return
+        d = np.asarray(self._d, float)
+        d = float(np.nanmedian(d)) if np.isfinite(d).any() else math.nan
+        lo_s, hi_s = lag_band(d, cfg)
+        lo, hi = int(math.ceil(lo_s / cfg.dt_s - 1e-9)), int(math.floor(hi_s / cfg.dt_s + 1e-9))
+        st.ready = True
+        st.tests += 1
+        if hi < lo:                              # no plausible lag at this distance (too close for any lag)
+            r, lag, p = math.nan, 0, 1.0
+        else:
+            r, lag, p = surrogate_test(a_i, a_j, (lo, hi), int(round(cfg.guard_s / cfg.dt_s)))
+        st.correlation, st.p_value, st.concentration = r, p, 1.0 - p
+        mismatch = float(np.sqrt(np.mean((vi[lag:] - vj[:len(vj) - lag]) ** 2))) if lag > 0 else math.inf
+        st.speed_mismatch = mismatch
+        passed = p <= cfg.alpha and r >= cfg.min_correlation and mismatch <= cfg.max_speed_mismatch_mps
+        lag_s = lag * cfg.dt_s
+        if passed:
+            st.passes += 1
+            self._fails = 0
+            if self._lags and abs(lag_s - self._lags[-1]) > cfg.lag_tolerance_s:
+                self._lags.clear()
+            self._lags.append(lag_s)
+            if st.indicator:
+                st.discrepancy = 0.5 * abs(lag_s - st.lag_s) / cfg.lag_tolerance_s
+            if len(self._lags) >= cfg.confirm and not st.indicator:
+                st.indicator = True
+                st.lag_s = float(np.median(self._lags))
+                st.discrepancy = 0.0
+        else:
+            self._fails += 1
+            self._lags.clear()
+            if st.indicator and self._fails >= cfg.drop_after:
+                st.indicator = False
+                st.lag_s = math.nan
+
+
+def _hold(x: np.ndarray) -> np.ndarray:
+    """Fill NaNs by holding the previous finite value (the first finite value backwards)."""
+    x = x.copy()
+    bad = ~np.isfinite(x)
+    if not bad.any():
+        return x
+    idx = np.where(~bad, np.arange(len(x)), 0)
+    np.maximum.accumulate(idx, out=idx)
+    x = x[idx]
+    first = int(np.flatnonzero(~bad)[0])
+    x[:first] = x[first]
+    return x

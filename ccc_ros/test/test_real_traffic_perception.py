@@ -1,0 +1,203 @@
+"""Issue 8: the significance detector, the link-length posterior and the real-traffic report on synthetic
+data with known answers and on one excerpt of each real dataset."""
+import math
+
+import numpy as np
+import pytest
+
+from ccc_ros.perception.link_posterior import (LinkPosteriorConfig, LinkPosteriorError, LinkPosteriorEstimator,
+                                               PlatoonSpacing)
+from ccc_ros.perception.pipeline import PerceptionPipeline, PipelineConfig
+from ccc_ros.perception.significance import SignificanceConfig, SignificanceDetector, SignificanceError
+from ccc_ros.perception import real_traffic
+
+DT = 0.1
+T = np.arange(0, 200, DT)
+
+
+def leader(t, events=((50, -4.0), (95, 3.0), (140, -3.0))):
+    """A 20 m/s leader with smooth speed steps at the given times (each over ~6 s)."""
+    v = np.full_like(t, 20.0)
+    for t0, dv in events:
+        v += dv * 0.5 * (1 + np.tanh((t - t0) / 1.5))
+    return v
+
+
+def follower(v, lag_s, tau=1.0):
+    """A delayed first-order lag (a car that follows at ``lag_s`` behind the disturbance)."""
+    shift = int(round(lag_s / DT))
+    u = np.concatenate([np.full(shift, v[0]), v[:len(v) - shift]])
+    out = np.empty_like(u)
+    out[0] = u[0]
+    for k in range(1, len(u)):
+        out[k] = out[k - 1] + DT / tau * (u[k] - out[k - 1])
+    return out
+
+
+def run_detector(vi, vj, dist, cfg=None):
+    det = SignificanceDetector(cfg)
+    first = None
+    for k in range(len(vi)):
+        st = det.update(vi[k], vj[k], dist)
+        if st.indicator and first is None:
+            first = T[k]
+    return first, det.state
+
+
+def test_chain_link_is_found_within_20_s_of_the_first_speed_change_at_its_lag():
+    vj = leader(T)
+    vi = follower(vj, 4.0)              # n = 3 cars at ~1.3 s each, D = 90 m: lag band 3.2-11.7 s
+    first, st = run_detector(vi, vj, 90.0)
+    assert first is not None and 50 <= first <= 50 + 20
+    assert st.indicator and 3.8 <= st.lag_s <= 4.0 + 1.0     # + up to the follower's 1 s time constant
+
+
+def test_steady_leader_is_uninformative_and_never_flagged():
+    vj = 20 + 0.02 * np.sin(T)          # cruise control: no speed change
+    first, st = run_detector(follower(vj, 4.0), vj, 90.0)
+    assert first is None and not st.informative and st.tests == 0
+
+
+def test_unrelated_vehicle_with_its_own_speed_changes_is_not_flagged():
+    vj = leader(T, events=((60, -3.0), (120, 4.0), (170, -2.0)))
+    vi = follower(leader(T), 4.0)       # the chain ahead saw other events
+    first, _ = run_detector(vi, vj, 90.0)
+    assert first is None
+
+
+def test_a_lag_the_distance_cannot_explain_is_rejected():
+    vj = leader(T)
+    vi = follower(vj, 12.0)             # 12 s lag over 30 m: > 0.13 s/m, no traffic wave is that slow
+    first, _ = run_detector(vi, vj, 30.0)
+    assert first is None
+    first, _ = run_detector(vi, vj, 120.0)   # the same lag over 120 m is plausible
+    assert first is not None
+
+
+def test_lost_packets_are_held_and_do_not_prevent_detection():
+    vj = leader(T)
+    vi = follower(vj, 4.0)
+    rng = np.random.default_rng(3)
+    lost = rng.random(len(T)) < 0.15                            # 15 % packet loss
+    vj_rx = np.where(lost, np.nan, vj)
+    first, st = run_detector(vi, vj_rx, 90.0)
+    assert first is not None and first <= 70
+    # more loss than min_valid tolerates: no test is made at all
+    vj_bad = np.where(rng.random(len(T)) < 0.5, np.nan, vj)
+    _, st = run_detector(vi, vj_bad, 90.0)
+    assert st.tests == 0
+
+
+def test_cut_out_clears_the_flag_after_drop_after_failing_tests():
+    vj = leader(T)
+    vi = follower(vj, 4.0)
+    # from t = 100 s the vehicle ahead follows someone else (other speed changes)
+    other = follower(leader(T, events=((120, -3.0), (150, 3.5), (175, -3.0))), 2.0)
+    vi2 = np.where(T < 100, vi, other + (vi[T < 100][-1] - other[T >= 100][0]))
+    det = SignificanceDetector()
+    flags = [det.update(a, b, 90.0).indicator for a, b in zip(vi2, vj)]
+    assert any(flags[:1000]) and not flags[-1]
+
+
+def test_significance_config_errors_name_the_field():
+    with pytest.raises(SignificanceError, match="alpha"):
+        SignificanceConfig(alpha=1.5)
+    with pytest.raises(SignificanceError, match="lag_max_s"):
+        SignificanceConfig(window_s=20.0)
+    with pytest.raises(SignificanceError, match="window_s"):
+        SignificanceConfig(window_s=math.nan)
+
+
+# ------------------------------------------------------------------------------------------ link posterior
+def feed_posterior(spacing_factor, observer_factor, n, extra=None, steps=600, v=20.0):
+    """Traffic keeping spacing_factor × (l_av + H_av(v)) per car, the observer observer_factor × that."""
+    sp = PlatoonSpacing()
+    base = sp.spacing(v)
+    est = LinkPosteriorEstimator(sp, "j")
+    for _ in range(steps):
+        sp.observe_own(observer_factor * spacing_factor * base - 4.5, 4.5, v, v)
+        est.update(n * spacing_factor * base, v, v)
+        for sid, m in (extra or {}).items():
+            sp.observe_sender(sid, m * spacing_factor * base, v, v)
+    return est, sp
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 5])
+def test_posterior_finds_n_in_traffic_that_keeps_the_population_spacing(n):
+    est, sp = feed_posterior(1.0, 1.0, n)
+    p = sp.posterior("j")
+    assert est.estimate == n and est.probability == p.max() > 2 * np.sort(p)[-3]
+    assert sp.kappa == pytest.approx(1.0, abs=0.05)
+
+
+def test_long_gap_traffic_is_learned_from_the_observer_radar():
+    # ACC at 1.5 × H_av everywhere: (5.26) with H_av says 6 for n = 4 (Theorem 13); the posterior says 4
+    est, sp = feed_posterior(1.5, 1.0, 4)
+    assert est.estimate == 4
+    assert sp.kappa == pytest.approx(1.5, rel=0.1)
+
+
+def test_atypical_observer_is_outvoted_by_broadcasters_one_car_apart():
+    # the observer keeps 1.4 × the traffic's gap: alone it makes 5 cars look like 4 (5 / 1.4 = 3.6)
+    alone, sp0 = feed_posterior(1.0, 1.4, 5)
+    assert alone.estimate == 4
+    # more broadcasters further ahead, one car apart: every segment is one more spacing sample
+    p_alone = sp0.posterior("j")[4]
+    fused, sp = feed_posterior(1.0, 1.4, 5, extra={"a": 6, "b": 7})
+    assert fused.estimate == 5 and sp.posterior("j")[4] > 3 * p_alone
+    assert sp.kappa < 1.15                       # pulled from the observer's 1.4 towards the traffic's 1.0
+    # and all of them are counted: 6 and 7
+    assert LinkPosteriorEstimator(sp, "b").estimate == 7
+
+
+def test_posterior_ignores_unusable_samples_and_rejects_bad_settings():
+    sp = PlatoonSpacing()
+    est = LinkPosteriorEstimator(sp, "j")
+    assert est.update(math.nan, 20.0, 20.0) is None               # lost packet
+    assert est.update(100.0, 20.0, 10.0) is None                  # spacing in transit (10 m/s apart)
+    assert est.update(-5.0, 20.0, 20.0) is None                   # behind the vehicle ahead
+    with pytest.raises(LinkPosteriorError, match="sigma_within"):
+        LinkPosteriorConfig(sigma_within=0.0)
+    with pytest.raises(LinkPosteriorError, match="n_max"):
+        LinkPosteriorConfig(n_max=0)
+
+
+def test_pipeline_posterior_method_on_a_synthetic_chain_with_a_cut_in():
+    """Three cars between the broadcaster and the vehicle ahead (n = 3); at 120 s a car cuts in ahead of
+    the observer's predecessor chain (n becomes 4): the link is found, its n̂ moves to 4."""
+    sp = PlatoonSpacing()
+    spacing = sp.spacing(20.0)
+    vj = leader(np.arange(0, 260, DT), events=((40, -4.0), (80, 3.0), (150, -3.0), (200, 3.5)))
+    t = np.arange(0, 260, DT)
+    lag = np.where(t < 120, 4.0, 5.3)
+    vi = np.where(t < 120, follower(vj, 4.0), follower(vj, 5.3))
+    n_true = np.where(t < 120, 3, 4)
+    pipe = PerceptionPipeline(PipelineConfig(method="posterior", identify=False, ahead_length_m=4.5))
+    reps = []
+    for k in range(len(t)):
+        gap = spacing - 4.5
+        dist = n_true[k] * spacing + gap + 4.5          # s_j − s_own
+        reps.append(pipe.update(t[k], vi[k], vi[k], gap, {1: (dist, vj[k])})[1])
+    assert reps[1150].causal and reps[1150].link_length == 3
+    assert reps[-1].causal and reps[-1].link_length == 4
+    assert lag[-1] > lag[0]
+
+
+# ------------------------------------------------------------------------------------------------- report
+@pytest.mark.skipif(not (real_traffic.OPENACC.is_dir() and real_traffic.ROAD.is_dir()),
+                    reason="needs ../shared/data/openacc and ../shared/data/ccc-road-experiments")
+def test_report_pipeline_runs_on_one_excerpt_of_each_dataset(tmp_path):
+    cases = real_traffic.all_cases(excerpt_s=120.0, limit=1)
+    cases = [next(c for c in cases if c["dataset"] == ds) for ds in ("openacc", "road")]
+    rows = real_traffic.run_report(cases, processes=1)
+    assert len(rows) == 2 * 2 * 2
+    summary = real_traffic.summarise(rows)
+    assert set(summary) == {"openacc/paper", "openacc/posterior", "road/paper", "road/posterior"}
+    for s in summary.values():
+        assert s["cases"] == 1 and s["controls"] == 1
+    # the first OpenACC case (short gaps, n = 2): the posterior method finds it and counts 2
+    post = next(r for r in rows if r["dataset"] == "openacc" and r["method"] == "posterior" and r["kind"] == "true")
+    assert post["detected"] and post["link_length"] == 2 and post["delay_s"] <= 20.0
+    real_traffic.plot(summary, tmp_path / "p.png")
+    assert (tmp_path / "p.png").stat().st_size > 10_000
+    assert "openacc/posterior" in real_traffic.markdown(summary, rows)
