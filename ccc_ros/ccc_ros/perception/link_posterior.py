@@ -116,6 +116,7 @@ class PlatoonSpacing:
         self.n = np.arange(1, int(c.n_max) + 1)
         self._own = _ForgettingMean(c.forgetting)
         self._senders: dict[object, _ForgettingMean] = {}
+        self.active: set | None = None     # None: every sender takes part; else only these (and the one asked)
 
     def spacing(self, v: float) -> float:
         """Population spacing l_av + H_av(v) [m]."""
@@ -143,6 +144,8 @@ class PlatoonSpacing:
     def forget(self, sender) -> None:
         """Drop a broadcaster (it left, or its link was reset)."""
         self._senders.pop(sender, None)
+        if self.active is not None:
+            self.active.discard(sender)
 
     def has(self, sender) -> bool:
         return sender in self._senders
@@ -155,7 +158,7 @@ class PlatoonSpacing:
         r = math.log(ratio) - np.log(self.n)[None, :] - self.log_kappa[:, None]
         return -0.5 * r ** 2 / var[None, :] - 0.5 * np.log(var)[None, :]
 
-    def _chain(self) -> tuple[list, np.ndarray, list[np.ndarray]]:
+    def _chain(self, include=None) -> tuple[list, np.ndarray, list[np.ndarray]]:
         """Broadcasters sorted by distance, log κ posterior, and per broadcaster p(n | κ) (grid × n_max).
 
         The distance to the nearest broadcaster spans m_1 spacings, the next one m_1 + m_2, …: the segments
@@ -167,7 +170,8 @@ class PlatoonSpacing:
         m0 = self._own.mean
         if math.isfinite(m0):
             lp += -0.5 * (m0 - self.log_kappa) ** 2 / (c.sigma_within ** 2 + c.sigma_obs ** 2)
-        items = sorted(((math.exp(m.mean), sid) for sid, m in self._senders.items() if math.isfinite(m.mean)),
+        items = sorted(((math.exp(m.mean), sid) for sid, m in self._senders.items()
+                        if math.isfinite(m.mean) and (self.active is None or sid in self.active or sid == include)),
                        key=lambda x: x[0])
         order, dists = [sid for _, sid in items], []
         prev_ratio = 0.0
@@ -204,7 +208,7 @@ class PlatoonSpacing:
         """p(n = 1..n_max | everything) for one broadcaster; None before its first usable sample."""
         if sender not in self._senders or not math.isfinite(self._senders[sender].mean):
             return None
-        order, lp, dists = self._chain()
+        order, lp, dists = self._chain(include=sender)
         w = np.exp(lp - lp.max())
         p = (w[:, None] * dists[order.index(sender)]).sum(axis=0)
         return p / p.sum()
@@ -218,11 +222,16 @@ class PlatoonSpacing:
 
 
 class LinkPosteriorEstimator:
-    """One broadcaster's link length from a shared :class:`PlatoonSpacing` (same interface as (5.26)'s)."""
+    """One broadcaster's link length from a shared :class:`PlatoonSpacing` (same interface as (5.26)'s).
 
-    def __init__(self, spacing: PlatoonSpacing, sender) -> None:
+    With ``observe=False`` the caller feeds the spacing model itself (the pipeline does, from a sender's
+    first message on, so a link that is found again keeps what was learnt) and ``update`` only reads.
+    """
+
+    def __init__(self, spacing: PlatoonSpacing, sender, observe: bool = True) -> None:
         self.spacing = spacing
         self.sender = sender
+        self.observe = observe
         self.probability = math.nan
 
     def reset(self) -> None:
@@ -240,5 +249,6 @@ class LinkPosteriorEstimator:
 
     def update(self, distance_m: float, v_j: float, v_i: float) -> int | None:
         """Add one sample (D = s_j − s_i, v_j, v_i) → the MAP link length (None before a usable sample)."""
-        self.spacing.observe_sender(self.sender, float(distance_m), float(v_j), float(v_i))
+        if self.observe:
+            self.spacing.observe_sender(self.sender, float(distance_m), float(v_j), float(v_i))
         return self.estimate

@@ -145,7 +145,7 @@ class _Track:
 
     def _stop_estimator(self) -> None:
         if getattr(self, "estimator", None) is not None and self.spacing is not None:
-            self.spacing.forget(self.sender)          # a sender no longer causal leaves the spacing model
+            self.spacing.active.discard(self.sender)  # a sender no longer causal leaves the fusion
         self.estimator: LinkLengthEstimator | LinkPosteriorEstimator | None = None
         self.n_hat: int | None = None
         self.n_since: float | None = None
@@ -180,7 +180,11 @@ class _Track:
                 self._err2 += (vi - self.prediction) ** 2
                 self._nerr += 1
                 self.last_rms = float(np.sqrt(self._err2 / self._nerr))
-        st = self.detector.update(vi, vj) if cfg.method == "paper" else self.detector.update(vi, vj, d)
+        if cfg.method == "paper":
+            st = self.detector.update(vi, vj)
+        else:
+            st = self.detector.update(vi, vj, d)
+            self.spacing.observe_sender(self.sender, d, vj, vi)   # learnt from the first message on
         # configuration change by discrepancy (5.13)
         if st.ready and st.discrepancy > cfg.discrepancy_threshold:
             if self._above_since is None:
@@ -188,6 +192,8 @@ class _Track:
             if t - self._above_since >= cfg.discrepancy_hold_s - 1e-9:
                 self.detector.reset_history()
                 self._stop_estimator()
+                if self.spacing is not None:
+                    self.spacing.forget(self.sender)      # a new configuration: its distance statistics too
                 self.restarts += 1
                 self._above_since = None
                 return
@@ -201,8 +207,11 @@ class _Track:
         if self.first_causal is None:
             self.first_causal = t
         if self.estimator is None:                       # activation at t1: replay [t1 − Δ·δt, t1]
-            self.estimator = (LinkLengthEstimator(cfg.link, h_av) if cfg.method == "paper"
-                              else LinkPosteriorEstimator(self.spacing, self.sender))
+            if cfg.method == "paper":
+                self.estimator = LinkLengthEstimator(cfg.link, h_av)
+            else:
+                self.estimator = LinkPosteriorEstimator(self.spacing, self.sender, observe=False)
+                self.spacing.active.add(self.sender)
             for tq, dq, vjq, viq in zip(self.buf_t, self.buf_d, self.buf_vj, self.buf_vi):
                 self._estimate(tq, dq, vjq, viq)
         else:
@@ -269,6 +278,8 @@ class PerceptionPipeline:
         self.calibrator = SpacingCalibrator(self.config.h_av) if self.config.calibrate_h_av else None
         self.spacing = (PlatoonSpacing(self.config.posterior, self.config.h_av)
                         if self.config.method == "posterior" else None)
+        if self.spacing is not None:
+            self.spacing.active = set()
         self.tracks: dict[object, _Track] = {}
 
     @property
@@ -312,6 +323,8 @@ class PerceptionPipeline:
             tr = self.tracks[sid]
             if t - tr.last_seen > cfg.sender_timeout_s:
                 tr._stop_estimator()
+                if self.spacing is not None:
+                    self.spacing.forget(sid)
                 del self.tracks[sid]
             else:
                 tr.step(t, np.nan, np.nan, float(ahead_speed), self.h_av, self.identifier)
