@@ -9,6 +9,7 @@ from pathlib import Path
 
 from ..bag.writer import BagError
 from ..launch.replay import run_replay, write_report
+from ..perception import METHODS
 
 RUNS = Path(__file__).resolve().parents[3] / "bags" / "runs"
 
@@ -21,7 +22,7 @@ def add_parser(sub) -> None:
     p.add_argument("--report", type=Path, default=None, help="write the perception report here (JSON)")
     p.add_argument("--rate", type=float, default=1.0, help="playback speed")
     p.add_argument("--calibrate-h-av", action="store_true", help="calibrate H_av online from the radar gap")
-    p.add_argument("--method", choices=("posterior", "paper"), default="posterior",
+    p.add_argument("--method", choices=METHODS, default=METHODS[0],
                    help="perception method: the significance test + integer posterior (default) or the "
                         "dissertation's (5.1)-(5.26)")
     p.add_argument("--domain-id", type=int, default=None)

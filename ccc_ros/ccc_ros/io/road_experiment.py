@@ -84,7 +84,7 @@ def _vec(x, path, name, k=None) -> np.ndarray:
     return a
 
 
-def _match(t_from: np.ndarray, t_at: np.ndarray, tol: float = 1e-6) -> np.ndarray:
+def match_times(t_from: np.ndarray, t_at: np.ndarray, tol: float = 1e-6) -> np.ndarray:
     """Index into t_from of each t_at (both increasing); -1 where no sample within tol."""
     if len(t_from) == 0:
         return np.full(len(t_at), -1)
@@ -158,10 +158,10 @@ def read_road_experiment(path: str | os.PathLike, max_integrate_gap: float = 2.0
             continue
         if k > 1:
             p = f.vehicles[k - 1]
-            jc = _match(v.tcom, v.time)         # this vehicle's sample -> its tCom/hdwy entry
+            jc = match_times(v.tcom, v.time)         # this vehicle's sample -> its tCom/hdwy entry
             jp = np.full(len(v.time), -1)
             ok = jc >= 0
-            jp[ok] = _match(p.time, v.tcom[jc[ok]])
+            jp[ok] = match_times(p.time, v.tcom[jc[ok]])
             use = bad & (jc >= 0) & (jp >= 0)
             if use.any():
                 rebuilt = p.arc[jp[use]] - v.hdwy[jc[use]] - HDWY_LENGTH_M
@@ -239,10 +239,10 @@ def road_experiment_case(path_or_file, ego: int, broadcasters: list[int] | None 
     radar: list[RadarRecord] = []
     pred = f.vehicles.get(ego - 1)
     if pred is not None:
-        jc = _match(ev.tcom, ev.time)
+        jc = match_times(ev.tcom, ev.time)
         jp = np.full(len(ev.time), -1)
         ok = jc >= 0
-        jp[ok] = _match(pred.time, ev.tcom[jc[ok]])
+        jp[ok] = match_times(pred.time, ev.tcom[jc[ok]])
     for i in range(len(ev.time)):
         if not math.isfinite(ev.vel[i]):
             continue

@@ -104,12 +104,9 @@ class GraphResult:
 
 
 def perception_method(network: Network) -> str:
-    """The scenario's ``perception.method`` ("posterior", the default, or "paper")."""
-    from ..perception.pipeline import METHODS
-    method = (network.extra.get("perception") or {}).get("method", METHODS[0])
-    if method not in METHODS:
-        raise NetworkError(f"perception.method: {method!r} must be one of {', '.join(METHODS)}")
-    return method
+    """The scenario's ``perception.method`` (checked by :func:`parse_network`; default the first of METHODS)."""
+    from ..perception import METHODS
+    return (network.extra.get("perception") or {}).get("method", METHODS[0])
 
 
 def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:

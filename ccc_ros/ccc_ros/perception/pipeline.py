@@ -37,8 +37,7 @@ from .identifier import IdentifierConfig, IdentifierError, ModelPredictor, Netwo
 from .link_length import EmpiricalRangePolicy, LinkLengthConfig, LinkLengthEstimator, SpacingCalibrator
 from .link_posterior import LinkPosteriorConfig, LinkPosteriorEstimator, PlatoonSpacing
 from .significance import SignificanceConfig, SignificanceDetector
-
-METHODS = ("posterior", "paper")
+from . import METHODS
 
 
 @dataclass(frozen=True)
@@ -141,12 +140,13 @@ class _Track:
         self.restarts = 0
         self.last_rms = float("nan")      # RMS of the most recent frozen model (kept after it is dropped)
         self._above_since: float | None = None
+        self.estimator: LinkLengthEstimator | LinkPosteriorEstimator | None = None
         self._stop_estimator()
 
     def _stop_estimator(self) -> None:
-        if getattr(self, "estimator", None) is not None and self.spacing is not None:
+        if self.estimator is not None and self.spacing is not None:
             self.spacing.active.discard(self.sender)  # a sender no longer causal leaves the fusion
-        self.estimator: LinkLengthEstimator | LinkPosteriorEstimator | None = None
+        self.estimator = None
         self.n_hat: int | None = None
         self.n_since: float | None = None
         self._stop_identifier()
@@ -322,9 +322,8 @@ class PerceptionPipeline:
                 continue
             tr = self.tracks[sid]
             if t - tr.last_seen > cfg.sender_timeout_s:
-                tr._stop_estimator()
                 if self.spacing is not None:
-                    self.spacing.forget(sid)
+                    self.spacing.forget(sid)          # its statistics and its place in the fusion
                 del self.tracks[sid]
             else:
                 tr.step(t, np.nan, np.nan, float(ahead_speed), self.h_av, self.identifier)

@@ -26,15 +26,16 @@ from pathlib import Path
 
 import numpy as np
 
-from .pipeline import PerceptionPipeline, PipelineConfig
-from .study import OPENACC_FILES, VEHICLE_LENGTH_M, read_openacc, openacc_cases, openacc_series
+from . import METHODS as _METHODS
+from .pipeline import PipelineConfig
+from .study import OPENACC_FILES, VEHICLE_LENGTH_M, openacc_cases, openacc_series, read_openacc, run_series, tiled
 
 SHARED = Path(__file__).resolve().parents[3].parent / "shared" / "data"
 OPENACC = Path(os.environ.get("CCC_OPENACC_DIR", SHARED / "openacc"))
 ROAD = Path(os.environ.get("CCC_ROAD_DIR", SHARED / "ccc-road-experiments"))
 ROAD_FILES = ["8vehicles_1.mat", "8vehicles_2.mat", "8vehicles_4.mat", "4vehicles_1.mat", "4vehicles_3.mat"]
 ROAD_LENGTH_M = 5.0          # the road experiments' own vehicle length (hdwy = distance − 5 m)
-METHODS = ("paper", "posterior")
+METHODS = tuple(sorted(_METHODS))          # report order: paper, posterior
 INFORMATIVE_CHANGE_MPS, INFORMATIVE_WINDOW_S = 1.0, 10.0
 
 
@@ -49,17 +50,15 @@ def method_config(method: str, ahead_length: float) -> PipelineConfig:
 # ------------------------------------------------------------------------------------------------ cases
 def road_series(veh: dict, k: int, j: int) -> dict:
     """The observer k's view of broadcaster j in a road-experiment file, on a 0.1 s grid (lost samples NaN)."""
+    from ..io.road_experiment import match_times
     keys = range(j, k + 1)
     t0 = max(veh[m].time[0] for m in keys)
     t1 = min(veh[m].time[-1] for m in keys)
     grid = np.round(np.arange(t0, t1 + 1e-9, 0.1), 1)
 
     def on_grid(times, values):
-        out = np.full(len(grid), np.nan)
-        idx = np.round((np.asarray(times) - t0) / 0.1).astype(int)
-        ok = (idx >= 0) & (idx < len(grid)) & (np.abs(grid[np.clip(idx, 0, len(grid) - 1)] - times) < 0.02)
-        out[idx[ok]] = np.asarray(values)[ok]
-        return out
+        idx = match_times(np.asarray(times, float), grid, tol=0.02)
+        return np.where(idx >= 0, np.asarray(values, float)[np.maximum(idx, 0)], np.nan)
     arc_k, arc_j = on_grid(veh[k].time, veh[k].arc), on_grid(veh[j].time, veh[j].arc)
     return {"t": grid - t0, "own": on_grid(veh[k].time, veh[k].vel), "ahead": on_grid(veh[k - 1].time, veh[k - 1].vel),
             "gap": on_grid(veh[k].tcom, veh[k].hdwy), "dist": arc_j - arc_k, "vj": on_grid(veh[j].time, veh[j].vel)}
@@ -109,8 +108,7 @@ def control_series(case: dict) -> dict:
     """The case's series with v_j replaced by the control file's speed (tiled to length)."""
     ser = dict(case["series"])
     src = np.asarray(case["control_vj"], float)
-    src = src[np.isfinite(src)]
-    ser["vj"] = np.tile(src, int(np.ceil(len(ser["t"]) / len(src))))[:len(ser["t"])]
+    ser["vj"] = tiled(src[np.isfinite(src)], len(ser["t"]))
     return ser
 
 
@@ -128,21 +126,12 @@ def first_informative_s(t: np.ndarray, vj: np.ndarray) -> float | None:
 
 
 def evaluate(series: dict, config: PipelineConfig, n_true: int | None) -> dict:
-    """Run one observer series through the pipeline; the case's metrics."""
-    pipe = PerceptionPipeline(config)
+    """Run one observer series through the pipeline (:func:`run_series`); the case's metrics."""
+    run = run_series(series, config)
     t = series["t"]
-    causal = np.zeros(len(t), bool)
-    nhat = np.zeros(len(t), int)
-    cost = np.zeros(len(t))
-    for m in range(len(t)):
-        senders = {}
-        if np.isfinite(series["vj"][m]):
-            senders[1] = (series["dist"][m], series["vj"][m])
-        c0 = time.perf_counter()
-        rep = pipe.update(float(t[m]), series["own"][m], series["ahead"][m], series["gap"][m], senders).get(1)
-        cost[m] = time.perf_counter() - c0
-        if rep is not None:
-            causal[m], nhat[m] = rep.causal, rep.link_length
+    causal = run["causal_series"] > 0
+    nhat = run["n_series"].astype(int)
+    cost = run["cost_series"]
     on = np.flatnonzero(causal)
     inf = first_informative_s(t, series["vj"])
     out = {"detected": bool(len(on)), "first_causal_s": float(t[on[0]]) if len(on) else None,

@@ -30,6 +30,7 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 
 class SignificanceError(ValueError):
@@ -157,7 +158,6 @@ def surrogate_test(a_i: np.ndarray, a_j: np.ndarray, band: tuple[int, int], guar
     its end and end more than ``guard`` samples before the window wraps to lag 0; with fewer than
     ``min_surrogates`` of them the test cannot pass (p = 1).
     """
-    from numpy.lib.stride_tricks import sliding_window_view
     c = circular_xcorr(a_i, a_j)
     w = len(c)
     lo, hi = band

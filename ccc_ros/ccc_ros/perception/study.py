@@ -219,6 +219,11 @@ def openacc_series(rec: dict, k: int, j: int, length: float = VEHICLE_LENGTH_M) 
             "dist": d, "vj": rec["speed"][j]}
 
 
+def tiled(x: np.ndarray, length: int) -> np.ndarray:
+    """``x`` repeated end to end and cut to ``length`` (a control sender's speed over a longer run)."""
+    return np.tile(x, int(np.ceil(length / len(x))))[:length]
+
+
 def run_series(series: dict, config: PipelineConfig, sender_id=1) -> dict:
     """Run the pipeline over an observer series; returns the contract fields and per-tick arrays.
 
@@ -254,7 +259,7 @@ def run_series(series: dict, config: PipelineConfig, sender_id=1) -> dict:
             "prediction_rms_mps": float(last_rms) if np.isfinite(last_rms) else None,
             "causal_fraction": float(causal.mean()), "final_causal": bool(causal[-1]),
             "kappa": pipe.calibrator.kappa if pipe.calibrator is not None else 1.0,
-            "cost_us": float(np.median(cost) * 1e6), "n_series": nhat}
+            "cost_us": float(np.median(cost) * 1e6), "n_series": nhat, "causal_series": causal, "cost_series": cost}
 
 
 def lap_period_s(path: Path, min_s: float = 30.0, radius_m: float = 15.0) -> float:
@@ -290,10 +295,10 @@ def _openacc_job(args):
     elif kind == "other_file":
         orec = read_openacc(DATA / other)
         src = orec["speed"][j] if j in orec["speed"] else orec["speed"][min(orec["speed"])]
-        reps = int(np.ceil(len(ser["t"]) / len(src)))
-        ser["vj"] = np.tile(src, reps)[:len(ser["t"])]
+        ser["vj"] = tiled(src, len(ser["t"]))
     res = run_series(ser, openacc_config(calibrate))
-    res.pop("n_series")
+    for key in ("n_series", "causal_series", "cost_series"):
+        res.pop(key)
     return {"file": fname, "observer": k, "sender": j, "n": n, "kind": kind, "calibrated": calibrate,
             "other": other if kind == "other_file" else None,
             "shift_s": shift_s if kind.startswith("shifted") else None, **res}
