@@ -235,13 +235,7 @@ def _profile(where: str, data: Any, base_dir: Path) -> Profile:
         if any(b <= a for a, b in zip(data["times"], data["times"][1:])):
             raise NetworkError(f"{where}.times: {times} must increase strictly")
     else:
-        path = data.get("path")
-        if not isinstance(path, str):
-            raise NetworkError(f"{where}.path: {path!r} is not a file path")
-        resolved = (base_dir / path).resolve() if not Path(path).is_absolute() else Path(path)
-        if not resolved.is_file():
-            raise NetworkError(f"{where}.path: {path!r} does not exist (resolved to {resolved})")
-        data["path"] = str(resolved)
+        data["path"] = _existing_file(where, data.get("path"), base_dir)
         if not isinstance(data.get("column"), str):
             raise NetworkError(f"{where}.column: {data.get('column')!r} must name a CSV column")
         data["dt"] = _number(f"{where}.dt", data.get("dt", 0.1), lo=0, lo_open=True)
@@ -249,18 +243,23 @@ def _profile(where: str, data: Any, base_dir: Path) -> Profile:
     return Profile(kind=kind, params=data)
 
 
-def _replay_source(where: str, data: Any, base_dir: Path) -> ReplaySource:
-    data = _check_keys(where, data, REPLAY_SOURCE_KEYS)
-    path = data.get("path")
+def _existing_file(where: str, path: Any, base_dir: Path) -> str:
+    """``where.path``: a file path (relative to the scenario's folder) that exists, resolved."""
     if not isinstance(path, str):
         raise NetworkError(f"{where}.path: {path!r} is not a file path")
     resolved = (base_dir / path).resolve() if not Path(path).is_absolute() else Path(path)
     if not resolved.is_file():
         raise NetworkError(f"{where}.path: {path!r} does not exist (resolved to {resolved})")
+    return str(resolved)
+
+
+def _replay_source(where: str, data: Any, base_dir: Path) -> ReplaySource:
+    data = _check_keys(where, data, REPLAY_SOURCE_KEYS)
+    resolved = _existing_file(where, data.get("path"), base_dir)
     veh = data.get("vehicle")
     if isinstance(veh, bool) or not isinstance(veh, int) or veh < 1:
         raise NetworkError(f"{where}.vehicle: {veh!r} must be a 1-based vehicle number of the recording")
-    return ReplaySource(str(resolved), veh, _number(f"{where}.start", data.get("start", 0.0), lo=0))
+    return ReplaySource(resolved, veh, _number(f"{where}.start", data.get("start", 0.0), lo=0))
 
 
 def _replay_vehicle(index: int, where: str, data: Mapping[str, Any], default_rp: RangePolicy,

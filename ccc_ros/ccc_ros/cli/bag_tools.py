@@ -102,19 +102,21 @@ def add_bag_tools(bsub) -> None:
 
     o = bsub.add_parser("import-openacc", help="OpenACC platoon CSV, observer K -> state, radar, BSMs")
     o.add_argument("csv", type=Path)
-    o.add_argument("--ego", type=int, required=True, metavar="K", help="observer vehicle (1 = leader)")
-    o.add_argument("--broadcasters", type=_ids, default=None, metavar="J,...",
-                   help="vehicles whose BSMs are heard (default: every present vehicle ahead of K)")
-    o.add_argument("--out", type=Path, required=True, metavar="DIR")
+    _case_arguments(o, "every present vehicle ahead of K")
     o.set_defaults(func=cmd_import_openacc)
 
     m = bsub.add_parser("import-road-experiment", help="ccc road-experiment .mat, observer K -> state, radar, BSMs")
     m.add_argument("mat", type=Path)
-    m.add_argument("--ego", type=int, required=True, metavar="K", help="observer vehicle (1 = leader)")
-    m.add_argument("--broadcasters", type=_ids, default=None, metavar="J,...",
-                   help="vehicles whose BSMs are heard (default: every vehicle ahead of K)")
-    m.add_argument("--out", type=Path, required=True, metavar="DIR")
+    _case_arguments(m, "every vehicle ahead of K")
     m.set_defaults(func=cmd_import_road_experiment)
+
+
+def _case_arguments(p: argparse.ArgumentParser, default_broadcasters: str) -> None:
+    """--ego K, --broadcasters J,... and --out DIR of the platoon-file importers."""
+    p.add_argument("--ego", type=int, required=True, metavar="K", help="observer vehicle (1 = leader)")
+    p.add_argument("--broadcasters", type=_ids, default=None, metavar="J,...",
+                   help=f"vehicles whose BSMs are heard (default: {default_broadcasters})")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR")
 
 
 # ---- record ----------------------------------------------------------------------------------------------------
