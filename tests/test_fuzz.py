@@ -16,6 +16,8 @@ from std_msgs.msg import Header
 from ccc_ros.nodes.execution_node import ExecutionNode
 from ccc_ros.nodes.planning_node import PlanningNode
 
+from .conftest import make_node
+
 ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True, width=64)
 NEAR_FLOAT = st.one_of(st.floats(-50, 150), st.just(math.nan), st.just(math.inf), st.just(-math.inf))
 PER_EXAMPLE = 100
@@ -65,8 +67,8 @@ def nodes():
                                   "-p", "link_alpha:=[0.3, 0.0, 0.2]", "-p", "link_beta:=[0.5, 1.0, 0.2]",
                                   "-p", "link_delay_s:=[0.5, 0.2, 0.2]", "-p", "link_length:=[1, 2, 3]",
                                   "-p", "link_length_sum_m:=[0.0, 8.5, 13.3]"])
-    planning = _make(PlanningNode, ctx)
-    execution = _make(ExecutionNode, ctx)
+    planning = make_node(PlanningNode, ctx)
+    execution = make_node(ExecutionNode, ctx)
     published = []
     planning.pub.publish = published.append
     execution.pub.publish = published.append
@@ -76,19 +78,6 @@ def nodes():
     planning.destroy_node()
     execution.destroy_node()
     rclpy.shutdown(context=ctx)
-
-
-def _make(cls, ctx):
-    """Create a node class of ours inside a given context (their __init__ takes no arguments)."""
-    original = rclpy.node.Node.__init__
-
-    def init(self, name, **kw):
-        original(self, name, context=ctx, **kw)
-    rclpy.node.Node.__init__ = init
-    try:
-        return cls()
-    finally:
-        rclpy.node.Node.__init__ = original
 
 
 clock = {"t": 0.0}

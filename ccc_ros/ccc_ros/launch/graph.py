@@ -143,6 +143,7 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
                           "use_sim_time": True},
         "perception_node": {"trust_anchor": str(anchor) if anchor else "",
                             "method": perception_method(network),
+                            "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
                             "stats_file": str(sdir / "perception_node.json"), "use_sim_time": True},
         "execution_node": {"controller": opts.controller, "lockstep": lockstep, "guard": opts.guard,
                            "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,

@@ -20,6 +20,12 @@ QOS_BSM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=Rel
                      durability=DurabilityPolicy.VOLATILE)
 QOS_SENSOR = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
+# A node outside the lockstep loop (perception: its identifier fit takes 0.2-2 s of wall time while the sim
+# runs on) must not lose inputs while it computes: a backlog of a minute of states, radar and BSMs.
+QOS_SENSOR_BACKLOG = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=3000, reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.VOLATILE)
+QOS_BSM_BACKLOG = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=6000, reliability=ReliabilityPolicy.BEST_EFFORT,
+                             durability=DurabilityPolicy.VOLATILE)
 QOS_CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 

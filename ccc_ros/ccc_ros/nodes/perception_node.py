@@ -1,4 +1,4 @@
-"""perception_node: the perception level (ch. 5) at 10 Hz → /perception/links.
+"""perception_node: the perception level (ch. 5) at 10 Hz of state time → /perception/links.
 
 For every broadcaster heard (after the same signature and plausibility gate as planning): the causality
 detector, the link-length estimator and the network-dynamics identifier in the activation sequence of
@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import sys
+from collections import deque
 
 from ccc_msgs.msg import BasicSafetyMessage, PerceptionReport, RadarTrack, SenderLink, VehicleState
 from diagnostic_msgs.msg import DiagnosticArray
@@ -18,8 +19,8 @@ from rclpy.node import Node
 from std_msgs.msg import Header
 
 from ..perception.pipeline import PerceptionPipeline, PipelineConfig
-from .common import (QOS_BSM, QOS_SENSOR, TOPIC_BSM, TOPIC_DIAGNOSTICS, TOPIC_LINKS, TOPIC_RADAR, TOPIC_STATE,
-                     TopicStats, diagnostic, drain, from_time, run_node)
+from .common import (QOS_BSM_BACKLOG, QOS_SENSOR, QOS_SENSOR_BACKLOG, TOPIC_BSM, TOPIC_DIAGNOSTICS, TOPIC_LINKS,
+                     TOPIC_RADAR, TOPIC_STATE, TopicStats, diagnostic, drain, from_time, run_node)
 from .input_gate import InputGate
 
 
@@ -33,32 +34,53 @@ class PerceptionNode(Node):
                                                           distance_reference="observer",
                                                           method=p("method", "posterior").value))
         self.max_bsm_age = p("max_bsm_age_s", 0.3).value
+        # lockstep: a tick at t uses BSMs and radar stamped by t − one control step (all surely arrived)
+        self.input_delay = p("input_delay_s", 0.0).value
         self.gate = InputGate(p("trust_anchor", "").value)
         self.stats = TopicStats("perception_node", p("stats_file", "").value)
         self.pub = self.create_publisher(PerceptionReport, TOPIC_LINKS, QOS_SENSOR)
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_SENSOR)
-        self._sub_bsm = self.create_subscription(BasicSafetyMessage, TOPIC_BSM, self.on_bsm, QOS_BSM)
-        self._sub_radar = self.create_subscription(RadarTrack, TOPIC_RADAR, self.on_radar, QOS_SENSOR)
-        self.create_subscription(VehicleState, TOPIC_STATE, self.on_state, QOS_SENSOR)
-        self.latest: dict[int, BasicSafetyMessage] = {}
+        # deep queues: while the identifier fits, the sim runs on; every state is then ticked late, with the
+        # BSMs and radar received by its time (not newer ones), so no tick and no input is lost
+        self._sub_bsm = self.create_subscription(BasicSafetyMessage, TOPIC_BSM, self.on_bsm, QOS_BSM_BACKLOG)
+        self._sub_radar = self.create_subscription(RadarTrack, TOPIC_RADAR, self.on_radar, QOS_SENSOR_BACKLOG)
+        self.create_subscription(VehicleState, TOPIC_STATE, self.on_state, QOS_SENSOR_BACKLOG)
+        self.received: dict[int, deque] = {}          # per sender: accepted BSMs not yet used, by reception
+        self._latest: dict[int, BasicSafetyMessage] = {}   # per sender: the newest-generated BSM used so far
+        self._radar_queue: deque = deque()            # radar measurements not yet used, by stamp
         self.radar: RadarTrack | None = None
         self.state: VehicleState | None = None
         self._next_tick: float | None = None
         self._last_diag = -math.inf
 
     def on_bsm(self, msg: BasicSafetyMessage) -> None:
-        """Keep the newest accepted BSM of each sender."""
+        """Queue an accepted BSM (used from the first tick at or after its reception stamp)."""
         self.stats.received[TOPIC_BSM] += 1
         if self.gate.check(msg) is None and math.isfinite(msg.road_position):
-            old = self.latest.get(msg.temporary_id)
-            if old is None or from_time(msg.generation_time) >= from_time(old.generation_time):
-                self.latest[msg.temporary_id] = msg
+            self.received.setdefault(msg.temporary_id, deque()).append(msg)
 
     def on_radar(self, msg: RadarTrack) -> None:
-        """Keep the newest radar measurement."""
+        """Queue an accepted radar measurement (used from the first tick at or after its stamp)."""
         self.stats.received[TOPIC_RADAR] += 1
         if self.gate.check_radar(msg) is None:
-            self.radar = msg if msg.valid else None
+            self._radar_queue.append(msg)
+
+    def _newest_bsms(self, t: float) -> dict[int, BasicSafetyMessage]:
+        """Per sender, the newest-generated BSM received by time t (the queues arrive in reception order)."""
+        for sid, q in self.received.items():
+            while q and from_time(q[0].header.stamp) <= t + 1e-9:
+                m = q.popleft()
+                old = self._latest.get(sid)
+                if old is None or from_time(m.generation_time) >= from_time(old.generation_time):
+                    self._latest[sid] = m
+        return self._latest
+
+    def _radar_at(self, t: float) -> RadarTrack | None:
+        """The newest radar measurement stamped by time t (None after an invalid one)."""
+        while self._radar_queue and from_time(self._radar_queue[0].header.stamp) <= t + 1e-9:
+            m = self._radar_queue.popleft()
+            self.radar = m if m.valid else None
+        return self.radar
 
     def on_state(self, msg: VehicleState) -> None:
         """Tick the pipeline every 0.1 s of state time (deterministic in lockstep)."""
@@ -75,11 +97,12 @@ class PerceptionNode(Node):
         self._tick(t, msg)
 
     def _tick(self, t: float, st: VehicleState) -> None:
-        radar = self.radar
+        cut = t - self.input_delay
+        radar = self._radar_at(cut)
         gap = radar.range if radar is not None else math.nan
         ahead_speed = st.speed + radar.range_rate if radar is not None else math.nan
         senders = {}
-        for sid, b in self.latest.items():
+        for sid, b in self._newest_bsms(cut).items():
             if t - from_time(b.generation_time) <= self.max_bsm_age:
                 senders[sid] = (b.road_position - st.position, b.speed)
         reports = self.pipeline.update(t, st.speed, ahead_speed, gap, senders)
