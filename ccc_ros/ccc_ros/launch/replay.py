@@ -34,9 +34,13 @@ def replay_parameters(out: Path, calibrate: bool, method: str = "posterior") -> 
                 "link_beta": [RADAR_GAINS[1]] + [V2V_GAINS[k][1] for k in n],
                 "link_delay_s": [RADAR_GAINS[2]] + [V2V_GAINS[k][2] for k in n],
                 "link_length": [1] + n, "link_length_sum_m": [0.0] * (len(n) + 1),
-                "use_perception": True, "use_sim_time": True, "stats_file": str(out / "stats" / "planning.json")}
+                "use_perception": True, "use_sim_time": True, "stats_file": str(out / "stats" / "planning.json"),
+                "min_subscribers": 1}                                        # the recorder
+    # the player starts once the nodes hear it, but the recorder may not hear them yet: perception holds its
+    # reports until planning and the recorder match it (it ticks the held states afterwards)
     return {"planning_node": planning,
             "perception_node": {"use_sim_time": True, "calibrate_h_av": calibrate, "method": method,
+                                "min_subscribers": 2,
                                 "stats_file": str(out / "stats" / "perception.json")},
             "recorder_node": {"use_sim_time": True, "output": str(out),
                               "topics": ["/perception/links", "/planning/desired", "/diagnostics"]}}

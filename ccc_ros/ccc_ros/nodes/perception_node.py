@@ -20,7 +20,7 @@ from std_msgs.msg import Header
 
 from ..perception.pipeline import PerceptionPipeline, PipelineConfig
 from .common import (QOS_BSM_BACKLOG, QOS_SENSOR, QOS_SENSOR_BACKLOG, TOPIC_BSM, TOPIC_DIAGNOSTICS, TOPIC_LINKS,
-                     TOPIC_RADAR, TOPIC_STATE, TopicStats, diagnostic, drain, from_time, run_node)
+                     TOPIC_RADAR, TOPIC_STATE, MatchedGate, TopicStats, diagnostic, drain, from_time, run_node)
 from .input_gate import InputGate
 
 
@@ -39,6 +39,10 @@ class PerceptionNode(Node):
         self.gate = InputGate(p("trust_anchor", "").value)
         self.stats = TopicStats("perception_node", p("stats_file", "").value)
         self.pub = self.create_publisher(PerceptionReport, TOPIC_LINKS, QOS_SENSOR)
+        # no report before planning and the recorder hear this publisher: states are held until then and
+        # ticked in order afterwards (the inputs are used by stamp, so the reports are the same)
+        self.matched = MatchedGate(self.pub, p("min_subscribers", 0).value)
+        self._held: deque = deque()
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_SENSOR)
         # deep queues: while the identifier fits, the sim runs on; every state is then ticked late, with the
         # BSMs and radar received by its time (not newer ones), so no tick and no input is lost
@@ -88,13 +92,18 @@ class PerceptionNode(Node):
         drain(self._sub_bsm, lambda m, info: self.on_bsm(m))
         drain(self._sub_radar, lambda m, info: self.on_radar(m))
         self.state = msg
-        t = from_time(msg.header.stamp)
-        if self._next_tick is None:
-            self._next_tick = t
-        if t + 1e-9 < self._next_tick:
+        self._held.append(msg)
+        if not self.matched.ready():
             return
-        self._next_tick += 0.1
-        self._tick(t, msg)
+        while self._held:
+            st = self._held.popleft()
+            t = from_time(st.header.stamp)
+            if self._next_tick is None:
+                self._next_tick = t
+            if t + 1e-9 < self._next_tick:
+                continue
+            self._next_tick += 0.1
+            self._tick(t, st)
 
     def _tick(self, t: float, st: VehicleState) -> None:
         cut = t - self.input_delay
