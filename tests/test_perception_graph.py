@@ -1,29 +1,35 @@
-"""Section 5.4 through the graph: perception finds the head's BSMs causal, sizes the link, planning uses it."""
+"""Fig. 5.6 through the graph: perception finds the head's BSMs causal and sizes the link, planning uses it;
+vehicle 1 cuts in at 70 s, the indicator drops, recovers, and the link is re-sized from 3 to 4 vehicles."""
 import json
 
 from ccc_ros.bag.reader import read_messages, stamp_s
 
 from .conftest import REPO, ccc, unique_domain_id
 
+DURATION = 135.0          # the offline study (and this graph) re-detect at 123.9 s
 
-def test_perception_assigns_the_head_to_the_link_of_length_4(tmp_path):
+
+def test_perception_follows_the_head_through_a_cut_in(tmp_path):
     bag = tmp_path / "bag"
-    proc = ccc("run", str(REPO / "scenarios" / "perception_5_4.yaml"), "--bag", str(bag), "--json",
-               "--duration", "150", "--domain-id", str(unique_domain_id()), timeout=400)
+    proc = ccc("run", str(REPO / "scenarios" / "perception_5_6_cut_in.yaml"), "--bag", str(bag), "--json",
+               "--duration", str(DURATION), "--domain-id", str(unique_domain_id()), timeout=500)
     assert proc.returncode == 0, proc.stderr[-2000:]
     summary = json.loads(proc.stdout)
     assert summary["collision"] is False
     reports = [(stamp_s(m.header.stamp), {s.temporary_id: s for s in m.senders})
                for _, _, m in read_messages(bag, ["/perception/links"])]
-    assert abs(len(reports) - 150 / 0.1) <= 2                       # 10 Hz
+    assert abs(len(reports) - DURATION / 0.1) <= 2                  # 10 Hz, none lost
     head = [(t, r[1]) for t, r in reports if 1 in r]
     causal = [t for t, s in head if s.causal]
-    converged = [t for t, s in head if s.converged and s.link_length == 4]
-    assert causal and converged, "the head (BSM id 1) was never found causal with link length 4"
-    # the head is 4 vehicles ahead of the truck: never another length once converged
-    assert {s.link_length for t, s in head if s.converged} == {4}
-    assert converged[0] >= causal[0]
+    before = {s.link_length for t, s in head if s.converged and t < 70.0}
+    # before the cut-in the head is 3 vehicles ahead of the truck (2, 3, truck), afterwards 4
+    assert causal and causal[0] < 70.0 and before == {3}, (causal[:1], before)
+    dropped = [t for t, s in head if 70.0 < t and not s.causal]
+    assert dropped and dropped[0] < 90.0                            # the indicator falls after the cut-in
+    after = [(t, s.link_length) for t, s in head if s.converged and t > dropped[0]]
+    assert after and {n for _, n in after} == {4}, after[:3]
     plan = json.loads((bag / "stats" / "planning_node.json").read_text())
-    assert plan["perception_assignments"][0]["sender"] == 1 and plan["perception_assignments"][0]["link_length"] == 4
-    links = [m.links for _, _, m in read_messages(bag, ["/planning/desired"])]
-    assert any(lk.source_id == 1 and lk.active for ls in links for lk in ls)   # the law used it
+    steps = [(a["link_length"], a["sender"]) for a in plan["perception_assignments"]]
+    assert steps == [(3, 1), (3, None), (4, 1)], steps               # planning moves the head between slots
+    links = [(stamp_s(m.header.stamp), m.links) for _, _, m in read_messages(bag, ["/planning/desired"])]
+    assert any(lk.source_id == 1 and lk.active for t, ls in links if t > after[0][0] for lk in ls)

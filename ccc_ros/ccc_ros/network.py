@@ -59,6 +59,26 @@ class ReplaySource:
 
 
 @dataclass(frozen=True)
+class CutIn:
+    """The vehicle drives in the next lane until ``time`` [s], then changes into the chain's lane in the middle
+    of the gap between the vehicles ahead of and behind it, at ``speed`` [m/s] (Fig. 5.6). Before that it is
+    no one's predecessor: its follower follows (and links to) the vehicle ahead of it."""
+
+    time: float
+    speed: float
+
+
+@dataclass(frozen=True)
+class Maneuver:
+    """The driver overrides the law: the vehicle's acceleration is ``accel`` [m/s^2] for ``start`` <= t <
+    ``end`` [s] (speed kept >= 0), e.g. §5.4's vehicle 2 braking at -0.4 m/s^2 from 64 s to 70 s."""
+
+    start: float
+    end: float
+    accel: float
+
+
+@dataclass(frozen=True)
 class Vehicle:
     """One vehicle of the chain."""
 
@@ -73,6 +93,8 @@ class Vehicle:
     initial_speed: float | None = None
     sensing_range: float = math.inf
     replay: ReplaySource | None = None
+    cut_in: CutIn | None = None
+    maneuvers: tuple[Maneuver, ...] = ()
 
     def link_from(self, source: int) -> Link | None:
         """The link from ``source`` (the radar one for the predecessor), or None."""
@@ -159,7 +181,9 @@ SECURITY_KEYS = {"sign", "attackers"}
 ATTACKER_KEYS = {"kind", "impersonate", "start", "decel"}
 ATTACKER_KINDS = ("outsider", "insider")
 VEHICLE_KEYS = {"kind", "length", "broadcasts", "links", "range_policy", "profile", "initial_gap",
-                "initial_speed", "sensing_range", "name", "source"}
+                "initial_speed", "sensing_range", "name", "source", "cut_in", "maneuvers"}
+CUT_IN_KEYS = {"time", "speed"}
+MANEUVER_KEYS = {"start", "end", "accel"}
 REPLAY_SOURCE_KEYS = {"path", "vehicle", "start"}
 REPLAY_FOLLOWER_KINDS = ("truck",)
 LINK_KEYS = {"from", "alpha", "beta", "delay", "via"}
@@ -265,7 +289,7 @@ def _replay_source(where: str, data: Any, base_dir: Path) -> ReplaySource:
 def _replay_vehicle(index: int, where: str, data: Mapping[str, Any], default_rp: RangePolicy,
                     base_dir: Path) -> Vehicle:
     """A vehicle whose motion is replayed from a recording: it follows no law and ignores everything behind it."""
-    for key in ("links", "profile", "initial_gap", "initial_speed", "sensing_range"):
+    for key in ("links", "profile", "initial_gap", "initial_speed", "sensing_range", "cut_in", "maneuvers"):
         if key in data:
             raise NetworkError(f"{where}.{key}: a replay vehicle's motion comes from its recording, "
                                f"it takes no {key}")
@@ -348,7 +372,56 @@ def _vehicle(index: int, data: Any, default_rp: RangePolicy, base_dir: Path) -> 
                       allow_inf=True)
     return Vehicle(index=index, kind=kind, length=length, broadcasts=broadcasts, range_policy=rp,
                    links=tuple(links), profile=profile, initial_gap=initial_gap,
-                   initial_speed=initial_speed, sensing_range=sensing)
+                   initial_speed=initial_speed, sensing_range=sensing,
+                   cut_in=_cut_in(where, kind, data), maneuvers=_maneuvers(where, kind, data))
+
+
+def _cut_in(where: str, kind: str, vehicle: Mapping[str, Any]) -> CutIn | None:
+    data = vehicle.get("cut_in")
+    if data is None:
+        return None
+    if kind not in ("human", "ccc"):
+        raise NetworkError(f"{where}.cut_in: a {kind} vehicle cannot cut in (only human and ccc vehicles)")
+    for key in ("initial_gap", "initial_speed"):
+        if key in vehicle:
+            raise NetworkError(f"{where}.{key}: a vehicle that cuts in starts beside its gap at its cut-in "
+                               f"speed; it takes no {key}")
+    data = _check_keys(f"{where}.cut_in", data, CUT_IN_KEYS)
+    for key in CUT_IN_KEYS:
+        if key not in data:
+            raise NetworkError(f"{where}.cut_in.{key}: missing")
+    return CutIn(time=_number(f"{where}.cut_in.time", data["time"], lo=0, lo_open=True),
+                 speed=_number(f"{where}.cut_in.speed", data["speed"], lo=0))
+
+
+def _maneuvers(where: str, kind: str, data: Mapping[str, Any]) -> tuple[Maneuver, ...]:
+    items = data.get("maneuvers", [])
+    if not isinstance(items, list):
+        raise NetworkError(f"{where}.maneuvers: {items!r} must be a list")
+    if items and kind not in ("human", "ccc"):
+        raise NetworkError(f"{where}.maneuvers: a {kind} vehicle has no driver to override (only human and ccc)")
+    out = []
+    for k, m in enumerate(items):
+        mw = f"{where}.maneuvers[{k}]"
+        m = _check_keys(mw, m, MANEUVER_KEYS)
+        for key in ("start", "end", "accel"):
+            if key not in m:
+                raise NetworkError(f"{mw}.{key}: missing")
+        start = _number(f"{mw}.start", m["start"], lo=0)
+        end = _number(f"{mw}.end", m["end"], lo=start, lo_open=True)
+        accel = _number(f"{mw}.accel", m["accel"], lo=-15.0, hi=10.0)
+        if out and start < out[-1].end:
+            raise NetworkError(f"{mw}.start: {start} overlaps the previous maneuver (ends {out[-1].end})")
+        out.append(Maneuver(start, end, accel))
+    return tuple(out)
+
+
+def _check_cut_ins(vehicles: tuple[Vehicle, ...]) -> None:
+    """A vehicle can only cut into a gap: someone in the lane behind it (a later vehicle without a cut-in)."""
+    for v in vehicles:
+        if v.cut_in is not None and all(w.cut_in is not None for w in vehicles[v.index + 1:]):
+            raise NetworkError(f"vehicles[{v.index}].cut_in: no vehicle behind it is in the lane from the start "
+                               "(a cut-in needs a gap between two vehicles)")
 
 
 def _check_replay(vehicles: tuple[Vehicle, ...]) -> None:
@@ -411,6 +484,7 @@ def parse_network(data: Any, *, base_dir: str | Path = ".", source: str = "<dict
         raise NetworkError(f"vehicles: {vehicles_data!r} must be a non-empty list (index 0 = head)")
     vehicles = tuple(_vehicle(i, vd, default_rp, base_dir) for i, vd in enumerate(vehicles_data))
     _check_replay(vehicles)
+    _check_cut_ins(vehicles)
     trucks = [v.index for v in vehicles if v.kind == "truck"]
     if len(trucks) > 1:
         raise NetworkError(f"vehicles[{trucks[1]}].kind: 'truck' — only one CCC truck per scenario")

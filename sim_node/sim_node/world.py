@@ -343,9 +343,10 @@ class World:
     # ---- sensors -------------------------------------------------------------------------------
     def _radar(self) -> RadarSample:
         i = self.receiver
-        rng = float(self.chain.s[i - 1] - self.lengths[i - 1] - self.chain.s[i])
+        j = self.chain.predecessor(i)       # i - 1 unless a vehicle has not cut in yet
+        rng = float(self.chain.s[j] - self.lengths[j] - self.chain.s[i])
         valid = 0.0 <= rng <= self.network.radar.max_range
-        rate = float(self.chain.v[i - 1] - self.chain.v[i])
+        rate = float(self.chain.v[j] - self.chain.v[i])
         return RadarSample(self.t, rng if valid else math.nan, rate if valid else math.nan, valid)
 
     def _bsm(self, index: int) -> BsmSample | None:

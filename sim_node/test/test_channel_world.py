@@ -91,3 +91,23 @@ def test_gilbert_elliott_loss_has_the_asked_mean_and_burst_length():
     lost2 = np.array([k not in got2 for k in range(n)])
     e2 = np.diff(np.concatenate([[0], lost2.astype(int), [0]]))
     assert abs((np.flatnonzero(e2 == -1) - np.flatnonzero(e2 == 1)).mean() - 1 / 0.7) < 0.05
+
+
+def test_the_trucks_radar_sees_a_cut_in_vehicle_once_it_is_in_the_lane():
+    scen = {**SCEN, "vehicles": [SCEN["vehicles"][0],
+                                 {**SCEN["vehicles"][1], "cut_in": {"time": 2.0, "speed": 20.0}},
+                                 SCEN["vehicles"][2]]}
+    w = World(parse_network(scen), step=0.02)
+    first = w.sense_initial().radar[0]
+    gap0 = w.chain.gaps()[1]                          # truck -> head, vehicle 1 still in the next lane
+    assert first.range == pytest.approx(gap0)
+    radar = []
+    for _ in range(150):                              # 3 s
+        w.apply_command(0.0, w.command.gear, 0.0)
+        radar += w.advance().radar
+    before = [r for r in radar if r.time < 2.0 - 1e-9]
+    after = [r for r in radar if r.time > 2.0 + 0.02]
+    assert min(r.range for r in before) > 0.9 * gap0
+    # in the lane: the radar range is the gap to vehicle 1, half of what is left of the old gap
+    assert after[0].range == pytest.approx((before[-1].range - 4.5) / 2, abs=0.5)
+    assert after[-1].range == pytest.approx(w.chain.gaps()[1])

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ..bag.summary import format_table, merge_topic_stats, summarize_bag
 from ..bag.writer import BagError
-from ..launch.graph import Graph, RunOptions, planner_parameters
+from ..launch.graph import Graph, RunOptions, planner_parameters, planning_mode
 from ..network import NetworkError, load_network
 
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[3] / "scenarios" / "default.yaml"
@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     """Validate, start the graph, wait, stop, summarise. Exit 0 when the scenario completed."""
     try:
         network = load_network(args.scenario)
-        planner_parameters(network)
+        planner_parameters(network, slots=planning_mode(network, args.links) == "perception")
         if args.duration is not None and not args.duration > 0:
             raise NetworkError(f"--duration: {args.duration} must be > 0")
         if args.seed is not None and args.seed < 0:

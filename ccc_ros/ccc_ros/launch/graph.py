@@ -36,8 +36,12 @@ def find_executable(package: str, executable: str) -> Path:
     return path
 
 
-def planner_parameters(network: Network) -> dict:
-    """The planning node's link parameters from the scenario's truck (topology from the scenario)."""
+def planner_parameters(network: Network, slots: bool = False) -> dict:
+    """The planning node's link parameters from the scenario's truck (topology from the scenario).
+
+    ``slots`` (planning in perception mode): a V2V link only gives the link length i - j of a slot that
+    perception fills with whichever broadcaster it finds causal at that length, so vehicle j need not
+    broadcast itself (in a cut-in scenario the vehicle j of the slot is not even there at first)."""
     truck = network.truck
     if truck is None:
         raise NetworkError("vehicles: the scenario has no vehicle of kind 'truck' to plan for")
@@ -48,7 +52,7 @@ def planner_parameters(network: Network) -> dict:
             src.append(RADAR)
             lsum.append(0.0)
         else:
-            if not network.vehicles[lk.source].broadcasts:
+            if not slots and not network.vehicles[lk.source].broadcasts:
                 raise NetworkError(f"vehicles[{i}].links[{k}].from: vehicle {lk.source} does not broadcast "
                                    "(set broadcasts: true), so the truck cannot hear it")
             src.append(bsm_temporary_id(lk.source))
@@ -61,6 +65,14 @@ def planner_parameters(network: Network) -> dict:
     return {"link_source": src, "link_alpha": alpha, "link_beta": beta, "link_delay_s": delay,
             "link_length": n, "link_length_sum_m": lsum,
             "v_max_mps": float(rp.v_max), "h_st_m": float(rp.h_st), "h_go_m": float(rp.h_go)}
+
+
+def planning_mode(network: Network, links: str | None = None) -> str:
+    """How the truck's V2V links are filled: ``links`` (``ccc run --links``) or the scenario's planning.mode."""
+    mode = links or (network.extra.get("planning") or {}).get("mode", "configured")
+    if mode not in ("configured", "perception"):
+        raise NetworkError(f"planning.mode: {mode!r} must be 'configured' or 'perception'")
+    return mode
 
 
 @dataclass
@@ -120,9 +132,7 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
     duration = opts.duration or network.duration
     anchor = create_run_pki(network, opts.run_dir / "pki", valid_until_s=duration + 3600.0)
     pki = str(opts.run_dir / "pki") if (opts.run_dir / "pki").exists() else ""
-    mode = opts.links or (network.extra.get("planning") or {}).get("mode", "configured")
-    if mode not in ("configured", "perception"):
-        raise NetworkError(f"planning.mode: {mode!r} must be 'configured' or 'perception'")
+    mode = planning_mode(network, opts.links)
     # subscribers the sim waits for before its first step (so nothing of the run goes unheard)
     subs = {"/vehicle/state": 3, "/v2x/bsm": 2, "/radar/lead": 3, "/planning/desired": 1,
             "/execution/command": 1, "/perception/links": 1 if mode == "perception" else 0, "/sim/truth": 0}
@@ -135,7 +145,7 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
                      "duration_s": -1.0 if opts.duration is None else float(opts.duration),
                      "wait_subscribers": [f"{k}={v}" for k, v in subs.items()], "step_s": CONTROL_STEP_S,
                      "stats_file": str(sdir / "sim_node.json"), "use_sim_time": False, "pki_dir": pki},
-        "planning_node": {**planner_parameters(network), "stats_file": str(sdir / "planning_node.json"),
+        "planning_node": {**planner_parameters(network, slots=mode == "perception"), "stats_file": str(sdir / "planning_node.json"),
                           "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
                           "trust_anchor": str(anchor) if anchor else "",
                           "use_perception": mode == "perception",
@@ -144,6 +154,7 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
         "perception_node": {"trust_anchor": str(anchor) if anchor else "",
                             "method": perception_method(network),
                             "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
+                            "min_subscribers": subs.get("/perception/links", 0),
                             "stats_file": str(sdir / "perception_node.json"), "use_sim_time": True},
         "execution_node": {"controller": opts.controller, "lockstep": lockstep, "guard": opts.guard,
                            "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,

@@ -28,6 +28,8 @@ class ChainSimulator:
     Delays are true delays: positions and speeds are kept in a ring buffer and read at t - xi by linear
     interpolation between steps, for any xi >= 0 (xi < dt reads the predictor). History before t = 0 is
     the constant-speed motion through the initial state (constant initial history). Speeds are kept >= 0.
+    Scenario lane changes: a vehicle with ``cut_in`` is outside the lane until its time (its follower follows
+    the vehicle ahead of it); ``maneuvers`` replace a vehicle's law by a constant acceleration for a while.
 
     Args:
         network: the chain; vehicles of kind 'human' and 'ccc' follow (2.12) with their links.
@@ -54,24 +56,18 @@ class ChainSimulator:
         self.s = np.array(s0, dtype=float)
         self.v = np.array(v0, dtype=float)
         law = [veh for veh in network.vehicles[1:] if veh.index not in self.external]
-        links = [(veh, lk) for veh in law for lk in veh.links]
-        self._follower = np.array([veh.index for veh, _ in links], dtype=int)
-        self._source = np.array([lk.source for _, lk in links], dtype=int)
-        self._alpha = np.array([lk.alpha for _, lk in links])
-        self._beta = np.array([lk.beta for _, lk in links])
-        self._delay = np.array([lk.delay for _, lk in links])
-        self._n = (self._follower - self._source).astype(float)
-        cum = np.concatenate([[0.0], np.cumsum(self.lengths)])
-        self._lsum = cum[self._follower] - cum[self._source]
-        rps = [veh.range_policy for veh, _ in links]
-        self._vmax = np.array([rp.v_max for rp in rps])
-        self._hst = np.array([rp.h_st for rp in rps])
-        self._hgo = np.array([rp.h_go for rp in rps])
-        self._linear = np.array([rp.shape == "linear" for rp in rps], dtype=bool)
-        self._sensing = np.array([veh.sensing_range for veh, _ in links])
+        self._links = [(veh, lk) for veh in law for lk in veh.links]
+        # lane changes (Fig. 5.6) and driver overrides, from the scenario
+        self.in_lane = np.array([veh.cut_in is None for veh in network.vehicles], dtype=bool)
+        self._cut_ins = sorted((veh.cut_in.time, veh.index)
+                               for veh in network.vehicles if veh.cut_in is not None)
+        self._cut_in_speed = {veh.index: veh.cut_in.speed for veh in network.vehicles if veh.cut_in is not None}
+        self._maneuvers = [(veh.index, m) for veh in law for m in veh.maneuvers]
+        self._set_links()
+        self._place_out_of_lane(self.s, self.v)
         self._law_mask = np.zeros(n, dtype=bool)
         self._law_mask[[veh.index for veh in law]] = True
-        max_delay = float(self._delay.max()) if len(links) else 0.0
+        max_delay = max((lk.delay for _, lk in self._links), default=0.0)
         self._size = int(np.ceil(max_delay / self.dt)) + 3
         back = np.arange(self._size)[:, None] * self.dt
         # slot of step k is k % size; fill steps 0, -1, ..., -(size-1) with the constant-speed history
@@ -91,12 +87,72 @@ class ChainSimulator:
         gaps = uniform_flow_gaps(network, v_eq) if n > 1 else np.array([np.nan])
         s, v = np.zeros(n), np.zeros(n)
         v[0] = v_head
+        ahead = 0
         for veh in network.vehicles[1:]:
             i = veh.index
+            if veh.cut_in is not None:      # placed in its gap by _place_out_of_lane
+                continue
             gap = veh.initial_gap if veh.initial_gap is not None else gaps[i]
-            s[i] = s[i - 1] - network.vehicles[i - 1].length - gap
+            s[i] = s[ahead] - network.vehicles[ahead].length - gap
             v[i] = veh.initial_speed if veh.initial_speed is not None else veh.range_policy.speed(gap)
+            ahead = i
         return s, v
+
+    def _set_links(self) -> None:
+        """The law's link arrays for the vehicles now in the lane: a link whose source has not cut in yet points
+        to the nearest vehicle in the lane ahead of it (dropped if the follower already has a link from that
+        one); n and the length sum of (2.15) count only vehicles in the lane."""
+        rows, seen = [], set()
+        for veh, lk in self._links:
+            src = lk.source
+            while src > 0 and not self.in_lane[src]:
+                src -= 1
+            if (veh.index, src) not in seen:
+                seen.add((veh.index, src))
+                rows.append((veh, lk, src))
+        self._follower = np.array([veh.index for veh, _, _ in rows], dtype=int)
+        self._source = np.array([src for _, _, src in rows], dtype=int)
+        self._alpha = np.array([lk.alpha for _, lk, _ in rows])
+        self._beta = np.array([lk.beta for _, lk, _ in rows])
+        self._delay = np.array([lk.delay for _, lk, _ in rows])
+        count = np.concatenate([[0], np.cumsum(self.in_lane)])
+        cum = np.concatenate([[0.0], np.cumsum(self.lengths * self.in_lane)])
+        # vehicles in the lane in (source, follower), plus the follower itself
+        self._n = (count[self._follower] - count[self._source + 1] + 1).astype(float)
+        self._lsum = cum[self._follower] - cum[self._source]
+        rps = [veh.range_policy for veh, _, _ in rows]
+        self._vmax = np.array([rp.v_max for rp in rps])
+        self._hst = np.array([rp.h_st for rp in rps])
+        self._hgo = np.array([rp.h_go for rp in rps])
+        self._linear = np.array([rp.shape == "linear" for rp in rps], dtype=bool)
+        self._sensing = np.array([veh.sensing_range for veh, _, _ in rows])
+
+    def predecessor(self, i: int) -> int:
+        """The vehicle in the lane right ahead of vehicle i (the one its radar sees)."""
+        j = i - 1
+        while j > 0 and not self.in_lane[j]:
+            j -= 1
+        return j
+
+    def _place_out_of_lane(self, s: np.ndarray, v: np.ndarray) -> None:
+        """A vehicle that has not cut in yet rides in the next lane beside the middle of the gap it will take
+        (equal gaps to the vehicles in the lane ahead, a, and behind, b: s = (s_a - l_a + s_b + l_i) / 2) at its
+        cut-in speed, so that its history is that speed when it enters (a cut-in vehicle always has someone
+        behind it: the scenario check). Its position and speed are not kinematically consistent there."""
+        for i in np.flatnonzero(~self.in_lane):
+            a = self.predecessor(int(i))
+            b = next(k for k in range(int(i) + 1, len(s)) if self.in_lane[k])
+            s[i] = 0.5 * (s[a] - self.lengths[a] + s[b] + self.lengths[i])
+            v[i] = self._cut_in_speed[i]
+
+    def _lane_changes(self) -> None:
+        """Vehicles whose cut-in time has come enter the lane (at their cut-in speed); the links are rebuilt."""
+        changed = False
+        while self._cut_ins and self._cut_ins[0][0] <= self.t + 1e-9:
+            self.in_lane[self._cut_ins.pop(0)[1]] = True
+            changed = True
+        if changed:
+            self._set_links()
 
     @property
     def t(self) -> float:
@@ -104,8 +160,12 @@ class ChainSimulator:
         return self.k * self.dt
 
     def gaps(self) -> np.ndarray:
-        """Bumper-to-bumper gaps s_{i-1} - l_{i-1} - s_i of vehicles 1..n-1."""
-        return self.s[:-1] - self.lengths[:-1] - self.s[1:]
+        """Bumper-to-bumper gaps s_j - l_j - s_i of vehicles i = 1..n-1 to the vehicle j in the lane ahead
+        (j = i - 1 unless a vehicle has not cut in yet); NaN for a vehicle not in the lane."""
+        if self.in_lane.all():
+            return self.s[:-1] - self.lengths[:-1] - self.s[1:]
+        j = np.array([self.predecessor(i) for i in range(1, len(self.s))], dtype=int)
+        return np.where(self.in_lane[1:], self.s[j] - self.lengths[j] - self.s[1:], np.nan)
 
     def delayed(self, delays: np.ndarray, stage: int) -> tuple[np.ndarray, np.ndarray]:
         """Positions and speeds of all vehicles at t_(k+stage) - delay (rows: one per delay)."""
@@ -126,6 +186,9 @@ class ChainSimulator:
                                self._vmax, self._hst, self._hgo, self._linear, self._sensing)
             acc = law_acceleration(self._follower, len(self.s), terms)
         t = (self.k + stage) * self.dt
+        for idx, m in self._maneuvers:
+            if m.start <= t + 1e-9 < m.end:
+                acc[idx] = m.accel
         for idx, fn in self.external.items():
             acc[idx] = fn(t, s_now, v_now)
         return acc
@@ -134,6 +197,8 @@ class ChainSimulator:
         """Advance one step of dt (no-op after a collision when stop_on_collision)."""
         if self.collision is not None and self.stop_on_collision:
             return
+        if self._cut_ins:
+            self._lane_changes()
         dt, k1 = self.dt, (self.k + 1) % self._size
         t1 = self.t + dt
         a0 = self._accel(0, self.s, self.v)
@@ -141,17 +206,22 @@ class ChainSimulator:
         s_pred = self.s + dt * self.v
         v_pred[0] = self.head_speed(t1)
         s_pred[0] = self.s[0] + 0.5 * dt * (self.v[0] + v_pred[0])
+        outside = not self.in_lane.all()
+        if outside:
+            self._place_out_of_lane(s_pred, v_pred)
         self._S[k1], self._V[k1] = s_pred, v_pred
         a1 = self._accel(1, s_pred, v_pred)
         v_new = np.maximum(self.v + 0.5 * dt * (a0 + a1), 0.0)
         v_new[0] = v_pred[0]
         s_new = self.s + 0.5 * dt * (self.v + v_new)
+        if outside:
+            self._place_out_of_lane(s_new, v_new)
         self.s, self.v = s_new, v_new
         self._S[k1], self._V[k1] = s_new, v_new
         self.k += 1
         gaps = self.gaps()
-        if self.collision is None and len(gaps) and gaps.min() < 0.0:
-            i = int(np.argmin(gaps)) + 1
+        if self.collision is None and len(gaps) and np.nanmin(gaps, initial=np.inf) < 0.0:
+            i = int(np.nanargmin(gaps)) + 1
             self.collision = Collision(time=t1, follower=i, gap=float(gaps[i - 1]))
 
     def run(self, duration: float, record_every: int = 1) -> dict[str, np.ndarray]:

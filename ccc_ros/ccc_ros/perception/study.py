@@ -81,58 +81,39 @@ def section54_network(params: list[dict], gaps: list[float], speeds: list[float]
 def simulate_section54(duration_s: float = 250.0, sensing_m: float = 150.0, dt: float = 0.01) -> dict:
     """Fig. 5.5's run: vehicles 0-3 + observer 4; returns t, s, v (rows at 0.1 s) and the lengths."""
     params = SECTION54 + [OBSERVER]
-    net = parse_network(section54_network(params, [1200.0, 26.0, 35.0, 30.0], [0.0] * 4, sensing_m, dt=dt))
-    sim = ChainSimulator(net, make_profile(net.vehicles[0].profile), dt=dt)
-    out = sim.run(duration_s, record_every=int(round(0.1 / dt)))
+    return _simulate(section54_network(params, [1200.0, 26.0, 35.0, 30.0], [0.0] * 4, sensing_m, dt=dt),
+                     duration_s)
+
+
+def _simulate(scenario: dict, duration_s: float) -> dict:
+    """Run a scenario mapping's chain; t, s, v recorded at 0.1 s, with the lengths and the collision (or None)."""
+    net = parse_network(scenario)
+    sim = ChainSimulator(net, make_profile(net.vehicles[0].profile), dt=net.dt)
+    out = sim.run(duration_s, record_every=int(round(0.1 / net.dt)))
     out["lengths"] = sim.lengths
     out["collision"] = sim.collision
     return out
 
 
-def simulate_cut_in(duration_s: float = 250.0, cut_in_s: float = 70.0, cut_speed: float = 15.0,
-                    brake_from_s: float = 64.0, brake_mps2: float = -0.4, sensing_m: float = 150.0,
+def cut_in_network(cut_in_s: float = 70.0, cut_speed: float = 15.0, brake_from_s: float = 64.0,
+                   brake_mps2: float = -0.4, sensing_m: float = 150.0, dt: float = 0.01) -> dict:
+    """Fig. 5.6's scenario mapping: 0, 2, 3, 4 in the lane (gaps 26, 35, 30 m behind 0, from rest); vehicle 2
+    brakes at −0.4 m/s² in [64, 70) s (a ``maneuvers`` entry); vehicle 1 drives in the next lane and cuts in
+    at 70 s at 15 m/s in the middle of the gap 0→2 (``cut_in``), then follows 0 by (5.36)."""
+    d = section54_network(SECTION54 + [OBSERVER], [1.0, 26.0, 35.0, 30.0], [0.0] * 4, sensing_m, dt=dt)
+    d["vehicles"][1]["cut_in"] = {"time": cut_in_s, "speed": cut_speed}
+    d["vehicles"][2]["maneuvers"] = [{"start": brake_from_s, "end": cut_in_s, "accel": brake_mps2}]
+    return d
+
+
+def simulate_cut_in(duration_s: float = 250.0, cut_in_s: float = 70.0, sensing_m: float = 150.0,
                     dt: float = 0.01) -> dict:
-    """Fig. 5.6's run: 0, 2, 3, 4 in lane (gaps 26, 35, 30 m behind 0, from rest); vehicle 2 brakes at
-    −0.4 m/s² in [64, 70) s; at 70 s vehicle 1 appears at 15 m/s in the middle of the gap 0→2 and follows 0
-    by (5.36). Each phase is a new :class:`ChainSimulator` started from the last state (its constant-speed
-    history covers the ≤ 0.2 s delays) on the time-shifted leader profile.
-
-    Returned arrays always have 5 columns (0..4; vehicle 1 is NaN before the cut-in).
-    """
-    rec = int(round(0.1 / dt))
-    p2, p3 = SECTION54[1], SECTION54[2]
-    net1 = parse_network(section54_network([p2, p3, OBSERVER], [26.0, 35.0, 30.0], [0.0] * 3, sensing_m, dt=dt))
-    lead = make_profile(net1.vehicles[0].profile)
-
-    def shifted(t0):
-        return lambda tt: lead(np.asarray(tt) + t0)
-
-    sim = ChainSimulator(net1, lead, dt=dt)
-    out1 = sim.run(brake_from_s, record_every=rec)
-    simb = ChainSimulator(net1, shifted(brake_from_s), dt=dt, s0=sim.s, v0=sim.v,
-                          external={1: lambda t, s, v: brake_mps2})
-    outb = simb.run(cut_in_s - brake_from_s, record_every=rec)
-    s, v = simb.s, simb.v
-    l0, l1 = 4.8, SECTION54[0]["length"]
-    gap02 = s[0] - l0 - s[1]
-    s1 = s[0] - l0 - 0.5 * (gap02 - l1)
-    net2 = parse_network(section54_network(SECTION54 + [OBSERVER], [1.0] * 4, [0.0] * 4, sensing_m, dt=dt))
-    sim2 = ChainSimulator(net2, shifted(cut_in_s), dt=dt, s0=np.array([s[0], s1, s[1], s[2], s[3]]),
-                          v0=np.array([v[0], cut_speed, v[1], v[2], v[3]]))
-    out2 = sim2.run(duration_s - cut_in_s, record_every=rec)
-
-    def widen(o):
-        s5 = np.full((len(o["t"]), 5), np.nan)
-        v5 = np.full_like(s5, np.nan)
-        s5[:, [0, 2, 3, 4]], v5[:, [0, 2, 3, 4]] = o["s"], o["v"]
-        return s5, v5
-
-    sa, va = widen(out1)
-    sb, vb = widen(outb)
-    t = np.concatenate([out1["t"], brake_from_s + outb["t"][1:], cut_in_s + out2["t"][1:]])
-    return {"t": t, "s": np.concatenate([sa, sb[1:], out2["s"][1:]]),
-            "v": np.concatenate([va, vb[1:], out2["v"][1:]]), "lengths": sim2.lengths,
-            "collision": sim.collision or simb.collision or sim2.collision, "gap02_at_cut_in": float(gap02)}
+    """Fig. 5.6's run (:func:`cut_in_network`) in one :class:`ChainSimulator` — the same lane change the graph's
+    sim runs; returns t, s, v (rows at 0.1 s, vehicle 1 NaN before its cut-in) and the lengths."""
+    out = _simulate(cut_in_network(cut_in_s=cut_in_s, sensing_m=sensing_m, dt=dt), duration_s)
+    out["s"][out["t"] < cut_in_s, 1] = np.nan
+    out["v"][out["t"] < cut_in_s, 1] = np.nan
+    return out
 
 
 def run_pipeline(t: np.ndarray, s: np.ndarray, v: np.ndarray, observer: int, sender: int,
