@@ -101,6 +101,8 @@ def cut_in_network(cut_in_s: float = 70.0, cut_speed: float = 15.0, brake_from_s
     brakes at −0.4 m/s² in [64, 70) s (a ``maneuvers`` entry); vehicle 1 drives in the next lane and cuts in
     at 70 s at 15 m/s in the middle of the gap 0→2 (``cut_in``), then follows 0 by (5.36)."""
     d = section54_network(SECTION54 + [OBSERVER], [1.0, 26.0, 35.0, 30.0], [0.0] * 4, sensing_m, dt=dt)
+    for key in ("initial_gap", "initial_speed"):
+        del d["vehicles"][1][key]
     d["vehicles"][1]["cut_in"] = {"time": cut_in_s, "speed": cut_speed}
     d["vehicles"][2]["maneuvers"] = [{"start": brake_from_s, "end": cut_in_s, "accel": brake_mps2}]
     return d
