@@ -13,6 +13,7 @@ import math
 import os
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -58,6 +59,7 @@ def run_replay(bag: Path, out: Path, domain_id: int, rate: float = 1.0, calibrat
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONUNBUFFERED="1")
     procs = []
+    watcher = None
     try:
         for node, values in replay_parameters(out, calibrate, method).items():
             path = out / "params" / f"{node}.yaml"
@@ -66,6 +68,7 @@ def run_replay(bag: Path, out: Path, domain_id: int, rate: float = 1.0, calibrat
                 procs.append((node, subprocess.Popen([str(find_executable("ccc_ros", node)), "--ros-args",
                                                        "--params-file", str(path)], stdout=fh,
                                                       stderr=subprocess.STDOUT, env=env, start_new_session=True)))
+        watcher = ReportWatcher(domain_id)
         time.sleep(3.0)                      # discovery; the player also waits for its subscribers
         with open(out / "logs" / "player.log", "w") as fh:
             player = subprocess.run([str(find_executable("ccc_ros", "player_node")), str(bag), "--clock",
@@ -77,8 +80,16 @@ def run_replay(bag: Path, out: Path, domain_id: int, rate: float = 1.0, calibrat
         dead = [n for n, p in procs if p.poll() is not None]
         if dead:
             raise BagError(f"replay: {', '.join(dead)} died (logs in {out / 'logs'})")
+        # perception may still be working through held or queued states (an identifier fit takes seconds):
+        # stop the nodes only once it has reported the bag's last state
+        last = last_state_stamp(bag)
+        if last is not None and not watcher.wait(last, timeout_s=max(60.0, duration / rate)):
+            print(f"ccc replay: perception did not report the bag's last state ({last:.1f}) in time; "
+                  f"its newest report is {watcher.newest:.1f}", file=sys.stderr)
         time.sleep(1.0)
     finally:
+        if watcher is not None:
+            watcher.close()
         for _, p in procs:
             if p.poll() is None:
                 p.send_signal(signal.SIGINT)
@@ -88,6 +99,64 @@ def run_replay(bag: Path, out: Path, domain_id: int, rate: float = 1.0, calibrat
             except subprocess.TimeoutExpired:
                 p.kill()
     return {"method": method, **perception_report(out)}
+
+
+def last_state_stamp(bag: Path) -> float | None:
+    """Header stamp [s] of the bag's last /vehicle/state (None if it has none)."""
+    last = None
+    for _, _, msg in read_messages(bag, ["/vehicle/state"]):
+        last = msg
+    return None if last is None else stamp_s(last.header.stamp)
+
+
+class ReportWatcher:
+    """Listens on /perception/links (domain ``domain_id``, localhost) from before the player starts, in a thread,
+    so that the replay can stop the nodes once perception has reported the bag's last state."""
+
+    def __init__(self, domain_id: int) -> None:
+        import threading
+
+        import rclpy
+        from ccc_msgs.msg import PerceptionReport
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+
+        from ..nodes.common import QOS_SENSOR, TOPIC_LINKS
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        self._rclpy = rclpy
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=domain_id)
+        self.node = Node("replay_watcher", context=self.ctx)
+        self.newest = -math.inf
+        self.node.create_subscription(PerceptionReport, TOPIC_LINKS, self._on_report, QOS_SENSOR)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self._stop = False
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _on_report(self, msg) -> None:
+        self.newest = max(self.newest, stamp_s(msg.header.stamp))
+
+    def _spin(self) -> None:
+        while not self._stop and self.ctx.ok():
+            self.ex.spin_once(timeout_sec=0.1)
+
+    def wait(self, stamp: float, timeout_s: float) -> bool:
+        """Until a report stamped >= ``stamp`` - one tick has arrived; False after ``timeout_s`` (wall)."""
+        deadline = time.monotonic() + timeout_s
+        while self.newest < stamp - 0.1 - 1e-6:
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.05)
+        return True
+
+    def close(self) -> None:
+        self._stop = True
+        self._thread.join(5.0)
+        self.ex.shutdown()
+        self.node.destroy_node()
+        self._rclpy.shutdown(context=self.ctx)
 
 
 def perception_report(bag: Path) -> dict:

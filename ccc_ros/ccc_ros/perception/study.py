@@ -96,11 +96,12 @@ def _simulate(scenario: dict, duration_s: float) -> dict:
 
 
 def cut_in_network(cut_in_s: float = 70.0, cut_speed: float = 15.0, brake_from_s: float = 64.0,
-                   brake_mps2: float = -0.4, sensing_m: float = 150.0, dt: float = 0.01) -> dict:
+                   brake_mps2: float = -0.4, sensing_m: float = 150.0, dt: float = 0.01,
+                   lead: dict | None = None) -> dict:
     """Fig. 5.6's scenario mapping: 0, 2, 3, 4 in the lane (gaps 26, 35, 30 m behind 0, from rest); vehicle 2
     brakes at −0.4 m/s² in [64, 70) s (a ``maneuvers`` entry); vehicle 1 drives in the next lane and cuts in
     at 70 s at 15 m/s in the middle of the gap 0→2 (``cut_in``), then follows 0 by (5.36)."""
-    d = section54_network(SECTION54 + [OBSERVER], [1.0, 26.0, 35.0, 30.0], [0.0] * 4, sensing_m, dt=dt)
+    d = section54_network(SECTION54 + [OBSERVER], [1.0, 26.0, 35.0, 30.0], [0.0] * 4, sensing_m, lead=lead, dt=dt)
     for key in ("initial_gap", "initial_speed"):
         del d["vehicles"][1][key]
     d["vehicles"][1]["cut_in"] = {"time": cut_in_s, "speed": cut_speed}
