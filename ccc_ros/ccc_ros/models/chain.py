@@ -101,12 +101,16 @@ class ChainSimulator:
     def _set_links(self) -> None:
         """The law's link arrays for the vehicles now in the lane: a link whose source has not cut in yet points
         to the nearest vehicle in the lane ahead of it (dropped if the follower already has a link from that
-        one); n and the length sum of (2.15) count only vehicles in the lane."""
+        one); n and the length sum of (2.15) count only vehicles in the lane. Also the lane neighbours: for
+        every vehicle the one in the lane ahead (``_ahead``) and, for one not in the lane, the one behind."""
+        n = len(self.in_lane)
+        last_in = np.maximum.accumulate(np.where(self.in_lane, np.arange(n), 0))    # in the lane, at or ahead
+        self._ahead = np.r_[0, last_in[:-1]]
+        self._behind = {int(i): next(k for k in range(int(i) + 1, n) if self.in_lane[k])
+                        for i in np.flatnonzero(~self.in_lane)}
         rows, seen = [], set()
         for veh, lk in self._links:
-            src = lk.source
-            while src > 0 and not self.in_lane[src]:
-                src -= 1
+            src = int(last_in[lk.source])
             if (veh.index, src) not in seen:
                 seen.add((veh.index, src))
                 rows.append((veh, lk, src))
@@ -129,19 +133,15 @@ class ChainSimulator:
 
     def predecessor(self, i: int) -> int:
         """The vehicle in the lane right ahead of vehicle i (the one its radar sees)."""
-        j = i - 1
-        while j > 0 and not self.in_lane[j]:
-            j -= 1
-        return j
+        return int(self._ahead[i])
 
     def _place_out_of_lane(self, s: np.ndarray, v: np.ndarray) -> None:
         """A vehicle that has not cut in yet rides in the next lane beside the middle of the gap it will take
         (equal gaps to the vehicles in the lane ahead, a, and behind, b: s = (s_a - l_a + s_b + l_i) / 2) at its
         cut-in speed, so that its history is that speed when it enters (a cut-in vehicle always has someone
         behind it: the scenario check). Its position and speed are not kinematically consistent there."""
-        for i in np.flatnonzero(~self.in_lane):
-            a = self.predecessor(int(i))
-            b = next(k for k in range(int(i) + 1, len(s)) if self.in_lane[k])
+        for i, b in self._behind.items():
+            a = self._ahead[i]
             s[i] = 0.5 * (s[a] - self.lengths[a] + s[b] + self.lengths[i])
             v[i] = self._cut_in_speed[i]
 
@@ -164,7 +164,7 @@ class ChainSimulator:
         (j = i - 1 unless a vehicle has not cut in yet); NaN for a vehicle not in the lane."""
         if self.in_lane.all():
             return self.s[:-1] - self.lengths[:-1] - self.s[1:]
-        j = np.array([self.predecessor(i) for i in range(1, len(self.s))], dtype=int)
+        j = self._ahead[1:]
         return np.where(self.in_lane[1:], self.s[j] - self.lengths[j] - self.s[1:], np.nan)
 
     def delayed(self, delays: np.ndarray, stage: int) -> tuple[np.ndarray, np.ndarray]:
