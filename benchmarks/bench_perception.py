@@ -14,14 +14,13 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")
 
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
-import rclpy.node  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from std_msgs.msg import Header  # noqa: E402
 
 from ccc_msgs.msg import BasicSafetyMessage, RadarTrack, VehicleState  # noqa: E402
 from ccc_ros.nodes.common import (QOS_BSM, QOS_BSM_BACKLOG, QOS_SENSOR, QOS_SENSOR_BACKLOG,  # noqa: E402
-                                  TOPIC_BSM, TOPIC_LINKS, TOPIC_RADAR, TOPIC_STATE, to_time)
+                                  TOPIC_BSM, TOPIC_LINKS, TOPIC_RADAR, TOPIC_STATE, make_node, to_time)
 from ccc_ros.perception.pipeline import PerceptionPipeline, PipelineConfig  # noqa: E402
 from ccc_ros.perception.study import benchmark  # noqa: E402
 
@@ -83,12 +82,7 @@ def node_cpu(kind: str) -> tuple[float, int]:
         target = Counter(ctx)
     else:
         from ccc_ros.nodes.perception_node import PerceptionNode
-        original = rclpy.node.Node.__init__
-        rclpy.node.Node.__init__ = lambda self, name, **kw: original(self, name, context=ctx, **kw)
-        try:
-            target = PerceptionNode()
-        finally:
-            rclpy.node.Node.__init__ = original
+        target = make_node(PerceptionNode, ctx)
     feeder = Node("feeder", context=ctx)
     pubs = (feeder.create_publisher(VehicleState, TOPIC_STATE, QOS_SENSOR),
             feeder.create_publisher(RadarTrack, TOPIC_RADAR, QOS_SENSOR),

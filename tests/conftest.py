@@ -26,20 +26,6 @@ def ccc(*args: str, timeout: float = 240.0, env: dict | None = None) -> subproce
                           env={**os.environ, **(env or {})})
 
 
-def make_node(cls, ctx):
-    """Create a node class of ours inside a given rclpy context (their __init__ takes no arguments)."""
-    import rclpy.node
-    original = rclpy.node.Node.__init__
-
-    def init(self, name, **kw):
-        original(self, name, context=ctx, **kw)
-    rclpy.node.Node.__init__ = init
-    try:
-        return cls()
-    finally:
-        rclpy.node.Node.__init__ = original
-
-
 @pytest.fixture
 def domain_id() -> int:
     return unique_domain_id()

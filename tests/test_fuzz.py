@@ -13,10 +13,10 @@ from builtin_interfaces.msg import Time
 from ccc_msgs.msg import BasicSafetyMessage, RadarTrack, VehicleState
 from std_msgs.msg import Header
 
+from ccc_ros.nodes.common import make_node
 from ccc_ros.nodes.execution_node import ExecutionNode
 from ccc_ros.nodes.planning_node import PlanningNode
 
-from .conftest import make_node
 
 ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True, width=64)
 NEAR_FLOAT = st.one_of(st.floats(-50, 150), st.just(math.nan), st.just(math.inf), st.just(-math.inf))

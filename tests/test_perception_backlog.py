@@ -12,10 +12,9 @@ from std_msgs.msg import Header
 
 from ccc_msgs.msg import BasicSafetyMessage, PerceptionReport, RadarTrack, VehicleState
 from ccc_ros.nodes.common import (QOS_BSM, QOS_SENSOR, TOPIC_BSM, TOPIC_LINKS, TOPIC_RADAR, TOPIC_STATE,
-                                  from_time, to_time)
+                                  from_time, make_node, to_time)
 from ccc_ros.nodes.perception_node import PerceptionNode
 
-from .conftest import make_node
 
 DURATION_S, STATE_HZ, BSM_HZ = 30.0, 50, 10      # 1500 states, 1500 radar, 300 BSMs: > every old queue depth
 

@@ -135,6 +135,34 @@ class MatchedGate:
         return self.is_open
 
 
+def parse_topic_counts(where: str, items: list[str]) -> dict[str, int]:
+    """``["/topic=2", ...]`` → {"/topic": 2} (how many subscribers a publisher waits for); ValueError naming
+    ``where`` and the item otherwise."""
+    out = {}
+    for item in items:
+        if not item:
+            continue
+        topic, _, count = item.partition("=")
+        if not topic or not count.isdigit():
+            raise ValueError(f"{where}: {item!r} must look like '/topic=N'")
+        out[topic] = int(count)
+    return out
+
+
+def make_node(cls, ctx):
+    """Create one of our node classes inside a given rclpy context (in-process tests and benchmarks; their
+    __init__ takes no arguments, so rclpy's Node.__init__ is given the context while it runs)."""
+    original = Node.__init__
+
+    def init(self, name, **kw):
+        original(self, name, context=ctx, **kw)
+    Node.__init__ = init
+    try:
+        return cls()
+    finally:
+        Node.__init__ = original
+
+
 def run_node(factory: Callable[[], Node], args=None) -> int:
     """init → create the node → spin until done, Ctrl-C or external shutdown → write stats → 0.
 

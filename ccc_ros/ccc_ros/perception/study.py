@@ -376,7 +376,8 @@ def catch_up_time(run: dict, gap_m: float = 50.0) -> float:
     return float(run["t"][idx[0]]) if len(idx) else math.nan
 
 
-def _switches(t, x):
+def switches(t, x):
+    """Times where the 0/1 series x (NaN = 0) turns on and where it turns off."""
     x = np.nan_to_num(x)
     on = np.flatnonzero(np.diff(np.r_[0.0, x]) > 0)
     off = np.flatnonzero(np.diff(np.r_[0.0, x]) < 0)
@@ -386,8 +387,8 @@ def _switches(t, x):
 def summarise(run: dict, out: dict, cut_in_s: float | None = None) -> dict:
     """Detection / convergence numbers of one §5.4 pipeline run."""
     t = run["t"]
-    on, off = _switches(t, out["causal"])
-    conv_on, _ = _switches(t, out["conv"])
+    on, off = switches(t, out["causal"])
+    conv_on, _ = switches(t, out["conv"])
     n = out["n"]
     res = {"t1_causal_s": on[0] if on else None, "t2_converged_s": conv_on[0] if conv_on else None,
            "indicator_on_s": on, "indicator_off_s": off, "n_final": None, "prediction_rms_mps": None}

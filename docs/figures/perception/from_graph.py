@@ -15,6 +15,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ccc_ros.bag.reader import read_messages, stamp_s  # noqa: E402
+from ccc_ros.perception.study import switches  # noqa: E402
 
 PAPER = {"t1_causal_s": 96.4, "t2_converged_s": 100.9}
 
@@ -36,18 +37,12 @@ def read_run(bag: Path, sender: int) -> dict:
     return {"t": np.array(tt), "v": np.array(speeds), "rt": np.array(rt), "rep": np.array(rep, dtype=float)}
 
 
-def _switches(t: np.ndarray, flag: np.ndarray) -> tuple[list[float], list[float]]:
-    f = np.nan_to_num(flag) > 0
-    d = np.diff(np.concatenate([[False], f]).astype(int))
-    return [float(x) for x in t[d > 0]], [float(x) for x in t[d < 0]]
-
-
 def summary(run: dict, cut_in_s: float | None) -> dict:
     """First causal / converged times; with a cut-in, the link length before it, the drop, recovery and the
     first time the link is converged at the new length."""
     rt, rep = run["rt"], run["rep"]
-    on, off = _switches(rt, rep[:, 0])
-    conv_on, _ = _switches(rt, rep[:, 4])
+    on, off = switches(rt, rep[:, 0])
+    conv_on, _ = switches(rt, rep[:, 4])
     res = {"t1_causal_s": on[0] if on else None, "t2_converged_s": conv_on[0] if conv_on else None,
            "indicator_on_s": on, "indicator_off_s": off}
     n = rep[:, 3]
