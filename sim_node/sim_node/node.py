@@ -16,7 +16,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
 
 from ccc_ros.network import NetworkError, load_network
-from ccc_ros.nodes.common import (QOS_BSM, QOS_CLOCK, QOS_SENSOR, TOPIC_BSM, TOPIC_COMMAND, TOPIC_DIAGNOSTICS,
+from ccc_ros.nodes.common import (parse_topic_counts, QOS_BSM, QOS_CLOCK, QOS_SENSOR, TOPIC_BSM, TOPIC_COMMAND, TOPIC_DIAGNOSTICS,
                                   TOPIC_RADAR, TOPIC_STATE, TOPIC_TRUTH, TopicStats, diagnostic, run_node,
                                   same_stamp, to_time)
 from diagnostic_msgs.msg import DiagnosticArray
@@ -35,7 +35,7 @@ class SimNode(Node):
         self.mode = p("mode", "lockstep").value
         step = p("step_s", 0.02).value
         duration = p("duration_s", -1.0).value
-        self.wait_subscribers = _parse_wait(p("wait_subscribers", [""]).value)
+        self.wait_subscribers = parse_topic_counts("parameter wait_subscribers", p("wait_subscribers", [""]).value)
         self.timeout = p("lockstep_timeout_s", 30.0).value
         self.resend_after = p("lockstep_resend_s", 1.0).value
         self._last_resend = 0.0
@@ -217,19 +217,6 @@ def load_pki(pki_dir: str, network) -> tuple[dict, dict]:
     attackers = {n: read_credentials(d / f"attacker_{n}.key.pem", d / f"attacker_{n}.cert.der")
                  for n in range(len(network.security.attackers))}
     return creds, attackers
-
-
-def _parse_wait(items: list[str]) -> dict[str, int]:
-    """``["/topic=2", ...]`` → {"/topic": 2}."""
-    out = {}
-    for item in items:
-        if not item:
-            continue
-        topic, _, count = item.partition("=")
-        if not topic or not count.isdigit():
-            raise ValueError(f"parameter wait_subscribers: {item!r} must look like '/topic=N'")
-        out[topic] = int(count)
-    return out
 
 
 def main(args=None) -> int:

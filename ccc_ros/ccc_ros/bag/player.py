@@ -12,7 +12,8 @@
   time of each message just before it is published - so nodes started with ``use_sim_time`` follow the bag.
   The bag's own /clock topic (``ccc run`` records one) is then not replayed (two clocks would fight).
 * ``wait_subscribers``: before the first message, wait up to ``wait_timeout_s`` until every publisher has at least
-  one matched subscription (a recorder or the nodes under test), so the first messages are not lost to discovery.
+  one matched subscription (a recorder or the nodes under test), so the first messages are not lost to discovery;
+  ``expect`` ({topic: N}) asks for N on a topic that several nodes must hear from the start.
 * At the end, wait (up to 5 s) until reliable publishers' samples are acknowledged before returning.
 """
 from __future__ import annotations
@@ -81,7 +82,8 @@ class BagPlayer:
 
     def __init__(self, node, bag: str | Path, *, rate: float = 1.0, start_s: float = 0.0,
                  topics: list[str] | None = None, loop: bool = False, clock: bool = False, clock_hz: float = 100.0,
-                 wait_subscribers: bool = False, wait_timeout_s: float = 10.0) -> None:
+                 wait_subscribers: bool = False, wait_timeout_s: float = 10.0,
+                 expect: dict[str, int] | None = None) -> None:
         if not rate > 0:
             raise BagError(f"--rate {rate}: must be > 0")
         if start_s < 0:
@@ -93,6 +95,7 @@ class BagPlayer:
         self.rate, self.start_s, self.loop, self.clock = float(rate), float(start_s), loop, clock
         self.clock_period = 1.0 / clock_hz
         self.wait_subscribers, self.wait_timeout_s = wait_subscribers, wait_timeout_s
+        self.expect = dict(expect or {})
         self.stop_requested = False
         from ..nodes.recorder_node import message_class
         reader = open_bag(self.bag)
@@ -152,11 +155,12 @@ class BagPlayer:
             return False
 
     def wait_for_subscribers(self) -> dict[str, int]:
-        """Wait until every publisher has a matched subscription (or the timeout); returns the counts."""
+        """Wait until every publisher has its matched subscriptions (``expect``, else 1) or the timeout; returns
+        the counts."""
         deadline = time.monotonic() + self.wait_timeout_s
         while self._ok() and time.monotonic() < deadline:
             counts = {t: p.get_subscription_count() for t, p in self.publishers.items()}
-            if all(counts.values()):
+            if all(n >= self.expect.get(t, 1) for t, n in counts.items()):
                 break
             time.sleep(0.05)
         counts = {t: p.get_subscription_count() for t, p in self.publishers.items()}
@@ -259,7 +263,7 @@ def _qos_objs(profiles) -> list[dict]:
 def run_player(bag: str | Path, *, rate: float = 1.0, start_s: float = 0.0, topics: list[str] | None = None,
                loop: bool = False, clock: bool = False, clock_hz: float = 100.0, wait_subscribers: bool = False,
                wait_timeout_s: float = 10.0, node_name: str = "bag_player", args: list[str] | None = None,
-               domain_id: int | None = None) -> PlayStats:
+               domain_id: int | None = None, expect: dict[str, int] | None = None) -> PlayStats:
     """init rclpy, play ``bag`` with a ``bag_player`` node, shut down. SIGINT/SIGTERM stop the playback."""
     import signal
 
@@ -284,7 +288,8 @@ def run_player(bag: str | Path, *, rate: float = 1.0, start_s: float = 0.0, topi
         node = Node(node_name, context=ctx)
         try:
             player = BagPlayer(node, bag, rate=rate, start_s=start_s, topics=topics, loop=loop, clock=clock,
-                               clock_hz=clock_hz, wait_subscribers=wait_subscribers, wait_timeout_s=wait_timeout_s)
+                               clock_hz=clock_hz, wait_subscribers=wait_subscribers, wait_timeout_s=wait_timeout_s,
+                               expect=expect)
             return player.play()
         finally:
             node.destroy_node()

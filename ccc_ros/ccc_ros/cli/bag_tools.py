@@ -58,6 +58,8 @@ def _add_play_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--clock-hz", type=float, default=100.0, help="/clock rate between messages (default 100)")
     p.add_argument("--wait-subscribers", type=float, default=None, metavar="TIMEOUT_S",
                    help="before playing, wait up to TIMEOUT_S until every topic has a subscriber")
+    p.add_argument("--expect", nargs="+", default=[], metavar="TOPIC=N",
+                   help="with --wait-subscribers: wait for N subscribers on TOPIC (default 1 per topic)")
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: the environment's)")
     p.set_defaults(func=cmd_play)
 
@@ -171,13 +173,15 @@ def cmd_record(args: argparse.Namespace) -> int:
 def cmd_play(args: argparse.Namespace) -> int:
     """Play a bag (see ccc_ros.bag.player)."""
     from ..bag.player import run_player
+    from ..nodes.common import parse_topic_counts
     try:
         _domain(args)
         stats = run_player(args.bag, rate=args.rate, start_s=args.start, topics=args.topics, loop=args.loop,
                            clock=args.clock, clock_hz=args.clock_hz,
                            wait_subscribers=args.wait_subscribers is not None,
-                           wait_timeout_s=args.wait_subscribers or 0.0)
-    except BagError as exc:
+                           wait_timeout_s=args.wait_subscribers or 0.0,
+                           expect=parse_topic_counts("--expect", args.expect))
+    except (BagError, ValueError) as exc:
         return _fail("play", exc)
     print(json.dumps(stats.as_dict()))
     return 0

@@ -24,6 +24,8 @@ from ..bag.writer import BagError
 from .graph import find_executable
 
 RADAR_GAINS = (0.3, 0.5, 0.5)                       # alpha, beta, delay of the radar link
+# perception and planning both take these from the first message on: the player waits until both hear it
+BOTH_NODES_HEAR = ("/vehicle/state", "/radar/lead", "/v2x/bsm")
 V2V_GAINS = {2: (0.0, 0.5, 0.3), 3: (0.1, 0.2, 0.3), 4: (0.1, 0.2, 0.3), 5: (0.1, 0.2, 0.3)}
 
 
@@ -38,10 +40,11 @@ def replay_parameters(out: Path, calibrate: bool, method: str = "posterior") -> 
                 "use_perception": True, "use_sim_time": True, "stats_file": str(out / "stats" / "planning.json"),
                 "min_subscribers": 1}                                        # the recorder
     # the player starts once the nodes hear it, but the recorder may not hear them yet: perception holds its
-    # reports until planning and the recorder match it (it ticks the held states afterwards)
+    # reports until planning, the recorder and run_replay's ReportWatcher all match it (it ticks the held
+    # states afterwards)
     return {"planning_node": planning,
             "perception_node": {"use_sim_time": True, "calibrate_h_av": calibrate, "method": method,
-                                "min_subscribers": 2,
+                                "min_subscribers": 3,
                                 "stats_file": str(out / "stats" / "perception.json")},
             "recorder_node": {"use_sim_time": True, "output": str(out),
                               "topics": ["/perception/links", "/planning/desired", "/diagnostics"]}}
@@ -68,11 +71,13 @@ def run_replay(bag: Path, out: Path, domain_id: int, rate: float = 1.0, calibrat
                 procs.append((node, subprocess.Popen([str(find_executable("ccc_ros", node)), "--ros-args",
                                                        "--params-file", str(path)], stdout=fh,
                                                       stderr=subprocess.STDOUT, env=env, start_new_session=True)))
+        last = last_state_stamp(bag)         # read while the nodes discover each other
         watcher = ReportWatcher(domain_id)
         time.sleep(3.0)                      # discovery; the player also waits for its subscribers
         with open(out / "logs" / "player.log", "w") as fh:
             player = subprocess.run([str(find_executable("ccc_ros", "player_node")), str(bag), "--clock",
-                                     "--rate", str(rate), "--wait-subscribers", "20"], stdout=fh,
+                                     "--rate", str(rate), "--wait-subscribers", "20",
+                                     "--expect", *(f"{t}=2" for t in BOTH_NODES_HEAR)], stdout=fh,
                                     stderr=subprocess.STDOUT, env=env,
                                     timeout=timeout_s or (duration / rate + 120.0))
         if player.returncode != 0:
@@ -82,7 +87,6 @@ def run_replay(bag: Path, out: Path, domain_id: int, rate: float = 1.0, calibrat
             raise BagError(f"replay: {', '.join(dead)} died (logs in {out / 'logs'})")
         # perception may still be working through held or queued states (an identifier fit takes seconds):
         # stop the nodes only once it has reported the bag's last state
-        last = last_state_stamp(bag)
         if last is not None and not watcher.wait(last, timeout_s=max(60.0, duration / rate)):
             print(f"ccc replay: perception did not report the bag's last state ({last:.1f}) in time; "
                   f"its newest report is {watcher.newest:.1f}", file=sys.stderr)
@@ -122,10 +126,17 @@ class ReportWatcher:
         from rclpy.node import Node
 
         from ..nodes.common import QOS_SENSOR, TOPIC_LINKS
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         self._rclpy = rclpy
         self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx, domain_id=domain_id)
+        before = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE")
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"        # as the nodes it listens to
+        try:
+            rclpy.init(context=self.ctx, domain_id=domain_id)
+        finally:
+            if before is None:
+                del os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"]
+            else:
+                os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = before
         self.node = Node("replay_watcher", context=self.ctx)
         self.newest = -math.inf
         self.node.create_subscription(PerceptionReport, TOPIC_LINKS, self._on_report, QOS_SENSOR)
