@@ -183,6 +183,52 @@ def test_pipeline_posterior_method_on_a_synthetic_chain_with_a_cut_in():
     assert lag[-1] > lag[0]
 
 
+def synthetic_chain(n, observer_factor, t_end=170.0):
+    """A chain at 20 m/s keeping the population spacing; broadcaster j at n cars ahead of the vehicle ahead
+    (4 s per car of lag), the observer at observer_factor × the traffic's spacing."""
+    t = np.arange(0, t_end, DT)
+    vj = leader(t)
+    spacing = PlatoonSpacing().spacing(20.0)
+    gap = observer_factor * spacing - 4.5
+    vi = follower(vj, 0.8 * n)
+    series = {"t": t, "own": vi, "ahead": vi, "gap": np.full_like(t, gap),
+              "dist": np.full_like(t, n * spacing + gap + 4.5), "vj": vj}
+    return series, spacing
+
+
+def test_pipeline_fuses_a_second_broadcaster_one_car_behind():
+    """Through the whole pipeline (run_series with ``others``): an observer at 1.4 × the traffic's gap counts
+    4 for n = 5 alone. One more broadcaster j + 1 (its segment to j is one spacing) is one traffic sample
+    against the observer's one: it moves κ half-way and p(5) up, not yet to 5; with j + 2 too it counts 5."""
+    from ccc_ros.perception.study import run_series
+    series, spacing = synthetic_chain(5, 1.4)
+    cfg = PipelineConfig(method="posterior", identify=False, ahead_length_m=4.5)
+    alone = run_series(series, cfg)
+    assert alone["causal_first_s"] is not None and alone["link_length"] == 4
+    helpers = {h: {"dist": series["dist"] - (h - 1) * spacing, "vj": follower(series["vj"], 0.8 * (h - 1))}
+               for h in (2, 3)}
+    one = run_series(series, cfg, others={2: helpers[2]})
+    assert one["link_length"] == 4 and 1.1 < one["kappa"] < 1.25 < alone["kappa"]
+    two = run_series(series, cfg, others=helpers)
+    assert two["link_length"] == 5 and two["kappa"] < one["kappa"]
+    with pytest.raises(ValueError, match="others"):
+        run_series(series, cfg, others={1: helpers[2]})
+
+
+def test_hindsight_rules_copy_the_own_gap_or_use_the_traffic_scale():
+    series, spacing = synthetic_chain(5, 1.4)
+    case = {"series": series, "ahead_length": 4.5, "traffic_log_kappa": 0.0}
+    # D / own spacing = 5 / 1.4 = 3.6 -> 4; the traffic's scale (1 = H_av) -> 5
+    assert real_traffic.hindsight_link_lengths(case) == {"copy_own": 4, "traffic_known": 5}
+    # the traffic scale of radar views at 20 m/s keeping 1.4 × and 0.9 × (l_av + H_av)
+    steady = [{"gap": np.full(50, f * spacing - 4.5), "ahead": np.full(50, 20.0), "own": np.full(50, 20.0)}
+              for f in (1.4, 0.9, 0.9)]
+    assert real_traffic.traffic_log_kappa(steady, 4.5) == pytest.approx(math.log(0.9), abs=1e-9)
+    steady[0]["own"][:] = 25.0                   # closing in at 5 m/s: not a steady sample, ignored
+    assert math.isnan(real_traffic.traffic_log_kappa(steady[:1], 4.5))
+    assert real_traffic.hindsight_link_lengths(case | {"traffic_log_kappa": math.nan})["traffic_known"] is None
+
+
 # ------------------------------------------------------------------------------------------------- report
 @pytest.mark.skipif(not (real_traffic.OPENACC.is_dir() and real_traffic.ROAD.is_dir()),
                     reason="needs ../shared/data/openacc and ../shared/data/ccc-road-experiments")
@@ -190,7 +236,9 @@ def test_report_pipeline_runs_on_one_excerpt_of_each_dataset(tmp_path):
     cases = real_traffic.all_cases(excerpt_s=120.0, limit=1)
     cases = [next(c for c in cases if c["dataset"] == ds) for ds in ("openacc", "road")]
     rows = real_traffic.run_report(cases, processes=1)
-    assert len(rows) == 2 * 2 * 2
+    # 2 cases × 2 methods × (true, control), the posterior with j + 1 heard too, and the hindsight rules
+    assert len(rows) == 2 * 2 * 2 + 2 + 2
+    assert sum(r["kind"] == "fused" for r in rows) == 2
     summary = real_traffic.summarise(rows)
     assert set(summary) == {"openacc/paper", "openacc/posterior", "road/paper", "road/posterior"}
     for s in summary.values():
@@ -198,6 +246,11 @@ def test_report_pipeline_runs_on_one_excerpt_of_each_dataset(tmp_path):
     # the first OpenACC case (short gaps, n = 2): the posterior method finds it and counts 2
     post = next(r for r in rows if r["dataset"] == "openacc" and r["method"] == "posterior" and r["kind"] == "true")
     assert post["detected"] and post["link_length"] == 2 and post["delay_s"] <= 20.0
+    # the helper j + 1 is one car behind j: with both heard, j's link length is still 2
+    fused = next(r for r in rows if r["dataset"] == "openacc" and r["kind"] == "fused")
+    assert fused["link_length"] == 2
+    table = real_traffic.link_table(rows)
+    assert table["openacc"]["all"]["cases"] == 1 and table["openacc"]["all"]["traffic_known"] == 1
     real_traffic.plot(summary, tmp_path / "p.png")
     assert (tmp_path / "p.png").stat().st_size > 10_000
     assert "openacc/posterior" in real_traffic.markdown(summary, rows)

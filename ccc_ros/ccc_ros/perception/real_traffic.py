@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import time
 from dataclasses import replace
@@ -27,6 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from . import METHODS as _METHODS
+from .link_length import EmpiricalRangePolicy
+from .link_posterior import LinkPosteriorConfig
 from .pipeline import PipelineConfig
 from .study import OPENACC_FILES, VEHICLE_LENGTH_M, openacc_cases, openacc_series, read_openacc, run_series, tiled
 
@@ -36,6 +39,7 @@ ROAD = Path(os.environ.get("CCC_ROAD_DIR", SHARED / "ccc-road-experiments"))
 ROAD_FILES = ["8vehicles_1.mat", "8vehicles_2.mat", "8vehicles_4.mat", "4vehicles_1.mat", "4vehicles_3.mat"]
 ROAD_LENGTH_M = 5.0          # the road experiments' own vehicle length (hdwy = distance − 5 m)
 METHODS = tuple(sorted(_METHODS))          # report order: paper, posterior
+HELPER_ID = 2                              # the second broadcaster of the "fused" runs (the sender is 1)
 INFORMATIVE_CHANGE_MPS, INFORMATIVE_WINDOW_S = 1.0, 10.0
 
 
@@ -48,8 +52,11 @@ def method_config(method: str, ahead_length: float) -> PipelineConfig:
 
 
 # ------------------------------------------------------------------------------------------------ cases
-def road_series(veh: dict, k: int, j: int) -> dict:
-    """The observer k's view of broadcaster j in a road-experiment file, on a 0.1 s grid (lost samples NaN)."""
+def road_series(veh: dict, k: int, j: int, helper: int | None = None) -> dict:
+    """The observer k's view of broadcaster j in a road-experiment file, on a 0.1 s grid (lost samples NaN).
+
+    With ``helper`` the view of that second broadcaster on the same grid is added as ``series["helper"]``.
+    """
     from ..io.road_experiment import match_times
     keys = range(j, k + 1)
     t0 = max(veh[m].time[0] for m in keys)
@@ -59,9 +66,63 @@ def road_series(veh: dict, k: int, j: int) -> dict:
     def on_grid(times, values):
         idx = match_times(np.asarray(times, float), grid, tol=0.02)
         return np.where(idx >= 0, np.asarray(values, float)[np.maximum(idx, 0)], np.nan)
-    arc_k, arc_j = on_grid(veh[k].time, veh[k].arc), on_grid(veh[j].time, veh[j].arc)
-    return {"t": grid - t0, "own": on_grid(veh[k].time, veh[k].vel), "ahead": on_grid(veh[k - 1].time, veh[k - 1].vel),
-            "gap": on_grid(veh[k].tcom, veh[k].hdwy), "dist": arc_j - arc_k, "vj": on_grid(veh[j].time, veh[j].vel)}
+    arc_k = on_grid(veh[k].time, veh[k].arc)
+
+    def heard(m):
+        return {"dist": on_grid(veh[m].time, veh[m].arc) - arc_k, "vj": on_grid(veh[m].time, veh[m].vel)}
+    out = {"t": grid - t0, "own": on_grid(veh[k].time, veh[k].vel), "ahead": on_grid(veh[k - 1].time, veh[k - 1].vel),
+           "gap": on_grid(veh[k].tcom, veh[k].hdwy), **heard(j)}
+    if helper is not None:
+        out["helper"] = heard(helper)
+    return out
+
+
+def _steady(series: dict, speed_key: str, min_speed: float, max_rel: float) -> np.ndarray:
+    """Quasi-steady samples (the link posterior's own rule): v_ahead ≥ min_speed, |v − v_ahead| ≤ max_rel."""
+    a, b = np.asarray(series["ahead"], float), np.asarray(series[speed_key], float)
+    with np.errstate(invalid="ignore"):
+        return np.isfinite(a) & np.isfinite(b) & (a >= min_speed) & (np.abs(a - b) <= max_rel)
+
+
+def traffic_log_kappa(views: list[dict], ahead_length: float, config: LinkPosteriorConfig | None = None) -> float:
+    """The traffic's spacing scale in hindsight: median log((gap + length)/(l_av + H_av(v))) over every radar
+    pair of a file (``views``: series with "gap", "ahead", "own"), quasi-steady samples only."""
+    c = config or LinkPosteriorConfig()
+    h = EmpiricalRangePolicy()
+    logs = []
+    for ser in views:
+        ok = _steady(ser, "own", c.min_speed_mps, c.max_rel_speed_mps) & (np.asarray(ser["gap"], float) > 0)
+        v = np.asarray(ser["ahead"], float)[ok]
+        logs.append(np.log((np.asarray(ser["gap"], float)[ok] + ahead_length) / (c.l_av_m + h(v))))
+    logs = np.concatenate(logs) if logs else np.array([])
+    return float(np.median(logs)) if len(logs) else math.nan
+
+
+def hindsight_link_lengths(case: dict, config: LinkPosteriorConfig | None = None) -> dict:
+    """Two rules that see the whole recording, bounds for any estimator of n from one broadcaster:
+
+    * ``copy_own``: D / (the observer's own radar spacing at the same instants), median, rounded — what the
+      observer's gap alone can tell;
+    * ``traffic_known``: D / (κ_traffic (l_av + H_av(v))), median, rounded, with κ_traffic the file's median
+      spacing scale over every vehicle (:func:`traffic_log_kappa`) — a perfect learner of the traffic's
+      spacing; what remains wrong is the spread of the cars in between around their traffic.
+
+    D = s_j − s_i (i = the vehicle right ahead); samples as the posterior uses them (quasi-steady).
+    """
+    c = config or LinkPosteriorConfig()
+    ser, length = case["series"], case["ahead_length"]
+    gap = np.asarray(ser["gap"], float)
+    d = np.asarray(ser["dist"], float) - gap - length
+    ok = _steady(ser, "vj", c.min_speed_mps, c.max_rel_speed_mps) & np.isfinite(d) & (d > 0)
+    own_ok = ok & _steady(ser, "own", c.min_speed_mps, c.max_rel_speed_mps) & (gap > 0)
+    out = {"copy_own": None, "traffic_known": None}
+    if own_ok.sum():
+        out["copy_own"] = int(max(1, round(float(np.median(d[own_ok] / (gap[own_ok] + length))))))
+    if ok.sum() and math.isfinite(case.get("traffic_log_kappa", math.nan)):
+        v = 0.5 * (np.asarray(ser["vj"], float)[ok] + np.asarray(ser["ahead"], float)[ok])
+        spacing = math.exp(case["traffic_log_kappa"]) * (c.l_av_m + EmpiricalRangePolicy()(v))
+        out["traffic_known"] = int(max(1, round(float(np.median(d[ok] / spacing)))))
+    return out
 
 
 def all_cases(excerpt_s: float | None = None, limit: int | None = None) -> list[dict]:
@@ -72,11 +133,16 @@ def all_cases(excerpt_s: float | None = None, limit: int | None = None) -> list[
         names = list(recs)
         for i, f in enumerate(names):
             other = names[(i + 1) % len(names)]
+            lk = traffic_log_kappa([openacc_series(recs[f], k, k - 1) for k in sorted(recs[f]["speed"])
+                                    if k - 1 in recs[f]["speed"] and k - 1 in recs[f]["ivs"]], VEHICLE_LENGTH_M)
             for k, j, n in openacc_cases(recs[f])[:limit]:
                 ser = openacc_series(recs[f], k, j)
+                helper = openacc_series(recs[f], k, j + 1)
+                ser["helper"] = {"dist": helper["dist"], "vj": helper["vj"]}
                 ctrl = recs[other]["speed"].get(j, recs[other]["speed"][min(recs[other]["speed"])])
                 cases.append({"dataset": "openacc", "file": f, "observer": k, "sender": j, "n": n, "series": ser,
-                              "control_file": other, "control_vj": ctrl, "ahead_length": VEHICLE_LENGTH_M})
+                              "control_file": other, "control_vj": ctrl, "ahead_length": VEHICLE_LENGTH_M,
+                              "traffic_log_kappa": lk})
     if ROAD.is_dir():
         from ..io.road_experiment import read_road_experiment
         files = {f: read_road_experiment(ROAD / f).vehicles for f in ROAD_FILES if (ROAD / f).exists()}
@@ -84,6 +150,7 @@ def all_cases(excerpt_s: float | None = None, limit: int | None = None) -> list[
         for i, f in enumerate(names):
             veh = files[f]
             other = names[(i + 1) % len(names)]
+            lk = traffic_log_kappa([road_series(veh, k, k - 1) for k in sorted(veh) if k - 1 in veh], ROAD_LENGTH_M)
             found = []
             for k in sorted(veh):
                 for n in range(2, 6):
@@ -91,17 +158,22 @@ def all_cases(excerpt_s: float | None = None, limit: int | None = None) -> list[
                     if j >= 1 and all(m in veh for m in range(j, k + 1)):
                         found.append((k, j, n))
             for k, j, n in found[:limit]:
-                ser = road_series(veh, k, j)
+                ser = road_series(veh, k, j, helper=j + 1)
                 ov = files[other]
                 src = ov[j] if j in ov else ov[min(ov)]
                 cases.append({"dataset": "road", "file": f, "observer": k, "sender": j, "n": n, "series": ser,
                               "control_file": other, "control_vj": np.asarray(src.vel, float),
-                              "ahead_length": ROAD_LENGTH_M})
+                              "ahead_length": ROAD_LENGTH_M, "traffic_log_kappa": lk})
     if excerpt_s is not None:
         m = int(round(excerpt_s / 0.1))
         for c in cases:
-            c["series"] = {key: np.asarray(v)[:m] for key, v in c["series"].items()}
+            c["series"] = _cut(c["series"], m)
     return cases
+
+
+def _cut(series: dict, m: int) -> dict:
+    """The first ``m`` samples of a series (and of its helper broadcaster)."""
+    return {key: _cut(v, m) if isinstance(v, dict) else np.asarray(v)[:m] for key, v in series.items()}
 
 
 def control_series(case: dict) -> dict:
@@ -125,9 +197,10 @@ def first_informative_s(t: np.ndarray, vj: np.ndarray) -> float | None:
     return None
 
 
-def evaluate(series: dict, config: PipelineConfig, n_true: int | None) -> dict:
-    """Run one observer series through the pipeline (:func:`run_series`); the case's metrics."""
-    run = run_series(series, config)
+def evaluate(series: dict, config: PipelineConfig, n_true: int | None, others: dict | None = None) -> dict:
+    """Run one observer series through the pipeline (:func:`run_series`, with more broadcasters
+    ``others`` heard at the same time); the case's metrics, for the series' own broadcaster."""
+    run = run_series(series, config, others=others)
     t = series["t"]
     causal = run["causal_series"] > 0
     nhat = run["n_series"].astype(int)
@@ -157,21 +230,29 @@ def evaluate(series: dict, config: PipelineConfig, n_true: int | None) -> dict:
 def _job(args):
     case, method, kind = args
     cfg = method_config(method, case["ahead_length"])
-    ser = case["series"] if kind == "true" else control_series(case)
-    res = evaluate(ser, cfg, case["n"] if kind == "true" else None)
+    ser = control_series(case) if kind == "control" else case["series"]
+    others = {HELPER_ID: ser["helper"]} if kind == "fused" else None
+    res = evaluate(ser, cfg, None if kind == "control" else case["n"], others)
     return {k: case[k] for k in ("dataset", "file", "observer", "sender", "n", "control_file")} | {
         "method": method, "kind": kind, **res}
 
 
 def run_report(cases: list[dict], processes: int = 2) -> list[dict]:
-    """Every case × method × (true link, control) (a progress bar on stderr)."""
+    """Every case × method × (true link, control), and the posterior with the helper broadcaster j + 1
+    ("fused"; the paper's (5.26) estimates every broadcaster alone, so a second one changes nothing there)
+    — a progress bar on stderr."""
     jobs = [(c, m, kind) for c in cases for m in METHODS for kind in ("true", "control")]
+    jobs += [(c, "posterior", "fused") for c in cases if "helper" in c["series"]]
     from tqdm import tqdm
     if processes > 1:
         from multiprocessing import Pool
         with Pool(processes) as pool:
-            return list(tqdm(pool.imap(_job, jobs, chunksize=2), total=len(jobs), desc="cases", mininterval=2))
-    return [_job(j) for j in tqdm(jobs, desc="cases", mininterval=2)]
+            rows = list(tqdm(pool.imap(_job, jobs, chunksize=2), total=len(jobs), desc="cases", mininterval=2))
+    else:
+        rows = [_job(j) for j in tqdm(jobs, desc="cases", mininterval=2)]
+    keys = ("dataset", "file", "observer", "sender", "n")
+    return rows + [{k: c[k] for k in keys} | {"method": "hindsight", "kind": "hindsight", **hindsight_link_lengths(c)}
+                   for c in cases]
 
 
 def summarise(rows: list[dict]) -> dict:
@@ -205,6 +286,32 @@ def summarise(rows: list[dict]) -> dict:
     return out
 
 
+LINK_COLUMNS = (("paper", "true"), ("posterior", "true"), ("posterior", "fused"),
+                ("hindsight", "copy_own"), ("hindsight", "traffic_known"))
+
+
+def link_table(rows: list[dict]) -> dict:
+    """{dataset: {n or "all": {"cases": …, column: final n right}}} for the link-length comparison."""
+    out: dict = {}
+    for ds in sorted({r["dataset"] for r in rows}):
+        per: dict = {}
+        for n in list(range(2, 6)) + ["all"]:
+            sel = [r for r in rows if r["dataset"] == ds and (n == "all" or r["n"] == n)]
+            base = [r for r in sel if r["method"] == "posterior" and r["kind"] == "true"]
+            if not base:
+                continue
+            per[n] = {"cases": len(base)}
+            for method, kind in LINK_COLUMNS:
+                if method == "hindsight":
+                    hs = [r for r in sel if r["kind"] == "hindsight"]
+                    per[n][kind] = sum(r[kind] == r["n"] for r in hs) if hs else None
+                else:
+                    rs = [r for r in sel if r["method"] == method and r["kind"] == kind]
+                    per[n][f"{method}/{kind}"] = sum(bool(r["link_correct"]) for r in rs) if rs else None
+        out[ds] = per
+    return out
+
+
 def markdown(summary: dict, rows: list[dict]) -> str:
     """The report's tables."""
     lines = ["# Perception on real traffic: paper vs posterior method", "",
@@ -230,6 +337,19 @@ def markdown(summary: dict, rows: list[dict]) -> str:
             st = "–" if p["settle_median_s"] is None else f"{p['settle_median_s']:.1f}"
             lines.append(f"| {key} | {n} | {p['cases']} | {p['detected']} | {d} | {p['link_correct']} "
                          f"| {100 * p['correct_fraction_mean']:.0f} % | {st} |")
+    lines += ["", "Link length, final n̂ right, per n — the two methods alone; the posterior with the broadcaster",
+              "j + 1 right behind j heard too (its segment to j is one spacing of the traffic in between); and two",
+              "hindsight rules that see the whole recording: the observer's own radar spacing copied",
+              "(median D / own spacing), and the file's traffic spacing scale known exactly (median over every",
+              "radar pair of the file) — the ceiling of any estimator that learns the traffic's scale but not",
+              "the spacing of the very cars in between:", "",
+              "| dataset | n | cases | paper | posterior | posterior, j + 1 heard too | hindsight: own gap copied "
+              "| hindsight: traffic scale known |", "|---|---|---|---|---|---|---|---|"]
+    for ds, per in link_table(rows).items():
+        for n, p in per.items():
+            cells = [p.get(f"{m}/{k}") if m != "hindsight" else p.get(k) for m, k in LINK_COLUMNS]
+            lines.append(f"| {ds} | {n} | {p['cases']} | " + " | ".join(
+                "–" if c is None else f"{c} ({100 * c / p['cases']:.0f} %)" for c in cells) + " |")
     lines += ["", "![detection and link length per n](real_traffic.png)", ""]
     return "\n".join(lines)
 
@@ -274,7 +394,8 @@ def main(argv: list[str] | None = None) -> int:
     rows = run_report(cases, args.processes)
     summary = summarise(rows)
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "report.json").write_text(json.dumps({"summary": summary, "cases": rows}, indent=1, default=str) + "\n")
+    (args.out / "report.json").write_text(json.dumps({"summary": summary, "link_length": link_table(rows), "cases": rows},
+                                                     indent=1, default=str) + "\n")
     plot(summary, args.out / "real_traffic.png")
     (args.out / "report.md").write_text(markdown(summary, rows))
     print(markdown(summary, rows))

@@ -208,22 +208,25 @@ def tiled(x: np.ndarray, length: int) -> np.ndarray:
     return np.tile(x, int(np.ceil(length / len(x))))[:length]
 
 
-def run_series(series: dict, config: PipelineConfig, sender_id=1) -> dict:
+def run_series(series: dict, config: PipelineConfig, sender_id=1, others: dict | None = None) -> dict:
     """Run the pipeline over an observer series; returns the contract fields and per-tick arrays.
 
     The sender is offered at every tick where its speed exists (a NaN distance — an IVS sample missing
     somewhere between j and k — only pauses the estimator). First-causal and convergence times are read
-    from the per-tick reports, so they survive a track that was forgotten and re-created.
+    from the per-tick reports, so they survive a track that was forgotten and re-created. ``others``
+    ({id: {"dist": …, "vj": …}} on the same time grid) are more broadcasters heard at the same time (they
+    take part in the link-length fusion once causal); the returned fields are the sender's.
     """
     pipe = PerceptionPipeline(config)
     t = series["t"]
     causal, nhat, conv = np.zeros(len(t)), np.zeros(len(t)), np.zeros(len(t))
     cost = np.zeros(len(t))
     last_rms = float("nan")
+    heard = [(sender_id, series)] + [(sid, o) for sid, o in (others or {}).items()]
+    if sender_id in (others or {}):
+        raise ValueError(f"others: holds the sender's own id {sender_id!r}")
     for m in range(len(t)):
-        senders = {}
-        if np.isfinite(series["vj"][m]):
-            senders[sender_id] = (series["dist"][m], series["vj"][m])
+        senders = {sid: (o["dist"][m], o["vj"][m]) for sid, o in heard if np.isfinite(o["vj"][m])}
         c0 = time.perf_counter()
         reps = pipe.update(float(t[m]), series["own"][m], series["ahead"][m], series["gap"][m], senders)
         cost[m] = time.perf_counter() - c0
@@ -242,7 +245,8 @@ def run_series(series: dict, config: PipelineConfig, sender_id=1) -> dict:
             "link_converged_s": float(t[cv[0]]) if len(cv) else None,
             "prediction_rms_mps": float(last_rms) if np.isfinite(last_rms) else None,
             "causal_fraction": float(causal.mean()), "final_causal": bool(causal[-1]),
-            "kappa": pipe.calibrator.kappa if pipe.calibrator is not None else 1.0,
+            "kappa": (pipe.calibrator.kappa if pipe.calibrator is not None
+                      else pipe.spacing.kappa if pipe.spacing is not None else 1.0),
             "cost_us": float(np.median(cost) * 1e6), "n_series": nhat, "causal_series": causal, "cost_series": cost}
 
 
