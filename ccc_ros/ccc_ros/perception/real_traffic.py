@@ -8,8 +8,11 @@ between are silent), the observer's view at 10 Hz — own speed, radar gap and s
 distance s_j − s_k and v_j, with the recorded packet losses — runs through :class:`PerceptionPipeline` with
 ``method="paper"`` ((5.1)-(5.26)) and with ``method="posterior"`` (significance test + integer posterior),
 and once more with v_j taken from another file of the same dataset (the negative control: a plausible
-distance, an unrelated vehicle). Writes report.json (every case), report.md (tables per dataset, method
-and n) and PNGs. The identifier (5.27)-(5.35) is off here: the report measures relevance and link length.
+distance, an unrelated vehicle). The posterior runs a third time with the broadcaster j + 1 heard too
+(fusion: its segment to j is one spacing of the cars in between), and two hindsight rules per case bound what
+one broadcaster can tell (:func:`hindsight_link_lengths`). Writes report.json (every case), report.md (tables per
+dataset, method and n) and PNGs. The identifier (5.27)-(5.35) is off here: the report measures relevance and
+link length.
 
 Metrics per case: detected (causal at any time), detection delay from the first informative speed change
 of v_j (a 1 m/s change within 10 s), final link length, the fraction of time after detection with the
