@@ -70,8 +70,29 @@ def test_a_lag_the_distance_cannot_explain_is_rejected():
     vi = follower(vj, 12.0)             # 12 s lag over 30 m: > 0.13 s/m, no traffic wave is that slow
     first, _ = run_detector(vi, vj, 30.0)
     assert first is None
-    first, _ = run_detector(vi, vj, 120.0)   # the same lag over 120 m is plausible
+    first, _ = run_detector(vi, vj, 240.0)   # the same lag over 240 m is plausible (w = 240/12 − 20 = 0)
     assert first is not None
+
+
+def test_a_lag_longer_than_the_road_lets_a_wave_take_is_rejected():
+    """At 20 m/s a lag of 8 s over 90 m (0.089 s/m, inside the per-metre band) means the disturbance drifted
+    downstream at 8.75 m/s (w = D/T − v): beyond min_wave_speed_mps = −2, the band ends at 90/18 = 5 s. At 8 m/s
+    the same lag is a wave going upstream at 3.25 m/s, which traffic does."""
+    from ccc_ros.perception.significance import lag_band
+    cfg = SignificanceConfig()
+    assert lag_band(90.0, cfg, 20.0) == pytest.approx((0.035 * 90, 90 / 18))
+    assert lag_band(90.0, cfg, 8.0) == pytest.approx((0.035 * 90, 0.13 * 90))     # the per-metre bound binds
+    assert lag_band(90.0, cfg) == lag_band(90.0, cfg, math.nan) == pytest.approx((0.035 * 90, 0.13 * 90))
+    vj = leader(T)
+    first, _ = run_detector(follower(vj, 8.0), vj, 90.0)
+    assert first is None
+    slow = 8.0 + (vj - 20.0)
+    first, st = run_detector(follower(slow, 8.0), slow, 90.0)
+    assert first is not None and 7.8 <= st.lag_s <= 9.0
+    first, _ = run_detector(follower(vj, 8.0), vj, 90.0, SignificanceConfig(min_wave_speed_mps=-math.inf))
+    assert first is not None                  # without the wave bound the 8 s lag passes at 20 m/s
+    with pytest.raises(SignificanceError, match="min_wave_speed_mps"):
+        SignificanceConfig(min_wave_speed_mps=math.nan)
 
 
 def test_lost_packets_are_held_and_do_not_prevent_detection():

@@ -83,6 +83,7 @@ class SignificanceConfig:
     drop_after: int = 10
     guard_s: float = 3.0
     max_speed_mismatch_mps: float = 1.5
+    min_wave_speed_mps: float = -2.0
 
     def __post_init__(self) -> None:
         for name in ("dt_s", "window_s", "min_window_s", "eval_every_s", "smooth_s", "lag_max_s", "lag_tolerance_s"):
@@ -97,6 +98,8 @@ class SignificanceConfig:
         lo, hi = self.lag_per_m
         if not 0 <= lo < hi:
             raise SignificanceError(f"lag_per_m: {self.lag_per_m} must be (low, high) with 0 <= low < high")
+        if math.isnan(self.min_wave_speed_mps) or self.min_wave_speed_mps == math.inf:
+            raise SignificanceError(f"min_wave_speed_mps: {self.min_wave_speed_mps!r} must be a number or -inf")
         if not 0 < self.alpha < 1:
             raise SignificanceError(f"alpha: {self.alpha} must lie in (0, 1)")
         if not -1 <= self.min_correlation < 1:
@@ -146,12 +149,18 @@ def normalised_acceleration(v: np.ndarray, dt: float, smooth: int) -> np.ndarray
     return a / norm if norm > 1e-9 else None
 
 
-def lag_band(distance_m: float, cfg: SignificanceConfig) -> tuple[float, float]:
-    """Plausible lags [s] for a broadcaster ``distance_m`` ahead of the vehicle right ahead (step 3)."""
+def lag_band(distance_m: float, cfg: SignificanceConfig, speed_mps: float = math.nan) -> tuple[float, float]:
+    """Plausible lags [s] for a broadcaster ``distance_m`` ahead of the vehicle right ahead (step 3).
+
+    With the speed of the vehicle ahead, also T ≤ D / (v + w_min): a disturbance that travels upstream at the
+    wave speed w (road frame) reaches a vehicle D behind, driving at v, after D / (v + w).
+    """
     lo, hi = cfg.lag_min_s, cfg.lag_max_s
     if math.isfinite(distance_m) and distance_m > 0:
         lo = max(lo, cfg.lag_per_m[0] * distance_m)
         hi = min(hi, cfg.lag_per_m[1] * distance_m)
+        if math.isfinite(speed_mps) and speed_mps + cfg.min_wave_speed_mps > 0:
+            hi = min(hi, distance_m / (speed_mps + cfg.min_wave_speed_mps))
     return lo, hi
 
 
@@ -244,7 +253,7 @@ class SignificanceDetector:
             return
         d = np.asarray(self._d, float)
         d = float(np.nanmedian(d)) if np.isfinite(d).any() else math.nan
-        lo_s, hi_s = lag_band(d, cfg)
+        lo_s, hi_s = lag_band(d, cfg, float(np.median(vi)))
         lo, hi = int(math.ceil(lo_s / cfg.dt_s - 1e-9)), int(math.floor(hi_s / cfg.dt_s + 1e-9))
         st.ready = True
         st.tests += 1
