@@ -16,7 +16,12 @@ question, on accelerations (speed changes carry the information; a steady speed 
    spacing s̄, so the lag from j to i is T = n τ with s_j − s_i = n s̄, i.e. T = (s_j − s_i)·τ/s̄. The lag
    band is [lag_per_m[0]·D, lag_per_m[1]·D] ∩ [lag_min_s, lag_max_s] (D = s_j − s_i from the BSM positions);
    on OpenACC τ/s̄ is 0.05-0.09 s/m for every ACC setting (long gaps come with long lags), the default band
-   (0.035-0.13 s/m) is wide around that. Without a distance (NaN) the band is [lag_min_s, lag_max_s].
+   (0.035-0.13 s/m) is wide around that. The band also ends at D/(v + w_min) (v: the vehicle ahead's speed):
+   a disturbance that travels upstream at the wave speed w in the road frame reaches a vehicle D behind, driving
+   at v, after D/(v + w); congestion waves go upstream (Newell: w = d₀/τ ≥ 0), human reaction delays let them
+   drift downstream a little in free flow (w ≈ −3 … 0 m/s at 23 m/s on the road files), so w_min = −2 m/s. On
+   the road files this is what separates the true links (T/D ≈ 0.04 s/m at 23 m/s) from unrelated vehicles
+   whose best peak lies at 0.07-0.12 s/m. Without a distance (NaN) the band is [lag_min_s, lag_max_s].
 4. Statistic: the peak r = max over the band of c; null: the same peak over the band shifted by each
    offset that keeps it ``guard_s`` away from the band and from lag 0 (circularly shifted surrogates of a_j — they keep its spectrum and its events but
    break their timing with a_i). p = (1 + #null ≥ r)/(1 + #null). A test *passes* when p ≤ ``alpha`` and
@@ -64,6 +69,10 @@ class SignificanceConfig:
             timing of its changes).
         guard_s: surrogate shifts keep this far from the tested band and from lag 0 (the accelerations'
             own correlation time is 1-3 s).
+        min_wave_speed_mps: slowest wave speed w (upstream positive, road frame) a lag may imply: T ≤ D/(v + w).
+            −inf switches the bound off. Sweep over the 106 real cases (−inf, −8, −5, −3, −2, −1, 0): within
+            20 s OpenACC 36, 36, 40, 42, 44, 45, 47 of 62, road 14, 20, 20, 20, 20, 20, 20 of 44; road false
+            positives 3, 1, 0, 0, 0, 0, 0 of 44; OpenACC 1 of 62 and found 60-61 / 42 throughout.
     """
 
     dt_s: float = 0.1
