@@ -95,6 +95,26 @@ def test_a_lag_longer_than_the_road_lets_a_wave_take_is_rejected():
         SignificanceConfig(min_wave_speed_mps=math.nan)
 
 
+def test_the_vehicle_ahead_itself_is_never_a_far_link():
+    """The vehicle right ahead broadcasts too: its BSM distance from itself is ~0 (GNSS and antenna offsets make it
+    a few metres either side). Its speed correlates with the radar's at any short lag, but no lag is plausible for a
+    sender less than min_distance_m from the vehicle ahead (nor behind it); only an unknown distance (NaN) keeps
+    the full band."""
+    from ccc_ros.perception.significance import lag_band
+    cfg = SignificanceConfig()
+    for d in (-2.0, 0.0, 1.5, cfg.min_distance_m - 0.01):
+        lo, hi = lag_band(d, cfg, 20.0)
+        assert hi < lo, d
+    assert lag_band(math.nan, cfg, 20.0) == (cfg.lag_min_s, cfg.lag_max_s)
+    vj = leader(T)
+    vi = follower(vj, 0.0, tau=0.3)              # the radar target's own speed, as the radar sees it
+    for d in (-1.0, 0.5, 2.5):
+        first, st = run_detector(vi, vj, d)
+        assert first is None and st.passes == 0 and st.tests > 0, d
+    with pytest.raises(SignificanceError, match="min_distance_m"):
+        SignificanceConfig(min_distance_m=-1.0)
+
+
 def test_lost_packets_are_held_and_do_not_prevent_detection():
     vj = leader(T)
     vi = follower(vj, 4.0)

@@ -69,6 +69,9 @@ class SignificanceConfig:
             timing of its changes).
         guard_s: surrogate shifts keep this far from the tested band and from lag 0 (the accelerations'
             own correlation time is 1-3 s).
+        min_distance_m: a sender closer than this to the vehicle ahead (or behind it) has no plausible lag: it
+            is that vehicle's own BSM (GNSS and antenna offsets put it a few metres either side) or one beside
+            it; the shortest real link is one spacing (≥ 6.5 m at standstill).
         min_wave_speed_mps: slowest wave speed w (upstream positive, road frame) a lag may imply: T ≤ D/(v + w).
             −inf switches the bound off. Sweep over the 106 real cases (−inf, −8, −5, −3, −2, −1, 0): within
             20 s OpenACC 36, 36, 40, 42, 44, 45, 47 of 62, road 14, 20, 20, 20, 20, 20, 20 of 44; road false
@@ -93,6 +96,7 @@ class SignificanceConfig:
     guard_s: float = 3.0
     max_speed_mismatch_mps: float = 1.5
     min_wave_speed_mps: float = -2.0
+    min_distance_m: float = 3.0
 
     def __post_init__(self) -> None:
         for name in ("dt_s", "window_s", "min_window_s", "eval_every_s", "smooth_s", "lag_max_s", "lag_tolerance_s"):
@@ -107,6 +111,8 @@ class SignificanceConfig:
         lo, hi = self.lag_per_m
         if not 0 <= lo < hi:
             raise SignificanceError(f"lag_per_m: {self.lag_per_m} must be (low, high) with 0 <= low < high")
+        if not (math.isfinite(self.min_distance_m) and self.min_distance_m >= 0):
+            raise SignificanceError(f"min_distance_m: {self.min_distance_m!r} must be a finite number >= 0")
         if math.isnan(self.min_wave_speed_mps) or self.min_wave_speed_mps == math.inf:
             raise SignificanceError(f"min_wave_speed_mps: {self.min_wave_speed_mps!r} must be a number or -inf")
         if not 0 < self.alpha < 1:
@@ -161,11 +167,14 @@ def normalised_acceleration(v: np.ndarray, dt: float, smooth: int) -> np.ndarray
 def lag_band(distance_m: float, cfg: SignificanceConfig, speed_mps: float = math.nan) -> tuple[float, float]:
     """Plausible lags [s] for a broadcaster ``distance_m`` ahead of the vehicle right ahead (step 3).
 
-    With the speed of the vehicle ahead, also T ≤ D / (v + w_min): a disturbance that travels upstream at the
+    A distance below ``min_distance_m`` (including ≤ 0) gives an empty band (lo > hi). With the speed of the
+    vehicle ahead, also T ≤ D / (v + w_min): a disturbance that travels upstream at the
     wave speed w (road frame) reaches a vehicle D behind, driving at v, after D / (v + w).
     """
     lo, hi = cfg.lag_min_s, cfg.lag_max_s
-    if math.isfinite(distance_m) and distance_m > 0:
+    if math.isfinite(distance_m) and distance_m < cfg.min_distance_m:
+        return lo, lo - cfg.dt_s                 # the vehicle ahead itself, or beside / behind it: no lag
+    if math.isfinite(distance_m):
         lo = max(lo, cfg.lag_per_m[0] * distance_m)
         hi = min(hi, cfg.lag_per_m[1] * distance_m)
         if math.isfinite(speed_mps) and speed_mps + cfg.min_wave_speed_mps > 0:
