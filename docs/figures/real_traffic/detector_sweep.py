@@ -1,0 +1,46 @@
+"""Detector-only sweep over every real-traffic case (the numbers of docs/perception.md §6 and significance.py).
+
+    python docs/figures/real_traffic/detector_sweep.py "{}" "{'min_wave_speed_mps': -5.0}" "{'drop_after': 40}"
+
+Each argument is a dict of SignificanceConfig settings (over the defaults). Per dataset: true links found,
+found within 20 s of the first informative change, the mean fraction of time flagged after the first flag
+(persistence), and false-positive control pairs (v_j from another file). The link posterior is not run.
+The committed sweeps ran w_min -inf/-8/-5/-3/-2/-1/0 (with the default then, -inf), drop_after 20/40 and a
+spread-scaled mismatch limit (an experimental setting, not kept in the code).
+"""
+import ast
+import sys
+
+import numpy as np
+from multiprocessing import Pool
+
+from ccc_ros.perception import real_traffic as rt
+from ccc_ros.perception.significance import SignificanceDetector, SignificanceConfig
+CASES = rt.all_cases()
+def run(a):
+    ci, kind, kw = a
+    c = CASES[ci]
+    s = rt.control_series(c) if kind == 'control' else c['series']
+    d = s['dist'] - s['gap'] - c['ahead_length']
+    det = SignificanceDetector(SignificanceConfig(**kw))
+    flags = np.zeros(len(s['t']), bool)
+    for m in range(len(s['t'])):
+        ok = np.isfinite(s['vj'][m])
+        flags[m] = det.update(s['ahead'][m], s['vj'][m] if ok else np.nan, d[m] if ok else np.nan).indicator
+    on = np.flatnonzero(flags)
+    first = float(s['t'][on[0]]) if len(on) else None
+    inf = rt.first_informative_s(s['t'], s['vj'])
+    pers = float(flags[on[0]:].mean()) if len(on) else 0.0
+    return c['dataset'], kind, first, (first - inf) if (first is not None and inf is not None) else None, pers
+if __name__ == '__main__':
+
+    grid = [ast.literal_eval(a) for a in sys.argv[1:]]
+    with Pool(2) as p:
+        for kw in grid:
+            res = p.map(run, [(i, k, kw) for i in range(len(CASES)) for k in ('true', 'control')], chunksize=4)
+            line = []
+            for ds in ('openacc', 'road'):
+                tr = [r for r in res if r[0] == ds and r[1] == 'true']
+                ct = [r for r in res if r[0] == ds and r[1] == 'control']
+                line.append(f"{ds}: found {sum(r[2] is not None for r in tr)}/{len(tr)} within20 {sum(1 for r in tr if r[3] is not None and r[3] <= 20)} persist {np.mean([r[4] for r in tr]):.2f} FP {sum(r[2] is not None for r in ct)}/{len(ct)}")
+            print(kw, ' | '.join(line), flush=True)
