@@ -11,15 +11,15 @@ import sys
 import time
 
 from ccc_msgs.msg import ActuatorCommand, BasicSafetyMessage, RadarTrack, SimTruth, VehicleState
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
 
 from ccc_ros.network import NetworkError, load_network
-from ccc_ros.nodes.common import (parse_topic_counts, QOS_BSM, QOS_CLOCK, QOS_SENSOR, TOPIC_BSM, TOPIC_COMMAND, TOPIC_DIAGNOSTICS,
-                                  TOPIC_RADAR, TOPIC_STATE, TOPIC_TRUTH, TopicStats, diagnostic, run_node,
-                                  same_stamp, to_time)
-from diagnostic_msgs.msg import DiagnosticArray
+from ccc_ros.nodes.common import (QOS_BSM, QOS_CLOCK, QOS_SENSOR, TOPIC_BSM, TOPIC_COMMAND, TOPIC_DIAGNOSTICS,
+                                  TOPIC_RADAR, TOPIC_STATE, TOPIC_TRUTH, TopicStats, diagnostic,
+                                  parse_topic_counts, run_node, same_stamp, to_time)
 
 from .world import StepOutput, World
 

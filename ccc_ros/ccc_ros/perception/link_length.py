@@ -48,6 +48,14 @@ def _h_av_table(samples: int, seed: int, h_st: tuple, h_go: tuple, v_max: tuple,
     return grid, table
 
 
+def population_spacing(v, l_av_m: float, h_av: Callable | None = None):
+    """The equilibrium spacing l_av + H_av(v) [m] of (5.17)/(5.19) at speed ``v`` (scalar or array; §5.4's
+    H_av by default): the unit in which (5.26) and the link posterior count vehicles."""
+    h = h_av if h_av is not None else EmpiricalRangePolicy()
+    out = l_av_m + np.asarray(h(v), float)
+    return float(out) if out.ndim == 0 else out
+
+
 @dataclass(frozen=True)
 class EmpiricalRangePolicy:
     """Empirical average range policy H_av(v) (5.20), §5.4: mean of V_k⁻¹(v) over sampled policies.
@@ -224,7 +232,7 @@ class LinkLengthEstimator:
         g = 1.0 / self.omega
         self.xi1 += g * (distance_m - self.xi1)                                 # ξ1: mean distance
         self.xi2 += g * (c.eta * v_j + (1.0 - c.eta) * v_i - self.xi2)          # ξ2: mean speed
-        self.xi3 += g * (self.xi1 / (c.l_av_m + float(self.h_av(self.xi2))) - self.xi3)   # ξ3: mean ratio
+        self.xi3 += g * (self.xi1 / population_spacing(self.xi2, c.l_av_m, self.h_av) - self.xi3)   # ξ3: mean ratio
         return self.estimate
 
     def run(self, distance_m, v_j, v_i) -> np.ndarray:

@@ -28,7 +28,7 @@ from typing import Callable
 
 import numpy as np
 
-from .link_length import EmpiricalRangePolicy
+from .link_length import EmpiricalRangePolicy, population_spacing
 
 
 class LinkPosteriorError(ValueError):
@@ -81,6 +81,15 @@ class LinkPosteriorConfig:
     def forgetting(self) -> float:
         return math.exp(-self.dt_s / self.memory_s)
 
+    def quasi_steady(self, v_a, v_b):
+        """Whether a spacing between two vehicles at speeds ``v_a`` and ``v_b`` is a steady sample (scalars or
+        arrays): both finite, both at least ``min_speed_mps``, at most ``max_rel_speed_mps`` apart."""
+        a, b = np.asarray(v_a, float), np.asarray(v_b, float)
+        with np.errstate(invalid="ignore"):
+            ok = (np.isfinite(a) & np.isfinite(b) & (np.minimum(a, b) >= self.min_speed_mps)
+                  & (np.abs(a - b) <= self.max_rel_speed_mps))
+        return bool(ok) if ok.ndim == 0 else ok
+
 
 class _ForgettingMean:
     """Exponentially forgetting mean of one log-ratio series."""
@@ -120,25 +129,20 @@ class PlatoonSpacing:
 
     def spacing(self, v: float) -> float:
         """Population spacing l_av + H_av(v) [m]."""
-        return self.config.l_av_m + float(self.h_av(v))
+        return population_spacing(v, self.config.l_av_m, self.h_av)
 
     def observe_own(self, gap_m: float, ahead_length_m: float, ahead_speed: float, own_speed: float) -> None:
         """One radar sample: gap to the vehicle ahead, its length, its speed and the observer's speed."""
-        c = self.config
-        if (math.isfinite(gap_m) and gap_m > 0 and math.isfinite(ahead_speed) and math.isfinite(own_speed)
-                and ahead_speed >= c.min_speed_mps and abs(ahead_speed - own_speed) <= c.max_rel_speed_mps):
+        if math.isfinite(gap_m) and gap_m > 0 and self.config.quasi_steady(ahead_speed, own_speed):
             self._own.add(math.log((gap_m + ahead_length_m) / self.spacing(ahead_speed)))
 
     def observe_sender(self, sender, distance_m: float, v_j: float, v_i: float) -> None:
         """One broadcaster sample: D = s_j − s_i [m] and the speeds at both ends."""
-        c = self.config
-        if not (math.isfinite(distance_m) and distance_m > 0 and math.isfinite(v_j) and math.isfinite(v_i)):
-            return
-        if min(v_j, v_i) < c.min_speed_mps or abs(v_j - v_i) > c.max_rel_speed_mps:
+        if not (math.isfinite(distance_m) and distance_m > 0 and self.config.quasi_steady(v_j, v_i)):
             return
         m = self._senders.get(sender)
         if m is None:
-            m = self._senders[sender] = _ForgettingMean(c.forgetting)
+            m = self._senders[sender] = _ForgettingMean(self.config.forgetting)
         m.add(math.log(distance_m / self.spacing(0.5 * (v_j + v_i))))
 
     def forget(self, sender) -> None:

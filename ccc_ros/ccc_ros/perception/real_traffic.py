@@ -31,10 +31,10 @@ from pathlib import Path
 import numpy as np
 
 from . import METHODS as _METHODS
-from .link_length import EmpiricalRangePolicy
+from .link_length import population_spacing
 from .link_posterior import LinkPosteriorConfig
 from .pipeline import PipelineConfig
-from .study import OPENACC_FILES, VEHICLE_LENGTH_M, openacc_cases, openacc_series, read_openacc, run_series, tiled
+from .study import OPENACC_FILES, VEHICLE_LENGTH_M, openacc_cases, openacc_heard, openacc_series, read_openacc, run_series, tiled
 
 SHARED = Path(__file__).resolve().parents[3].parent / "shared" / "data"
 OPENACC = Path(os.environ.get("CCC_OPENACC_DIR", SHARED / "openacc"))
@@ -80,23 +80,17 @@ def road_series(veh: dict, k: int, j: int, helper: int | None = None) -> dict:
     return out
 
 
-def _steady(series: dict, speed_key: str, min_speed: float, max_rel: float) -> np.ndarray:
-    """Quasi-steady samples (the link posterior's own rule): v_ahead ≥ min_speed, |v − v_ahead| ≤ max_rel."""
-    a, b = np.asarray(series["ahead"], float), np.asarray(series[speed_key], float)
-    with np.errstate(invalid="ignore"):
-        return np.isfinite(a) & np.isfinite(b) & (a >= min_speed) & (np.abs(a - b) <= max_rel)
-
-
 def traffic_log_kappa(views: list[dict], ahead_length: float, config: LinkPosteriorConfig | None = None) -> float:
     """The traffic's spacing scale in hindsight: median log((gap + length)/(l_av + H_av(v))) over every radar
     pair of a file (``views``: series with "gap", "ahead", "own"), quasi-steady samples only."""
     c = config or LinkPosteriorConfig()
-    h = EmpiricalRangePolicy()
     logs = []
     for ser in views:
-        ok = _steady(ser, "own", c.min_speed_mps, c.max_rel_speed_mps) & (np.asarray(ser["gap"], float) > 0)
+        gap = np.asarray(ser["gap"], float)
+        with np.errstate(invalid="ignore"):
+            ok = c.quasi_steady(ser["ahead"], ser["own"]) & (gap > 0)
         v = np.asarray(ser["ahead"], float)[ok]
-        logs.append(np.log((np.asarray(ser["gap"], float)[ok] + ahead_length) / (c.l_av_m + h(v))))
+        logs.append(np.log((gap[ok] + ahead_length) / population_spacing(v, c.l_av_m)))
     logs = np.concatenate(logs) if logs else np.array([])
     return float(np.median(logs)) if len(logs) else math.nan
 
@@ -116,14 +110,15 @@ def hindsight_link_lengths(case: dict, config: LinkPosteriorConfig | None = None
     ser, length = case["series"], case["ahead_length"]
     gap = np.asarray(ser["gap"], float)
     d = np.asarray(ser["dist"], float) - gap - length
-    ok = _steady(ser, "vj", c.min_speed_mps, c.max_rel_speed_mps) & np.isfinite(d) & (d > 0)
-    own_ok = ok & _steady(ser, "own", c.min_speed_mps, c.max_rel_speed_mps) & (gap > 0)
+    with np.errstate(invalid="ignore"):
+        ok = c.quasi_steady(ser["vj"], ser["ahead"]) & np.isfinite(d) & (d > 0)
+        own_ok = ok & c.quasi_steady(ser["ahead"], ser["own"]) & (gap > 0)
     out = {"copy_own": None, "traffic_known": None}
     if own_ok.sum():
         out["copy_own"] = int(max(1, round(float(np.median(d[own_ok] / (gap[own_ok] + length))))))
     if ok.sum() and math.isfinite(case.get("traffic_log_kappa", math.nan)):
         v = 0.5 * (np.asarray(ser["vj"], float)[ok] + np.asarray(ser["ahead"], float)[ok])
-        spacing = math.exp(case["traffic_log_kappa"]) * (c.l_av_m + EmpiricalRangePolicy()(v))
+        spacing = math.exp(case["traffic_log_kappa"]) * population_spacing(v, c.l_av_m)
         out["traffic_known"] = int(max(1, round(float(np.median(d[ok] / spacing)))))
     return out
 
@@ -139,9 +134,7 @@ def all_cases(excerpt_s: float | None = None, limit: int | None = None) -> list[
             lk = traffic_log_kappa([openacc_series(recs[f], k, k - 1) for k in sorted(recs[f]["speed"])
                                     if k - 1 in recs[f]["speed"] and k - 1 in recs[f]["ivs"]], VEHICLE_LENGTH_M)
             for k, j, n in openacc_cases(recs[f])[:limit]:
-                ser = openacc_series(recs[f], k, j)
-                helper = openacc_series(recs[f], k, j + 1)
-                ser["helper"] = {"dist": helper["dist"], "vj": helper["vj"]}
+                ser = {**openacc_series(recs[f], k, j), "helper": openacc_heard(recs[f], k, j + 1)}
                 ctrl = recs[other]["speed"].get(j, recs[other]["speed"][min(recs[other]["speed"])])
                 cases.append({"dataset": "openacc", "file": f, "observer": k, "sender": j, "n": n, "series": ser,
                               "control_file": other, "control_vj": ctrl, "ahead_length": VEHICLE_LENGTH_M,

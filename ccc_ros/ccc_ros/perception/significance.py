@@ -257,7 +257,7 @@ class SignificanceDetector:
         if ok.mean() < cfg.min_valid:
             st.informative = False
             return
-        vi, vj = _hold(vi), _hold(vj)
+        vi, vj = hold_previous(vi), hold_previous(vj)
         # both ends must have moved: j's change, and (half as much) the vehicle ahead's response
         st.informative = (float(np.ptp(vj)) >= cfg.min_speed_change_mps
                           and float(np.ptp(vi)) >= 0.5 * cfg.min_speed_change_mps)
@@ -304,7 +304,7 @@ class SignificanceDetector:
                 st.lag_s = math.nan
 
 
-def _hold(x: np.ndarray) -> np.ndarray:
+def hold_previous(x: np.ndarray) -> np.ndarray:
     """Fill NaNs by holding the previous finite value (the first finite value backwards)."""
     x = x.copy()
     bad = ~np.isfinite(x)

@@ -198,9 +198,13 @@ def openacc_cases(rec: dict, n_range=range(2, 6)) -> list[tuple[int, int, int]]:
 
 def openacc_series(rec: dict, k: int, j: int, length: float = VEHICLE_LENGTH_M) -> dict:
     """The observer's view: own speed, radar (gap, speed of k−1), sender distance s_j − s_k, v_j."""
-    d = sum(rec["ivs"][m] + length for m in range(j, k))
     return {"t": rec["t"], "own": rec["speed"][k], "ahead": rec["speed"][k - 1], "gap": rec["ivs"][k - 1],
-            "dist": d, "vj": rec["speed"][j]}
+            **openacc_heard(rec, k, j, length)}
+
+
+def openacc_heard(rec: dict, k: int, j: int, length: float = VEHICLE_LENGTH_M) -> dict:
+    """What observer k hears of broadcaster j: its distance s_j − s_k (the IVS of j..k−1 plus their lengths) and v_j."""
+    return {"dist": sum(rec["ivs"][m] + length for m in range(j, k)), "vj": rec["speed"][j]}
 
 
 def tiled(x: np.ndarray, length: int) -> np.ndarray:

@@ -11,17 +11,17 @@ spread of (D − v T)/n, and the per-car intercept of a regression of D on v.
 import numpy as np
 
 from ccc_ros.perception import real_traffic as rt
-from ccc_ros.perception.link_length import EmpiricalRangePolicy
+from ccc_ros.perception.link_length import population_spacing
 from ccc_ros.perception.link_posterior import LinkPosteriorConfig
+from ccc_ros.perception.significance import hold_previous, normalised_acceleration
 
-H, C = EmpiricalRangePolicy(), LinkPosteriorConfig()
+C = LinkPosteriorConfig()
 
 
 def acceleration(v, smooth=10):
-    v = v.copy()
-    idx = np.where(np.isfinite(v), np.arange(len(v)), 0)
-    np.maximum.accumulate(idx, out=idx)
-    return np.convolve(np.diff(v[idx]) / 0.1, np.ones(smooth) / smooth, mode="same")
+    """The detector's own acceleration signal (lost samples held, differenced, 1 s moving average); its
+    normalisation does not change a Pearson correlation."""
+    return normalised_acceleration(hold_previous(np.asarray(v, float)), 0.1, smooth)
 
 
 def case_cues(c):
@@ -29,19 +29,21 @@ def case_cues(c):
     d = s["dist"] - s["gap"] - c["ahead_length"]
     vi, vj = s["ahead"], s["vj"]
     with np.errstate(invalid="ignore"):
-        ok = np.isfinite(d) & np.isfinite(vi) & np.isfinite(vj) & (np.abs(vi - vj) <= C.max_rel_speed_mps) & (vi >= 2)
+        ok = np.isfinite(d) & C.quasi_steady(vj, vi)
     if ok.sum() < 50:
         return None
     v = 0.5 * (vi + vj)[ok]
     D = float(np.median(d[ok]))
     ai, aj = acceleration(vi), acceleration(vj)
+    if ai is None or aj is None:
+        return None
     r = [np.corrcoef(ai[L:], aj[:-L])[0, 1] for L in range(3, 151)]
     if not np.isfinite(np.nanmax(r)) or np.nanmax(r) < 0.4:
         return None
     T = (3 + int(np.nanargmax(r))) * 0.1
     vm = float(np.median(v))
     intercept = np.polyfit(v, d[ok], 1)[1]
-    return {"ratio": D / n / (C.l_av_m + float(H(vm))), "lag_per_car": T / n, "jam": (D - vm * T) / n,
+    return {"ratio": D / n / population_spacing(vm, C.l_av_m), "lag_per_car": T / n, "jam": (D - vm * T) / n,
             "intercept_per_car": intercept / n, "v5": np.percentile(v, 5), "v95": np.percentile(v, 95)}
 
 
