@@ -163,6 +163,27 @@ def make_node(cls, ctx):
         Node.__init__ = original
 
 
+EXECUTORS = ("events", "single")
+
+
+def make_executor(context=None):
+    """The executor every node process spins: rclpy's C++ EventsExecutor by default, the pure-Python
+    SingleThreadedExecutor with ``CCC_EXECUTOR=single``.
+
+    Measured on the default scenario, 60 s lockstep, 2 cores: the whole graph took 92 s of CPU and 55 s of
+    wall time with the SingleThreadedExecutor, 46 s and 33 s with the EventsExecutor, with an identical
+    summary (same plan, same commands). Its one limitation that matters here: it cannot call a subscription
+    callback that takes the message info (rclpy 7.1.5 raises SystemError), so callbacks take the message only.
+    """
+    name = os.environ.get("CCC_EXECUTOR", "events")
+    if name not in EXECUTORS:
+        raise ValueError(f"CCC_EXECUTOR: {name!r} is not one of {', '.join(EXECUTORS)}")
+    if name == "single":
+        return SingleThreadedExecutor(context=context)
+    from rclpy.experimental import EventsExecutor
+    return EventsExecutor(context=context)
+
+
 def run_node(factory: Callable[[], Node], args=None) -> int:
     """init → create the node → spin until done, Ctrl-C or external shutdown → write stats → 0.
 
@@ -173,7 +194,7 @@ def run_node(factory: Callable[[], Node], args=None) -> int:
     code = 0
     try:
         node = factory()
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
         while rclpy.ok() and not getattr(node, "done", False):
             executor.spin_once(timeout_sec=0.1)

@@ -65,7 +65,8 @@ class PlanningNode(Node):
                     self.planner.assign(k, NO_SOURCE, 0.0)
             self.create_subscription(PerceptionReport, TOPIC_LINKS, self.on_perception, QOS_SENSOR)
         # data subscriptions first: when several are ready together, the executor serves them before the state
-        self._sub_bsm = self.create_subscription(BasicSafetyMessage, TOPIC_BSM, self.on_bsm, QOS_BSM)
+        self._sub_bsm = self.create_subscription(BasicSafetyMessage, TOPIC_BSM, lambda m: self.on_bsm(m, None),
+                                                 QOS_BSM)
         self._sub_radar = self.create_subscription(RadarTrack, TOPIC_RADAR, self.on_radar, QOS_SENSOR)
         self.create_subscription(VehicleState, TOPIC_STATE, self.on_state, QOS_SENSOR)
         self._last_diag = -math.inf
@@ -76,10 +77,14 @@ class PlanningNode(Node):
             f"{'radar' if lk.source == RADAR else lk.source}(a={lk.alpha}, b={lk.beta}, xi={lk.delay}, "
             f"n={lk.link_length})" for lk in links))
 
-    def on_bsm(self, msg: BasicSafetyMessage, info: dict) -> None:
-        """Authenticate and validate, then keep the sender's along-road position and speed."""
+    def on_bsm(self, msg: BasicSafetyMessage, info: dict | None) -> None:
+        """Authenticate and validate, then keep the sender's along-road position and speed.
+
+        ``info`` (the DDS message info) comes with the BSMs taken by :func:`drain`; the executor's callback
+        path has none (rclpy's EventsExecutor does not hand it over), so those give no latency sample.
+        """
         self.stats.received[TOPIC_BSM] += 1
-        if len(self._transport_ns) < 1_000_000:
+        if info is not None and len(self._transport_ns) < 1_000_000:
             # DDS source → reception (both system clock): the transport latency of the BSM path
             self._transport_ns.append(info["received_timestamp"] - info["source_timestamp"])
         reason = self.gate.check(msg)
