@@ -1,9 +1,15 @@
 """Fuzz: 10^5 random and malformed BSM and radar messages into the planning and execution callbacks,
-in-process (discovery off). No exception, no NaN or infinity in anything published, every bad one counted."""
+in-process (discovery off). No exception, no NaN or infinity in anything published, every bad one counted.
+
+3·10^4 messages come from hypothesis strategies (edge-case biased, shrunk on failure); 7·10^4 more from a seeded
+numpy generator of the same field mixture (a failure names its seed and message index). Drawing a message
+field by field through hypothesis costs about twice what the callbacks do, which made this file the slowest
+test of the suite (137 s for 10^5 hypothesis messages)."""
 from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 import rclpy
 from hypothesis import HealthCheck, given, settings
@@ -21,7 +27,8 @@ from ccc_ros.nodes.planning_node import PlanningNode
 ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True, width=64)
 NEAR_FLOAT = st.one_of(st.floats(-50, 150), st.just(math.nan), st.just(math.inf), st.just(-math.inf))
 PER_EXAMPLE = 100
-EXAMPLES = 1000          # 10^5 messages
+EXAMPLES = 300           # 3·10^4 messages through hypothesis
+BULK_SEEDS, BULK_PER_SEED = 7, 10_000     # 7·10^4 messages from the seeded generator
 
 
 def _time(x: float) -> Time:
@@ -86,10 +93,15 @@ clock = {"t": 0.0}
 @settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=list(HealthCheck), database=None)
 @given(st.lists(st.one_of(bsm_strategy, radar_strategy), min_size=PER_EXAMPLE, max_size=PER_EXAMPLE))
 def test_random_and_malformed_inputs_never_break_the_truck_software(nodes, messages):
+    _feed(nodes, messages)
+
+
+def _feed(nodes, messages, where: str = "") -> None:
+    """Hand messages to the callbacks (a vehicle state every 10th), then check everything published."""
     planning, execution, published = nodes
     for k, msg in enumerate(messages):
         if isinstance(msg, BasicSafetyMessage):
-            planning.on_bsm(msg, {"received_timestamp": 2, "source_timestamp": 1})
+            planning.on_bsm(msg, {"received_timestamp": 2, "source_timestamp": 1} if k % 2 else None)
         else:
             planning.on_radar(msg)
             execution.on_radar(msg)
@@ -100,8 +112,66 @@ def test_random_and_malformed_inputs_never_break_the_truck_software(nodes, messa
             planning.on_state(state)
             execution.on_state(state)
     for msg in published:
-        assert not _finite(msg), (type(msg).__name__, _finite(msg))
+        assert not _finite(msg), (where, type(msg).__name__, _finite(msg))
     published.clear()
+
+
+def _floats(rng: np.random.Generator, size: int, lo: float, hi: float, clean: np.ndarray) -> np.ndarray:
+    """The strategies' float mixture: in [lo, hi] where ``clean``; elsewhere 70 % in [lo, hi], 15 %
+    NaN/±inf/±0/huge/subnormal, 15 % any bit pattern."""
+    out = rng.uniform(lo, hi, size)
+    kind = np.where(clean, 0.5, rng.random(size))
+    special = np.array([math.nan, math.inf, -math.inf, 0.0, -0.0, 1e308, -1e308, 5e-324])
+    out = np.where(kind < 0.15, special[rng.integers(0, len(special), size)], out)
+    raw = rng.integers(0, 2**64, size, dtype=np.uint64).view(np.float64)
+    return np.where(kind > 0.85, raw, out)
+
+
+def bulk_messages(seed: int, count: int, t0: float) -> list:
+    """``count`` messages fed from clock time ``t0`` on (a state every 10, 0.02 s apart): a clean stream of
+    BSMs from senders 1-3 every 0.1 s and radar every 0.05 s (consistent times, counts and positions, so the
+    planner really plans), between random BSMs and radar tracks (3:1) drawn from the seeded mixture of valid,
+    edge and garbage fields."""
+    rng = np.random.default_rng(seed)
+    clean = rng.random(count) < 0.3          # random messages with every field in its plausible range
+    f = {name: _floats(rng, count, lo, hi, clean) for name, lo, hi in (
+        ("lat", -90, 90), ("lon", -180, 180), ("speed", 0, 40), ("heading", 0, 359), ("accel", -8, 4),
+        ("length", 2, 20), ("width", 1, 3), ("pos", 0, 3000), ("dt", 0, 0.1), ("range", 0, 200),
+        ("rate", -10, 10))}
+    tid = np.where(rng.random(count) < 0.5, rng.integers(1, 4, count), rng.integers(0, 2**32, count))
+    gen = t0 + rng.uniform(-5, 1, count)
+    out = []
+    for k in range(count):
+        tk = t0 + 0.02 * (k // 10)
+        if k % 50 in (5, 15, 25):            # the clean stream: sender s at 20 m/s, 20 m apart
+            sender, g = 1 + (k % 50) // 10, round(tk - 0.04, 2)
+            out.append(BasicSafetyMessage(
+                header=Header(stamp=_time(tk)), generation_time=_time(g), temporary_id=sender,
+                msg_count=int(round(g / 0.1)) % 128, sec_mark=int(g * 1000) % 60000, latitude=math.nan,
+                longitude=math.nan, speed=20.0, heading=90.0, accel_long=0.0, length=4.5, width=1.8,
+                road_position=20.0 * g + 20.0 * (4 - sender)))
+        elif k % 25 == 12:
+            out.append(RadarTrack(header=Header(stamp=_time(tk)), range=15.5, range_rate=0.0, valid=True))
+        elif rng.random() < 0.75:
+            t = int(tid[k])
+            out.append(BasicSafetyMessage(
+                header=Header(stamp=_time(gen[k] + f["dt"][k])), generation_time=_time(gen[k]), temporary_id=t,
+                msg_count=int(rng.integers(0, 128 if clean[k] else 256)),
+                sec_mark=int(rng.integers(0, 60000 if clean[k] else 65536)),
+                latitude=float(f["lat"][k]), longitude=float(f["lon"][k]), speed=float(f["speed"][k]),
+                heading=float(f["heading"][k]), accel_long=float(f["accel"][k]), length=float(f["length"][k]),
+                width=float(f["width"][k]), road_position=float(f["pos"][k]),
+                certificate=[1, 2, 3] if t % 7 == 0 else [], signature=[9] * (t % 5)))
+        else:
+            out.append(RadarTrack(header=Header(stamp=_time(gen[k])), range=float(f["range"][k]),
+                                  range_rate=float(f["rate"][k]), valid=bool(rng.random() < 0.8)))
+    return out
+
+
+@pytest.mark.parametrize("seed", range(BULK_SEEDS))
+def test_bulk_random_inputs_never_break_the_truck_software(nodes, seed):
+    for start in range(0, BULK_PER_SEED, 1000):
+        _feed(nodes, bulk_messages(seed * 1000 + start // 1000, 1000, clock["t"]), where=f"seed {seed}, block {start}")
 
 
 def test_every_bad_message_was_counted(nodes):
