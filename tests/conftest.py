@@ -26,6 +26,19 @@ def ccc(*args: str, timeout: float = 240.0, env: dict | None = None) -> subproce
                           env={**os.environ, **(env or {})})
 
 
+def ccc_parallel(runs: dict, jobs: int = 2, timeout: float = 240.0) -> dict:
+    """Several independent ``ccc`` commands ({key: argv}), ``jobs`` at a time; {key: CompletedProcess}.
+
+    A lockstep graph keeps about 1.4 of our 2 cores busy (its nodes hand each step to one another), so two
+    graphs side by side finish in less wall time than one after the other; each must have its own
+    ``--domain-id``. Lockstep runs do not depend on wall time, so the sharing does not change their results.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        futures = {key: pool.submit(ccc, *argv, timeout=timeout) for key, argv in runs.items()}
+        return {key: f.result() for key, f in futures.items()}
+
+
 @pytest.fixture
 def domain_id() -> int:
     return unique_domain_id()

@@ -1,7 +1,7 @@
 """The execution level through the graph: benchmark (4.6) vs ASMC (4.15)-(4.19) on the default scenario, shortened.
 
 Both runs are the real multi-process graph (`ccc run`, lockstep) on scenarios/default.yaml with its seed, cut to
-DURATION s so the pair stays under two minutes. The full 300 s numbers are in docs/execution.md
+DURATION s so the pair (run side by side) stays near a minute. The full 300 s numbers are in docs/execution.md
 (docs/figures/execution/reproduce.py); here the bound is a robust one for the short run.
 """
 from __future__ import annotations
@@ -14,15 +14,12 @@ import pytest
 from ccc_ros.bag.reader import read_messages, stamp_s
 from ccc_ros.models.truck import TruckParams
 
-from .conftest import REPO, ccc, unique_domain_id
+from .conftest import REPO, ccc_parallel, unique_domain_id
 
 DURATION = 60.0
 
 
-def _run(tmp_path, controller: str) -> tuple[dict, list]:
-    bag = tmp_path / controller
-    proc = ccc("run", str(REPO / "scenarios" / "default.yaml"), "--controller", controller, "--duration",
-               str(DURATION), "--bag", str(bag), "--json", "--domain-id", str(unique_domain_id()), timeout=300.0)
+def _result(proc, bag) -> tuple[dict, list]:
     assert proc.returncode == 0, proc.stderr[-2000:]
     cmds = [(stamp_s(m.header.stamp), m.engine_torque, int(m.gear), m.controller)
             for _, _, m in read_messages(bag, ["/execution/command"])]
@@ -40,7 +37,11 @@ def _reversals_within(cmds: list, window: float = 2.0) -> int:
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("execution_graph")
-    return {c: _run(tmp, c) for c in ("benchmark", "asmc")}
+    controllers = ("benchmark", "asmc")
+    procs = ccc_parallel({c: ("run", str(REPO / "scenarios" / "default.yaml"), "--controller", c, "--duration",
+                              str(DURATION), "--bag", str(tmp / c), "--json", "--domain-id", str(unique_domain_id()))
+                          for c in controllers}, timeout=300.0)
+    return {c: _result(procs[c], tmp / c) for c in controllers}
 
 
 def test_asmc_tracks_the_plan_far_better_than_the_benchmark(runs):
