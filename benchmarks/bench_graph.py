@@ -1,6 +1,8 @@
 """Benchmark of the graph (issue 2): lockstep real-time factor of the default scenario and the BSM path latency
 (sim publish → planning receive, DDS source → reception timestamps) next to a raw rclpy pub/sub baseline of the
-same message type between two processes, measured in the same invocation.
+same message type between two processes, measured in the same invocation; then the same run once per node
+executor (CCC_EXECUTOR=events, the default, and single, the Python one): wall time and CPU time of the whole
+graph, and their ratio.
 
 Usage: . tools/env.sh && python benchmarks/bench_graph.py [--duration S]
 """
@@ -80,6 +82,8 @@ def main() -> int:
             return 1
         summary = json.loads(proc.stdout)
         planning = json.loads((bag / "stats" / "planning_node.json").read_text())
+    runs = {name: executor_run(args.duration, name, 1 + (domain + 53 + k) % 100)
+            for k, name in enumerate(("events", "single"))}
     graph = planning["bsm_transport_latency_ms"]
     print(f"lockstep real-time factor, default scenario, {args.duration:.0f} s: "
           f"{summary['realtime_factor']:.2f} sim s per wall s ({summary['wall_time_s']:.1f} s wall)")
@@ -87,7 +91,33 @@ def main() -> int:
     for name, row in (("raw rclpy pub/sub", base), ("graph: sim -> planning", graph)):
         print(f"{name:<28}{row['n']:>7}{row['p50']:>9.3f}{row['p99']:>9.3f}{row['max']:>9.3f}")
     print(f"ratio graph/raw (p50): {graph['p50'] / base['p50']:.2f}")
+    print(f"{'executor':<10}{'wall [s]':>10}{'CPU [s]':>10}  summary")
+    for name, r in runs.items():
+        print(f"{name:<10}{r['wall_s']:>10.1f}{r['cpu_s']:>10.1f}  min gap {r['min_gap_m']:.6f} m, "
+              f"RMS tracking {r['tracking_rms_gap_m']:.6f} m")
+    ev, py = runs["events"], runs["single"]
+    print(f"ratio events/single: wall {ev['wall_s'] / py['wall_s']:.2f}, CPU {ev['cpu_s'] / py['cpu_s']:.2f}; "
+          f"same summary: {ev['min_gap_m'] == py['min_gap_m'] and ev['tracking_rms_gap_m'] == py['tracking_rms_gap_m']}")
     return 0
+
+
+def executor_run(duration: float, executor: str, domain: int) -> dict:
+    """The default scenario in lockstep with every node on ``executor``: wall and CPU time of the graph."""
+    import resource
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.monotonic()
+    with tempfile.TemporaryDirectory() as tmp:
+        proc = subprocess.run([str(REPO / "ccc"), "run", "--duration", str(duration), "--bag", str(Path(tmp) / "b"),
+                               "--domain-id", str(domain), "--json"], capture_output=True, text=True,
+                              env=dict(os.environ, CCC_EXECUTOR=executor))
+    wall = time.monotonic() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if proc.returncode != 0:
+        raise SystemExit(f"CCC_EXECUTOR={executor}: ccc run failed:\n{proc.stderr[-2000:]}")
+    summary = json.loads(proc.stdout)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return {"wall_s": wall, "cpu_s": cpu, "min_gap_m": summary["min_gap_m"],
+            "tracking_rms_gap_m": summary["tracking_rms_gap_m"]}
 
 
 if __name__ == "__main__":

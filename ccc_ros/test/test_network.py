@@ -50,6 +50,9 @@ def test_the_good_file_parses_and_sorts_links_nearest_first():
     (["vehicles", 0, "profile"], KeyError, r"vehicles\[0\]\.profile: missing"),
     (["range_policy", "h_go"], 4.0, r"range_policy.*h_go: 4\.0 must be > h_st"),
     (["vehicles", 1, "links"], [], r"vehicles\[1\]\.links: .* no link from the predecessor 0"),
+    (["perception"], {"method": "magic"}, r"perception\.method: 'magic' must be one of"),
+    (["perception"], {"own_gap_is_traffic": "no"}, r"perception\.own_gap_is_traffic: 'no' must be true or false"),
+    (["perception"], {"own_gap": True}, r"perception\.own_gap: unknown key"),
 ])
 def test_bad_fields_are_named_with_their_value(path, value, message):
     with pytest.raises(NetworkError, match=message):

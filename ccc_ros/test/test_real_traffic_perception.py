@@ -191,6 +191,29 @@ def test_atypical_observer_is_outvoted_by_broadcasters_one_car_apart():
     assert LinkPosteriorEstimator(sp, "b").estimate == 7
 
 
+def test_a_truck_whose_gap_is_its_own_policy_is_not_taken_for_a_traffic_sample():
+    # the observer keeps 1.4 × the traffic's gap by its own range policy (a CCC truck): taken as a traffic
+    # sample it makes 5 cars look like 4; left out, the broadcaster alone against §5.4's H_av counts 5
+    biased, _ = feed_posterior(1.0, 1.4, 5)
+    assert biased.estimate == 4
+    cfg = LinkPosteriorConfig(own_gap_is_traffic=False)
+    sp = PlatoonSpacing(cfg)
+    est = LinkPosteriorEstimator(sp, "j")
+    base = sp.spacing(20.0)
+    for _ in range(600):
+        sp.observe_own(1.4 * base - 4.5, 4.5, 20.0, 20.0)
+        est.update(5 * base, 20.0, 20.0)
+    assert est.estimate == 5 and sp.kappa == pytest.approx(1.0, abs=0.05)     # the prior: nothing learned from the gap
+    # but in long-gap traffic (1.5 × H_av) the same truck has only the prior: 4 cars look like 6 (Theorem 13),
+    # which is what the observer's sample fixes when the observer is a traffic car
+    sp = PlatoonSpacing(cfg)
+    est = LinkPosteriorEstimator(sp, "j")
+    for _ in range(600):
+        sp.observe_own(1.5 * base - 4.5, 4.5, 20.0, 20.0)
+        est.update(4 * 1.5 * base, 20.0, 20.0)
+    assert est.estimate == 6
+
+
 def test_posterior_ignores_unusable_samples_and_rejects_bad_settings():
     sp = PlatoonSpacing()
     est = LinkPosteriorEstimator(sp, "j")
@@ -277,9 +300,10 @@ def test_report_pipeline_runs_on_one_excerpt_of_each_dataset(tmp_path):
     cases = real_traffic.all_cases(excerpt_s=120.0, limit=1)
     cases = [next(c for c in cases if c["dataset"] == ds) for ds in ("openacc", "road")]
     rows = real_traffic.run_report(cases, processes=1)
-    # 2 cases × 2 methods × (true, control), the posterior with j + 1 heard too, and the hindsight rules
-    assert len(rows) == 2 * 2 * 2 + 2 + 2
-    assert sum(r["kind"] == "fused" for r in rows) == 2
+    # 2 cases × 2 methods × (true, control), the posterior with j + 1 heard too, the posterior without the
+    # own gap as a traffic sample, and the hindsight rules
+    assert len(rows) == 2 * 2 * 2 + 2 + 2 + 2
+    assert sum(r["kind"] == "fused" for r in rows) == 2 and sum(r["kind"] == "truck" for r in rows) == 2
     summary = real_traffic.summarise(rows)
     assert set(summary) == {"openacc/paper", "openacc/posterior", "road/paper", "road/posterior"}
     for s in summary.values():

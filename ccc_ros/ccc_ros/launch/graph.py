@@ -154,6 +154,9 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
                           "use_sim_time": True},
         "perception_node": {"trust_anchor": str(anchor) if anchor else "",
                             "method": perception_method(network),
+                            # the observer is our CCC truck: its gap is its own range policy, not the traffic's
+                            "own_gap_is_traffic": bool((network.extra.get("perception") or {})
+                                                       .get("own_gap_is_traffic", False)),
                             "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
                             "min_subscribers": subs.get("/perception/links", 0),
                             "stats_file": str(sdir / "perception_node.json"), "use_sim_time": True},

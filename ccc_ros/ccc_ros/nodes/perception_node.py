@@ -18,6 +18,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from std_msgs.msg import Header
 
+from ..perception.link_posterior import LinkPosteriorConfig
 from ..perception.pipeline import PerceptionPipeline, PipelineConfig
 from .common import (QOS_BSM_BACKLOG, QOS_SENSOR, QOS_SENSOR_BACKLOG, TOPIC_BSM, TOPIC_DIAGNOSTICS, TOPIC_LINKS,
                      TOPIC_RADAR, TOPIC_STATE, MatchedGate, TopicStats, diagnostic, drain, from_time, run_node)
@@ -30,9 +31,11 @@ class PerceptionNode(Node):
     def __init__(self) -> None:
         super().__init__("perception_node")
         p = self.declare_parameter
+        posterior = LinkPosteriorConfig(own_gap_is_traffic=p("own_gap_is_traffic", True).value)
         self.pipeline = PerceptionPipeline(PipelineConfig(calibrate_h_av=p("calibrate_h_av", False).value,
                                                           distance_reference="observer",
-                                                          method=p("method", "posterior").value))
+                                                          method=p("method", "posterior").value,
+                                                          posterior=posterior))
         self.max_bsm_age = p("max_bsm_age_s", 0.3).value
         # lockstep: a tick at t uses BSMs and radar stamped by t − one control step (all surely arrived)
         self.input_delay = p("input_delay_s", 0.0).value

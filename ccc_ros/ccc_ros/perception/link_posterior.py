@@ -51,6 +51,9 @@ class LinkPosteriorConfig:
         max_rel_speed_mps: samples with a larger speed difference between the two ends are not used
             (the spacing is in transit).
         grid: number of log κ grid points over μ_κ ± 5 σ_between.
+        own_gap_is_traffic: the observer's radar spacing is one sample of the traffic (a human or ACC
+            follower, as in the real-traffic files). False for an observer whose gap follows its own range
+            policy — the CCC truck — which then learns the spacing scale from its broadcasters alone.
     """
 
     n_max: int = 8
@@ -64,6 +67,7 @@ class LinkPosteriorConfig:
     min_speed_mps: float = 2.0
     max_rel_speed_mps: float = 1.0
     grid: int = 401
+    own_gap_is_traffic: bool = True
 
     def __post_init__(self) -> None:
         if int(self.n_max) < 1:
@@ -84,6 +88,9 @@ class LinkPosteriorConfig:
     def quasi_steady(self, v_a, v_b):
         """Whether a spacing between two vehicles at speeds ``v_a`` and ``v_b`` is a steady sample (scalars or
         arrays): both finite, both at least ``min_speed_mps``, at most ``max_rel_speed_mps`` apart."""
+        if isinstance(v_a, float) and isinstance(v_b, float):      # the per-sample path: no array overhead
+            return (math.isfinite(v_a) and math.isfinite(v_b) and min(v_a, v_b) >= self.min_speed_mps
+                    and abs(v_a - v_b) <= self.max_rel_speed_mps)
         a, b = np.asarray(v_a, float), np.asarray(v_b, float)
         with np.errstate(invalid="ignore"):
             ok = (np.isfinite(a) & np.isfinite(b) & (np.minimum(a, b) >= self.min_speed_mps)
@@ -132,8 +139,10 @@ class PlatoonSpacing:
         return population_spacing(v, self.config.l_av_m, self.h_av)
 
     def observe_own(self, gap_m: float, ahead_length_m: float, ahead_speed: float, own_speed: float) -> None:
-        """One radar sample: gap to the vehicle ahead, its length, its speed and the observer's speed."""
-        if math.isfinite(gap_m) and gap_m > 0 and self.config.quasi_steady(ahead_speed, own_speed):
+        """One radar sample: gap to the vehicle ahead, its length, its speed and the observer's speed (ignored
+        unless ``own_gap_is_traffic``)."""
+        if (self.config.own_gap_is_traffic and math.isfinite(gap_m) and gap_m > 0
+                and self.config.quasi_steady(ahead_speed, own_speed)):
             self._own.add(math.log((gap_m + ahead_length_m) / self.spacing(ahead_speed)))
 
     def observe_sender(self, sender, distance_m: float, v_j: float, v_i: float) -> None:

@@ -226,6 +226,8 @@ def evaluate(series: dict, config: PipelineConfig, n_true: int | None, others: d
 def _job(args):
     case, method, kind = args
     cfg = method_config(method, case["ahead_length"])
+    if kind == "truck":
+        cfg = replace(cfg, posterior=replace(cfg.posterior, own_gap_is_traffic=False))
     ser = control_series(case) if kind == "control" else case["series"]
     others = {HELPER_ID: ser["helper"]} if kind == "fused" else None
     res = evaluate(ser, cfg, None if kind == "control" else case["n"], others)
@@ -234,11 +236,13 @@ def _job(args):
 
 
 def run_report(cases: list[dict], processes: int = 2) -> list[dict]:
-    """Every case × method × (true link, control), and the posterior with the helper broadcaster j + 1
-    ("fused"; the paper's (5.26) estimates every broadcaster alone, so a second one changes nothing there)
-    — a progress bar on stderr."""
+    """Every case × method × (true link, control); the posterior with the helper broadcaster j + 1
+    ("fused"; the paper's (5.26) estimates every broadcaster alone, so a second one changes nothing there);
+    and the posterior that does not take the observer's radar spacing as a traffic sample ("truck": the view
+    of a CCC truck, whose gap follows its own range policy) — a progress bar on stderr."""
     jobs = [(c, m, kind) for c in cases for m in METHODS for kind in ("true", "control")]
     jobs += [(c, "posterior", "fused") for c in cases if "helper" in c["series"]]
+    jobs += [(c, "posterior", "truck") for c in cases]
     from tqdm import tqdm
     if processes > 1:
         from multiprocessing import Pool
@@ -282,7 +286,7 @@ def summarise(rows: list[dict]) -> dict:
     return out
 
 
-LINK_COLUMNS = (("paper", "true"), ("posterior", "true"), ("posterior", "fused"),
+LINK_COLUMNS = (("paper", "true"), ("posterior", "true"), ("posterior", "fused"), ("posterior", "truck"),
                 ("hindsight", "copy_own"), ("hindsight", "traffic_known"))
 
 
@@ -334,13 +338,14 @@ def markdown(summary: dict, rows: list[dict]) -> str:
             lines.append(f"| {key} | {n} | {p['cases']} | {p['detected']} | {d} | {p['link_correct']} "
                          f"| {100 * p['correct_fraction_mean']:.0f} % | {st} |")
     lines += ["", "Link length, final n̂ right, per n — the two methods alone; the posterior with the broadcaster",
-              "j + 1 right behind j heard too (its segment to j is one spacing of the traffic in between); and two",
-              "hindsight rules that see the whole recording: the observer's own radar spacing copied",
-              "(median D / own spacing), and the file's traffic spacing scale known exactly (median over every",
-              "radar pair of the file) — the ceiling of any estimator that learns the traffic's scale but not",
-              "the spacing of the very cars in between:", "",
-              "| dataset | n | cases | paper | posterior | posterior, j + 1 heard too | hindsight: own gap copied "
-              "| hindsight: traffic scale known |", "|---|---|---|---|---|---|---|---|"]
+              "j + 1 right behind j heard too (its segment to j is one spacing of the traffic in between); the",
+              "posterior without the observer's radar spacing as a traffic sample (a CCC truck's view: its gap",
+              "follows its own policy); and two hindsight rules that see the whole recording: the observer's own",
+              "radar spacing copied (median D / own spacing), and the file's traffic spacing scale known exactly",
+              "(median over every radar pair of the file) — the ceiling of any estimator that learns the",
+              "traffic's scale but not the spacing of the very cars in between:", "",
+              "| dataset | n | cases | paper | posterior | posterior, j + 1 heard too | posterior, own gap not a sample "
+              "| hindsight: own gap copied | hindsight: traffic scale known |", "|---|---|---|---|---|---|---|---|---|"]
     for ds, per in link_table(rows).items():
         for n, p in per.items():
             cells = [p.get(f"{m}/{k}") if m != "hindsight" else p.get(k) for m, k in LINK_COLUMNS]
