@@ -96,8 +96,9 @@ def main() -> int:
         print(f"{name:<10}{r['wall_s']:>10.1f}{r['cpu_s']:>10.1f}  min gap {r['min_gap_m']:.6f} m, "
               f"RMS tracking {r['tracking_rms_gap_m']:.6f} m")
     ev, py = runs["events"], runs["single"]
+    same = ev["min_gap_m"] == py["min_gap_m"] and ev["tracking_rms_gap_m"] == py["tracking_rms_gap_m"]
     print(f"ratio events/single: wall {ev['wall_s'] / py['wall_s']:.2f}, CPU {ev['cpu_s'] / py['cpu_s']:.2f}; "
-          f"same summary: {ev['min_gap_m'] == py['min_gap_m'] and ev['tracking_rms_gap_m'] == py['tracking_rms_gap_m']}")
+          f"same summary: {same}")
     return 0
 
 

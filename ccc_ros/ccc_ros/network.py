@@ -524,7 +524,8 @@ def parse_network(data: Any, *, base_dir: str | Path = ".", source: str = "<dict
     if perception.get("method", METHODS[0]) not in METHODS:
         raise NetworkError(f"perception.method: {perception['method']!r} must be one of {', '.join(METHODS)}")
     if not isinstance(perception.get("own_gap_is_traffic", False), bool):
-        raise NetworkError(f"perception.own_gap_is_traffic: {perception['own_gap_is_traffic']!r} must be true or false")
+        raise NetworkError(f"perception.own_gap_is_traffic: {perception['own_gap_is_traffic']!r} "
+                           "must be true or false")
     extra = {k: data[k] for k in ("name", "description", "execution", "planning", "perception") if k in data}
     return Network(vehicles=vehicles, range_policy=default_rp, channel=channel, radar=radar,
                    duration=_number("duration", data.get("duration", 300.0), lo=0, lo_open=True),

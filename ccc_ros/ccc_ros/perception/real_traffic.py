@@ -34,7 +34,8 @@ from . import METHODS as _METHODS
 from .link_length import population_spacing
 from .link_posterior import LinkPosteriorConfig
 from .pipeline import PipelineConfig
-from .study import OPENACC_FILES, VEHICLE_LENGTH_M, openacc_cases, openacc_heard, openacc_series, read_openacc, run_series, tiled
+from .study import (OPENACC_FILES, VEHICLE_LENGTH_M, openacc_cases, openacc_heard, openacc_series, read_openacc,
+                    run_series, tiled)
 
 SHARED = Path(__file__).resolve().parents[3].parent / "shared" / "data"
 OPENACC = Path(os.environ.get("CCC_OPENACC_DIR", SHARED / "openacc"))

@@ -203,7 +203,8 @@ def openacc_series(rec: dict, k: int, j: int, length: float = VEHICLE_LENGTH_M) 
 
 
 def openacc_heard(rec: dict, k: int, j: int, length: float = VEHICLE_LENGTH_M) -> dict:
-    """What observer k hears of broadcaster j: its distance s_j − s_k (the IVS of j..k−1 plus their lengths) and v_j."""
+    """What observer k hears of broadcaster j: its distance s_j − s_k (the IVS of j..k−1 plus their lengths)
+    and v_j."""
     return {"dist": sum(rec["ivs"][m] + length for m in range(j, k)), "vj": rec["speed"][j]}
 
 
