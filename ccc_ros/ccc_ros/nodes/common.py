@@ -155,7 +155,8 @@ def make_node(cls, ctx):
     original = Node.__init__
 
     def init(self, name, **kw):
-        original(self, name, context=ctx, **kw)
+        kw.setdefault("context", ctx)          # a node the class creates itself (a reader node) names its own
+        original(self, name, **kw)
     Node.__init__ = init
     try:
         return cls()
@@ -173,7 +174,8 @@ def make_executor(context=None):
     Measured on the default scenario, 60 s lockstep, 2 cores: the whole graph took 92 s of CPU and 55 s of
     wall time with the SingleThreadedExecutor, 46 s and 33 s with the EventsExecutor, with an identical
     summary (same plan, same commands). Its one limitation that matters here: it cannot call a subscription
-    callback that takes the message info (rclpy 7.1.5 raises SystemError), so callbacks take the message only.
+    callback that takes the message info (rclpy 7.1.5 raises SystemError), so callbacks take the message only
+    (planning reads its BSMs, with their info, only through :func:`drain`).
     """
     name = os.environ.get("CCC_EXECUTOR", "events")
     if name not in EXECUTORS:

@@ -64,9 +64,12 @@ class PlanningNode(Node):
                 if lk.source != RADAR:
                     self.planner.assign(k, NO_SOURCE, 0.0)
             self.create_subscription(PerceptionReport, TOPIC_LINKS, self.on_perception, QOS_SENSOR)
+        # BSMs are only ever taken by the planning step's drain, with their DDS message info (the transport
+        # latency statistic): their subscription lives on a reader node that no executor spins (the
+        # EventsExecutor would take them first and cannot hand over the info)
+        self._bsm_reader = Node(f"{self.get_name()}_bsm_reader", context=self.context)
+        self._sub_bsm = self._bsm_reader.create_subscription(BasicSafetyMessage, TOPIC_BSM, self.on_bsm, QOS_BSM)
         # data subscriptions first: when several are ready together, the executor serves them before the state
-        self._sub_bsm = self.create_subscription(BasicSafetyMessage, TOPIC_BSM, lambda m: self.on_bsm(m, None),
-                                                 QOS_BSM)
         self._sub_radar = self.create_subscription(RadarTrack, TOPIC_RADAR, self.on_radar, QOS_SENSOR)
         self.create_subscription(VehicleState, TOPIC_STATE, self.on_state, QOS_SENSOR)
         self._last_diag = -math.inf
@@ -77,12 +80,13 @@ class PlanningNode(Node):
             f"{'radar' if lk.source == RADAR else lk.source}(a={lk.alpha}, b={lk.beta}, xi={lk.delay}, "
             f"n={lk.link_length})" for lk in links))
 
-    def on_bsm(self, msg: BasicSafetyMessage, info: dict | None) -> None:
-        """Authenticate and validate, then keep the sender's along-road position and speed.
+    def destroy_node(self) -> None:
+        self._bsm_reader.destroy_node()
+        super().destroy_node()
 
-        ``info`` (the DDS message info) comes with the BSMs taken by :func:`drain`; the executor's callback
-        path has none (rclpy's EventsExecutor does not hand it over), so those give no latency sample.
-        """
+    def on_bsm(self, msg: BasicSafetyMessage, info: dict | None) -> None:
+        """Authenticate and validate, then keep the sender's along-road position and speed (``info``: the DDS
+        message info from :func:`drain`; None gives no latency sample)."""
         self.stats.received[TOPIC_BSM] += 1
         if info is not None and len(self._transport_ns) < 1_000_000:
             # DDS source → reception (both system clock): the transport latency of the BSM path
