@@ -31,7 +31,8 @@ def ccc_parallel(runs: dict, jobs: int = 2, timeout: float = 240.0) -> dict:
 
     A lockstep graph keeps about 1.4 of our 2 cores busy (its nodes hand each step to one another), so two
     graphs side by side finish in less wall time than one after the other; each must have its own
-    ``--domain-id``. Lockstep runs do not depend on wall time, so the sharing does not change their results.
+    ``--domain-id``. Only for tests that assert bounds: under overload (three graphs on 2 cores) a lockstep run
+    was seen to differ from its twin by 5 cm of truck position, so bit-equality tests run one graph at a time.
     """
     from concurrent.futures import ThreadPoolExecutor
     with ThreadPoolExecutor(max_workers=jobs) as pool:

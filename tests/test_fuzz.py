@@ -2,7 +2,7 @@
 in-process (discovery off). No exception, no NaN or infinity in anything published, every bad one counted.
 
 3·10^4 messages come from hypothesis strategies (edge-case biased, shrunk on failure); 7·10^4 more from a seeded
-numpy generator of the same field mixture (a failure names its seed and message index). Drawing a message
+numpy generator of the same field mixture (a failure names its seed and block of 1000). Drawing a message
 field by field through hypothesis costs about twice what the callbacks do, which made this file the slowest
 test of the suite (137 s for 10^5 hypothesis messages)."""
 from __future__ import annotations
@@ -101,7 +101,7 @@ def _feed(nodes, messages, where: str = "") -> None:
     planning, execution, published = nodes
     for k, msg in enumerate(messages):
         if isinstance(msg, BasicSafetyMessage):
-            planning.on_bsm(msg, {"received_timestamp": 2, "source_timestamp": 1} if k % 2 else None)
+            planning.on_bsm(msg, {"received_timestamp": 2, "source_timestamp": 1})
         else:
             planning.on_radar(msg)
             execution.on_radar(msg)

@@ -84,11 +84,11 @@ class PlanningNode(Node):
         self._bsm_reader.destroy_node()
         super().destroy_node()
 
-    def on_bsm(self, msg: BasicSafetyMessage, info: dict | None) -> None:
+    def on_bsm(self, msg: BasicSafetyMessage, info: dict) -> None:
         """Authenticate and validate, then keep the sender's along-road position and speed (``info``: the DDS
-        message info from :func:`drain`; None gives no latency sample)."""
+        message info that :func:`drain` takes with it)."""
         self.stats.received[TOPIC_BSM] += 1
-        if info is not None and len(self._transport_ns) < 1_000_000:
+        if len(self._transport_ns) < 1_000_000:
             # DDS source → reception (both system clock): the transport latency of the BSM path
             self._transport_ns.append(info["received_timestamp"] - info["source_timestamp"])
         reason = self.gate.check(msg)
