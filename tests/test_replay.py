@@ -1,7 +1,11 @@
 """``ccc replay``: an imported OpenACC excerpt through perception and planning, open loop."""
 import json
+from pathlib import Path
 
+import yaml
 from ccc_ros.bag.reader import read_messages, stamp_s
+from ccc_ros.cli.main import build_parser
+from ccc_ros.launch.replay import replay_parameters
 
 from .conftest import REPO, ccc, unique_domain_id
 
@@ -15,6 +19,10 @@ def test_openacc_excerpt_replays_through_perception_and_planning(tmp_path):
                "--domain-id", str(unique_domain_id()))
     assert proc.returncode == 0, proc.stderr[-2000:]
     report = json.loads((tmp_path / "r.json").read_text())
+    # a recorded car: its radar gap is a sample of the traffic's spacing (the default), and the node got it
+    assert report["method"] == "posterior" and report["own_gap_is_traffic"] is True
+    params = yaml.safe_load((out / "params" / "perception_node.yaml").read_text())
+    assert params["perception_node"]["ros__parameters"]["own_gap_is_traffic"] is True
     assert set(report["senders"]) == {"1", "2", "3"}          # the three vehicles ahead of observer 4
     for rec in report["senders"].values():
         assert set(rec) == {"causal_first_s", "link_length", "link_converged_s", "prediction_rms_mps"}
@@ -28,3 +36,15 @@ def test_openacc_excerpt_replays_through_perception_and_planning(tmp_path):
 def test_replay_of_a_missing_bag_is_a_clear_error(tmp_path):
     proc = ccc("replay", str(tmp_path / "nothing"), "--out", str(tmp_path / "o"))
     assert proc.returncode == 2 and "not a bag folder" in proc.stderr
+
+
+def test_a_recorded_truck_is_replayed_without_its_own_gap_as_a_traffic_sample():
+    """--no-own-gap-is-traffic (a recorded CCC truck: its gap follows its own range policy) reaches the
+    perception node's parameters; the default keeps it on."""
+    parser = build_parser()
+    on = parser.parse_args(["replay", "some_bag"])
+    off = parser.parse_args(["replay", "some_bag", "--no-own-gap-is-traffic"])
+    assert on.own_gap_is_traffic is True and off.own_gap_is_traffic is False
+    for args, expected in ((on, True), (off, False)):
+        params = replay_parameters(Path("out"), args.calibrate_h_av, args.method, args.own_gap_is_traffic)
+        assert params["perception_node"]["own_gap_is_traffic"] is expected

@@ -1,4 +1,5 @@
-"""``ccc replay BAG [--out DIR] [--report FILE.json] [--rate R] [--calibrate-h-av] [--method posterior|paper]``."""
+"""``ccc replay BAG [--out DIR] [--report FILE.json] [--rate R] [--calibrate-h-av] [--method posterior|paper]
+[--no-own-gap-is-traffic]``."""
 from __future__ import annotations
 
 import argparse
@@ -25,6 +26,10 @@ def add_parser(sub) -> None:
     p.add_argument("--method", choices=METHODS, default=METHODS[0],
                    help="perception method: the significance test + integer posterior (default) or the "
                         "dissertation's (5.1)-(5.26)")
+    p.add_argument("--own-gap-is-traffic", action=argparse.BooleanOptionalAction, default=True,
+                   help="the recorded observer's radar gap is a sample of the traffic's spacing (a human or ACC "
+                        "car: default); --no-own-gap-is-traffic for a recorded CCC truck, whose gap follows its "
+                        "own range policy (posterior method)")
     p.add_argument("--domain-id", type=int, default=None)
     p.set_defaults(func=cmd_replay)
 
@@ -40,7 +45,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
         return 2
     try:
         report = run_replay(args.bag, out, args.domain_id if args.domain_id is not None else 1 + os.getpid() % 100,
-                            rate=args.rate, calibrate=args.calibrate_h_av, method=args.method)
+                            rate=args.rate, calibrate=args.calibrate_h_av, method=args.method,
+                            own_gap_is_traffic=args.own_gap_is_traffic)
     except (BagError, FileNotFoundError) as exc:
         print(f"ccc replay: {exc}", file=sys.stderr)
         return 2

@@ -29,8 +29,11 @@ BOTH_NODES_HEAR = ("/vehicle/state", "/radar/lead", "/v2x/bsm")
 V2V_GAINS = {2: (0.0, 0.5, 0.3), 3: (0.1, 0.2, 0.3), 4: (0.1, 0.2, 0.3), 5: (0.1, 0.2, 0.3)}
 
 
-def replay_parameters(out: Path, calibrate: bool, method: str = "posterior") -> dict[str, dict]:
-    """The nodes' parameters of a replay."""
+def replay_parameters(out: Path, calibrate: bool, method: str = "posterior",
+                      own_gap_is_traffic: bool = True) -> dict[str, dict]:
+    """The nodes' parameters of a replay (``own_gap_is_traffic``: the recorded observer's radar spacing is a
+    sample of the traffic's spacing scale — a recorded human or ACC car; False for a recorded CCC truck, whose
+    gap follows its own range policy; see :class:`LinkPosteriorConfig`)."""
     n = sorted(V2V_GAINS)
     planning = {"link_source": [-1] + [0] * len(n),
                 "link_alpha": [RADAR_GAINS[0]] + [V2V_GAINS[k][0] for k in n],
@@ -44,15 +47,16 @@ def replay_parameters(out: Path, calibrate: bool, method: str = "posterior") -> 
     # states afterwards)
     return {"planning_node": planning,
             "perception_node": {"use_sim_time": True, "calibrate_h_av": calibrate, "method": method,
-                                "min_subscribers": 3,
+                                "own_gap_is_traffic": bool(own_gap_is_traffic), "min_subscribers": 3,
                                 "stats_file": str(out / "stats" / "perception.json")},
             "recorder_node": {"use_sim_time": True, "output": str(out),
                               "topics": ["/perception/links", "/planning/desired", "/diagnostics"]}}
 
 
 def run_replay(bag: Path, out: Path, domain_id: int, rate: float = 1.0, calibrate: bool = False,
-               timeout_s: float | None = None, method: str = "posterior") -> dict:
-    """Play ``bag`` through perception and planning, record to ``out``; returns the report."""
+               timeout_s: float | None = None, method: str = "posterior", own_gap_is_traffic: bool = True) -> dict:
+    """Play ``bag`` through perception and planning, record to ``out``; returns the report (with the method
+    and ``own_gap_is_traffic`` it ran with)."""
     reader = open_bag(bag)
     duration = reader.duration / 1e9
     reader.close()
@@ -64,7 +68,7 @@ def run_replay(bag: Path, out: Path, domain_id: int, rate: float = 1.0, calibrat
     procs = []
     watcher = None
     try:
-        for node, values in replay_parameters(out, calibrate, method).items():
+        for node, values in replay_parameters(out, calibrate, method, own_gap_is_traffic).items():
             path = out / "params" / f"{node}.yaml"
             path.write_text(yaml.safe_dump({node: {"ros__parameters": values}}))
             with open(out / "logs" / f"{node}.log", "w") as fh:
@@ -102,7 +106,7 @@ def run_replay(bag: Path, out: Path, domain_id: int, rate: float = 1.0, calibrat
                 p.wait(15)
             except subprocess.TimeoutExpired:
                 p.kill()
-    return {"method": method, **perception_report(out)}
+    return {"method": method, "own_gap_is_traffic": bool(own_gap_is_traffic), **perception_report(out)}
 
 
 def last_state_stamp(bag: Path) -> float | None:
