@@ -14,6 +14,9 @@ def run(name, tmp_path):
     proc = ccc("run", str(REPO / "scenarios" / f"{name}.yaml"), "--bag", str(bag), "--json",
                "--domain-id", str(unique_domain_id()))
     assert proc.returncode == 0, proc.stderr[-2000:]
+    # the comparison below is to the bit: it needs a run that did not depend on delivery timing
+    lockstep = json.loads(proc.stdout)["lockstep"]
+    assert lockstep["exact"] is True, f"{name}: lockstep not exact, the comparison would be meaningless: {lockstep}"
     truck = np.array([m.position[3] for _, _, m in read_messages(bag, ["/sim/truth"])])
     planning = json.loads((bag / "stats" / "planning_node.json").read_text())
     return truck, planning

@@ -94,6 +94,23 @@ def test_input_delay_holds_back_data_until_a_later_step():
     assert out.links[0].active and out.links[0].data_age == pytest.approx(0.02)
 
 
+def test_inputs_that_arrive_after_their_step_are_counted_late():
+    """Lockstep exactness: a sample stamped at or before a step's cut that arrives after that step was used
+    by a later step than in an exact run (counted per kind); one stamped after the cut is on time."""
+    p = CCCPlanner([PlannerLink(RADAR, 0.3, 0.5, 0.5, 1, 0.0), PlannerLink(2, 0.0, 0.5, 0.3, 2, 0.0)], RP,
+                   input_delay=0.02)
+    for k in range(3):
+        t = 0.02 * k
+        p.add_state(t, 15.0 * t, 15.0)
+        p.add_radar(t, 20.0, 0.0, True)              # on time: stamped t, used from t + 0.02
+        p.step(t)
+    assert p.late_inputs == {"radar": 0, "bsm": 0}
+    p.add_radar(0.02, 20.0, 0.0, True)               # step 0.04 used data up to 0.02: this one is late
+    p.add_bsm(2, 0.0, 60.0, 15.0, received=0.01)
+    p.add_bsm(2, 0.03, 60.5, 15.0, received=0.03)    # after the cut of 0.02: on time for step 0.06
+    assert p.late_inputs == {"radar": 1, "bsm": 1}
+
+
 def test_stale_link_drops_within_the_timeout_and_rejoins_after_the_hysteresis():
     """BSMs of vehicle 1 stop at t = 2 s and resume at t = 4 s (radar all along)."""
     p = CCCPlanner([PlannerLink(RADAR, 0.3, 0.5, 0.5, 1, 0.0), PlannerLink(1, 0.2, 0.2, 0.2, 3, 13.0)], RP)

@@ -96,6 +96,36 @@ def merge_topic_stats(stats_dir: str | Path) -> tuple[dict, dict]:
     return dict(sorted(topics.items())), sim_extra
 
 
+def lockstep_exactness(stats_dir: str | Path, perception_links: bool = False) -> dict:
+    """Whether a lockstep run was exact, from the planning and execution nodes' stats files.
+
+    Exact means no step depended on delivery timing: planning used every radar sample and BSM in the step
+    its stamp belongs to (``late_inputs`` zero), execution answered every state with the plan of the same
+    stamp (``unmatched_states``: answered after ``lockstep_wait_s`` without it — planning silent, restarted or
+    starved) and its guard had every radar sample in time (``late_guard_radar``). Then a rerun gives the same
+    truck to the bit. With ``perception_links`` (the planner's slots follow perception reports, which arrive
+    at perception's own pace) exactness cannot be told from these counts: ``exact`` is None. A missing stats
+    file (a node that died) also gives None.
+    """
+    stats = Path(stats_dir)
+    try:
+        plan = json.loads((stats / "planning_node.json").read_text())
+        exe = json.loads((stats / "execution_node.json").read_text())
+    except (OSError, ValueError):
+        return {"exact": None, "reason": f"no planning/execution stats in {stats}"}
+    late = plan.get("late_inputs", {})
+    out = {"late_inputs": late, "unmatched_states": exe.get("lockstep_unmatched"),
+           "late_guard_radar": exe.get("late_radar")}
+    counts = [*late.values(), out["unmatched_states"], out["late_guard_radar"]]
+    if perception_links:
+        out["exact"], out["reason"] = None, "links assigned from perception reports (their arrival is not in lockstep)"
+    elif any(c is None for c in counts):
+        out["exact"], out["reason"] = None, "stats files without the lockstep counters"
+    else:
+        out["exact"] = not any(counts)
+    return out
+
+
 def format_table(summary: dict) -> str:
     """The summary as an aligned two-column table (topics as their own block)."""
     lines = []

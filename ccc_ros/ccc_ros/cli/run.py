@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..bag.summary import format_table, merge_topic_stats, summarize_bag
+from ..bag.summary import format_table, lockstep_exactness, merge_topic_stats, summarize_bag
 from ..bag.writer import BagError
 from ..launch.graph import Graph, RunOptions, planner_parameters, planning_mode
 from ..network import NetworkError, load_network
@@ -86,6 +86,9 @@ def run(args: argparse.Namespace) -> int:
     summary["realtime_factor"] = sim.get("realtime_factor")
     summary["wall_time_s"] = sim.get("wall_time_s")
     summary["channel"] = sim.get("channel")
+    if not args.realtime:
+        summary["lockstep"] = lockstep_exactness(run_dir / "stats",
+                                                 perception_links=planning_mode(network, args.links) == "perception")
     summary["topics"] = topics
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(json.dumps(summary, indent=2) if args.json else format_table(summary))

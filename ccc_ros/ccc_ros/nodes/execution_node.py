@@ -67,16 +67,24 @@ class ExecutionNode(Node):
         self._fallback_steps = 0
         self._was_fallback = False
         self._held = False
+        # lockstep exactness: states answered without the plan of their stamp (planning silent or slower
+        # than lockstep_wait_s), and radar samples that arrived after the step that should have used them
+        self._unmatched = 0
+        self._late_radar = 0
+        self._radar_cut = -math.inf
 
     def on_radar(self, msg: RadarTrack) -> None:
         """The guard's own view of the vehicle ahead (used from ``input_delay_s`` after its stamp)."""
         self.stats.received[TOPIC_RADAR] += 1
+        if from_time(msg.header.stamp) <= self._radar_cut:
+            self._late_radar += 1
         self._radar_queue.append(msg)
 
     def _release_radar(self, t: float) -> None:
         """Feed the guard the radar samples stamped at or before t - input_delay, in stamp order (lockstep:
         a sample of step k-1 has surely arrived by step k, so the run is deterministic)."""
         cut = t - self.input_delay + 1e-9
+        self._radar_cut = max(self._radar_cut, cut)
         ready = sorted((m for m in self._radar_queue if from_time(m.header.stamp) <= cut),
                        key=lambda m: from_time(m.header.stamp))
         self._radar_queue = [m for m in self._radar_queue if from_time(m.header.stamp) > cut]
@@ -123,6 +131,8 @@ class ExecutionNode(Node):
         if st is None:
             return
         d = self.desired
+        if self.lockstep and (d is None or not same_stamp(d.header.stamp, st.header.stamp)):
+            self._unmatched += 1
         desired = None if d is None else Desired(from_time(d.header.stamp), d.position, d.speed, d.acceleration,
                                                  d.accel_law_actual)
         t = from_time(st.header.stamp)
@@ -180,7 +190,8 @@ class ExecutionNode(Node):
                     "p50": float(np.percentile(x, 50)), "p99": float(np.percentile(x, 99)), "max": float(x.max())}
         wall = np.diff(self._t_pub) if len(self._t_pub) > 1 else []
         stamps = np.diff(self._stamps) if len(self._stamps) > 1 else []
-        return {"timing": {"period_wall_ms": q(wall, 1e3), "period_stamp_ms": q(stamps, 1e3),
+        return {"lockstep_unmatched": self._unmatched, "late_radar": self._late_radar,
+                "timing": {"period_wall_ms": q(wall, 1e3), "period_stamp_ms": q(stamps, 1e3),
                            "step_cost_us": q(self._cost, 1e6), "state_to_command_ms": q(self._latency, 1e3),
                            "sim_time_s": float(self._stamps[-1] - self._stamps[0]) if self._stamps else 0.0}}
 

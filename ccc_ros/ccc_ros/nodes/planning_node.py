@@ -186,7 +186,8 @@ class PlanningNode(Node):
 
 
     def _latency_stats(self) -> dict:
-        out = {"rejected": self.gate.rejected(), "accepted_bsm": self.gate.bsm.accepted}
+        out = {"rejected": self.gate.rejected(), "accepted_bsm": self.gate.bsm.accepted,
+               "late_inputs": dict(self.planner.late_inputs)}
         if not self._transport_ns:
             return out
         ms = np.asarray(self._transport_ns) * 1e-6

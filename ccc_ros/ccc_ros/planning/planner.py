@@ -143,6 +143,10 @@ class CCCPlanner:
         reanchor_m: when the truck falls behind or ahead of x_d by more than this (the guard braked, the
             engine saturated, a fallback ran), x_d and its history are shifted onto the measured state so
             that the plan stays one the truck can follow; ``reanchors`` counts it. 0 disables it.
+
+    ``late_inputs`` counts, per kind ("radar", "bsm"), the inputs that arrived after the step that should
+    have used them (stamped at or before an earlier step's t - input_delay): zero in an exact lockstep run;
+    anything else means the run depended on delivery timing (an overloaded machine, a restarted node).
     """
 
     def __init__(self, links: list[PlannerLink], range_policy: RangePolicy, history_s: float = 10.0,
@@ -167,6 +171,8 @@ class CCCPlanner:
         self.input_delay = input_delay
         self._pending: list[tuple[float, int, tuple]] = []
         self._seq = 0
+        self._cut = -math.inf                 # the newest step's release cut
+        self.late_inputs = {"radar": 0, "bsm": 0}
         self._radar_none_t = -math.inf
         self.supervisor = supervisor or LinkSupervisor()
         if not (math.isfinite(radar_lost_decel) and radar_lost_decel >= 0):
@@ -209,12 +215,15 @@ class CCCPlanner:
                    ("bsm", source, generation_time, road_position, speed))
 
     def _hold(self, stamp: float, item: tuple) -> None:
+        if stamp <= self._cut:
+            self.late_inputs["bsm" if item[0] == "bsm" else "radar"] += 1
         bisect.insort(self._pending, (stamp, self._seq, item))
         self._seq += 1
 
     def _release(self, t: float) -> None:
         """Move held data stamped at or before t - input_delay into the histories."""
         cut = t - self.input_delay + 1e-9
+        self._cut = max(self._cut, cut)
         k = 0
         while k < len(self._pending) and self._pending[k][0] <= cut:
             item = self._pending[k][2]

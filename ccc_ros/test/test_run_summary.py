@@ -1,0 +1,29 @@
+"""The run summary's lockstep verdict, from the nodes' stats files."""
+import json
+
+from ccc_ros.bag.summary import lockstep_exactness
+
+
+def write_stats(path, late_bsm=0, unmatched=0, late_radar=0):
+    path.mkdir(parents=True, exist_ok=True)
+    (path / "planning_node.json").write_text(json.dumps(
+        {"node": "planning_node", "published": {}, "received": {}, "late_inputs": {"radar": 0, "bsm": late_bsm}}))
+    (path / "execution_node.json").write_text(json.dumps(
+        {"node": "execution_node", "published": {}, "received": {}, "lockstep_unmatched": unmatched,
+         "late_radar": late_radar}))
+    return path
+
+
+def test_a_run_is_exact_only_when_every_counter_is_zero(tmp_path):
+    assert lockstep_exactness(write_stats(tmp_path / "ok"))["exact"] is True
+    late = lockstep_exactness(write_stats(tmp_path / "late", late_bsm=3))
+    assert late["exact"] is False and late["late_inputs"] == {"radar": 0, "bsm": 3}
+    assert lockstep_exactness(write_stats(tmp_path / "wait", unmatched=1))["exact"] is False
+    assert lockstep_exactness(write_stats(tmp_path / "guard", late_radar=2))["exact"] is False
+
+
+def test_perception_links_or_missing_stats_leave_exactness_unknown(tmp_path):
+    out = lockstep_exactness(write_stats(tmp_path / "p"), perception_links=True)
+    assert out["exact"] is None and "perception" in out["reason"]
+    gone = lockstep_exactness(tmp_path / "nothing")
+    assert gone["exact"] is None and "nothing" in gone["reason"]
