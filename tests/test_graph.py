@@ -77,7 +77,7 @@ def test_summary_has_the_contract_fields(runs):
     assert summary["realtime_factor"] > 0.5
     # every input was used in the step its stamp belongs to, every state answered with its own plan
     assert summary["lockstep"] == {"late_inputs": {"radar": 0, "bsm": 0}, "unmatched_states": 0,
-                                   "late_guard_radar": 0, "exact": True}
+                                   "late_guard_radar": 0, "resent_states": 0, "exact": True}
 
 
 def test_bsms_are_10hz_lossy_and_arrive_after_the_latency(runs):

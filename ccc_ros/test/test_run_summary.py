@@ -15,7 +15,11 @@ def write_stats(path, late_bsm=0, unmatched=0, late_radar=0):
 
 
 def test_a_run_is_exact_only_when_every_counter_is_zero(tmp_path):
-    assert lockstep_exactness(write_stats(tmp_path / "ok"))["exact"] is True
+    ok = write_stats(tmp_path / "ok")
+    assert lockstep_exactness(ok)["exact"] is True and lockstep_exactness(ok)["resent_states"] is None
+    (ok / "sim_node.json").write_text(json.dumps({"node": "sim_node", "resent_states": 4}))
+    assert lockstep_exactness(ok) == {"late_inputs": {"radar": 0, "bsm": 0}, "unmatched_states": 0,
+                                      "late_guard_radar": 0, "resent_states": 4, "exact": True}
     late = lockstep_exactness(write_stats(tmp_path / "late", late_bsm=3))
     assert late["exact"] is False and late["late_inputs"] == {"radar": 0, "bsm": 3}
     assert lockstep_exactness(write_stats(tmp_path / "wait", unmatched=1))["exact"] is False

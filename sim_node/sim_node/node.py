@@ -145,12 +145,13 @@ class SimNode(Node):
     def _finish(self) -> None:
         wall = time.monotonic() - (self._wall_start or time.monotonic())
         ch = self.world.channel
-        self.stats.extra = {"sim_time_s": self.world.t, "wall_time_s": wall,
-                            "realtime_factor": self.world.t / wall if wall > 0 else math.inf,
-                            "channel": {"sent": ch.sent, "delivered": ch.delivered,
-                                        "lost_random": ch.lost_random, "lost_range": ch.lost_range},
-                            "collision": None if self.world.chain.collision is None else
-                            vars(self.world.chain.collision)}
+        self.stats.extra |= {"sim_time_s": self.world.t, "wall_time_s": wall,
+                             "realtime_factor": self.world.t / wall if wall > 0 else math.inf,
+                             "channel": {"sent": ch.sent, "delivered": ch.delivered,
+                                         "lost_random": ch.lost_random, "lost_range": ch.lost_range},
+                             "collision": None if self.world.chain.collision is None else
+                             vars(self.world.chain.collision),
+                             "resent_states": self.stats.extra.get("resent_states", 0)}
         self.get_logger().info(f"scenario done: {self.world.t:.1f} s of sim time in {wall:.1f} s of wall time")
         self.done = True
 

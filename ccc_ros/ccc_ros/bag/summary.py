@@ -102,7 +102,9 @@ def lockstep_exactness(stats_dir: str | Path, perception_links: bool = False) ->
     Exact means no step depended on delivery timing: planning used every radar sample and BSM in the step
     its stamp belongs to (``late_inputs`` zero), execution answered every state with the plan of the same
     stamp (``unmatched_states``: answered after ``lockstep_wait_s`` without it — planning silent, restarted or
-    starved) and its guard had every radar sample in time (``late_guard_radar``). Then a rerun gives the same
+    starved) and its guard had every radar sample in time (``late_guard_radar``). ``resent_states`` (the sim
+    sent a state again after waiting ``lockstep_resend_s``) is reported but does not spoil exactness: both nodes
+    answer a repeat with their previous plan or command without stepping again. Then a rerun gives the same
     truck to the bit. With ``perception_links`` (the planner's slots follow perception reports, which arrive
     at perception's own pace) exactness cannot be told from these counts: ``exact`` is None. A missing stats
     file (a node that died) also gives None.
@@ -116,6 +118,12 @@ def lockstep_exactness(stats_dir: str | Path, perception_links: bool = False) ->
     late = plan.get("late_inputs", {})
     out = {"late_inputs": late, "unmatched_states": exe.get("lockstep_unmatched"),
            "late_guard_radar": exe.get("late_radar")}
+    try:
+        resent = json.loads((stats / "sim_node.json").read_text()).get("resent_states", 0)
+    except (OSError, ValueError):
+        resent = None
+    # states the sim sent again after waiting lockstep_resend_s: answered again, never stepped twice
+    out["resent_states"] = resent
     counts = [*late.values(), out["unmatched_states"], out["late_guard_radar"]]
     if perception_links:
         out["exact"], out["reason"] = None, "links assigned from perception reports (their arrival is not in lockstep)"

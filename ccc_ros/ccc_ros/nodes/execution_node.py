@@ -72,6 +72,8 @@ class ExecutionNode(Node):
         self._unmatched = 0
         self._late_radar = 0
         self._radar_cut = -math.inf
+        self._last_cmd: ActuatorCommand | None = None     # the newest command (a resent state gets it again)
+        self._duplicates = 0
 
     def on_radar(self, msg: RadarTrack) -> None:
         """The guard's own view of the vehicle ahead (used from ``input_delay_s`` after its stamp)."""
@@ -106,6 +108,16 @@ class ExecutionNode(Node):
     def on_state(self, msg: VehicleState) -> None:
         """Answer at once, or (lockstep) when the plan for this stamp is there."""
         self.stats.received[TOPIC_STATE] += 1
+        last = self._last_cmd
+        if last is not None and from_time(msg.header.stamp) <= from_time(last.header.stamp) + 1e-9:
+            # the sim resent a state (it waited > lockstep_resend_s): the one just answered gets the same
+            # command again, an older one nothing; the controller never steps twice at one time or backwards,
+            # and a state waiting for its plan is not displaced (the run stays exact)
+            self._duplicates += 1
+            if same_stamp(last.header.stamp, msg.header.stamp):
+                self.pub.publish(last)
+                self.stats.published[TOPIC_COMMAND] += 1
+            return
         self.pending = msg
         self._pending_since = time.monotonic()
         d = self.desired
@@ -147,10 +159,11 @@ class ExecutionNode(Node):
         cmd = self.level.step(t, st.position, st.speed, st.grade, desired, accel_limit=limit)
         self._cost.append(time.perf_counter() - c0)
         self._guard_steps += cmd.controller == "guard"
-        self.pub.publish(ActuatorCommand(header=Header(stamp=st.header.stamp, frame_id="truck"),
+        self._last_cmd = ActuatorCommand(header=Header(stamp=st.header.stamp, frame_id="truck"),
                                          engine_torque=cmd.engine_torque, gear=cmd.gear,
                                          brake_force=cmd.brake_force, axle_torque_demand=cmd.axle_torque_demand,
-                                         controller=cmd.controller, fallback=cmd.fallback))
+                                         controller=cmd.controller, fallback=cmd.fallback)
+        self.pub.publish(self._last_cmd)
         self.stats.published[TOPIC_COMMAND] += 1
         now = time.monotonic()
         self._t_pub.append(now)
@@ -191,6 +204,7 @@ class ExecutionNode(Node):
         wall = np.diff(self._t_pub) if len(self._t_pub) > 1 else []
         stamps = np.diff(self._stamps) if len(self._stamps) > 1 else []
         return {"lockstep_unmatched": self._unmatched, "late_radar": self._late_radar,
+                "duplicate_states": self._duplicates,
                 "timing": {"period_wall_ms": q(wall, 1e3), "period_stamp_ms": q(stamps, 1e3),
                            "step_cost_us": q(self._cost, 1e6), "state_to_command_ms": q(self._latency, 1e3),
                            "sim_time_s": float(self._stamps[-1] - self._stamps[0]) if self._stamps else 0.0}}

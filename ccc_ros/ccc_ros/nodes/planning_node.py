@@ -22,7 +22,8 @@ from ..planning.planner import NO_SOURCE, RADAR, CCCPlanner, PlannerLink
 from ..planning.supervision import LinkSupervisor
 from .input_gate import InputGate
 from .common import (QOS_BSM, QOS_SENSOR, TOPIC_BSM, TOPIC_DESIRED, TOPIC_DIAGNOSTICS, TOPIC_LINKS,
-                     TOPIC_RADAR, TOPIC_STATE, MatchedGate, TopicStats, diagnostic, drain, from_time, run_node)
+                     TOPIC_RADAR, TOPIC_STATE, MatchedGate, TopicStats, diagnostic, drain, from_time, run_node,
+                     same_stamp)
 
 
 class PlanningNode(Node):
@@ -73,6 +74,7 @@ class PlanningNode(Node):
         self._sub_radar = self.create_subscription(RadarTrack, TOPIC_RADAR, self.on_radar, QOS_SENSOR)
         self.create_subscription(VehicleState, TOPIC_STATE, self.on_state, QOS_SENSOR)
         self._last_diag = -math.inf
+        self._last_plan: DesiredState | None = None      # the newest published plan (a resent state gets it again)
         self._transport_ns: list[int] = []
         self.stats.extra_fn = self._latency_stats
         self._max_excess: dict[int, float] = {}
@@ -134,6 +136,15 @@ class PlanningNode(Node):
     def on_state(self, msg: VehicleState) -> None:
         """One planning step at the state's time."""
         self.stats.received[TOPIC_STATE] += 1
+        last = self._last_plan
+        if last is not None and from_time(msg.header.stamp) <= from_time(last.header.stamp) + 1e-9:
+            # the sim resent a state (it waited > lockstep_resend_s): the one just planned gets the same plan
+            # again, an older one nothing — never a second step at one time, never a step backwards
+            self.stats.extra["duplicate_states"] = self.stats.extra.get("duplicate_states", 0) + 1
+            if same_stamp(last.header.stamp, msg.header.stamp):
+                self.pub.publish(last)
+                self.stats.published[TOPIC_DESIRED] += 1
+            return
         drain(self._sub_bsm, self.on_bsm)
         drain(self._sub_radar, lambda m, info: self.on_radar(m))
         t = from_time(msg.header.stamp)
@@ -150,11 +161,12 @@ class PlanningNode(Node):
         # a (re)started planner publishes once execution and the recorder both hear it (until then the
         # truck is on the fallback, and the bag shows that instead of plans only execution saw)
         if self.matched.ready():
-            self.pub.publish(DesiredState(header=Header(stamp=msg.header.stamp, frame_id="road"),
-                                          position=plan.position, speed=plan.speed,
-                                          acceleration=plan.acceleration, accel_law_actual=plan.accel_law_actual,
-                                          desired_gap=plan.desired_gap if math.isfinite(plan.desired_gap) else -1.0,
-                                          links=links))
+            self._last_plan = DesiredState(header=Header(stamp=msg.header.stamp, frame_id="road"),
+                                           position=plan.position, speed=plan.speed,
+                                           acceleration=plan.acceleration, accel_law_actual=plan.accel_law_actual,
+                                           desired_gap=plan.desired_gap if math.isfinite(plan.desired_gap) else -1.0,
+                                           links=links)
+            self.pub.publish(self._last_plan)
             self.stats.published[TOPIC_DESIRED] += 1
         else:
             self.stats.extra["held_before_matched"] = self.stats.extra.get("held_before_matched", 0) + 1
