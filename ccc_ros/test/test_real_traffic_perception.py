@@ -140,6 +140,22 @@ def test_cut_out_clears_the_flag_after_drop_after_failing_tests():
     assert any(flags[:1000]) and not flags[-1]
 
 
+def test_a_flagged_link_is_kept_through_weaker_windows_of_the_same_lag():
+    """Hysteresis (step 5): a human follower that from 100 s on also drifts with slow swings of its own (a gap
+    opening and closing, ±2 m/s) weakens the test below alpha without breaking the link; the weaker keep test
+    holds the flag, the confirm test alone drops it for a while."""
+    vj = leader(T, events=((50, -4.0), (95, 3.0), (140, -3.0), (175, 2.0)))
+    vi = follower(vj, 4.0) + 2.0 * np.where(T > 100, np.sin(2 * np.pi * (T - 100) / 37.0), 0.0)
+    flagged = {}
+    for name, kw in (("keep", {}), ("confirm only", {"keep_alpha": 0.001, "keep_max_speed_mismatch_mps": 1.5,
+                                                     "keep_lag_tolerance_s": 0.0})):
+        det = SignificanceDetector(SignificanceConfig(**kw))
+        flags = np.array([det.update(a, b, 90.0).indicator for a, b in zip(vi, vj)])
+        flagged[name] = (flags[T > 100].mean(), det.state.kept)
+    assert flagged["keep"][0] == 1.0 and flagged["keep"][1] > 10
+    assert flagged["confirm only"][0] < 0.8 and flagged["confirm only"][1] == 0
+
+
 def test_significance_config_errors_name_the_field():
     with pytest.raises(SignificanceError, match="alpha"):
         SignificanceConfig(alpha=1.5)
@@ -147,6 +163,12 @@ def test_significance_config_errors_name_the_field():
         SignificanceConfig(window_s=20.0)
     with pytest.raises(SignificanceError, match="window_s"):
         SignificanceConfig(window_s=math.nan)
+    with pytest.raises(SignificanceError, match="keep_alpha"):
+        SignificanceConfig(keep_alpha=0.0001)          # keeping may not need more than confirming
+    with pytest.raises(SignificanceError, match="keep_max_speed_mismatch_mps"):
+        SignificanceConfig(keep_max_speed_mismatch_mps=1.0)
+    with pytest.raises(SignificanceError, match="keep_lag_tolerance_s"):
+        SignificanceConfig(keep_lag_tolerance_s=math.inf)
 
 
 # ------------------------------------------------------------------------------------------ link posterior

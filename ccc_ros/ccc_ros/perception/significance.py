@@ -28,6 +28,12 @@ question, on accelerations (speed changes carry the information; a steady speed 
    r ≥ ``min_correlation``.
 5. Decision: causal after ``confirm`` passing tests in a row whose lags agree within ``lag_tolerance_s``;
    not causal again after ``drop_after`` informative tests in a row that fail (a cut-out, a lane change).
+   A flagged link is *kept* by a test that supports it more weakly (hysteresis: strong evidence to confirm,
+   moderate evidence to keep): p ≤ ``keep_alpha``, r ≥ ``min_correlation``, speed mismatch ≤
+   ``keep_max_speed_mismatch_mps`` and a lag within ``keep_lag_tolerance_s`` of the flagged one; such a test
+   resets the count of failures. In stop-and-go waves (long, smooth speed swings) the correlation of a true
+   link stays at 0.8-0.9 while the surrogate peaks rise with it (p 0.01-0.05), and human followers lag their
+   leader's speed by 1.5-3 m/s RMS while a gap opens; both dropped true links that nothing had broken.
 """
 from __future__ import annotations
 
@@ -72,6 +78,12 @@ class SignificanceConfig:
         min_distance_m: a sender closer than this to the vehicle ahead (or behind it) has no plausible lag: it
             is that vehicle's own BSM (GNSS and antenna offsets put it a few metres either side) or one beside
             it; the shortest real link is one spacing (≥ 6.5 m at standstill).
+        keep_alpha, keep_max_speed_mismatch_mps, keep_lag_tolerance_s: the weaker test that keeps a flagged
+            link (step 5; keep_alpha = alpha and keep_max_speed_mismatch_mps = max_speed_mismatch_mps and
+            keep_lag_tolerance_s = 0 switch it off). Over the 106 real cases (detector alone,
+            docs/figures/real_traffic/detector_sweep.py): the fraction of time a true link stays flagged after
+            its first flag 0.60 → 0.66 (OpenACC) and 0.33 → 0.56 (road); found, within 20 s and false
+            positives unchanged (60/62, 44, 1/62; 42/44, 20, 0/44), false-positive time 0.74 % / 0 % unchanged.
         min_wave_speed_mps: slowest wave speed w (upstream positive, road frame) a lag may imply: T ≤ D/(v + w).
             −inf switches the bound off. Sweep over the 106 real cases (−inf, −8, −5, −3, −2, −1, 0): within
             20 s OpenACC 36, 36, 40, 42, 44, 45, 47 of 62, road 14, 20, 20, 20, 20, 20, 20 of 44; road false
@@ -97,6 +109,9 @@ class SignificanceConfig:
     max_speed_mismatch_mps: float = 1.5
     min_wave_speed_mps: float = -2.0
     min_distance_m: float = 3.0
+    keep_alpha: float = 0.05
+    keep_max_speed_mismatch_mps: float = 3.0
+    keep_lag_tolerance_s: float = 3.0
 
     def __post_init__(self) -> None:
         for name in ("dt_s", "window_s", "min_window_s", "eval_every_s", "smooth_s", "lag_max_s", "lag_tolerance_s"):
@@ -117,6 +132,14 @@ class SignificanceConfig:
             raise SignificanceError(f"min_wave_speed_mps: {self.min_wave_speed_mps!r} must be a number or -inf")
         if not 0 < self.alpha < 1:
             raise SignificanceError(f"alpha: {self.alpha} must lie in (0, 1)")
+        if not self.alpha <= self.keep_alpha < 1:
+            raise SignificanceError(f"keep_alpha: {self.keep_alpha} must lie in [alpha = {self.alpha}, 1): keeping a "
+                                    f"link needs no more evidence than confirming it")
+        if not self.keep_max_speed_mismatch_mps >= self.max_speed_mismatch_mps:
+            raise SignificanceError(f"keep_max_speed_mismatch_mps: {self.keep_max_speed_mismatch_mps} must be >= "
+                                    f"max_speed_mismatch_mps = {self.max_speed_mismatch_mps}")
+        if not (math.isfinite(self.keep_lag_tolerance_s) and self.keep_lag_tolerance_s >= 0):
+            raise SignificanceError(f"keep_lag_tolerance_s: {self.keep_lag_tolerance_s!r} must be a finite number >= 0")
         if not -1 <= self.min_correlation < 1:
             raise SignificanceError(f"min_correlation: {self.min_correlation} must lie in [-1, 1)")
         if not 0 < self.min_valid <= 1:
@@ -146,6 +169,7 @@ class SignificanceState:
     speed_mismatch: float = math.nan   # RMS of v_i(t) − v_j(t − lag) of the last test [m/s]
     tests: int = 0
     passes: int = 0
+    kept: int = 0                  # failing tests that still supported the flagged link (step 5)
 
 
 def circular_xcorr(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -296,6 +320,11 @@ class SignificanceDetector:
                 st.indicator = True
                 st.lag_s = float(np.median(self._lags))
                 st.discrepancy = 0.0
+        elif (st.indicator and p <= cfg.keep_alpha and r >= cfg.min_correlation
+              and mismatch <= cfg.keep_max_speed_mismatch_mps
+              and abs(lag_s - st.lag_s) <= cfg.keep_lag_tolerance_s + 1e-9):
+            st.kept += 1                          # weaker, but still the same link: keep it
+            self._fails = 0
         else:
             self._fails += 1
             self._lags.clear()
