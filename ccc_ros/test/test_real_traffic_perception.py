@@ -236,6 +236,28 @@ def test_a_truck_whose_gap_is_its_own_policy_is_not_taken_for_a_traffic_sample()
     assert est.estimate == 6
 
 
+def test_a_chain_of_broadcasters_one_car_apart_needs_the_penetration_prior():
+    """A truck (own gap not a sample) behind 1.3 × H_av traffic, 9 broadcasters one car apart: the uniform
+    segment prior lets every segment favour two cars at half the spacing (a sum of two spacings spreads less),
+    the geometric prior of a 35 % penetration counts each one right."""
+    counts = {}
+    for p in (0.0, 0.35):
+        sp = PlatoonSpacing(LinkPosteriorConfig(own_gap_is_traffic=False, penetration=p))
+        base = sp.spacing(20.0)
+        rng = np.random.default_rng(5)
+        for _ in range(300):
+            d = np.cumsum(1.3 * base * np.exp(0.05 * rng.standard_normal(9)))   # n = 1..9 from the vehicle ahead
+            for n, dist in enumerate(d, start=1):
+                sp.observe_sender(n, float(dist), 20.0, 20.0)
+        counts[p] = [LinkPosteriorEstimator(sp, n).estimate for n in range(1, 8)]
+    assert counts[0.35] == [1, 2, 3, 4, 5, 6, 7]
+    assert sum(c == n for n, c in enumerate(counts[0.0], start=1)) <= 2      # twice the cars, capped at n_max
+    assert LinkPosteriorConfig().segment_prior == pytest.approx(np.full(8, 1 / 8))
+    assert LinkPosteriorConfig(penetration=0.5).segment_prior[:3] == pytest.approx(np.array([0.5, 0.25, 0.125]) / (1 - 0.5 ** 8))
+    with pytest.raises(LinkPosteriorError, match="penetration"):
+        LinkPosteriorConfig(penetration=1.0)
+
+
 def test_posterior_ignores_unusable_samples_and_rejects_bad_settings():
     sp = PlatoonSpacing()
     est = LinkPosteriorEstimator(sp, "j")

@@ -14,9 +14,19 @@ the uncertainty explicit (a hierarchical model):
 * a broadcaster j at distance D_j = s_j − s_i has n_j vehicles' spacings in between: the forgetting mean of
   log(D_j/(l_av + H_av(v̄))), L_j, has likelihood N(L_j; log n_j + log κ_p, σ_within²/n_j + σ_obs²);
 * several broadcasters fuse: sorted by distance, the segments between consecutive ones hold m_k ≥ 1
-  vehicles each (uniform on 1..n_max a priori), every segment's length is an independent sum of m_k
-  spacings and n of the k-th broadcaster is m_1 + … + m_k. κ_p is shared by the observer and every
-  segment, so two broadcasters one car apart pin κ_p whatever the observer's own gap.
+  vehicles each, every segment's length is an independent sum of m_k spacings and n of the k-th broadcaster
+  is m_1 + … + m_k. κ_p is shared by the observer and every segment, so two broadcasters one car apart pin
+  κ_p whatever the observer's own gap;
+* a segment holds m vehicles with prior probability p (1 − p)^(m−1) if every vehicle broadcasts with
+  probability p (``penetration``; geometric, truncated at n_max), or 1/n_max (p = 0, the default: uniform).
+  κ_p and the m_k trade off (κ/2 with twice the cars explains every segment), and a sum of m spacings
+  spreads only σ_within/√m: with the uniform prior each segment of a long chain favours more cars by that
+  narrower likelihood (×1.35 per segment at m = 1 → 2), so with many broadcasters the fusion drifts to many
+  silent cars. The virtual truck behind long_setting_dynamic_part18 (9 broadcasters one car apart, its own
+  gap not a sample) put the far ones at n = 8 and none of its 20 convergences was right; with p = 0.35,
+  17 of 19. But for one broadcaster the geometric prior pulls n down: over the 106 real single-broadcaster
+  cases, own gap not a sample, final n right 35 → 39 of 62 (OpenACC) and 31 → 20 of 44 (road). Hence
+  uniform by default until p is learnt from the traffic (docs/perception.md §6).
 
 The posterior p(n_j | everything) = Σ_κ p(κ | all) p(n_j | κ, all) on a grid of log κ. ``n_hat`` is its argmax and ``probability`` its mass. Link-length convention as in (5.14): n = i − j.
 """
@@ -54,6 +64,8 @@ class LinkPosteriorConfig:
         own_gap_is_traffic: the observer's radar spacing is one sample of the traffic (a human or ACC
             follower, as in the real-traffic files). False for an observer whose gap follows its own range
             policy — the CCC truck — which then learns the spacing scale from its broadcasters alone.
+        penetration: the prior probability p that a vehicle broadcasts (the segment prior above); 0 (default)
+            for the uniform prior on 1..n_max.
     """
 
     n_max: int = 8
@@ -68,6 +80,7 @@ class LinkPosteriorConfig:
     max_rel_speed_mps: float = 1.0
     grid: int = 401
     own_gap_is_traffic: bool = True
+    penetration: float = 0.0
 
     def __post_init__(self) -> None:
         if int(self.n_max) < 1:
@@ -80,6 +93,14 @@ class LinkPosteriorConfig:
             raise LinkPosteriorError(f"mu_kappa: {self.mu_kappa!r} must be finite")
         if self.grid < 11:
             raise LinkPosteriorError(f"grid: {self.grid} must be >= 11")
+        if not (isinstance(self.penetration, (int, float)) and 0 <= self.penetration < 1):
+            raise LinkPosteriorError(f"penetration: {self.penetration!r} must lie in [0, 1)")
+
+    @property
+    def segment_prior(self) -> np.ndarray:
+        """p(m) for m = 1..n_max vehicles in one segment: geometric in the penetration (uniform for 0)."""
+        p = np.power(1.0 - self.penetration, np.arange(int(self.n_max)))
+        return p / p.sum()
 
     @property
     def forgetting(self) -> float:
@@ -130,6 +151,7 @@ class PlatoonSpacing:
         self.log_kappa = c.mu_kappa + np.linspace(-5, 5, c.grid) * c.sigma_between
         self.log_prior = -0.5 * ((self.log_kappa - c.mu_kappa) / c.sigma_between) ** 2
         self.n = np.arange(1, int(c.n_max) + 1)
+        self._m_prior = c.segment_prior[None, :]
         self._own = _ForgettingMean(c.forgetting)
         self._senders: dict[object, _ForgettingMean] = {}
         self.active: set | None = None     # None: every sender takes part; else only these (and the one asked)
@@ -198,8 +220,8 @@ class PlatoonSpacing:
             # of them), so it cancels in the difference of two distances: the same σ_obs for every segment
             ll = self._segment_loglik(seg, 1.0)
             top = ll.max(axis=1, keepdims=True)
-            like = np.exp(ll - top)                   # p(segment | m, κ) up to a per-κ factor exp(top)
-            lp += top[:, 0] + np.log(like.sum(axis=1) / nmax)
+            like = np.exp(ll - top) * self._m_prior   # p(segment, m | κ) up to a per-κ factor exp(top)
+            lp += top[:, 0] + np.log(like.sum(axis=1))
             seg_p = like / like.sum(axis=1, keepdims=True)   # p(m | segment, κ), m = 1..n_max
             if cum is None:
                 cum = seg_p
