@@ -519,13 +519,18 @@ def parse_network(data: Any, *, base_dir: str | Path = ".", source: str = "<dict
     planning = _check_keys("planning", data.get("planning", {}), {"mode"})
     if planning.get("mode", "configured") not in ("configured", "perception"):
         raise NetworkError(f"planning.mode: {planning['mode']!r} must be 'configured' or 'perception'")
-    perception = _check_keys("perception", data.get("perception") or {}, {"method", "own_gap_is_traffic"})
+    perception = _check_keys("perception", data.get("perception") or {},
+                             {"method", "own_gap_is_traffic", "penetration"})
     from .perception import METHODS
     if perception.get("method", METHODS[0]) not in METHODS:
         raise NetworkError(f"perception.method: {perception['method']!r} must be one of {', '.join(METHODS)}")
     if not isinstance(perception.get("own_gap_is_traffic", False), bool):
         raise NetworkError(f"perception.own_gap_is_traffic: {perception['own_gap_is_traffic']!r} "
                            "must be true or false")
+    pen = perception.get("penetration", 0.0)
+    if isinstance(pen, bool) or not isinstance(pen, (int, float)) or not 0 <= pen < 1:
+        raise NetworkError(f"perception.penetration: {pen!r} must be a number in [0, 1) (the prior share of "
+                           "vehicles that broadcast; 0 = uniform prior on the silent cars)")
     extra = {k: data[k] for k in ("name", "description", "execution", "planning", "perception") if k in data}
     return Network(vehicles=vehicles, range_policy=default_rp, channel=channel, radar=radar,
                    duration=_number("duration", data.get("duration", 300.0), lo=0, lo_open=True),

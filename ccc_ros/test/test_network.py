@@ -53,6 +53,8 @@ def test_the_good_file_parses_and_sorts_links_nearest_first():
     (["perception"], {"method": "magic"}, r"perception\.method: 'magic' must be one of"),
     (["perception"], {"own_gap_is_traffic": "no"}, r"perception\.own_gap_is_traffic: 'no' must be true or false"),
     (["perception"], {"own_gap": True}, r"perception\.own_gap: unknown key"),
+    (["perception"], {"penetration": 1.0}, r"perception\.penetration: 1\.0 must be a number in \[0, 1\)"),
+    (["perception"], {"penetration": "half"}, r"perception\.penetration: 'half' must be a number"),
 ])
 def test_bad_fields_are_named_with_their_value(path, value, message):
     with pytest.raises(NetworkError, match=message):

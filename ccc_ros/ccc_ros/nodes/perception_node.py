@@ -31,7 +31,8 @@ class PerceptionNode(Node):
     def __init__(self) -> None:
         super().__init__("perception_node")
         p = self.declare_parameter
-        posterior = LinkPosteriorConfig(own_gap_is_traffic=p("own_gap_is_traffic", True).value)
+        posterior = LinkPosteriorConfig(own_gap_is_traffic=p("own_gap_is_traffic", True).value,
+                                        penetration=float(p("penetration", 0.0).value))
         self.pipeline = PerceptionPipeline(PipelineConfig(calibrate_h_av=p("calibrate_h_av", False).value,
                                                           distance_reference="observer",
                                                           method=p("method", "posterior").value,
