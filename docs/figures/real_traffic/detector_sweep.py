@@ -6,7 +6,10 @@ Each argument is a dict of SignificanceConfig settings (over the defaults). Per 
 found within 20 s of the first informative change, the mean fraction of time flagged after the first flag
 (persistence), and false-positive control pairs (v_j from another file). The link posterior is not run.
 The committed sweeps ran w_min -inf/-8/-5/-3/-2/-1/0 (with the default then, -inf), drop_after 20/40 and a
-spread-scaled mismatch limit (an experimental setting, not kept in the code).
+spread-scaled mismatch limit (an experimental setting, not kept in the code); on 2026-12-18 the keep rule:
+"{}" against "{'keep_alpha': 0.001, 'keep_max_speed_mismatch_mps': 1.5, 'keep_lag_tolerance_s': 0.0}" (off),
+and the variants "{'keep_lag_tolerance_s': 1.0, 'keep_max_speed_mismatch_mps': 1.5}",
+"{'keep_max_speed_mismatch_mps': 1.5}", "{'keep_alpha': 0.2, 'keep_lag_tolerance_s': 15.0}", "{'drop_after': 20}".
 """
 import ast
 import sys
