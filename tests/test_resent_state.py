@@ -73,3 +73,30 @@ def test_a_resent_state_gets_the_same_answer_and_no_second_step():
     assert len(twice) == len(once) + 2 * 60          # the repeats are answered again (plan and command)
     first = list(dict.fromkeys(twice))                # each answer once, in order
     assert first == once
+
+
+def test_a_plan_held_until_execution_matches_is_sent_when_it_does():
+    """At start-up planning holds its plan until its subscribers match; then it sends that plan (the state it
+    belongs to waits at execution in lockstep), and a resend of that state sends it, not a second step."""
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, args=["held", "--ros-args", "-p", "min_subscribers:=1", "-p", "input_delay_s:=0.02"])
+    planning = make_node(PlanningNode, ctx)
+    sent = []
+    publish = planning.pub.publish
+    planning.pub.publish = lambda m: (sent.append(m.header.stamp.nanosec), publish(m))
+    listener = rclpy.create_node("listener", context=ctx)
+    try:
+        planning.on_radar(RadarTrack(header=Header(stamp=_time(0.0)), range=30.0, range_rate=0.0, valid=True))
+        planning.on_state(VehicleState(header=Header(stamp=_time(0.0)), position=0.0, speed=20.0, gear=8))
+        planning._release_held_plan()
+        assert sent == [] and planning.stats.extra["held_before_matched"] == 1      # nobody hears it yet
+        listener.create_subscription(DesiredState, "/planning/desired", lambda m: None, 10)
+        planning._release_held_plan()
+        assert sent == [0] and planning.stats.extra["released_after_matched"] == 1
+        steps = planning.planner.own.__len__()
+        planning.on_state(VehicleState(header=Header(stamp=_time(0.0)), position=0.0, speed=20.0, gear=8))
+        assert sent == [0, 0] and len(planning.planner.own) == steps                  # resent: no second step
+    finally:
+        listener.destroy_node()
+        planning.destroy_node()
+        rclpy.shutdown(context=ctx)

@@ -45,6 +45,9 @@ class ExecutionNode(Node):
         self._guard_steps = 0
         self.lockstep = p("lockstep", False).value
         self.wait_s = p("lockstep_wait_s", 0.5).value
+        # before the very first plan, lockstep waits longer: a starting planner holds its plans until execution
+        # and the recorder have matched it (about a second), then sends the held one
+        self.first_wait_s = p("lockstep_first_plan_wait_s", 5.0).value
         self.stats = TopicStats("execution_node", p("stats_file", "").value)
         self.stats.extra_fn = self._timing_stats
         self._t_pub: list[float] = []       # wall (monotonic) time of every published command
@@ -129,7 +132,8 @@ class ExecutionNode(Node):
 
     def on_watch(self) -> None:
         """Lockstep: do not block the world forever when planning is gone; answer with the newest plan."""
-        if self.pending is not None and (time.monotonic() - self._pending_since > self.wait_s
+        wait = self.first_wait_s if self.lockstep and self._last_desired_wall is None else self.wait_s
+        if self.pending is not None and (time.monotonic() - self._pending_since > wait
                                          or self._held and self.matched.ready()):
             self._answer()
 

@@ -14,6 +14,7 @@ import numpy as np
 
 from ccc_msgs.msg import BasicSafetyMessage, DesiredState, LinkUse, PerceptionReport, RadarTrack, VehicleState
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Header
 
@@ -74,7 +75,11 @@ class PlanningNode(Node):
         self._sub_radar = self.create_subscription(RadarTrack, TOPIC_RADAR, self.on_radar, QOS_SENSOR)
         self.create_subscription(VehicleState, TOPIC_STATE, self.on_state, QOS_SENSOR)
         self._last_diag = -math.inf
-        self._last_plan: DesiredState | None = None      # the newest published plan (a resent state gets it again)
+        self._last_plan: DesiredState | None = None      # the newest plan (a resent state gets it again)
+        self._plan_published = False                     # False: held until the gate opens (then sent)
+        # a plan held at start-up (execution or the recorder not matched yet) goes out as soon as they are:
+        # execution in lockstep waits for exactly that plan, so the run does not depend on discovery timing
+        self.create_timer(0.01, self._release_held_plan, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._transport_ns: list[int] = []
         self.stats.extra_fn = self._latency_stats
         self._max_excess: dict[int, float] = {}
@@ -133,15 +138,25 @@ class PlanningNode(Node):
             return
         self.planner.add_radar(from_time(msg.header.stamp), msg.range, msg.range_rate, msg.valid)
 
+    def _release_held_plan(self) -> None:
+        """Send the newest plan once the gate opens if it was held (its state may be waiting at execution)."""
+        if self._last_plan is not None and not self._plan_published and self.matched.ready():
+            self._plan_published = True
+            self.pub.publish(self._last_plan)
+            self.stats.published[TOPIC_DESIRED] += 1
+            self.stats.extra["released_after_matched"] = self.stats.extra.get("released_after_matched", 0) + 1
+
     def on_state(self, msg: VehicleState) -> None:
         """One planning step at the state's time."""
         self.stats.received[TOPIC_STATE] += 1
         last = self._last_plan
         if last is not None and from_time(msg.header.stamp) <= from_time(last.header.stamp) + 1e-9:
             # the sim resent a state (it waited > lockstep_resend_s): the one just planned gets the same plan
-            # again, an older one nothing — never a second step at one time, never a step backwards
+            # again (or for the first time, if it was held), an older one nothing — never a second step at one
+            # time, never a step backwards
             self.stats.extra["duplicate_states"] = self.stats.extra.get("duplicate_states", 0) + 1
-            if same_stamp(last.header.stamp, msg.header.stamp):
+            if same_stamp(last.header.stamp, msg.header.stamp) and self.matched.ready():
+                self._plan_published = True
                 self.pub.publish(last)
                 self.stats.published[TOPIC_DESIRED] += 1
             return
@@ -160,12 +175,13 @@ class PlanningNode(Node):
             self._max_excess[lk.source] = max(self._max_excess.get(lk.source, 0.0), st.delay_excess)
         # a (re)started planner publishes once execution and the recorder both hear it (until then the
         # truck is on the fallback, and the bag shows that instead of plans only execution saw)
-        if self.matched.ready():
-            self._last_plan = DesiredState(header=Header(stamp=msg.header.stamp, frame_id="road"),
-                                           position=plan.position, speed=plan.speed,
-                                           acceleration=plan.acceleration, accel_law_actual=plan.accel_law_actual,
-                                           desired_gap=plan.desired_gap if math.isfinite(plan.desired_gap) else -1.0,
-                                           links=links)
+        self._last_plan = DesiredState(header=Header(stamp=msg.header.stamp, frame_id="road"),
+                                       position=plan.position, speed=plan.speed,
+                                       acceleration=plan.acceleration, accel_law_actual=plan.accel_law_actual,
+                                       desired_gap=plan.desired_gap if math.isfinite(plan.desired_gap) else -1.0,
+                                       links=links)
+        self._plan_published = self.matched.ready()
+        if self._plan_published:
             self.pub.publish(self._last_plan)
             self.stats.published[TOPIC_DESIRED] += 1
         else:
