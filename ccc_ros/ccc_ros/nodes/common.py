@@ -55,6 +55,11 @@ def same_stamp(a: Time, b: Time) -> bool:
     return a.sec == b.sec and a.nanosec == b.nanosec
 
 
+def not_newer(a: Time, b: Time) -> bool:
+    """True when stamp ``a`` is at or before ``b`` (a repeat, or an older message)."""
+    return (a.sec, a.nanosec) <= (b.sec, b.nanosec)
+
+
 def diagnostic(node: Node, stamp: Time, level: int, message: str, values: dict) -> DiagnosticArray:
     """A DiagnosticArray with one status named after the node."""
     status = DiagnosticStatus(level=bytes([level]), name=node.get_fully_qualified_name(), message=message,

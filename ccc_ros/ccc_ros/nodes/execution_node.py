@@ -22,7 +22,7 @@ from ..execution.level import Desired, ExecutionLevel
 from ..execution.safety_guard import SafetyGuard
 from .common import (QOS_SENSOR, TOPIC_COMMAND, TOPIC_DESIRED, TOPIC_DIAGNOSTICS, TOPIC_RADAR, TOPIC_STATE,
                      MatchedGate, TopicStats,
-                     diagnostic, from_time, run_node, same_stamp)
+                     diagnostic, from_time, not_newer, run_node, same_stamp)
 
 
 class ExecutionNode(Node):
@@ -112,7 +112,7 @@ class ExecutionNode(Node):
         """Answer at once, or (lockstep) when the plan for this stamp is there."""
         self.stats.received[TOPIC_STATE] += 1
         last = self._last_cmd
-        if last is not None and from_time(msg.header.stamp) <= from_time(last.header.stamp) + 1e-9:
+        if last is not None and not_newer(msg.header.stamp, last.header.stamp):
             # the sim resent a state (it waited > lockstep_resend_s): the one just answered gets the same
             # command again, an older one nothing; the controller never steps twice at one time or backwards,
             # and a state waiting for its plan is not displaced (the run stays exact)

@@ -23,8 +23,8 @@ from ..planning.planner import NO_SOURCE, RADAR, CCCPlanner, PlannerLink
 from ..planning.supervision import LinkSupervisor
 from .input_gate import InputGate
 from .common import (QOS_BSM, QOS_SENSOR, TOPIC_BSM, TOPIC_DESIRED, TOPIC_DIAGNOSTICS, TOPIC_LINKS,
-                     TOPIC_RADAR, TOPIC_STATE, MatchedGate, TopicStats, diagnostic, drain, from_time, run_node,
-                     same_stamp)
+                     TOPIC_RADAR, TOPIC_STATE, MatchedGate, TopicStats, diagnostic, drain, from_time, not_newer,
+                     run_node, same_stamp)
 
 
 class PlanningNode(Node):
@@ -138,27 +138,28 @@ class PlanningNode(Node):
             return
         self.planner.add_radar(from_time(msg.header.stamp), msg.range, msg.range_rate, msg.valid)
 
+    def _send_plan(self) -> None:
+        self._plan_published = True
+        self.pub.publish(self._last_plan)
+        self.stats.published[TOPIC_DESIRED] += 1
+
     def _release_held_plan(self) -> None:
         """Send the newest plan once the gate opens if it was held (its state may be waiting at execution)."""
         if self._last_plan is not None and not self._plan_published and self.matched.ready():
-            self._plan_published = True
-            self.pub.publish(self._last_plan)
-            self.stats.published[TOPIC_DESIRED] += 1
+            self._send_plan()
             self.stats.extra["released_after_matched"] = self.stats.extra.get("released_after_matched", 0) + 1
 
     def on_state(self, msg: VehicleState) -> None:
         """One planning step at the state's time."""
         self.stats.received[TOPIC_STATE] += 1
         last = self._last_plan
-        if last is not None and from_time(msg.header.stamp) <= from_time(last.header.stamp) + 1e-9:
+        if last is not None and not_newer(msg.header.stamp, last.header.stamp):
             # the sim resent a state (it waited > lockstep_resend_s): the one just planned gets the same plan
             # again (or for the first time, if it was held), an older one nothing — never a second step at one
             # time, never a step backwards
             self.stats.extra["duplicate_states"] = self.stats.extra.get("duplicate_states", 0) + 1
             if same_stamp(last.header.stamp, msg.header.stamp) and self.matched.ready():
-                self._plan_published = True
-                self.pub.publish(last)
-                self.stats.published[TOPIC_DESIRED] += 1
+                self._send_plan()
             return
         drain(self._sub_bsm, self.on_bsm)
         drain(self._sub_radar, lambda m, info: self.on_radar(m))
@@ -180,10 +181,9 @@ class PlanningNode(Node):
                                        acceleration=plan.acceleration, accel_law_actual=plan.accel_law_actual,
                                        desired_gap=plan.desired_gap if math.isfinite(plan.desired_gap) else -1.0,
                                        links=links)
-        self._plan_published = self.matched.ready()
-        if self._plan_published:
-            self.pub.publish(self._last_plan)
-            self.stats.published[TOPIC_DESIRED] += 1
+        self._plan_published = False
+        if self.matched.ready():
+            self._send_plan()
         else:
             self.stats.extra["held_before_matched"] = self.stats.extra.get("held_before_matched", 0) + 1
         events = self.planner.supervisor.take_events()
