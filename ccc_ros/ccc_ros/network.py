@@ -520,17 +520,14 @@ def parse_network(data: Any, *, base_dir: str | Path = ".", source: str = "<dict
     if planning.get("mode", "configured") not in ("configured", "perception"):
         raise NetworkError(f"planning.mode: {planning['mode']!r} must be 'configured' or 'perception'")
     perception = _check_keys("perception", data.get("perception") or {},
-                             {"method", "own_gap_is_traffic", "penetration"})
+                             {"method", "own_gap_is_traffic", "penetration", "penetration_prior_mean"})
     from .perception import METHODS
     if perception.get("method", METHODS[0]) not in METHODS:
         raise NetworkError(f"perception.method: {perception['method']!r} must be one of {', '.join(METHODS)}")
     if not isinstance(perception.get("own_gap_is_traffic", False), bool):
         raise NetworkError(f"perception.own_gap_is_traffic: {perception['own_gap_is_traffic']!r} "
                            "must be true or false")
-    pen = perception.get("penetration", 0.0)
-    if isinstance(pen, bool) or not isinstance(pen, (int, float)) or not 0 <= pen < 1:
-        raise NetworkError(f"perception.penetration: {pen!r} must be a number in [0, 1) (the prior share of "
-                           "vehicles that broadcast; 0 = uniform prior on the silent cars)")
+    perception_penetration(perception)
     extra = {k: data[k] for k in ("name", "description", "execution", "planning", "perception") if k in data}
     return Network(vehicles=vehicles, range_policy=default_rp, channel=channel, radar=radar,
                    duration=_number("duration", data.get("duration", 300.0), lo=0, lo_open=True),
@@ -557,3 +554,22 @@ def load_network(path: str | Path) -> Network:
         return parse_network(data, base_dir=path.parent, source=str(path))
     except NetworkError as exc:
         raise NetworkError(f"{path}: {exc}") from None
+
+
+def perception_penetration(perception: dict) -> tuple[float, float]:
+    """(fixed penetration p, prior mean of a learnt p) from a scenario's ``perception`` block, checked: a fixed
+    p > 0 alone means not learnt; neither given means the link posterior's defaults
+    (:class:`~ccc_ros.perception.link_posterior.LinkPosteriorConfig`)."""
+    from .perception.link_posterior import LinkPosteriorConfig
+    pen = perception.get("penetration", 0.0)
+    if isinstance(pen, bool) or not isinstance(pen, (int, float)) or not 0 <= pen < 1:
+        raise NetworkError(f"perception.penetration: {pen!r} must be a number in [0, 1) (the prior share of "
+                           "vehicles that broadcast; 0 = uniform prior on the silent cars)")
+    pm = perception.get("penetration_prior_mean", 0.0 if pen > 0 else LinkPosteriorConfig.penetration_prior_mean)
+    if isinstance(pm, bool) or not isinstance(pm, (int, float)) or not 0 <= pm < 1:
+        raise NetworkError(f"perception.penetration_prior_mean: {pm!r} must be a number in [0, 1) (the prior mean "
+                           "of the learnt share of vehicles that broadcast; 0 = not learnt)")
+    if pm > 0 and pen > 0:
+        raise NetworkError(f"perception.penetration: {pen!r} (fixed) and perception.penetration_prior_mean: {pm!r} "
+                           "(learnt) exclude each other; set one of them")
+    return float(pen), float(pm)

@@ -55,6 +55,9 @@ def test_the_good_file_parses_and_sorts_links_nearest_first():
     (["perception"], {"own_gap": True}, r"perception\.own_gap: unknown key"),
     (["perception"], {"penetration": 1.0}, r"perception\.penetration: 1\.0 must be a number in \[0, 1\)"),
     (["perception"], {"penetration": "half"}, r"perception\.penetration: 'half' must be a number"),
+    (["perception"], {"penetration_prior_mean": -0.5}, r"perception\.penetration_prior_mean: -0\.5 must be a number"),
+    (["perception"], {"penetration": 0.3, "penetration_prior_mean": 0.1},
+     r"perception\.penetration: 0\.3 \(fixed\) and perception\.penetration_prior_mean: 0\.1 \(learnt\) exclude"),
 ])
 def test_bad_fields_are_named_with_their_value(path, value, message):
     with pytest.raises(NetworkError, match=message):

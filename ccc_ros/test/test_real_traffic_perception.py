@@ -239,10 +239,12 @@ def test_a_truck_whose_gap_is_its_own_policy_is_not_taken_for_a_traffic_sample()
 def test_a_chain_of_broadcasters_one_car_apart_needs_the_penetration_prior():
     """A truck (own gap not a sample) behind 1.3 × H_av traffic, 9 broadcasters one car apart: the uniform
     segment prior lets every segment favour two cars at half the spacing (a sum of two spacings spreads less),
-    the geometric prior of a 35 % penetration counts each one right."""
-    counts = {}
-    for p in (0.0, 0.35):
-        sp = PlatoonSpacing(LinkPosteriorConfig(own_gap_is_traffic=False, penetration=p))
+    the geometric prior of a 35 % penetration counts each one right, and so does a penetration learnt from a
+    Beta prior of mean 0.1 (nine broadcasters in nine segments are evidence of a high p)."""
+    counts, learnt = {}, {}
+    for p in (0.0, 0.35, "learnt"):
+        kw = {"penetration_prior_mean": 0.1} if p == "learnt" else {"penetration": p}
+        sp = PlatoonSpacing(LinkPosteriorConfig(own_gap_is_traffic=False, **kw))
         base = sp.spacing(20.0)
         rng = np.random.default_rng(5)
         for _ in range(300):
@@ -250,12 +252,40 @@ def test_a_chain_of_broadcasters_one_car_apart_needs_the_penetration_prior():
             for n, dist in enumerate(d, start=1):
                 sp.observe_sender(n, float(dist), 20.0, 20.0)
         counts[p] = [LinkPosteriorEstimator(sp, n).estimate for n in range(1, 8)]
+        learnt[p] = sp.penetration
     assert counts[0.35] == [1, 2, 3, 4, 5, 6, 7]
+    assert counts["learnt"] == [1, 2, 3, 4, 5, 6, 7] and learnt["learnt"] > 0.3
     assert sum(c == n for n, c in enumerate(counts[0.0], start=1)) <= 2      # twice the cars, capped at n_max
-    assert LinkPosteriorConfig().segment_prior == pytest.approx(np.full(8, 1 / 8))
-    assert LinkPosteriorConfig(penetration=0.5).segment_prior[:3] == pytest.approx(np.array([0.5, 0.25, 0.125]) / (1 - 0.5 ** 8))
+    assert LinkPosteriorConfig().segment_prior[0] == pytest.approx(np.full(8, 1 / 8))
+    assert LinkPosteriorConfig(penetration=0.5).segment_prior[0, :3] == pytest.approx(np.array([0.5, 0.25, 0.125]) / (1 - 0.5 ** 8))
     with pytest.raises(LinkPosteriorError, match="penetration"):
         LinkPosteriorConfig(penetration=1.0)
+    with pytest.raises(LinkPosteriorError, match=r"penetration_prior_mean: 0\.1 .* penetration: 0\.3"):
+        LinkPosteriorConfig(penetration=0.3, penetration_prior_mean=0.1)
+    with pytest.raises(LinkPosteriorError, match="penetration_prior_mean: -0.1"):
+        LinkPosteriorConfig(penetration_prior_mean=-0.1)
+    learn = LinkPosteriorConfig(penetration_prior_mean=0.1)          # Beta(1, 9): ∝ (1 − p)^8 on 0, 0.1, …, 0.9
+    assert np.exp(learn.penetration_log_prior).sum() == pytest.approx(1.0)
+    assert np.exp(learn.penetration_log_prior[3] - learn.penetration_log_prior[0]) == pytest.approx(0.7 ** 8)
+    assert learn.segment_prior[0] == pytest.approx(np.full(8, 1 / 8))        # p = 0 is the uniform prior
+
+
+def test_one_broadcaster_teaches_no_penetration_and_keeps_the_uniform_answers():
+    """A single broadcaster is one segment: nothing tells p, so the learnt prior stays near its mean and the
+    link length is what the uniform prior gives — right for n = 2..5 in H_av traffic, where the fixed 35 %
+    prior already pulls n = 4 and 5 down (the single-broadcaster cost found on the road files)."""
+    got = {}
+    for name, kw in (("uniform", {}), ("learnt", {"penetration_prior_mean": 0.1}), ("fixed", {"penetration": 0.35})):
+        got[name] = []
+        for n in (2, 3, 4, 5):
+            sp = PlatoonSpacing(LinkPosteriorConfig(own_gap_is_traffic=False, **kw))
+            for _ in range(300):
+                sp.observe_sender(1, n * sp.spacing(20.0), 20.0, 20.0)
+            got[name].append(LinkPosteriorEstimator(sp, 1).estimate)
+            if name == "learnt":
+                assert sp.penetration < 0.12
+    assert got["uniform"] == got["learnt"] == [2, 3, 4, 5]
+    assert got["fixed"][2:] == [3, 4]
 
 
 def test_posterior_ignores_unusable_samples_and_rejects_bad_settings():
@@ -345,9 +375,9 @@ def test_report_pipeline_runs_on_one_excerpt_of_each_dataset(tmp_path):
     cases = [next(c for c in cases if c["dataset"] == ds) for ds in ("openacc", "road")]
     rows = real_traffic.run_report(cases, processes=1)
     # 2 cases × 2 methods × (true, control), the posterior with j + 1 heard too, the posterior without the
-    # own gap as a traffic sample, and the hindsight rules
-    assert len(rows) == 2 * 2 * 2 + 2 + 2 + 2
-    assert sum(r["kind"] == "fused" for r in rows) == 2 and sum(r["kind"] == "truck" for r in rows) == 2
+    # own gap as a traffic sample (learnt and uniform segment prior), and the hindsight rules
+    assert len(rows) == 2 * 2 * 2 + 2 + 2 + 2 + 2
+    assert all(sum(r["kind"] == k for r in rows) == 2 for k in ("fused", "truck", "truck_uniform"))
     summary = real_traffic.summarise(rows)
     assert set(summary) == {"openacc/paper", "openacc/posterior", "road/paper", "road/posterior"}
     for s in summary.values():

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import yaml
 
-from ..network import Network, NetworkError, bsm_temporary_id
+from ..network import Network, NetworkError, bsm_temporary_id, perception_penetration
 from ..planning.planner import RADAR
 
 CONTROL_STEP_S = 0.02  # lockstep control period: /vehicle/state, /planning/desired, /execution/command at 50 Hz
@@ -157,7 +157,8 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
                             # the observer is our CCC truck: its gap is its own range policy, not the traffic's
                             "own_gap_is_traffic": bool((network.extra.get("perception") or {})
                                                        .get("own_gap_is_traffic", False)),
-                            "penetration": float((network.extra.get("perception") or {}).get("penetration", 0.0)),
+                            **dict(zip(("penetration", "penetration_prior_mean"),
+                                       perception_penetration(network.extra.get("perception") or {}))),
                             "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
                             "min_subscribers": subs.get("/perception/links", 0),
                             "stats_file": str(sdir / "perception_node.json"), "use_sim_time": True},

@@ -31,8 +31,10 @@ class PerceptionNode(Node):
     def __init__(self) -> None:
         super().__init__("perception_node")
         p = self.declare_parameter
-        posterior = LinkPosteriorConfig(own_gap_is_traffic=p("own_gap_is_traffic", True).value,
-                                        penetration=float(p("penetration", 0.0).value))
+        posterior = LinkPosteriorConfig(
+            own_gap_is_traffic=p("own_gap_is_traffic", True).value, penetration=float(p("penetration", 0.0).value),
+            penetration_prior_mean=float(p("penetration_prior_mean",
+                                           LinkPosteriorConfig.penetration_prior_mean).value))
         self.pipeline = PerceptionPipeline(PipelineConfig(calibrate_h_av=p("calibrate_h_av", False).value,
                                                           distance_reference="observer",
                                                           method=p("method", "posterior").value,

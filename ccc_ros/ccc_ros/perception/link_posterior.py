@@ -37,6 +37,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+from scipy.special import logsumexp
 
 from .link_length import EmpiricalRangePolicy, population_spacing
 
@@ -66,6 +67,9 @@ class LinkPosteriorConfig:
             policy — the CCC truck — which then learns the spacing scale from its broadcasters alone.
         penetration: the prior probability p that a vehicle broadcasts (the segment prior above); 0 (default)
             for the uniform prior on 1..n_max.
+        penetration_prior_mean: > 0 makes p unknown instead: a Beta(1, 1/mean − 1) prior on the grid
+            ``penetration_grid`` (p = 0 is the uniform prior), learnt jointly with κ from the broadcasters heard;
+            0 (default) keeps p fixed at ``penetration``. Setting both is an error.
     """
 
     n_max: int = 8
@@ -81,6 +85,7 @@ class LinkPosteriorConfig:
     grid: int = 401
     own_gap_is_traffic: bool = True
     penetration: float = 0.0
+    penetration_prior_mean: float = 0.0
 
     def __post_init__(self) -> None:
         if int(self.n_max) < 1:
@@ -95,12 +100,38 @@ class LinkPosteriorConfig:
             raise LinkPosteriorError(f"grid: {self.grid} must be >= 11")
         if not (isinstance(self.penetration, (int, float)) and 0 <= self.penetration < 1):
             raise LinkPosteriorError(f"penetration: {self.penetration!r} must lie in [0, 1)")
+        pm = self.penetration_prior_mean
+        if not (isinstance(pm, (int, float)) and 0 <= pm < 1):
+            raise LinkPosteriorError(f"penetration_prior_mean: {pm!r} must lie in [0, 1)")
+        if pm > 0 and self.penetration > 0:
+            raise LinkPosteriorError(f"penetration_prior_mean: {pm!r} (p learnt) and penetration: "
+                                     f"{self.penetration!r} (p fixed) exclude each other; set one of them")
+
+    @property
+    def penetration_grid(self) -> np.ndarray:
+        """The values of p the segment prior is evaluated at: the fixed ``penetration``, or 0, 0.1, …, 0.9
+        when p is learnt (every point multiplies the cost of the chain)."""
+        if self.penetration_prior_mean > 0:
+            return np.round(np.arange(0.0, 0.9 + 1e-9, 0.1), 2)
+        return np.array([float(self.penetration)])
+
+    @property
+    def penetration_log_prior(self) -> np.ndarray:
+        """log prior of each p of :attr:`penetration_grid` (normalised): Beta(1, b) with b = 1/mean − 1, i.e.
+        ∝ (1 − p)^(b − 1); a single 0 for a fixed p."""
+        if self.penetration_prior_mean > 0:
+            b = 1.0 / self.penetration_prior_mean - 1.0
+            lw = (b - 1.0) * np.log1p(-self.penetration_grid)
+            return lw - np.log(np.exp(lw - lw.max()).sum()) - lw.max()
+        return np.zeros(1)
 
     @property
     def segment_prior(self) -> np.ndarray:
-        """p(m) for m = 1..n_max vehicles in one segment: geometric in the penetration (uniform for 0)."""
-        p = np.power(1.0 - self.penetration, np.arange(int(self.n_max)))
-        return p / p.sum()
+        """p(m) for m = 1..n_max vehicles in one segment given p, one row per p of :attr:`penetration_grid`:
+        geometric p (1 − p)^(m − 1) truncated at n_max (uniform for p = 0)."""
+        q = 1.0 - self.penetration_grid[:, None]
+        p = np.power(q, np.arange(int(self.n_max))[None, :])
+        return p / p.sum(axis=1, keepdims=True)
 
     @property
     def forgetting(self) -> float:
@@ -151,10 +182,12 @@ class PlatoonSpacing:
         self.log_kappa = c.mu_kappa + np.linspace(-5, 5, c.grid) * c.sigma_between
         self.log_prior = -0.5 * ((self.log_kappa - c.mu_kappa) / c.sigma_between) ** 2
         self.n = np.arange(1, int(c.n_max) + 1)
-        self._m_prior = c.segment_prior[None, :]
+        self._m_prior = c.segment_prior                      # (p grid) × (m = 1..n_max)
+        self._p_log_prior = c.penetration_log_prior[:, None]  # (p grid) × 1
         self._own = _ForgettingMean(c.forgetting)
         self._senders: dict[object, _ForgettingMean] = {}
         self.active: set | None = None     # None: every sender takes part; else only these (and the one asked)
+        self._cache: tuple | None = None   # (inputs, result) of the last _chain
 
     def spacing(self, v: float) -> float:
         """Population spacing l_av + H_av(v) [m]."""
@@ -193,25 +226,30 @@ class PlatoonSpacing:
         r = math.log(ratio) - np.log(self.n)[None, :] - self.log_kappa[:, None]
         return -0.5 * r ** 2 / var[None, :] - 0.5 * np.log(var)[None, :]
 
-    def _chain(self, include=None) -> tuple[list, np.ndarray, list[np.ndarray]]:
-        """Broadcasters sorted by distance, log κ posterior, and per broadcaster p(n | κ) (grid × n_max).
+    def _chain(self, include=None) -> tuple[list, np.ndarray, np.ndarray, list[np.ndarray]]:
+        """Broadcasters sorted by distance, log (p, κ) posterior ((p grid) × (κ grid)), the flat indices of the
+        (p, κ) pairs that carry weight, and per broadcaster p(n | p, κ) at those pairs (pairs × n_max).
 
         The distance to the nearest broadcaster spans m_1 spacings, the next one m_1 + m_2, …: the segments
-        between consecutive broadcasters are independent sums of m_k ≥ 1 vehicles' spacings, so n of the
-        k-th broadcaster is m_1 + … + m_k (a convolution) and every segment informs κ.
+        between consecutive broadcasters are independent sums of m_k ≥ 1 vehicles' spacings given p and κ, so
+        n of the k-th broadcaster is m_1 + … + m_k (a convolution) and every segment informs κ and p.
+        Two passes: the evidence of every segment first (a matrix product per segment), then the convolution
+        only where the joint posterior is within e^-25 of its peak. The result is kept until an input changes
+        (the pipeline asks once per broadcaster and tick, and 40 s of replay at a link's activation).
         """
         c = self.config
-        lp = self.log_prior.copy()
         m0 = self._own.mean
-        if math.isfinite(m0):
-            lp += -0.5 * (m0 - self.log_kappa) ** 2 / (c.sigma_within ** 2 + c.sigma_obs ** 2)
         items = sorted(((math.exp(m.mean), sid) for sid, m in self._senders.items()
                         if math.isfinite(m.mean) and (self.active is None or sid in self.active or sid == include)),
                        key=lambda x: x[0])
-        order, dists = [sid for _, sid in items], []
+        key = (m0, tuple(items))
+        if self._cache is not None and self._cache[0] == key:
+            return self._cache[1]
+        lp = self.log_prior[None, :] + self._p_log_prior
+        if math.isfinite(m0):
+            lp = lp - 0.5 * (m0 - self.log_kappa[None, :]) ** 2 / (c.sigma_within ** 2 + c.sigma_obs ** 2)
+        likes = []
         prev_ratio = 0.0
-        nmax = len(self.n)
-        cum = None
         for ratio, _ in items:
             seg = ratio - prev_ratio
             if seg <= 1e-6 * ratio:                   # two broadcasters at one distance: the same vehicle's
@@ -220,33 +258,50 @@ class PlatoonSpacing:
             # of them), so it cancels in the difference of two distances: the same σ_obs for every segment
             ll = self._segment_loglik(seg, 1.0)
             top = ll.max(axis=1, keepdims=True)
-            like = np.exp(ll - top) * self._m_prior   # p(segment, m | κ) up to a per-κ factor exp(top)
-            lp += top[:, 0] + np.log(like.sum(axis=1))
-            seg_p = like / like.sum(axis=1, keepdims=True)   # p(m | segment, κ), m = 1..n_max
+            e = np.exp(np.maximum(ll - top, -60.0))   # p(segment | m, κ) up to a per-κ factor exp(top),
+            #                                           floored at e^-60: products of tiny values are subnormal and slow
+            lp = lp + top[:, 0][None, :] + np.log(e @ self._m_prior.T).T   # Σ_m p(m | p) p(segment | m, κ)
+            likes.append(e)
+            prev_ratio = ratio
+        keep = np.flatnonzero(lp.ravel() > lp.max() - 25.0)
+        pi, gi = np.divmod(keep, lp.shape[1])
+        nmax = len(self.n)
+        dists, cum = [], None
+        for e in likes:
+            like = e[gi] * self._m_prior[pi]          # pairs × m
+            seg_p = like / like.sum(axis=1, keepdims=True)   # p(m | segment, p, κ), m = 1..n_max
             if cum is None:
                 cum = seg_p
             else:                                      # n_k = n_{k−1} + m_k (truncated at n_max)
                 nxt = np.zeros_like(cum)
-                for m in range(nmax):
+                for m in range(nmax - 1):
                     nxt[:, m + 1:] += cum[:, :nmax - m - 1] * seg_p[:, m:m + 1]
                 s = nxt.sum(axis=1, keepdims=True)
                 cum = np.where(s > 0, nxt / np.maximum(s, 1e-300), cum)
             dists.append(cum)
-            prev_ratio = ratio
-        return order, lp, dists
+        out = ([sid for _, sid in items], lp, keep, dists)
+        self._cache = (key, out)
+        return out
 
     def log_kappa_posterior(self) -> np.ndarray:
-        """Unnormalised log p(log κ | observer, every broadcaster) on the grid."""
-        return self._chain()[1]
+        """Unnormalised log p(log κ | observer, every broadcaster) on the grid (p summed out)."""
+        return logsumexp(self._chain()[1], axis=0)
 
     def posterior(self, sender) -> np.ndarray | None:
         """p(n = 1..n_max | everything) for one broadcaster; None before its first usable sample."""
         if sender not in self._senders or not math.isfinite(self._senders[sender].mean):
             return None
-        order, lp, dists = self._chain(include=sender)
-        w = np.exp(lp - lp.max())
-        p = (w[:, None] * dists[order.index(sender)]).sum(axis=0)
+        order, lp, keep, dists = self._chain(include=sender)
+        w = lp.ravel()[keep]
+        p = np.exp(w - w.max()) @ dists[order.index(sender)]
         return p / p.sum()
+
+    @property
+    def penetration(self) -> float:
+        """Posterior mean of the penetration p (the fixed value when it is not learnt)."""
+        lp = self._chain()[1]
+        w = np.exp(lp - lp.max()).sum(axis=1)
+        return float(np.sum(w * self.config.penetration_grid) / w.sum())
 
     @property
     def kappa(self) -> float:

@@ -183,8 +183,7 @@ class _Track:
         if cfg.method == "paper":
             st = self.detector.update(vi, vj)
         else:
-            st = self.detector.update(vi, vj, d)
-            self.spacing.observe_sender(self.sender, d, vj, vi)   # learnt from the first message on
+            st = self.detector.update(vi, vj, d)     # (the spacing model has this sample already: update)
         # configuration change by discrepancy (5.13)
         if st.ready and st.discrepancy > cfg.discrepancy_threshold:
             if self._above_since is None:
@@ -308,15 +307,20 @@ class PerceptionPipeline:
             kappa = self.calibrator.update(ahead_gap, ahead_speed, own_speed)
         if self.spacing is not None:
             self.spacing.observe_own(ahead_gap, cfg.ahead_length_m, ahead_speed, own_speed)
+        heard = {}
         for sid, (dist, vj) in senders.items():
+            d = float(dist)
+            if cfg.distance_reference == "observer":
+                d = d - ahead_gap - cfg.ahead_length_m
+            heard[sid] = (d, float(vj))
+            if self.spacing is not None:       # every sender's sample first (from its first message on), so
+                self.spacing.observe_sender(sid, d, float(vj), float(ahead_speed))   # one chain per tick
+        for sid, (d, vj) in heard.items():
             tr = self.tracks.get(sid)
             if tr is None:
                 tr = self.tracks[sid] = _Track(sid, cfg, self.spacing)
             tr.last_seen = t
-            d = float(dist)
-            if cfg.distance_reference == "observer":
-                d = d - ahead_gap - cfg.ahead_length_m
-            tr.step(t, d, float(vj), float(ahead_speed), self.h_av, self.identifier)
+            tr.step(t, d, vj, float(ahead_speed), self.h_av, self.identifier)
         for sid in list(self.tracks):
             if sid in senders:
                 continue

@@ -25,7 +25,7 @@ import json
 import math
 import os
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -209,29 +209,53 @@ def evaluate(series: dict, config: PipelineConfig, n_true: int | None, others: d
            "cost_us": float(np.median(cost) * 1e6), "cost_p99_us": float(np.percentile(cost, 99) * 1e6)}
     out["delay_s"] = (out["first_causal_s"] - inf) if (len(on) and inf is not None) else None
     if n_true is not None:
-        known = nhat[nhat > 0]
-        out["link_length"] = int(known[-1]) if len(known) else None
-        out["link_correct"] = out["link_length"] == n_true
-        if len(on):
-            after = nhat[on[0]:]
-            right = after == n_true
-            out["correct_fraction"] = float(right.mean())
-            wrong = np.flatnonzero(~right)
-            out["settle_s"] = (0.0 if not len(wrong) else float(t[on[0] + wrong[-1] + 1] - t[on[0]])
-                               if wrong[-1] + 1 < len(after) else None)
-        else:
-            out["correct_fraction"], out["settle_s"] = 0.0, None
+        out |= link_metrics(t, causal, nhat, n_true)
     return out
+
+
+def link_metrics(t: np.ndarray, causal: np.ndarray, nhat: np.ndarray, n_true: int) -> dict:
+    """One broadcaster's link-length metrics: final n̂ (the last one reported) and whether it is right, the
+    fraction of time after the first detection with the right n̂ (0 if never detected) and the settling time
+    (from detection to the start of the last stretch with the right n̂; None if it ends wrong)."""
+    on = np.flatnonzero(causal)
+    known = nhat[nhat > 0]
+    out = {"link_length": int(known[-1]) if len(known) else None}
+    out["link_correct"] = out["link_length"] == n_true
+    if len(on):
+        after = nhat[on[0]:]
+        right = after == n_true
+        out["correct_fraction"] = float(right.mean())
+        wrong = np.flatnonzero(~right)
+        out["settle_s"] = (0.0 if not len(wrong) else float(t[on[0] + wrong[-1] + 1] - t[on[0]])
+                           if wrong[-1] + 1 < len(after) else None)
+    else:
+        out["correct_fraction"], out["settle_s"] = 0.0, None
+    return out
+
+
+@dataclass(frozen=True)
+class RunKind:
+    """One way the report runs a case: v_j from another file (the negative control), the broadcaster j + 1
+    heard too, and settings of the link posterior that differ from the method's."""
+    control: bool = False
+    helper: bool = False
+    posterior: tuple = ()          # (LinkPosteriorConfig field, value) pairs
+
+
+KINDS = {"true": RunKind(), "control": RunKind(control=True), "fused": RunKind(helper=True),
+         "truck": RunKind(posterior=(("own_gap_is_traffic", False),)),
+         "truck_uniform": RunKind(posterior=(("own_gap_is_traffic", False), ("penetration_prior_mean", 0.0)))}
 
 
 def _job(args):
     case, method, kind = args
+    how = KINDS[kind]
     cfg = method_config(method, case["ahead_length"])
-    if kind == "truck":
-        cfg = replace(cfg, posterior=replace(cfg.posterior, own_gap_is_traffic=False))
-    ser = control_series(case) if kind == "control" else case["series"]
-    others = {HELPER_ID: ser["helper"]} if kind == "fused" else None
-    res = evaluate(ser, cfg, None if kind == "control" else case["n"], others)
+    if how.posterior:
+        cfg = replace(cfg, posterior=replace(cfg.posterior, **dict(how.posterior)))
+    ser = control_series(case) if how.control else case["series"]
+    others = {HELPER_ID: ser["helper"]} if how.helper else None
+    res = evaluate(ser, cfg, None if how.control else case["n"], others)
     return {k: case[k] for k in ("dataset", "file", "observer", "sender", "n", "control_file")} | {
         "method": method, "kind": kind, **res}
 
@@ -240,10 +264,11 @@ def run_report(cases: list[dict], processes: int = 2) -> list[dict]:
     """Every case × method × (true link, control); the posterior with the helper broadcaster j + 1
     ("fused"; the paper's (5.26) estimates every broadcaster alone, so a second one changes nothing there);
     and the posterior that does not take the observer's radar spacing as a traffic sample ("truck": the view
-    of a CCC truck, whose gap follows its own range policy) — a progress bar on stderr."""
+    of a CCC truck, whose gap follows its own range policy), once more with the uniform segment prior
+    ("truck_uniform") — a progress bar on stderr."""
     jobs = [(c, m, kind) for c in cases for m in METHODS for kind in ("true", "control")]
     jobs += [(c, "posterior", "fused") for c in cases if "helper" in c["series"]]
-    jobs += [(c, "posterior", "truck") for c in cases]
+    jobs += [(c, "posterior", kind) for c in cases for kind in ("truck", "truck_uniform")]
     from tqdm import tqdm
     if processes > 1:
         from multiprocessing import Pool
@@ -254,6 +279,113 @@ def run_report(cases: list[dict], processes: int = 2) -> list[dict]:
     keys = ("dataset", "file", "observer", "sender", "n")
     return rows + [{k: c[k] for k in keys} | {"method": "hindsight", "kind": "hindsight", **hindsight_link_lengths(c)}
                    for c in cases]
+
+
+# ------------------------------------------------------------------------------------ every car broadcasting
+CHAIN_VARIANTS = (("uniform", True), ("uniform", False), ("learnt", True), ("learnt", False))
+CHAIN_PRIOR_MEAN = {"uniform": 0.0, "learnt": 0.1}
+
+
+def chain_cases(n_max: int = 8, excerpt_s: float | None = None) -> list[dict]:
+    """Per file: the last car K observes, every car ahead of its radar target broadcasts (n = K − 1 − j = 1..n_max)
+    — the regime of a CCC truck in a fully connected platoon, where the link lengths must fuse right."""
+    out = []
+    if OPENACC.is_dir():
+        for f in OPENACC_FILES:
+            if not (OPENACC / f).exists():
+                continue
+            rec = read_openacc(OPENACC / f)
+            k = max(rec["speed"])
+            js = [j for j in range(max(1, k - 1 - n_max), k - 1)
+                  if j in rec["speed"] and all(m in rec["ivs"] for m in range(j, k))]
+            if k - 1 not in rec["speed"] or not js:
+                continue
+            ser = openacc_series(rec, k, js[0])
+            out.append({"dataset": "openacc", "file": f, "observer": k, "ahead_length": VEHICLE_LENGTH_M,
+                        "series": ser, "senders": {j: openacc_heard(rec, k, j) for j in js[1:]},
+                        "n": {j: k - 1 - j for j in js}, "first": js[0]})
+    if ROAD.is_dir():
+        from ..io.road_experiment import read_road_experiment
+        for f in ROAD_FILES:
+            if not (ROAD / f).exists():
+                continue
+            veh = read_road_experiment(ROAD / f).vehicles
+            k = max(veh)
+            js = [j for j in range(max(1, k - 1 - n_max), k - 1) if all(m in veh for m in range(j, k + 1))]
+            if not js:
+                continue
+            out.append({"dataset": "road", "file": f, "observer": k, "ahead_length": ROAD_LENGTH_M,
+                        "series": road_series(veh, k, js[0]),
+                        "senders": {j: road_series(veh, k, js[0], helper=j)["helper"] for j in js[1:]},
+                        "n": {j: k - 1 - j for j in js}, "first": js[0]})
+    if excerpt_s is not None:
+        m = int(round(excerpt_s / 0.1))
+        for c in out:
+            c["series"] = _cut(c["series"], m)
+            c["senders"] = {j: _cut(s, m) for j, s in c["senders"].items()}
+    return out
+
+
+def _chain_job(args):
+    case, prior, own_gap = args
+    cfg = method_config("posterior", case["ahead_length"])
+    cfg = replace(cfg, posterior=replace(cfg.posterior, own_gap_is_traffic=own_gap,
+                                         penetration_prior_mean=CHAIN_PRIOR_MEAN[prior]))
+    run = run_series(case["series"], cfg, sender_id=case["first"], others=case["senders"])
+    t = case["series"]["t"]
+    series = {case["first"]: {"causal_series": run["causal_series"], "n_series": run["n_series"]}, **run["others"]}
+    per = {sid: {"n": case["n"][sid], "detected": bool((s["causal_series"] > 0).any()),
+                 **link_metrics(t, s["causal_series"] > 0, s["n_series"].astype(int), case["n"][sid])}
+           for sid, s in sorted(series.items())}
+    return {k: case[k] for k in ("dataset", "file", "observer")} | {
+        "prior": prior, "own_gap_is_traffic": own_gap, "broadcasters": len(per),
+        "detected": sum(p["detected"] for p in per.values()),
+        "final_right": sum(bool(p["link_correct"]) for p in per.values()),
+        "time_right": float(np.mean([p["correct_fraction"] for p in per.values()])),
+        "penetration": run["penetration"], "cost_us": run["cost_us"], "per_sender": per}
+
+
+def run_chains(cases: list[dict], processes: int = 2) -> list[dict]:
+    """Every chain case × :data:`CHAIN_VARIANTS` (segment prior uniform or learnt; the observer's radar spacing a
+    traffic sample or not), a progress bar on stderr."""
+    jobs = [(c, prior, own) for c in cases for prior, own in CHAIN_VARIANTS]
+    from tqdm import tqdm
+    if processes > 1:
+        from multiprocessing import Pool
+        with Pool(processes) as pool:
+            return list(tqdm(pool.imap(_chain_job, jobs), total=len(jobs), desc="chains", mininterval=2))
+    return [_chain_job(j) for j in tqdm(jobs, desc="chains", mininterval=2)]
+
+
+def chain_markdown(rows: list[dict]) -> list[str]:
+    """The every-car-broadcasting table: final n̂ right and time with the right n̂ after detection."""
+    lines = ["", "## Every car ahead broadcasting", "",
+             "The last car of each file observes and every car ahead of its radar target broadcasts (n = 1 … 8):",
+             "the link lengths of a fully connected platoon must fuse right. Segment prior on the cars between",
+             "two broadcasters uniform (`penetration_prior_mean` 0) or learnt (Beta prior of mean 0.1 on the",
+             "share p of broadcasting cars), the observer's radar spacing a traffic sample or not (a CCC truck).",
+             "Cells: final n̂ right / broadcasters, mean fraction of the time after detection with the right n̂;",
+             "p̂ = the learnt penetration at the end (own gap not a sample).", "",
+             "| dataset | file | broadcasters | detected | " + " | ".join(
+                 f"{prior}, own gap {'a sample' if own else 'not a sample'}" for prior, own in CHAIN_VARIANTS)
+             + " | p̂ |", "|---|---|---|---|" + "---|" * len(CHAIN_VARIANTS) + "---|"]
+    cell = {(r["dataset"], r["file"], r["prior"], r["own_gap_is_traffic"]): r for r in rows}
+    for ds, f in sorted({(r["dataset"], r["file"]) for r in rows}):
+        first = cell[(ds, f, *CHAIN_VARIANTS[0])]
+        cells = [cell.get((ds, f, prior, own)) for prior, own in CHAIN_VARIANTS]
+        learnt = cell.get((ds, f, "learnt", False))
+        lines.append(f"| {ds} | {f} | {first['broadcasters']} | {first['detected']} | " + " | ".join(
+            "–" if c is None else f"{c['final_right']}/{c['broadcasters']}, {100 * c['time_right']:.0f} %"
+            for c in cells) + " | " + ("–" if learnt is None else f"{learnt['penetration']:.2f}") + " |")
+    for ds in sorted({r["dataset"] for r in rows}):
+        tot = []
+        for prior, own in CHAIN_VARIANTS:
+            rs = [r for r in rows if r["dataset"] == ds and r["prior"] == prior and r["own_gap_is_traffic"] == own]
+            b = sum(r["broadcasters"] for r in rs)
+            tot.append(f"{sum(r['final_right'] for r in rs)}/{b}, "
+                       f"{100 * sum(r['time_right'] * r['broadcasters'] for r in rs) / max(b, 1):.0f} %")
+        lines.append(f"| {ds} | all | | | " + " | ".join(tot) + " | |")
+    return lines
 
 
 def summarise(rows: list[dict]) -> dict:
@@ -288,6 +420,7 @@ def summarise(rows: list[dict]) -> dict:
 
 
 LINK_COLUMNS = (("paper", "true"), ("posterior", "true"), ("posterior", "fused"), ("posterior", "truck"),
+                ("posterior", "truck_uniform"),
                 ("hindsight", "copy_own"), ("hindsight", "traffic_known"))
 
 
@@ -341,12 +474,14 @@ def markdown(summary: dict, rows: list[dict]) -> str:
     lines += ["", "Link length, final n̂ right, per n — the two methods alone; the posterior with the broadcaster",
               "j + 1 right behind j heard too (its segment to j is one spacing of the traffic in between); the",
               "posterior without the observer's radar spacing as a traffic sample (a CCC truck's view: its gap",
-              "follows its own policy); and two hindsight rules that see the whole recording: the observer's own",
+              "follows its own policy), once more with the uniform segment prior instead of the learnt",
+              "penetration; and two hindsight rules that see the whole recording: the observer's own",
               "radar spacing copied (median D / own spacing), and the file's traffic spacing scale known exactly",
               "(median over every radar pair of the file) — the ceiling of any estimator that learns the",
               "traffic's scale but not the spacing of the very cars in between:", "",
               "| dataset | n | cases | paper | posterior | posterior, j + 1 heard too | posterior, own gap not a sample "
-              "| hindsight: own gap copied | hindsight: traffic scale known |", "|---|---|---|---|---|---|---|---|---|"]
+              "| the same, uniform prior | hindsight: own gap copied | hindsight: traffic scale known |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for ds, per in link_table(rows).items():
         for n, p in per.items():
             cells = [p.get(f"{m}/{k}") if m != "hindsight" else p.get(k) for m, k in LINK_COLUMNS]
@@ -394,14 +529,16 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"no data: neither {OPENACC} nor {ROAD} holds the recordings")
     t0 = time.monotonic()
     rows = run_report(cases, args.processes)
+    chains = run_chains(chain_cases(excerpt_s=args.excerpt), args.processes)
     summary = summarise(rows)
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "report.json").write_text(json.dumps({"summary": summary, "link_length": link_table(rows), "cases": rows},
-                                                     indent=1, default=str) + "\n")
+    (args.out / "report.json").write_text(json.dumps({"summary": summary, "link_length": link_table(rows), "cases": rows,
+                                                      "chains": chains}, indent=1, default=str) + "\n")
     plot(summary, args.out / "real_traffic.png")
-    (args.out / "report.md").write_text(markdown(summary, rows))
-    print(markdown(summary, rows))
-    print(f"{len(cases)} cases, {len(rows)} runs in {time.monotonic() - t0:.0f} s")
+    text = markdown(summary, rows) + "\n".join(chain_markdown(chains)) + "\n"
+    (args.out / "report.md").write_text(text)
+    print(text)
+    print(f"{len(cases)} cases, {len(rows)} runs, {len(chains)} chain runs in {time.monotonic() - t0:.0f} s")
     return 0
 
 

@@ -220,7 +220,8 @@ def run_series(series: dict, config: PipelineConfig, sender_id=1, others: dict |
     somewhere between j and k — only pauses the estimator). First-causal and convergence times are read
     from the per-tick reports, so they survive a track that was forgotten and re-created. ``others``
     ({id: {"dist": …, "vj": …}} on the same time grid) are more broadcasters heard at the same time (they
-    take part in the link-length fusion once causal); the returned fields are the sender's.
+    take part in the link-length fusion once causal); the returned fields are the sender's, and
+    ``others[id]`` holds their per-tick ``causal_series`` and ``n_series``.
     """
     pipe = PerceptionPipeline(config)
     t = series["t"]
@@ -230,6 +231,7 @@ def run_series(series: dict, config: PipelineConfig, sender_id=1, others: dict |
     heard = [(sender_id, series)] + [(sid, o) for sid, o in (others or {}).items()]
     if sender_id in (others or {}):
         raise ValueError(f"others: holds the sender's own id {sender_id!r}")
+    per = {sid: {"causal_series": np.zeros(len(t)), "n_series": np.zeros(len(t))} for sid, _ in heard[1:]}
     for m in range(len(t)):
         senders = {sid: (o["dist"][m], o["vj"][m]) for sid, o in heard if np.isfinite(o["vj"][m])}
         c0 = time.perf_counter()
@@ -241,6 +243,9 @@ def run_series(series: dict, config: PipelineConfig, sender_id=1, others: dict |
             tr = pipe.tracks[sender_id]
             if np.isfinite(tr.last_rms):
                 last_rms = tr.last_rms
+        for sid, rec in per.items():
+            if sid in reps:
+                rec["causal_series"][m], rec["n_series"][m] = reps[sid].causal, reps[sid].link_length
     known = nhat[nhat > 0]
     on = np.flatnonzero(causal > 0)
     cv = np.flatnonzero(conv > 0)
@@ -252,7 +257,9 @@ def run_series(series: dict, config: PipelineConfig, sender_id=1, others: dict |
             "causal_fraction": float(causal.mean()), "final_causal": bool(causal[-1]),
             "kappa": (pipe.calibrator.kappa if pipe.calibrator is not None
                       else pipe.spacing.kappa if pipe.spacing is not None else 1.0),
-            "cost_us": float(np.median(cost) * 1e6), "n_series": nhat, "causal_series": causal, "cost_series": cost}
+            "penetration": pipe.spacing.penetration if pipe.spacing is not None else None,
+            "cost_us": float(np.median(cost) * 1e6), "n_series": nhat, "causal_series": causal, "cost_series": cost,
+            "others": per}
 
 
 def lap_period_s(path: Path, min_s: float = 30.0, radius_m: float = 15.0) -> float:
