@@ -172,9 +172,9 @@ def test_significance_config_errors_name_the_field():
 
 
 # ------------------------------------------------------------------------------------------ link posterior
-def feed_posterior(spacing_factor, observer_factor, n, extra=None, steps=600, v=20.0):
+def feed_posterior(spacing_factor, observer_factor, n, extra=None, steps=600, v=20.0, config=None):
     """Traffic keeping spacing_factor × (l_av + H_av(v)) per car, the observer observer_factor × that."""
-    sp = PlatoonSpacing()
+    sp = PlatoonSpacing(config)
     base = sp.spacing(v)
     est = LinkPosteriorEstimator(sp, "j")
     for _ in range(steps):
@@ -200,17 +200,22 @@ def test_long_gap_traffic_is_learned_from_the_observer_radar():
     assert sp.kappa == pytest.approx(1.5, rel=0.1)
 
 
-def test_atypical_observer_is_outvoted_by_broadcasters_one_car_apart():
+@pytest.mark.parametrize("prior_mean", [0.0, 0.1])
+def test_atypical_observer_is_outvoted_by_broadcasters_one_car_apart(prior_mean):
     # the observer keeps 1.4 × the traffic's gap: alone it makes 5 cars look like 4 (5 / 1.4 = 3.6)
-    alone, sp0 = feed_posterior(1.0, 1.4, 5)
+    cfg = LinkPosteriorConfig(penetration_prior_mean=prior_mean)
+    alone, sp0 = feed_posterior(1.0, 1.4, 5, config=cfg)
     assert alone.estimate == 4
     # more broadcasters further ahead, one car apart: every segment is one more spacing sample
     p_alone = sp0.posterior("j")[4]
-    fused, sp = feed_posterior(1.0, 1.4, 5, extra={"a": 6, "b": 7})
-    assert fused.estimate == 5 and sp.posterior("j")[4] > 3 * p_alone
+    fused, sp = feed_posterior(1.0, 1.4, 5, extra={"a": 6, "b": 7}, config=cfg)
+    post = sp.posterior("j")
+    assert post[4] > 3 * p_alone
     assert sp.kappa < 1.15                       # pulled from the observer's 1.4 towards the traffic's 1.0
-    # and all of them are counted: 6 and 7
-    assert LinkPosteriorEstimator(sp, "b").estimate == 7
+    if prior_mean == 0:                          # and all of them are counted: 5, 6 and 7
+        assert fused.estimate == 5 and LinkPosteriorEstimator(sp, "b").estimate == 7
+    else:   # a learnt penetration (two one-car segments: p̂ ≈ 0.12) makes a 5-car first segment less likely
+        assert abs(post[4] - post[3]) < 0.05     # than a 4-car one: 5 and 4 tie (0.47 / 0.49)
 
 
 def test_a_truck_whose_gap_is_its_own_policy_is_not_taken_for_a_traffic_sample():
@@ -243,7 +248,7 @@ def test_a_chain_of_broadcasters_one_car_apart_needs_the_penetration_prior():
     Beta prior of mean 0.1 (nine broadcasters in nine segments are evidence of a high p)."""
     counts, learnt = {}, {}
     for p in (0.0, 0.35, "learnt"):
-        kw = {"penetration_prior_mean": 0.1} if p == "learnt" else {"penetration": p}
+        kw = {} if p == "learnt" else {"penetration": p, "penetration_prior_mean": 0.0}
         sp = PlatoonSpacing(LinkPosteriorConfig(own_gap_is_traffic=False, **kw))
         base = sp.spacing(20.0)
         rng = np.random.default_rng(5)
@@ -256,10 +261,10 @@ def test_a_chain_of_broadcasters_one_car_apart_needs_the_penetration_prior():
     assert counts[0.35] == [1, 2, 3, 4, 5, 6, 7]
     assert counts["learnt"] == [1, 2, 3, 4, 5, 6, 7] and learnt["learnt"] > 0.3
     assert sum(c == n for n, c in enumerate(counts[0.0], start=1)) <= 2      # twice the cars, capped at n_max
-    assert LinkPosteriorConfig().segment_prior[0] == pytest.approx(np.full(8, 1 / 8))
-    assert LinkPosteriorConfig(penetration=0.5).segment_prior[0, :3] == pytest.approx(np.array([0.5, 0.25, 0.125]) / (1 - 0.5 ** 8))
+    assert LinkPosteriorConfig(penetration_prior_mean=0).segment_prior[0] == pytest.approx(np.full(8, 1 / 8))
+    assert LinkPosteriorConfig(penetration=0.5, penetration_prior_mean=0).segment_prior[0, :3] == pytest.approx(np.array([0.5, 0.25, 0.125]) / (1 - 0.5 ** 8))
     with pytest.raises(LinkPosteriorError, match="penetration"):
-        LinkPosteriorConfig(penetration=1.0)
+        LinkPosteriorConfig(penetration=1.0, penetration_prior_mean=0)
     with pytest.raises(LinkPosteriorError, match=r"penetration_prior_mean: 0\.1 .* penetration: 0\.3"):
         LinkPosteriorConfig(penetration=0.3, penetration_prior_mean=0.1)
     with pytest.raises(LinkPosteriorError, match="penetration_prior_mean: -0.1"):
@@ -270,12 +275,36 @@ def test_a_chain_of_broadcasters_one_car_apart_needs_the_penetration_prior():
     assert learn.segment_prior[0] == pytest.approx(np.full(8, 1 / 8))        # p = 0 is the uniform prior
 
 
+@pytest.mark.parametrize("n_far", [2, 3])
+def test_the_segment_between_two_broadcasters_is_averaged_over_the_ticks_both_are_heard(n_far):
+    """The traffic's spacing breathes (0.6 → 1.0 → 1.4 → 1.0 × H_av, as in stop-and-go) and each broadcaster's
+    packets are lost in a different phase: the near one (n = 1) is heard at 0.6 and 1.0, the far one at 1.0 and
+    1.4. Their mean ratios cover different times, so their difference counts one car too many; the segment
+    averaged over the ticks where both are heard is the true one."""
+    got = {}
+    for together in (True, False):
+        sp = PlatoonSpacing(LinkPosteriorConfig(own_gap_is_traffic=False))
+        base = sp.spacing(20.0)
+        for k, heard in ((0.6, "A"), (1.0, "AB"), (1.4, "B"), (1.0, "AB")):
+            for _ in range(300):
+                s = {x: (n * k * base, 20.0) for x, n in (("A", 1), ("B", n_far)) if x in heard}
+                if together:
+                    sp.observe_senders(s, 20.0)
+                else:                                 # one at a time: no segment statistic, difference of means
+                    for x, (d, v) in s.items():
+                        sp.observe_sender(x, d, v, 20.0)
+        got[together] = [LinkPosteriorEstimator(sp, x).estimate for x in "AB"]
+    assert got[True] == [1, n_far]
+    assert got[False] == [1, n_far + 1]
+
+
 def test_one_broadcaster_teaches_no_penetration_and_keeps_the_uniform_answers():
     """A single broadcaster is one segment: nothing tells p, so the learnt prior stays near its mean and the
     link length is what the uniform prior gives — right for n = 2..5 in H_av traffic, where the fixed 35 %
     prior already pulls n = 4 and 5 down (the single-broadcaster cost found on the road files)."""
     got = {}
-    for name, kw in (("uniform", {}), ("learnt", {"penetration_prior_mean": 0.1}), ("fixed", {"penetration": 0.35})):
+    for name, kw in (("uniform", {"penetration_prior_mean": 0.0}), ("learnt", {}),
+                     ("fixed", {"penetration": 0.35, "penetration_prior_mean": 0.0})):
         got[name] = []
         for n in (2, 3, 4, 5):
             sp = PlatoonSpacing(LinkPosteriorConfig(own_gap_is_traffic=False, **kw))

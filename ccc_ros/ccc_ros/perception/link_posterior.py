@@ -18,17 +18,20 @@ the uncertainty explicit (a hierarchical model):
   is m_1 + … + m_k. κ_p is shared by the observer and every segment, so two broadcasters one car apart pin
   κ_p whatever the observer's own gap;
 * a segment holds m vehicles with prior probability p (1 − p)^(m−1) if every vehicle broadcasts with
-  probability p (``penetration``; geometric, truncated at n_max), or 1/n_max (p = 0, the default: uniform).
-  κ_p and the m_k trade off (κ/2 with twice the cars explains every segment), and a sum of m spacings
-  spreads only σ_within/√m: with the uniform prior each segment of a long chain favours more cars by that
-  narrower likelihood (×1.35 per segment at m = 1 → 2), so with many broadcasters the fusion drifts to many
-  silent cars. The virtual truck behind long_setting_dynamic_part18 (9 broadcasters one car apart, its own
-  gap not a sample) put the far ones at n = 8 and none of its 20 convergences was right; with p = 0.35,
-  17 of 19. But for one broadcaster the geometric prior pulls n down: over the 106 real single-broadcaster
-  cases, own gap not a sample, final n right 35 → 39 of 62 (OpenACC) and 31 → 20 of 44 (road). Hence
-  uniform by default until p is learnt from the traffic (docs/perception.md §6).
+  probability p (geometric, truncated at n_max; p = 0 is uniform on 1..n_max). κ and the m_k trade off (κ/2
+  with twice the cars explains every segment), and a sum of m spacings spreads only σ_within/√m: with the
+  uniform prior each segment of a long chain favours more cars by that narrower likelihood (×1.35 per
+  segment at m = 1 → 2), so with many broadcasters the fusion drifts to many silent cars (the virtual truck
+  behind long_setting_dynamic_part18, 9 broadcasters one car apart: none of 20 convergences right). A fixed
+  p = 0.35 fixes that but pulls a single broadcaster's n down (106 real cases, truck view, road: 31 → 20 of
+  44 right). So p is learnt (``penetration_prior_mean``, default 0.1): a Beta(1, 9) prior on p = 0, 0.1, …,
+  0.9, summed out jointly with κ. One broadcaster is one segment and teaches nothing about p (the answer is
+  the uniform prior's); a chain of broadcasters one car apart is evidence of a high p;
+* the segment between two broadcasters is its own time average over the ticks where both are heard and
+  quasi-steady (:meth:`PlatoonSpacing.observe_senders`), not the difference of their two averages, which
+  cover different moments (docs/perception.md §6).
 
-The posterior p(n_j | everything) = Σ_κ p(κ | all) p(n_j | κ, all) on a grid of log κ. ``n_hat`` is its argmax and ``probability`` its mass. Link-length convention as in (5.14): n = i − j.
+The posterior p(n_j | everything) = Σ_{p,κ} p(p, κ | all) p(n_j | p, κ, all) on a grid of (p, log κ). ``n_hat`` is its argmax and ``probability`` its mass. Link-length convention as in (5.14): n = i − j.
 """
 from __future__ import annotations
 
@@ -65,11 +68,11 @@ class LinkPosteriorConfig:
         own_gap_is_traffic: the observer's radar spacing is one sample of the traffic (a human or ACC
             follower, as in the real-traffic files). False for an observer whose gap follows its own range
             policy — the CCC truck — which then learns the spacing scale from its broadcasters alone.
-        penetration: the prior probability p that a vehicle broadcasts (the segment prior above); 0 (default)
-            for the uniform prior on 1..n_max.
-        penetration_prior_mean: > 0 makes p unknown instead: a Beta(1, 1/mean − 1) prior on the grid
+        penetration: a fixed prior probability p that a vehicle broadcasts (the segment prior above; 0 for the
+            uniform prior on 1..n_max), used when ``penetration_prior_mean`` is 0.
+        penetration_prior_mean: > 0 (default 0.1) makes p unknown: a Beta(1, 1/mean − 1) prior on the grid
             ``penetration_grid`` (p = 0 is the uniform prior), learnt jointly with κ from the broadcasters heard;
-            0 (default) keeps p fixed at ``penetration``. Setting both is an error.
+            0 keeps p fixed at ``penetration``. Both > 0 is an error.
     """
 
     n_max: int = 8
@@ -85,7 +88,7 @@ class LinkPosteriorConfig:
     grid: int = 401
     own_gap_is_traffic: bool = True
     penetration: float = 0.0
-    penetration_prior_mean: float = 0.0
+    penetration_prior_mean: float = 0.1
 
     def __post_init__(self) -> None:
         if int(self.n_max) < 1:
@@ -186,6 +189,8 @@ class PlatoonSpacing:
         self._p_log_prior = c.penetration_log_prior[:, None]  # (p grid) × 1
         self._own = _ForgettingMean(c.forgetting)
         self._senders: dict[object, _ForgettingMean] = {}
+        self._pairs: dict[tuple, _ForgettingMean] = {}    # (nearer, farther) → the segment between them
+        self._last_d: dict[object, float] = {}              # each sender's latest distance (the road order)
         self.active: set | None = None     # None: every sender takes part; else only these (and the one asked)
         self._cache: tuple | None = None   # (inputs, result) of the last _chain
 
@@ -202,16 +207,44 @@ class PlatoonSpacing:
 
     def observe_sender(self, sender, distance_m: float, v_j: float, v_i: float) -> None:
         """One broadcaster sample: D = s_j − s_i [m] and the speeds at both ends."""
-        if not (math.isfinite(distance_m) and distance_m > 0 and self.config.quasi_steady(v_j, v_i)):
-            return
-        m = self._senders.get(sender)
-        if m is None:
-            m = self._senders[sender] = _ForgettingMean(self.config.forgetting)
-        m.add(math.log(distance_m / self.spacing(0.5 * (v_j + v_i))))
+        self.observe_senders({sender: (distance_m, v_j)}, v_i)
+
+    def observe_senders(self, samples, v_i: float) -> None:
+        """One tick of broadcaster samples {sender: (D = s_j − s_i [m], v_j)} and the speed v_i of the vehicle
+        ahead: each sender's ratio D/(l_av + H_av(v̄)), and for every two senders heard at the same tick the
+        ratio of the segment between them, (D_b − D_a)/(l_av + H_av((v_a + v_b)/2)), averaged over the ticks
+        where both ends of that segment are quasi-steady. A segment taken as the difference of two averages
+        mixes different times — in a string-unstable platoon the far broadcasters' speeds match v_i at other
+        moments than the near ones' — and the chain's order and segments go wrong (OpenACC part4: a
+        broadcaster's mean ratio passed the one ahead of it)."""
+        heard = {}
+        for sid, (d, vj) in samples.items():
+            d, vj = float(d), float(vj)
+            if math.isfinite(d) and d > 0 and math.isfinite(vj):
+                heard[sid] = (d, vj)
+                self._last_d[sid] = d
+                self._add(self._senders, sid, d, vj, v_i)
+        order = sorted(heard, key=lambda sid: heard[sid][0])
+        for k, a in enumerate(order):
+            for b in order[k + 1:]:
+                if (b, a) in self._pairs:             # the two swapped places: that segment starts again
+                    del self._pairs[(b, a)]
+                self._add(self._pairs, (a, b), heard[b][0] - heard[a][0], heard[b][1], heard[a][1])
+
+    def _add(self, store: dict, key, distance_m: float, v_far: float, v_near: float) -> None:
+        """One quasi-steady sample of log(distance/(l_av + H_av(v̄))) into ``store[key]``."""
+        if distance_m > 0 and self.config.quasi_steady(v_far, v_near):
+            m = store.get(key)
+            if m is None:
+                m = store[key] = _ForgettingMean(self.config.forgetting)
+            m.add(math.log(distance_m / self.spacing(0.5 * (v_far + v_near))))
 
     def forget(self, sender) -> None:
         """Drop a broadcaster (it left, or its link was reset)."""
         self._senders.pop(sender, None)
+        self._last_d.pop(sender, None)
+        for key in [k for k in self._pairs if sender in k]:
+            del self._pairs[key]
         if self.active is not None:
             self.active.discard(sender)
 
@@ -239,21 +272,29 @@ class PlatoonSpacing:
         """
         c = self.config
         m0 = self._own.mean
-        items = sorted(((math.exp(m.mean), sid) for sid, m in self._senders.items()
-                        if math.isfinite(m.mean) and (self.active is None or sid in self.active or sid == include)),
-                       key=lambda x: x[0])
-        key = (m0, tuple(items))
+        used = [(self._last_d.get(sid, math.exp(m.mean)), math.exp(m.mean), sid) for sid, m in self._senders.items()
+                if math.isfinite(m.mean) and (self.active is None or sid in self.active or sid == include)]
+        used.sort(key=lambda x: x[0])                 # in road order (the latest distances)
+        segs, prev, prev_ratio = [], None, 0.0
+        for _, ratio, sid in used:                    # the first segment from the car ahead, then between
+            pair = self._pairs.get((prev, sid)) if prev is not None else None      # consecutive broadcasters
+            if pair is not None and math.isfinite(pair.mean):
+                segs.append(math.exp(pair.mean))
+            else:                                     # never both quasi-steady at once: the two averages
+                segs.append(ratio - prev_ratio)
+            prev, prev_ratio = sid, ratio
+        key = (m0, tuple(sid for *_, sid in used), tuple(segs))
         if self._cache is not None and self._cache[0] == key:
             return self._cache[1]
         lp = self.log_prior[None, :] + self._p_log_prior
         if math.isfinite(m0):
             lp = lp - 0.5 * (m0 - self.log_kappa[None, :]) ** 2 / (c.sigma_within ** 2 + c.sigma_obs ** 2)
         likes = []
-        prev_ratio = 0.0
-        for ratio, _ in items:
-            seg = ratio - prev_ratio
+        ratio = 0.0
+        for seg in segs:
+            ratio += max(seg, 0.0)
             if seg <= 1e-6 * ratio:                   # two broadcasters at one distance: the same vehicle's
-                seg = 1e-6 * ratio                    # place; the segment model cannot hold them apart
+                seg = 1e-6 * max(ratio, 1e-6)         # place; the segment model cannot hold them apart
             # the time variation of the spacings is common to the whole chain (a speed change stretches all
             # of them), so it cancels in the difference of two distances: the same σ_obs for every segment
             ll = self._segment_loglik(seg, 1.0)
@@ -262,7 +303,6 @@ class PlatoonSpacing:
             #                                           floored at e^-60: products of tiny values are subnormal and slow
             lp = lp + top[:, 0][None, :] + np.log(e @ self._m_prior.T).T   # Σ_m p(m | p) p(segment | m, κ)
             likes.append(e)
-            prev_ratio = ratio
         keep = np.flatnonzero(lp.ravel() > lp.max() - 25.0)
         pi, gi = np.divmod(keep, lp.shape[1])
         nmax = len(self.n)
@@ -279,7 +319,7 @@ class PlatoonSpacing:
                 s = nxt.sum(axis=1, keepdims=True)
                 cum = np.where(s > 0, nxt / np.maximum(s, 1e-300), cum)
             dists.append(cum)
-        out = ([sid for _, sid in items], lp, keep, dists)
+        out = ([sid for *_, sid in used], lp, keep, dists)
         self._cache = (key, out)
         return out
 

@@ -313,8 +313,8 @@ class PerceptionPipeline:
             if cfg.distance_reference == "observer":
                 d = d - ahead_gap - cfg.ahead_length_m
             heard[sid] = (d, float(vj))
-            if self.spacing is not None:       # every sender's sample first (from its first message on), so
-                self.spacing.observe_sender(sid, d, float(vj), float(ahead_speed))   # one chain per tick
+        if self.spacing is not None:           # every sender's sample first (from its first message on, and
+            self.spacing.observe_senders(heard, float(ahead_speed))   # the segments between them): one chain
         for sid, (d, vj) in heard.items():
             tr = self.tracks.get(sid)
             if tr is None:

@@ -283,7 +283,7 @@ def run_report(cases: list[dict], processes: int = 2) -> list[dict]:
 
 # ------------------------------------------------------------------------------------ every car broadcasting
 CHAIN_VARIANTS = (("uniform", True), ("uniform", False), ("learnt", True), ("learnt", False))
-CHAIN_PRIOR_MEAN = {"uniform": 0.0, "learnt": 0.1}
+CHAIN_PRIOR_MEAN = {"uniform": 0.0, "learnt": LinkPosteriorConfig.penetration_prior_mean}
 
 
 def chain_cases(n_max: int = 8, excerpt_s: float | None = None) -> list[dict]:
@@ -362,8 +362,9 @@ def chain_markdown(rows: list[dict]) -> list[str]:
     lines = ["", "## Every car ahead broadcasting", "",
              "The last car of each file observes and every car ahead of its radar target broadcasts (n = 1 … 8):",
              "the link lengths of a fully connected platoon must fuse right. Segment prior on the cars between",
-             "two broadcasters uniform (`penetration_prior_mean` 0) or learnt (Beta prior of mean 0.1 on the",
-             "share p of broadcasting cars), the observer's radar spacing a traffic sample or not (a CCC truck).",
+             "two broadcasters uniform (`penetration_prior_mean` 0) or learnt (the default: Beta prior of mean",
+             f"{CHAIN_PRIOR_MEAN['learnt']} on the share p of broadcasting cars), the observer's radar spacing a",
+             "traffic sample or not (a CCC truck).",
              "Cells: final n̂ right / broadcasters, mean fraction of the time after detection with the right n̂;",
              "p̂ = the learnt penetration at the end (own gap not a sample).", "",
              "| dataset | file | broadcasters | detected | " + " | ".join(
