@@ -422,3 +422,19 @@ def test_report_pipeline_runs_on_one_excerpt_of_each_dataset(tmp_path):
     real_traffic.plot(summary, tmp_path / "p.png")
     assert (tmp_path / "p.png").stat().st_size > 10_000
     assert "openacc/posterior" in real_traffic.markdown(summary, rows)
+
+
+@pytest.mark.skipif(not real_traffic.OPENACC.is_dir(), reason="needs ../shared/data/openacc")
+def test_every_car_broadcasting_fuses_the_chain_of_a_real_platoon():
+    """medium_setting_dynamic_part8, first 200 s: the last car (5) hears cars 1-3 (n = 3, 2, 1) besides its radar
+    target; as a CCC truck (own gap not a sample, learnt penetration) it counts every one right, and is right
+    all the time after each link's detection."""
+    cases = [c for c in real_traffic.chain_cases(excerpt_s=200.0) if c["file"] == "medium_setting_dynamic_part8.csv"]
+    assert [c["n"] for c in cases] == [{1: 3, 2: 2, 3: 1}]
+    rows = real_traffic.run_chains(cases, processes=1, variants=(("learnt", False),))
+    (row,) = rows
+    assert row["broadcasters"] == row["detected"] == row["final_right"] == 3
+    assert row["time_right"] == pytest.approx(1.0)
+    assert {s: p["link_length"] for s, p in row["per_sender"].items()} == {1: 3, 2: 2, 3: 1}
+    text = "\n".join(real_traffic.chain_markdown(rows))
+    assert "| openacc | medium_setting_dynamic_part8.csv | 5 | 3 | 3 | – | – | – | 3/3, 100 % |" in text

@@ -42,6 +42,7 @@ OPENACC = Path(os.environ.get("CCC_OPENACC_DIR", SHARED / "openacc"))
 ROAD = Path(os.environ.get("CCC_ROAD_DIR", SHARED / "ccc-road-experiments"))
 ROAD_FILES = ["8vehicles_1.mat", "8vehicles_2.mat", "8vehicles_4.mat", "4vehicles_1.mat", "4vehicles_3.mat"]
 ROAD_LENGTH_M = 5.0          # the road experiments' own vehicle length (hdwy = distance − 5 m)
+ROAD_CAV = {"8vehicles_2.mat": 7, "8vehicles_4.mat": 7, "4vehicles_3.mat": 4}   # the CAV of each run (README)
 METHODS = tuple(sorted(_METHODS))          # report order: paper, posterior
 HELPER_ID = 2                              # the second broadcaster of the "fused" runs (the sender is 1)
 INFORMATIVE_CHANGE_MPS, INFORMATIVE_WINDOW_S = 1.0, 10.0
@@ -288,7 +289,9 @@ CHAIN_PRIOR_MEAN = {"uniform": 0.0, "learnt": LinkPosteriorConfig.penetration_pr
 
 def chain_cases(n_max: int = 8, excerpt_s: float | None = None) -> list[dict]:
     """Per file: the last car K observes, every car ahead of its radar target broadcasts (n = K − 1 − j = 1..n_max)
-    — the regime of a CCC truck in a fully connected platoon, where the link lengths must fuse right."""
+    — the regime of a CCC truck in a fully connected platoon, where the link lengths must fuse right. In the
+    road runs with a CAV the CAV observes too (the product's own view; a human behind it sees the CAV's long
+    gap in its first segment)."""
     out = []
     if OPENACC.is_dir():
         for f in OPENACC_FILES:
@@ -310,14 +313,14 @@ def chain_cases(n_max: int = 8, excerpt_s: float | None = None) -> list[dict]:
             if not (ROAD / f).exists():
                 continue
             veh = read_road_experiment(ROAD / f).vehicles
-            k = max(veh)
-            js = [j for j in range(max(1, k - 1 - n_max), k - 1) if all(m in veh for m in range(j, k + 1))]
-            if not js:
-                continue
-            out.append({"dataset": "road", "file": f, "observer": k, "ahead_length": ROAD_LENGTH_M,
-                        "series": road_series(veh, k, js[0]),
-                        "senders": {j: road_series(veh, k, js[0], helper=j)["helper"] for j in js[1:]},
-                        "n": {j: k - 1 - j for j in js}, "first": js[0]})
+            for k in sorted({max(veh), ROAD_CAV.get(f, max(veh))}):
+                js = [j for j in range(max(1, k - 1 - n_max), k - 1) if all(m in veh for m in range(j, k + 1))]
+                if not js:
+                    continue
+                out.append({"dataset": "road", "file": f, "observer": k, "ahead_length": ROAD_LENGTH_M,
+                            "series": road_series(veh, k, js[0]),
+                            "senders": {j: road_series(veh, k, js[0], helper=j)["helper"] for j in js[1:]},
+                            "n": {j: k - 1 - j for j in js}, "first": js[0]})
     if excerpt_s is not None:
         m = int(round(excerpt_s / 0.1))
         for c in out:
@@ -345,10 +348,10 @@ def _chain_job(args):
         "penetration": run["penetration"], "cost_us": run["cost_us"], "per_sender": per}
 
 
-def run_chains(cases: list[dict], processes: int = 2) -> list[dict]:
-    """Every chain case × :data:`CHAIN_VARIANTS` (segment prior uniform or learnt; the observer's radar spacing a
-    traffic sample or not), a progress bar on stderr."""
-    jobs = [(c, prior, own) for c in cases for prior, own in CHAIN_VARIANTS]
+def run_chains(cases: list[dict], processes: int = 2, variants=CHAIN_VARIANTS) -> list[dict]:
+    """Every chain case × ``variants`` (segment prior uniform or learnt; the observer's radar spacing a traffic
+    sample or not), a progress bar on stderr."""
+    jobs = [(c, prior, own) for c in cases for prior, own in variants]
     from tqdm import tqdm
     if processes > 1:
         from multiprocessing import Pool
@@ -367,15 +370,16 @@ def chain_markdown(rows: list[dict]) -> list[str]:
              "traffic sample or not (a CCC truck).",
              "Cells: final n̂ right / broadcasters, mean fraction of the time after detection with the right n̂;",
              "p̂ = the learnt penetration at the end (own gap not a sample).", "",
-             "| dataset | file | broadcasters | detected | " + " | ".join(
+             "| dataset | file | observer | broadcasters | detected | " + " | ".join(
                  f"{prior}, own gap {'a sample' if own else 'not a sample'}" for prior, own in CHAIN_VARIANTS)
-             + " | p̂ |", "|---|---|---|---|" + "---|" * len(CHAIN_VARIANTS) + "---|"]
-    cell = {(r["dataset"], r["file"], r["prior"], r["own_gap_is_traffic"]): r for r in rows}
-    for ds, f in sorted({(r["dataset"], r["file"]) for r in rows}):
-        first = cell[(ds, f, *CHAIN_VARIANTS[0])]
-        cells = [cell.get((ds, f, prior, own)) for prior, own in CHAIN_VARIANTS]
-        learnt = cell.get((ds, f, "learnt", False))
-        lines.append(f"| {ds} | {f} | {first['broadcasters']} | {first['detected']} | " + " | ".join(
+             + " | p̂ |", "|---|---|---|---|---|" + "---|" * len(CHAIN_VARIANTS) + "---|"]
+    cell = {(r["dataset"], r["file"], r["observer"], r["prior"], r["own_gap_is_traffic"]): r for r in rows}
+    for ds, f, k in sorted({(r["dataset"], r["file"], r["observer"]) for r in rows}):
+        cells = [cell.get((ds, f, k, prior, own)) for prior, own in CHAIN_VARIANTS]
+        first = next(c for c in cells if c is not None)
+        learnt = cell.get((ds, f, k, "learnt", False))
+        cav = " (CAV)" if ROAD_CAV.get(f) == k and ds == "road" else ""
+        lines.append(f"| {ds} | {f} | {k}{cav} | {first['broadcasters']} | {first['detected']} | " + " | ".join(
             "–" if c is None else f"{c['final_right']}/{c['broadcasters']}, {100 * c['time_right']:.0f} %"
             for c in cells) + " | " + ("–" if learnt is None else f"{learnt['penetration']:.2f}") + " |")
     for ds in sorted({r["dataset"] for r in rows}):
@@ -385,7 +389,7 @@ def chain_markdown(rows: list[dict]) -> list[str]:
             b = sum(r["broadcasters"] for r in rs)
             tot.append(f"{sum(r['final_right'] for r in rs)}/{b}, "
                        f"{100 * sum(r['time_right'] * r['broadcasters'] for r in rs) / max(b, 1):.0f} %")
-        lines.append(f"| {ds} | all | | | " + " | ".join(tot) + " | |")
+        lines.append(f"| {ds} | all | | | | " + " | ".join(tot) + " | |")
     return lines
 
 
