@@ -370,7 +370,29 @@ def benchmark(repeats: int = 3000) -> dict:
     cpu = time.process_time() - c0
     res["pipeline_10_senders_cpu_s_per_tick"] = cpu / ticks
     res["pipeline_10_senders_cpu_share_at_10Hz"] = cpu / (ticks * 0.1)
+    res["posterior_chain_us_per_tick"] = posterior_chain_cost()
     return res
+
+
+def posterior_chain_cost(broadcasters: int = 9, ticks: int = 300) -> dict:
+    """CPU per 10 Hz tick of the link posterior with every broadcaster causal (one car apart, spacings
+    breathing ±10 %): the segment samples plus every broadcaster's n̂ — uniform segment prior, learnt
+    penetration (10 values of p), and their ratio, measured in the same process."""
+    from .link_posterior import LinkPosteriorConfig, LinkPosteriorEstimator, PlatoonSpacing
+    out = {}
+    for name, pm in (("uniform", 0.0), ("learnt", LinkPosteriorConfig.penetration_prior_mean)):
+        sp = PlatoonSpacing(LinkPosteriorConfig(own_gap_is_traffic=False, penetration_prior_mean=pm))
+        base = sp.spacing(20.0)
+        ests = [LinkPosteriorEstimator(sp, j, observe=False) for j in range(1, broadcasters + 1)]
+        c0 = time.process_time()
+        for k in range(ticks):
+            scale = 1.2 * (1 + 0.1 * math.sin(0.05 * k))
+            sp.observe_senders({j: (j * scale * base, 20.0) for j in range(1, broadcasters + 1)}, 20.0)
+            for e in ests:
+                e.estimate
+        out[name] = (time.process_time() - c0) / ticks * 1e6
+    out["ratio_learnt_uniform"] = out["learnt"] / out["uniform"]
+    return out
 
 
 # ---------------------------------------------------------------------------------------------- §5.4
