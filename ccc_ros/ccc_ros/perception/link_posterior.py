@@ -125,7 +125,7 @@ class LinkPosteriorConfig:
         if self.penetration_prior_mean > 0:
             b = 1.0 / self.penetration_prior_mean - 1.0
             lw = (b - 1.0) * np.log1p(-self.penetration_grid)
-            return lw - np.log(np.exp(lw - lw.max()).sum()) - lw.max()
+            return lw - logsumexp(lw)
         return np.zeros(1)
 
     @property
@@ -283,7 +283,7 @@ class PlatoonSpacing:
             else:                                     # never both quasi-steady at once: the two averages
                 segs.append(ratio - prev_ratio)
             prev, prev_ratio = sid, ratio
-        key = (m0, tuple(sid for *_, sid in used), tuple(segs))
+        key = (m0 if math.isfinite(m0) else None, tuple(sid for *_, sid in used), tuple(segs))
         if self._cache is not None and self._cache[0] == key:
             return self._cache[1]
         lp = self.log_prior[None, :] + self._p_log_prior

@@ -183,7 +183,7 @@ class _Track:
         if cfg.method == "paper":
             st = self.detector.update(vi, vj)
         else:
-            st = self.detector.update(vi, vj, d)     # (the spacing model has this sample already: update)
+            st = self.detector.update(vi, vj, d)     # (the spacing model took this tick in PerceptionPipeline.update)
         # configuration change by discrepancy (5.13)
         if st.ready and st.discrepancy > cfg.discrepancy_threshold:
             if self._above_since is None:
