@@ -434,7 +434,21 @@ def test_every_car_broadcasting_fuses_the_chain_of_a_real_platoon():
     rows = real_traffic.run_chains(cases, processes=1, variants=(("learnt", False),))
     (row,) = rows
     assert row["broadcasters"] == row["detected"] == row["final_right"] == 3
-    assert row["time_right"] == pytest.approx(1.0)
+    assert row["time_right"] == pytest.approx(1.0) and row["right_while_causal"] == pytest.approx(1.0)
     assert {s: p["link_length"] for s, p in row["per_sender"].items()} == {1: 3, 2: 2, 3: 1}
     text = "\n".join(real_traffic.chain_markdown(rows))
-    assert "| openacc | medium_setting_dynamic_part8.csv | 5 | 3 | 3 | – | – | – | 3/3, 100 % |" in text
+    assert "| openacc | medium_setting_dynamic_part8.csv | 5 | 3 | 3 | – | – | – | 3/3, 100 % (100 %) |" in text
+
+
+def test_link_metrics_separate_a_dropped_link_from_a_wrong_link_length():
+    """Detected at t = 2, one wrong n̂ (3) at t = 4, dropped at t = 5-6, right again from t = 7."""
+    t = np.arange(10.0)
+    causal = np.array([0, 0, 1, 1, 1, 0, 0, 1, 1, 1], bool)
+    nhat = np.array([0, 0, 2, 2, 3, 0, 0, 2, 2, 2])
+    m = real_traffic.link_metrics(t, causal, nhat, 2)
+    assert m["link_length"] == 2 and m["link_correct"]
+    assert m["correct_fraction"] == pytest.approx(5 / 8)       # the drop counts as wrong
+    assert m["correct_while_causal"] == pytest.approx(5 / 6)   # the link length alone
+    assert m["settle_s"] == pytest.approx(5.0)                 # from t = 2 to the last right stretch at t = 7
+    never = real_traffic.link_metrics(t, np.zeros(10, bool), np.zeros(10, int), 2)
+    assert never["correct_fraction"] == 0.0 and never["correct_while_causal"] is None and never["settle_s"] is None

@@ -216,12 +216,15 @@ def evaluate(series: dict, config: PipelineConfig, n_true: int | None, others: d
 
 def link_metrics(t: np.ndarray, causal: np.ndarray, nhat: np.ndarray, n_true: int) -> dict:
     """One broadcaster's link-length metrics: final n̂ (the last one reported) and whether it is right, the
-    fraction of time after the first detection with the right n̂ (0 if never detected) and the settling time
-    (from detection to the start of the last stretch with the right n̂; None if it ends wrong)."""
+    fraction of time after the first detection with the right n̂ (0 if never detected; a dropped link counts
+    as wrong), the fraction of the causal ticks with the right n̂ (None if never detected: the link length
+    alone, without the detector's drops) and the settling time (from detection to the start of the last
+    stretch with the right n̂; None if it ends wrong)."""
     on = np.flatnonzero(causal)
     known = nhat[nhat > 0]
     out = {"link_length": int(known[-1]) if len(known) else None}
     out["link_correct"] = out["link_length"] == n_true
+    out["correct_while_causal"] = float((nhat[on] == n_true).mean()) if len(on) else None
     if len(on):
         after = nhat[on[0]:]
         right = after == n_true
@@ -345,7 +348,14 @@ def _chain_job(args):
         "detected": sum(p["detected"] for p in per.values()),
         "final_right": sum(bool(p["link_correct"]) for p in per.values()),
         "time_right": float(np.mean([p["correct_fraction"] for p in per.values()])),
+        "right_while_causal": _mean([p["correct_while_causal"] for p in per.values()]),
         "penetration": run["penetration"], "cost_us": run["cost_us"], "per_sender": per}
+
+
+def _mean(xs: list) -> float | None:
+    """Mean of the values that exist (None for none)."""
+    xs = [x for x in xs if x is not None]
+    return float(np.mean(xs)) if xs else None
 
 
 def run_chains(cases: list[dict], processes: int = 2, variants=CHAIN_VARIANTS) -> list[dict]:
@@ -360,6 +370,10 @@ def run_chains(cases: list[dict], processes: int = 2, variants=CHAIN_VARIANTS) -
     return [_chain_job(j) for j in tqdm(jobs, desc="chains", mininterval=2)]
 
 
+def _pct(x: float | None) -> str:
+    return "–" if x is None else f"{100 * x:.0f} %"
+
+
 def chain_markdown(rows: list[dict]) -> list[str]:
     """The every-car-broadcasting table: final n̂ right and time with the right n̂ after detection."""
     lines = ["", "## Every car ahead broadcasting", "",
@@ -368,7 +382,9 @@ def chain_markdown(rows: list[dict]) -> list[str]:
              "two broadcasters uniform (`penetration_prior_mean` 0) or learnt (the default: Beta prior of mean",
              f"{CHAIN_PRIOR_MEAN['learnt']} on the share p of broadcasting cars), the observer's radar spacing a",
              "traffic sample or not (a CCC truck).",
-             "Cells: final n̂ right / broadcasters, mean fraction of the time after detection with the right n̂;",
+             "Cells: final n̂ right / broadcasters, mean fraction of the time after detection with the right n̂",
+             "(a dropped link counts as wrong), and in brackets the mean fraction of the causal ticks with the",
+             "right n̂ (the link length alone);",
              "p̂ = the learnt penetration at the end (own gap not a sample).", "",
              "| dataset | file | observer | broadcasters | detected | " + " | ".join(
                  f"{prior}, own gap {'a sample' if own else 'not a sample'}" for prior, own in CHAIN_VARIANTS)
@@ -380,15 +396,17 @@ def chain_markdown(rows: list[dict]) -> list[str]:
         learnt = cell.get((ds, f, k, "learnt", False))
         cav = " (CAV)" if ROAD_CAV.get(f) == k and ds == "road" else ""
         lines.append(f"| {ds} | {f} | {k}{cav} | {first['broadcasters']} | {first['detected']} | " + " | ".join(
-            "–" if c is None else f"{c['final_right']}/{c['broadcasters']}, {100 * c['time_right']:.0f} %"
-            for c in cells) + " | " + ("–" if learnt is None else f"{learnt['penetration']:.2f}") + " |")
+            "–" if c is None else f"{c['final_right']}/{c['broadcasters']}, {100 * c['time_right']:.0f} % "
+            f"({_pct(c.get('right_while_causal'))})" for c in cells) + " | " + ("–" if learnt is None else f"{learnt['penetration']:.2f}") + " |")
     for ds in sorted({r["dataset"] for r in rows}):
         tot = []
         for prior, own in CHAIN_VARIANTS:
             rs = [r for r in rows if r["dataset"] == ds and r["prior"] == prior and r["own_gap_is_traffic"] == own]
             b = sum(r["broadcasters"] for r in rs)
+            causal = [(r["right_while_causal"], r["detected"]) for r in rs if r.get("right_while_causal") is not None]
+            wc = (sum(x * d for x, d in causal) / max(sum(d for _, d in causal), 1)) if causal else None
             tot.append(f"{sum(r['final_right'] for r in rs)}/{b}, "
-                       f"{100 * sum(r['time_right'] * r['broadcasters'] for r in rs) / max(b, 1):.0f} %")
+                       f"{100 * sum(r['time_right'] * r['broadcasters'] for r in rs) / max(b, 1):.0f} % ({_pct(wc)})")
         lines.append(f"| {ds} | all | | | | " + " | ".join(tot) + " | |")
     return lines
 
