@@ -273,13 +273,7 @@ def run_report(cases: list[dict], processes: int = 2) -> list[dict]:
     jobs = [(c, m, kind) for c in cases for m in METHODS for kind in ("true", "control")]
     jobs += [(c, "posterior", "fused") for c in cases if "helper" in c["series"]]
     jobs += [(c, "posterior", kind) for c in cases for kind in ("truck", "truck_uniform")]
-    from tqdm import tqdm
-    if processes > 1:
-        from multiprocessing import Pool
-        with Pool(processes) as pool:
-            rows = list(tqdm(pool.imap(_job, jobs, chunksize=2), total=len(jobs), desc="cases", mininterval=2))
-    else:
-        rows = [_job(j) for j in tqdm(jobs, desc="cases", mininterval=2)]
+    rows = _run_jobs(_job, jobs, processes, "cases", chunksize=2)
     keys = ("dataset", "file", "observer", "sender", "n")
     return rows + [{k: c[k] for k in keys} | {"method": "hindsight", "kind": "hindsight", **hindsight_link_lengths(c)}
                    for c in cases]
@@ -362,12 +356,18 @@ def run_chains(cases: list[dict], processes: int = 2, variants=CHAIN_VARIANTS) -
     """Every chain case × ``variants`` (segment prior uniform or learnt; the observer's radar spacing a traffic
     sample or not), a progress bar on stderr."""
     jobs = [(c, prior, own) for c in cases for prior, own in variants]
+    return _run_jobs(_chain_job, jobs, processes, "chains")
+
+
+def _run_jobs(fn, jobs: list, processes: int, desc: str, chunksize: int = 1) -> list:
+    """``fn`` over ``jobs`` in order, on ``processes`` worker processes (1: in this one), a progress bar on
+    stderr."""
     from tqdm import tqdm
     if processes > 1:
         from multiprocessing import Pool
         with Pool(processes) as pool:
-            return list(tqdm(pool.imap(_chain_job, jobs), total=len(jobs), desc="chains", mininterval=2))
-    return [_chain_job(j) for j in tqdm(jobs, desc="chains", mininterval=2)]
+            return list(tqdm(pool.imap(fn, jobs, chunksize=chunksize), total=len(jobs), desc=desc, mininterval=2))
+    return [fn(j) for j in tqdm(jobs, desc=desc, mininterval=2)]
 
 
 def _pct(x: float | None) -> str:
