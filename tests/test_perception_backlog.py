@@ -76,3 +76,29 @@ def test_a_busy_perception_node_loses_no_input_and_ticks_every_0_1_s():
         perception.destroy_node()
         sim.destroy_node()
         rclpy.shutdown(context=ctx)
+
+
+def test_the_node_run_by_hand_with_only_a_fixed_penetration_uses_it():
+    """``penetration:=0.35`` alone fixes p (the learnt prior is off); nothing set learns p (prior mean 0.1);
+    both set is the configuration error naming both."""
+    import pytest
+    from ccc_ros.perception.link_posterior import LinkPosteriorError
+    for args, expect in ((["-p", "penetration:=0.35"], (0.35, 0.0)), ([], (0.0, 0.1)),
+                         (["-p", "penetration_prior_mean:=0.2"], (0.0, 0.2))):
+        ctx = rclpy.Context()
+        rclpy.init(context=ctx, args=["by_hand", "--ros-args", *args])
+        try:
+            node = make_node(PerceptionNode, ctx)
+            post = node.pipeline.config.posterior
+            assert (post.penetration, post.penetration_prior_mean) == expect
+            node.destroy_node()
+        finally:
+            rclpy.shutdown(context=ctx)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, args=["by_hand", "--ros-args", "-p", "penetration:=0.35", "-p",
+                                  "penetration_prior_mean:=0.1"])
+    try:
+        with pytest.raises(LinkPosteriorError, match=r"penetration_prior_mean: 0\.1 .* penetration: 0\.35"):
+            make_node(PerceptionNode, ctx)
+    finally:
+        rclpy.shutdown(context=ctx)

@@ -556,16 +556,17 @@ def load_network(path: str | Path) -> Network:
         raise NetworkError(f"{path}: {exc}") from None
 
 
-def perception_penetration(perception: dict) -> tuple[float, float]:
-    """(fixed penetration p, prior mean of a learnt p) from a scenario's ``perception`` block, checked: a fixed
-    p > 0 alone means not learnt; neither given means the link posterior's defaults
-    (:class:`~ccc_ros.perception.link_posterior.LinkPosteriorConfig`)."""
-    from .perception.link_posterior import LinkPosteriorConfig
+def perception_penetration(perception: dict) -> tuple[float, float | None]:
+    """(fixed penetration p, prior mean of a learnt p or None) from a scenario's ``perception`` block, checked
+    here so that the error names the scenario keys; a prior mean not given is None, which
+    :class:`~ccc_ros.perception.link_posterior.LinkPosteriorConfig` resolves (learnt unless p is fixed)."""
     pen = perception.get("penetration", 0.0)
     if isinstance(pen, bool) or not isinstance(pen, (int, float)) or not 0 <= pen < 1:
         raise NetworkError(f"perception.penetration: {pen!r} must be a number in [0, 1) (the prior share of "
                            "vehicles that broadcast; 0 = uniform prior on the silent cars)")
-    pm = perception.get("penetration_prior_mean", 0.0 if pen > 0 else LinkPosteriorConfig.penetration_prior_mean)
+    pm = perception.get("penetration_prior_mean")
+    if pm is None:
+        return float(pen), None
     if isinstance(pm, bool) or not isinstance(pm, (int, float)) or not 0 <= pm < 1:
         raise NetworkError(f"perception.penetration_prior_mean: {pm!r} must be a number in [0, 1) (the prior mean "
                            "of the learnt share of vehicles that broadcast; 0 = not learnt)")

@@ -173,15 +173,17 @@ def test_significance_config_errors_name_the_field():
 
 # ------------------------------------------------------------------------------------------ link posterior
 def feed_posterior(spacing_factor, observer_factor, n, extra=None, steps=600, v=20.0, config=None):
-    """Traffic keeping spacing_factor × (l_av + H_av(v)) per car, the observer observer_factor × that."""
+    """Traffic keeping spacing_factor × (l_av + H_av(v)) per car, the observer observer_factor × that; every
+    broadcaster's sample of a tick together, as the pipeline feeds them (the segments between them are
+    averaged over the ticks both are heard)."""
     sp = PlatoonSpacing(config)
     base = sp.spacing(v)
-    est = LinkPosteriorEstimator(sp, "j")
+    est = LinkPosteriorEstimator(sp, "j", observe=False)
     for _ in range(steps):
         sp.observe_own(observer_factor * spacing_factor * base - 4.5, 4.5, v, v)
+        sp.observe_senders({"j": (n * spacing_factor * base, v)}
+                           | {sid: (m * spacing_factor * base, v) for sid, m in (extra or {}).items()}, v)
         est.update(n * spacing_factor * base, v, v)
-        for sid, m in (extra or {}).items():
-            sp.observe_sender(sid, m * spacing_factor * base, v, v)
     return est, sp
 
 
@@ -269,6 +271,9 @@ def test_a_chain_of_broadcasters_one_car_apart_needs_the_penetration_prior():
         LinkPosteriorConfig(penetration=0.3, penetration_prior_mean=0.1)
     with pytest.raises(LinkPosteriorError, match="penetration_prior_mean: -0.1"):
         LinkPosteriorConfig(penetration_prior_mean=-0.1)
+    # the prior mean not given resolves in the config: learnt unless p is fixed
+    assert LinkPosteriorConfig().penetration_prior_mean == 0.1
+    assert LinkPosteriorConfig(penetration=0.35).penetration_prior_mean == 0.0
     learn = LinkPosteriorConfig(penetration_prior_mean=0.1)          # Beta(1, 9): ∝ (1 − p)^8 on 0, 0.1, …, 0.9
     assert np.exp(learn.penetration_log_prior).sum() == pytest.approx(1.0)
     assert np.exp(learn.penetration_log_prior[3] - learn.penetration_log_prior[0]) == pytest.approx(0.7 ** 8)
@@ -405,10 +410,12 @@ def test_report_pipeline_runs_on_one_excerpt_of_each_dataset(tmp_path):
     rows = real_traffic.run_report(cases, processes=1)
     # 2 cases × 2 methods × (true, control), the posterior with j + 1 heard too, the posterior without the
     # own gap as a traffic sample (learnt and uniform segment prior), and the hindsight rules
-    assert len(rows) == 2 * 2 * 2 + 2 + 2 + 2 + 2
-    assert all(sum(r["kind"] == k for r in rows) == 2 for k in ("fused", "truck", "truck_uniform"))
+    # (and its control: v_j from another file, j + 1 the real one — a relayed false positive would show there)
+    assert len(rows) == 2 * 2 * 2 + 2 + 2 + 2 + 2 + 2
+    assert all(sum(r["kind"] == k for r in rows) == 2 for k in ("fused", "fused_control", "truck", "truck_uniform"))
     summary = real_traffic.summarise(rows)
-    assert set(summary) == {"openacc/paper", "openacc/posterior", "road/paper", "road/posterior"}
+    assert set(summary) == {f"{ds}/{m}" for ds in ("openacc", "road")
+                            for m in ("paper", "posterior", "posterior, j + 1 heard too")}
     for s in summary.values():
         assert s["cases"] == 1 and s["controls"] == 1
     # the first OpenACC case (short gaps, n = 2): the posterior method finds it and counts 2
@@ -452,3 +459,79 @@ def test_link_metrics_separate_a_dropped_link_from_a_wrong_link_length():
     assert m["settle_s"] == pytest.approx(5.0)                 # from t = 2 to the last right stretch at t = 7
     never = real_traffic.link_metrics(t, np.zeros(10, bool), np.zeros(10, int), 2)
     assert never["correct_fraction"] == 0.0 and never["correct_while_causal"] is None and never["settle_s"] is None
+
+
+def drivers_chain(t, n_cars, swing_mps, events, seed=3):
+    """A leader and n_cars human followers (1 s lag each); every driver adds a slow swing of its own (20-45 s
+    period): the far end's speed is the leader's changes plus n private swings, a neighbour's only one."""
+    rng = np.random.default_rng(seed)
+    v = [leader(t, events)]
+    for _ in range(n_cars):
+        period, phase = rng.uniform(20, 45), rng.uniform(0, 2 * np.pi)
+        v.append(follower(v[-1], 1.0, tau=0.5) + swing_mps * np.sin(2 * np.pi * t / period + phase))
+    return v
+
+
+def flagged_fractions(v, broadcasters, relay, ahead=None, t0=60.0, spacing=30.0):
+    """Fraction of the ticks after ``t0`` each broadcaster is causal; v[-1] is the vehicle ahead unless
+    ``ahead`` is given, broadcaster j sits (len(v) − 1 − j) spacings ahead of it."""
+    t = np.arange(len(v[0])) * DT
+    ahead = v[-1] if ahead is None else ahead
+    # (the uniform segment prior: one value of p, ten times cheaper; the link length is not asserted here)
+    pipe = PerceptionPipeline(PipelineConfig(identify=False, distance_reference="ahead", relay_neighbours=relay,
+                                             posterior=LinkPosteriorConfig(penetration_prior_mean=0.0)))
+    flags = {j: np.zeros(len(t), bool) for j in broadcasters}
+    via = {}
+    for m in range(len(t)):
+        reps = pipe.update(t[m], ahead[m], ahead[m], spacing - 4.5,
+                           {j: ((len(v) - 1 - j) * spacing, v[j][m]) for j in broadcasters})
+        for j in broadcasters:
+            flags[j][m] = reps[j].causal
+            if reps[j].causal and reps[j].relay is not None:
+                via[j] = reps[j].relay
+    return {j: float(f[t >= t0].mean()) for j, f in flags.items()}, via
+
+
+EVENTS = ((40, -4.0), (80, 3.0), (130, -3.0), (170, 3.5), (220, -3.0), (260, 3.0))
+
+
+def test_a_far_broadcaster_is_held_causal_through_the_broadcasters_between():
+    """Seven human drivers between the far broadcaster and the vehicle ahead, each with a ±1 m/s swing of
+    its own: the far broadcasters' own tests fail most of the time (≤ 0.55 of the ticks flagged; their
+    speed differs from the vehicle ahead's by six private swings), the chain of neighbour tests holds them
+    (≥ 0.85), relayed through the next broadcaster behind."""
+    t = np.arange(0, 300, DT)
+    v = drivers_chain(t, 7, 1.0, EVENTS)
+    direct, _ = flagged_fractions(v, range(7), relay=0)
+    relayed, via = flagged_fractions(v, range(7), relay=2)
+    assert max(direct[j] for j in range(4)) <= 0.55 and direct[6] >= 0.99
+    assert min(relayed[j] for j in range(7)) >= 0.85
+    assert via[0] in (1, 2) and via[3] in (4, 5)
+
+
+def test_a_platoon_in_the_next_lane_is_not_relayed():
+    """Two broadcasters of another platoon (the far one leads the near one: their own test passes) next to
+    a vehicle ahead that follows a different leader: the near one is not causal for the vehicle ahead, so
+    it relays nothing — neither is ever flagged. A cut-out of the vehicle ahead ends every relayed link."""
+    t = np.arange(0, 300, DT)
+    ours = drivers_chain(t, 3, 0.5, EVENTS)
+    theirs = drivers_chain(t, 1, 0.5, ((60, 3.0), (110, -4.0), (150, 3.0), (200, -3.5), (245, 3.0)), seed=9)
+    v = [theirs[0], theirs[1], ours[3]]
+    flags, via = flagged_fractions(v, (0, 1), relay=2, t0=0.0)
+    assert flags == {0: 0.0, 1: 0.0} and via == {}
+    # the vehicle ahead of our chain leaves at 150 s: the observer then follows the other platoon's car
+    ahead = np.where(t < 150, ours[3], theirs[1] + (ours[3][t < 150][-1] - theirs[1][t >= 150][0]))
+    chain = ours[:3] + [ahead]
+    t0 = 150.0 + 40.0 + 10 * 1.0 + 5.0    # the old window flushed, then drop_after failing tests
+    flags, _ = flagged_fractions(chain, (0, 1, 2), relay=2, ahead=ahead, t0=t0)
+    before, _ = flagged_fractions([x[t < 150] for x in chain], (0, 1, 2), relay=2, t0=60.0)
+    assert min(before.values()) >= 0.9
+    assert max(flags.values()) <= 0.1
+
+
+def test_relay_settings_are_checked():
+    from ccc_ros.perception.significance import RelayedCausality
+    with pytest.raises(ValueError, match="relay_neighbours"):
+        PipelineConfig(relay_neighbours=-1)
+    with pytest.raises(SignificanceError, match="neighbours"):
+        RelayedCausality(neighbours=0)

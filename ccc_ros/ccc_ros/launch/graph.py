@@ -157,8 +157,9 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
                             # the observer is our CCC truck: its gap is its own range policy, not the traffic's
                             "own_gap_is_traffic": bool((network.extra.get("perception") or {})
                                                        .get("own_gap_is_traffic", False)),
-                            **dict(zip(("penetration", "penetration_prior_mean"),
-                                       perception_penetration(network.extra.get("perception") or {}))),
+                            **{k: v for k, v in zip(("penetration", "penetration_prior_mean"),
+                                                    perception_penetration(network.extra.get("perception") or {}))
+                               if v is not None},      # a prior mean not given: the node's config resolves it
                             "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
                             "min_subscribers": subs.get("/perception/links", 0),
                             "stats_file": str(sdir / "perception_node.json"), "use_sim_time": True},

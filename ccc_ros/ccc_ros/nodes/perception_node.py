@@ -16,6 +16,7 @@ from collections import deque
 from ccc_msgs.msg import BasicSafetyMessage, PerceptionReport, RadarTrack, SenderLink, VehicleState
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from std_msgs.msg import Header
 
 from ..perception.link_posterior import LinkPosteriorConfig
@@ -33,8 +34,8 @@ class PerceptionNode(Node):
         p = self.declare_parameter
         posterior = LinkPosteriorConfig(
             own_gap_is_traffic=p("own_gap_is_traffic", True).value, penetration=float(p("penetration", 0.0).value),
-            penetration_prior_mean=float(p("penetration_prior_mean",
-                                           LinkPosteriorConfig.penetration_prior_mean).value))
+            # not set: LinkPosteriorConfig resolves it (0.1, or 0 when ``penetration`` fixes p)
+            penetration_prior_mean=p("penetration_prior_mean", Parameter.Type.DOUBLE).value)
         self.pipeline = PerceptionPipeline(PipelineConfig(calibrate_h_av=p("calibrate_h_av", False).value,
                                                           distance_reference="observer",
                                                           method=p("method", "posterior").value,

@@ -70,10 +70,14 @@ class LinkPosteriorConfig:
             policy — the CCC truck — which then learns the spacing scale from its broadcasters alone.
         penetration: a fixed prior probability p that a vehicle broadcasts (the segment prior above; 0 for the
             uniform prior on 1..n_max), used when ``penetration_prior_mean`` is 0.
-        penetration_prior_mean: > 0 (default 0.1) makes p unknown: a Beta(1, 1/mean − 1) prior on the grid
+        penetration_prior_mean: > 0 makes p unknown: a Beta(1, 1/mean − 1) prior on the grid
             ``penetration_grid`` (p = 0 is the uniform prior), learnt jointly with κ from the broadcasters heard;
-            0 keeps p fixed at ``penetration``. Both > 0 is an error.
+            0 keeps p fixed at ``penetration``. None (the default) resolves here, the one place that does:
+            ``DEFAULT_PENETRATION_PRIOR_MEAN`` (0.1) unless ``penetration`` is fixed > 0, then 0. Both > 0 is an
+            error.
     """
+
+    DEFAULT_PENETRATION_PRIOR_MEAN = 0.1
 
     n_max: int = 8
     l_av_m: float = 4.5
@@ -88,7 +92,7 @@ class LinkPosteriorConfig:
     grid: int = 401
     own_gap_is_traffic: bool = True
     penetration: float = 0.0
-    penetration_prior_mean: float = 0.1
+    penetration_prior_mean: float | None = None
 
     def __post_init__(self) -> None:
         if int(self.n_max) < 1:
@@ -103,8 +107,11 @@ class LinkPosteriorConfig:
             raise LinkPosteriorError(f"grid: {self.grid} must be >= 11")
         if not (isinstance(self.penetration, (int, float)) and 0 <= self.penetration < 1):
             raise LinkPosteriorError(f"penetration: {self.penetration!r} must lie in [0, 1)")
+        if self.penetration_prior_mean is None:        # frozen dataclass: the resolved value is stored once
+            object.__setattr__(self, "penetration_prior_mean",
+                               0.0 if self.penetration > 0 else self.DEFAULT_PENETRATION_PRIOR_MEAN)
         pm = self.penetration_prior_mean
-        if not (isinstance(pm, (int, float)) and 0 <= pm < 1):
+        if isinstance(pm, bool) or not (isinstance(pm, (int, float)) and 0 <= pm < 1):
             raise LinkPosteriorError(f"penetration_prior_mean: {pm!r} must lie in [0, 1)")
         if pm > 0 and self.penetration > 0:
             raise LinkPosteriorError(f"penetration_prior_mean: {pm!r} (p learnt) and penetration: "
@@ -176,7 +183,16 @@ class PlatoonSpacing:
     Args:
         config: :class:`LinkPosteriorConfig`.
         h_av: the population's average range policy (§5.4's H_av by default).
+
+    A segment between two broadcasters without an average over common ticks (a new pair, or never both
+    quasi-steady) is the difference of their own averages with ``FALLBACK_SCALE`` × σ_obs, and no information
+    below ``FALLBACK_MIN_RATIO`` spacings: OpenACC part4 with every car broadcasting, a broadcaster reset by a
+    discrepancy came back with a one-sample average below the one ahead of it, the segment of ~0 spacings
+    pulled κ to 0.17 and every n̂ to n_max at the last second of the file.
     """
+
+    FALLBACK_SCALE = 3.0
+    FALLBACK_MIN_RATIO = 0.5
 
     def __init__(self, config: LinkPosteriorConfig | None = None, h_av: Callable | None = None) -> None:
         self.config = config or LinkPosteriorConfig()
@@ -275,13 +291,19 @@ class PlatoonSpacing:
         used = [(self._last_d.get(sid, math.exp(m.mean)), math.exp(m.mean), sid) for sid, m in self._senders.items()
                 if math.isfinite(m.mean) and (self.active is None or sid in self.active or sid == include)]
         used.sort(key=lambda x: x[0])                 # in road order (the latest distances)
-        segs, prev, prev_ratio = [], None, 0.0
+        segs, prev, prev_ratio = [], None, 0.0        # (ratio, observation-spread scale); None: no information
         for _, ratio, sid in used:                    # the first segment from the car ahead, then between
             pair = self._pairs.get((prev, sid)) if prev is not None else None      # consecutive broadcasters
-            if pair is not None and math.isfinite(pair.mean):
-                segs.append(math.exp(pair.mean))
-            else:                                     # never both quasi-steady at once: the two averages
-                segs.append(ratio - prev_ratio)
+            if prev is None:
+                segs.append((ratio, 1.0))
+            elif pair is not None and math.isfinite(pair.mean):
+                segs.append((math.exp(pair.mean), 1.0))
+            elif ratio - prev_ratio >= self.FALLBACK_MIN_RATIO:
+                # never both quasi-steady at once (or the pair is new): the two averages, which cover different
+                # moments — a wider spread
+                segs.append((ratio - prev_ratio, self.FALLBACK_SCALE))
+            else:                                     # a fresh average beside an old one can even come out
+                segs.append(None)                     # below the one ahead: no information on κ or m
             prev, prev_ratio = sid, ratio
         key = (m0 if math.isfinite(m0) else None, tuple(sid for *_, sid in used), tuple(segs))
         if self._cache is not None and self._cache[0] == key:
@@ -291,13 +313,18 @@ class PlatoonSpacing:
             lp = lp - 0.5 * (m0 - self.log_kappa[None, :]) ** 2 / (c.sigma_within ** 2 + c.sigma_obs ** 2)
         likes = []
         ratio = 0.0
-        for seg in segs:
+        for item in segs:
+            if item is None:                          # p(segment | m, κ) flat: the segment prior alone
+                likes.append(np.ones((len(self.log_kappa), len(self.n))))
+                continue
+            seg, scale = item
             ratio += max(seg, 0.0)
             if seg <= 1e-6 * ratio:                   # two broadcasters at one distance: the same vehicle's
                 seg = 1e-6 * max(ratio, 1e-6)         # place; the segment model cannot hold them apart
             # the time variation of the spacings is common to the whole chain (a speed change stretches all
             # of them), so it cancels in the difference of two distances: the same σ_obs for every segment
-            ll = self._segment_loglik(seg, 1.0)
+            # averaged over the same ticks
+            ll = self._segment_loglik(seg, scale)
             top = ll.max(axis=1, keepdims=True)
             e = np.exp(np.maximum(ll - top, -60.0))   # p(segment | m, κ) up to a per-κ factor exp(top),
             #                                           floored at e^-60: products of tiny values are subnormal and slow

@@ -36,7 +36,7 @@ from .causality import CausalityConfig, CausalityDetector
 from .identifier import IdentifierConfig, IdentifierError, ModelPredictor, NetworkIdentifier
 from .link_length import EmpiricalRangePolicy, LinkLengthConfig, LinkLengthEstimator, SpacingCalibrator
 from .link_posterior import LinkPosteriorConfig, LinkPosteriorEstimator, PlatoonSpacing
-from .significance import SignificanceConfig, SignificanceDetector
+from .significance import RelayedCausality, SignificanceConfig, SignificanceDetector
 from . import METHODS
 
 
@@ -60,6 +60,9 @@ class PipelineConfig:
         method: "posterior" (significance test + integer posterior, the default) or "paper" ((5.1)-(5.26)).
         identify: fit the identifier (5.27)-(5.35) at convergence (off for relevance/link-length studies).
         significance, posterior: the settings of the "posterior" method's detector and estimator.
+        relay_neighbours: "posterior" method only: each broadcaster is also tested against this many nearest
+            broadcasters behind it, and is causal when one of them is (:class:`RelayedCausality`); 0 = off (a
+            broadcaster's own test alone, as the paper's method always is).
     """
 
     causality: CausalityConfig = field(default_factory=CausalityConfig)
@@ -77,8 +80,11 @@ class PipelineConfig:
     identify: bool = True
     significance: SignificanceConfig = field(default_factory=SignificanceConfig)
     posterior: LinkPosteriorConfig = field(default_factory=LinkPosteriorConfig)
+    relay_neighbours: int = 2
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.relay_neighbours, int) and self.relay_neighbours >= 0):
+            raise ValueError(f"relay_neighbours: {self.relay_neighbours!r} must be an integer >= 0")
         if self.method not in METHODS:
             raise ValueError(f"method: {self.method!r} must be one of {', '.join(METHODS)}")
         if self.distance_reference not in ("observer", "ahead"):
@@ -116,6 +122,7 @@ class SenderReport:
     restarts: int = 0
     link_probability: float = float("nan")   # posterior mass of link_length ("posterior" method)
     p_value: float = float("nan")            # p of the last significance test ("posterior" method)
+    relay: object = None                     # causal through this broadcaster (RelayedCausality), None = direct
 
 
 class _Track:
@@ -140,6 +147,7 @@ class _Track:
         self.restarts = 0
         self.last_rms = float("nan")      # RMS of the most recent frozen model (kept after it is dropped)
         self._above_since: float | None = None
+        self.causal, self.lag_s, self.relay = False, float("nan"), None   # this tick's decision R
         self.estimator: LinkLengthEstimator | LinkPosteriorEstimator | None = None
         self._stop_estimator()
 
@@ -167,7 +175,8 @@ class _Track:
             if self.converged:
                 self._stop_identifier()
 
-    def step(self, t: float, d: float, vj: float, vi: float, h_av, identifier: NetworkIdentifier) -> None:
+    def observe(self, t: float, d: float, vj: float, vi: float) -> None:
+        """First half of a tick: buffers, the frozen model's prediction, the direct causality test."""
         cfg = self.cfg
         self.buf_t.append(t)
         self.buf_d.append(d)
@@ -181,9 +190,20 @@ class _Track:
                 self._nerr += 1
                 self.last_rms = float(np.sqrt(self._err2 / self._nerr))
         if cfg.method == "paper":
-            st = self.detector.update(vi, vj)
+            self.detector.update(vi, vj)
         else:
-            st = self.detector.update(vi, vj, d)     # (the spacing model took this tick in PerceptionPipeline.update)
+            self.detector.update(vi, vj, d)     # (the spacing model took this tick in PerceptionPipeline.update)
+        st = self.detector.state
+        self.causal, self.lag_s, self.relay = bool(st.indicator), float(st.lag_s), None
+
+    def advance(self, t: float, d: float, vj: float, vi: float, h_av, identifier: NetworkIdentifier,
+                relayed: tuple | None = None) -> None:
+        """Second half of a tick: the Fig. 5.2 sequence on the decision R (the direct one, or ``relayed``
+        (causal, lag, relay id) from :class:`RelayedCausality`)."""
+        cfg = self.cfg
+        st = self.detector.state
+        if relayed is not None:
+            self.causal, self.lag_s, self.relay = relayed
         # configuration change by discrepancy (5.13)
         if st.ready and st.discrepancy > cfg.discrepancy_threshold:
             if self._above_since is None:
@@ -195,10 +215,11 @@ class _Track:
                     self.spacing.forget(self.sender)      # a new configuration: its distance statistics too
                 self.restarts += 1
                 self._above_since = None
+                self.causal, self.lag_s, self.relay = False, float("nan"), None
                 return
         else:
             self._above_since = None
-        if not st.indicator:
+        if not self.causal:
             if self.estimator is not None:
                 self._stop_estimator()
                 self.restarts += 1
@@ -245,7 +266,7 @@ class _Track:
         st = self.detector.state
         m = self.model
         return SenderReport(
-            sender=self.sender, causal=bool(st.indicator), lag_phase=float(st.lag_s),
+            sender=self.sender, causal=self.causal, lag_phase=self.lag_s,
             concentration=float(st.concentration), discrepancy=float(st.discrepancy),
             link_length=int(self.n_hat or 0) if self.estimator else 0, converged=bool(self.converged),
             model_a=tuple(float(x) for x in m.a) if m is not None else (),
@@ -256,7 +277,7 @@ class _Track:
             converged_s=None if self.converged_at is None else float(self.converged_at),
             kappa=float(kappa), restarts=self.restarts,
             link_probability=float(getattr(self.estimator, "probability", float("nan"))),
-            p_value=float(getattr(st, "p_value", float("nan"))))
+            p_value=float(getattr(st, "p_value", float("nan"))), relay=self.relay)
 
 
 class PerceptionPipeline:
@@ -279,6 +300,8 @@ class PerceptionPipeline:
                         if self.config.method == "posterior" else None)
         if self.spacing is not None:
             self.spacing.active = set()
+        self.relay = (RelayedCausality(self.config.significance, self.config.relay_neighbours)
+                      if self.config.method == "posterior" and self.config.relay_neighbours > 0 else None)
         self.tracks: dict[object, _Track] = {}
 
     @property
@@ -315,22 +338,30 @@ class PerceptionPipeline:
             heard[sid] = (d, float(vj))
         if self.spacing is not None:           # every sender's sample first (from its first message on, and
             self.spacing.observe_senders(heard, float(ahead_speed))   # the segments between them): one chain
+        samples = {}
         for sid, (d, vj) in heard.items():
             tr = self.tracks.get(sid)
             if tr is None:
                 tr = self.tracks[sid] = _Track(sid, cfg, self.spacing)
             tr.last_seen = t
-            tr.step(t, d, vj, float(ahead_speed), self.h_av, self.identifier)
+            samples[sid] = (d, vj)
         for sid in list(self.tracks):
-            if sid in senders:
-                continue
-            tr = self.tracks[sid]
-            if t - tr.last_seen > cfg.sender_timeout_s:
+            if sid not in heard and t - self.tracks[sid].last_seen > cfg.sender_timeout_s:
                 if self.spacing is not None:
                     self.spacing.forget(sid)          # its statistics and its place in the fusion
+                if self.relay is not None:
+                    self.relay.forget(sid)
                 del self.tracks[sid]
-            else:
-                tr.step(t, np.nan, np.nan, float(ahead_speed), self.h_av, self.identifier)
+            elif sid not in heard:
+                samples[sid] = (np.nan, np.nan)       # a lost packet: the detectors hold
+        for sid, (d, vj) in samples.items():          # 1. every direct test
+            self.tracks[sid].observe(t, d, vj, float(ahead_speed))
+        relayed = {}
+        if self.relay is not None:                    # 2. the tests between broadcasters, and the relays
+            self.relay.update(samples)
+            relayed = self.relay.resolve({sid: (tr.causal, tr.lag_s) for sid, tr in self.tracks.items()})
+        for sid, (d, vj) in samples.items():          # 3. the Fig. 5.2 sequence on the decisions
+            self.tracks[sid].advance(t, d, vj, float(ahead_speed), self.h_av, self.identifier, relayed.get(sid))
         if self.spacing is not None:
             kappa = self.spacing.kappa if self.tracks else 1.0
         return {sid: tr.report(kappa) for sid, tr in self.tracks.items()}

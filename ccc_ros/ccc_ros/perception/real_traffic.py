@@ -247,6 +247,7 @@ class RunKind:
 
 
 KINDS = {"true": RunKind(), "control": RunKind(control=True), "fused": RunKind(helper=True),
+         "fused_control": RunKind(control=True, helper=True),
          "truck": RunKind(posterior=(("own_gap_is_traffic", False),)),
          "truck_uniform": RunKind(posterior=(("own_gap_is_traffic", False), ("penetration_prior_mean", 0.0)))}
 
@@ -266,12 +267,14 @@ def _job(args):
 
 def run_report(cases: list[dict], processes: int = 2) -> list[dict]:
     """Every case × method × (true link, control); the posterior with the helper broadcaster j + 1
-    ("fused"; the paper's (5.26) estimates every broadcaster alone, so a second one changes nothing there);
+    ("fused"; the paper's (5.26) estimates every broadcaster alone, so a second one changes nothing there),
+    and its control (v_j from another file, j + 1 still the real one: a relayed false positive, j through
+    j + 1, shows there);
     and the posterior that does not take the observer's radar spacing as a traffic sample ("truck": the view
     of a CCC truck, whose gap follows its own range policy), once more with the uniform segment prior
     ("truck_uniform") — a progress bar on stderr."""
     jobs = [(c, m, kind) for c in cases for m in METHODS for kind in ("true", "control")]
-    jobs += [(c, "posterior", "fused") for c in cases if "helper" in c["series"]]
+    jobs += [(c, "posterior", kind) for c in cases if "helper" in c["series"] for kind in ("fused", "fused_control")]
     jobs += [(c, "posterior", kind) for c in cases for kind in ("truck", "truck_uniform")]
     rows = _run_jobs(_job, jobs, processes, "cases", chunksize=2)
     keys = ("dataset", "file", "observer", "sender", "n")
@@ -281,7 +284,7 @@ def run_report(cases: list[dict], processes: int = 2) -> list[dict]:
 
 # ------------------------------------------------------------------------------------ every car broadcasting
 CHAIN_VARIANTS = (("uniform", True), ("uniform", False), ("learnt", True), ("learnt", False))
-CHAIN_PRIOR_MEAN = {"uniform": 0.0, "learnt": LinkPosteriorConfig.penetration_prior_mean}
+CHAIN_PRIOR_MEAN = {"uniform": 0.0, "learnt": LinkPosteriorConfig.DEFAULT_PENETRATION_PRIOR_MEAN}
 
 
 def chain_cases(n_max: int = 8, excerpt_s: float | None = None) -> list[dict]:
@@ -415,9 +418,12 @@ def summarise(rows: list[dict]) -> dict:
     """Per dataset and method: detection rate and delay per n, false positives, link accuracy, settling, cost."""
     out: dict = {}
     for ds in sorted({r["dataset"] for r in rows}):
-        for method in METHODS:
-            true = [r for r in rows if r["dataset"] == ds and r["method"] == method and r["kind"] == "true"]
-            ctrl = [r for r in rows if r["dataset"] == ds and r["method"] == method and r["kind"] == "control"]
+        for method, (kind, control, label) in [(m, ("true", "control", m)) for m in METHODS] + [
+                ("posterior", ("fused", "fused_control", "posterior, j + 1 heard too"))]:
+            true = [r for r in rows if r["dataset"] == ds and r["method"] == method and r["kind"] == kind]
+            ctrl = [r for r in rows if r["dataset"] == ds and r["method"] == method and r["kind"] == control]
+            if not true:
+                continue
             per_n = {}
             for n in range(2, 6):
                 rs = [r for r in true if r["n"] == n]
@@ -431,7 +437,7 @@ def summarise(rows: list[dict]) -> dict:
                             "correct_fraction_mean": float(np.mean([r["correct_fraction"] for r in rs])),
                             "settle_median_s": float(np.median(settle)) if settle else None}
             delays = [r["delay_s"] for r in true if r["delay_s"] is not None]
-            out[f"{ds}/{method}"] = {
+            out[f"{ds}/{label}"] = {
                 "cases": len(true), "detected": sum(r["detected"] for r in true),
                 "detected_within_20s": sum(1 for d in delays if d <= 20.0),
                 "false_positive_pairs": sum(r["detected"] for r in ctrl), "controls": len(ctrl),

@@ -40,6 +40,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import Mapping
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
@@ -345,3 +346,74 @@ def hold_previous(x: np.ndarray) -> np.ndarray:
     first = int(np.flatnonzero(~bad)[0])
     x[:first] = x[first]
     return x
+
+
+class RelayedCausality:
+    """Causality relayed along the broadcasters (beyond the dissertation, issue 8: fuse several broadcasters).
+
+    A broadcaster j is causal for the vehicle right ahead i if it is causal for a broadcaster k between them
+    (the same significance test on the two BSM speeds, v_k against v_j, at the distance s_j − s_k their BSMs
+    give) and k is causal for i, directly or relayed in turn; the lag is the sum of the two. A speed change
+    travels up the chain car by car, and string-unstable traffic reshapes it on the way (the followers' swings
+    grow), so the direct test of a far broadcaster fails where every short link of the chain passes: over the
+    OpenACC platoons with every car ahead broadcasting, a far broadcaster's direct link stayed flagged 9-30 %
+    of the time after its first flag on part4 (n = 5-8) while the links of n = 1-3 stayed 100 % (detector
+    alone, docs/perception.md §6).
+
+    Each broadcaster is tested against its ``neighbours`` nearest broadcasters behind it (closer to i; two, so
+    that one silent relay does not cut the chain). A pair is dropped when it is no longer one of those (a
+    broadcaster appeared in between, or one was forgotten).
+    """
+
+    def __init__(self, config: SignificanceConfig | None = None, neighbours: int = 2) -> None:
+        if int(neighbours) < 1:
+            raise SignificanceError(f"neighbours: {neighbours!r} must be >= 1")
+        self.config = config or SignificanceConfig()
+        self.neighbours = int(neighbours)
+        self.pairs: dict[tuple, SignificanceDetector] = {}    # (far, near) → detector of v_near against v_far
+        self._distance: dict = {}                              # latest finite s_j − s_i per broadcaster
+        self.order: list = []                                  # broadcasters with a distance, nearest first
+
+    def update(self, samples: Mapping) -> None:
+        """One tick: ``samples`` {id: (s_j − s_i [m], v_j [m/s])} for every tracked broadcaster (NaN = lost)."""
+        for sid, (d, _) in samples.items():
+            if math.isfinite(d):
+                self._distance[sid] = float(d)
+        self.order = sorted((s for s in samples if s in self._distance), key=self._distance.__getitem__)
+        wanted = set()
+        for idx, far in enumerate(self.order):
+            d_far, v_far = samples[far]
+            for near in self.order[max(0, idx - self.neighbours):idx]:
+                d_near, v_near = samples[near]
+                det = self.pairs.get((far, near))
+                if det is None:
+                    det = self.pairs[(far, near)] = SignificanceDetector(self.config)
+                det.update(v_near, v_far, d_far - d_near)
+                wanted.add((far, near))
+        for key in set(self.pairs) - wanted:
+            del self.pairs[key]
+
+    def forget(self, sender) -> None:
+        """A broadcaster is gone (timeout) or starts a new configuration: its pairs and its place."""
+        self._distance.pop(sender, None)
+        self.order = [s for s in self.order if s != sender]
+        for key in [k for k in self.pairs if sender in k]:
+            del self.pairs[key]
+
+    def resolve(self, direct: Mapping) -> dict:
+        """{id: (causal, lag [s], relay id or None)} from the direct decisions ``direct`` {id: (flag, lag)}.
+
+        Nearest first, so a relay's own decision (direct or relayed) is known when the broadcaster behind it
+        asks; a broadcaster without a known distance keeps its direct decision.
+        """
+        out = {sid: (bool(flag), float(lag), None) for sid, (flag, lag) in direct.items()}
+        for idx, far in enumerate(self.order):
+            if far not in out or out[far][0]:
+                continue
+            for near in reversed(self.order[max(0, idx - self.neighbours):idx]):   # the one closest to j first
+                det = self.pairs.get((far, near))
+                relay = out.get(near)
+                if det is not None and det.state.indicator and relay is not None and relay[0]:
+                    out[far] = (True, det.state.lag_s + relay[1], near)
+                    break
+        return out

@@ -380,7 +380,7 @@ def posterior_chain_cost(broadcasters: int = 9, ticks: int = 300) -> dict:
     penetration (10 values of p), and their ratio, measured in the same process."""
     from .link_posterior import LinkPosteriorConfig, LinkPosteriorEstimator, PlatoonSpacing
     out = {}
-    for name, pm in (("uniform", 0.0), ("learnt", LinkPosteriorConfig.penetration_prior_mean)):
+    for name, pm in (("uniform", 0.0), ("learnt", LinkPosteriorConfig.DEFAULT_PENETRATION_PRIOR_MEAN)):
         sp = PlatoonSpacing(LinkPosteriorConfig(own_gap_is_traffic=False, penetration_prior_mean=pm))
         base = sp.spacing(20.0)
         ests = [LinkPosteriorEstimator(sp, j, observe=False) for j in range(1, broadcasters + 1)]
