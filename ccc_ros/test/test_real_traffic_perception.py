@@ -535,3 +535,25 @@ def test_relay_settings_are_checked():
         PipelineConfig(relay_neighbours=-1)
     with pytest.raises(SignificanceError, match="neighbours"):
         RelayedCausality(neighbours=0)
+
+
+def test_the_chain_posterior_is_refreshed_once_a_second_and_at_once_when_the_chain_changes():
+    """refresh_s = 1 s gives the same link lengths as recomputing every tick over a breathing platoon (the
+    means move on a 100 s memory), and a broadcaster that joins the chain is counted on its first tick."""
+    res = {}
+    for refresh in (0.0, 1.0):
+        sp = PlatoonSpacing(LinkPosteriorConfig(own_gap_is_traffic=False, refresh_s=refresh))
+        base = sp.spacing(20.0)
+        ests = {j: LinkPosteriorEstimator(sp, j, observe=False) for j in range(1, 6)}
+        trace = []
+        for k in range(400):
+            scale = 1.2 * (1 + 0.1 * math.sin(0.05 * k))
+            heard = {j: (j * scale * base, 20.0) for j in range(1, 5 if k < 300 else 6)}
+            sp.observe_senders(heard, 20.0)
+            trace.append(tuple(ests[j].estimate for j in range(1, 6)))
+        res[refresh] = trace
+    assert res[1.0][299][:4] == res[0.0][299][:4] == (1, 2, 3, 4) and res[1.0][299][4] is None
+    assert res[1.0][300] == res[0.0][300] == (1, 2, 3, 4, 5)      # the new broadcaster at once
+    assert sum(a != b for a, b in zip(res[0.0], res[1.0])) <= 10
+    with pytest.raises(LinkPosteriorError, match="refresh_s"):
+        LinkPosteriorConfig(refresh_s=-1.0)

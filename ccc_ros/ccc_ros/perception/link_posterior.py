@@ -60,6 +60,11 @@ class LinkPosteriorConfig:
         sigma_within: spread of one vehicle's spacing around the traffic's.
         sigma_obs: spread of the time-averaged observations (speed changes, sensor noise).
         memory_s: time constant of the forgetting means [s].
+        refresh_s: the chain posterior is recomputed at most this often while the same broadcasters make it
+            up in the same order (a new one, a lost one, a new order or the observer's own sample appearing
+            recompute at once). The means move on the 100 s memory, and with every car of a platoon causal
+            the learnt posterior costs ≈ 10-18 ms per computation (benchmark ``posterior_chain_cost``); 0
+            recomputes on every change.
         dt_s: sample time [s].
         min_speed_mps: samples below this speed are not used (standstill spacings follow other rules).
         max_rel_speed_mps: samples with a larger speed difference between the two ends are not used
@@ -90,6 +95,7 @@ class LinkPosteriorConfig:
     min_speed_mps: float = 2.0
     max_rel_speed_mps: float = 1.0
     grid: int = 401
+    refresh_s: float = 1.0
     own_gap_is_traffic: bool = True
     penetration: float = 0.0
     penetration_prior_mean: float | None = None
@@ -103,6 +109,8 @@ class LinkPosteriorConfig:
                 raise LinkPosteriorError(f"{name}: {v!r} must be a finite number > 0")
         if not math.isfinite(self.mu_kappa):
             raise LinkPosteriorError(f"mu_kappa: {self.mu_kappa!r} must be finite")
+        if not (isinstance(self.refresh_s, (int, float)) and math.isfinite(self.refresh_s) and self.refresh_s >= 0):
+            raise LinkPosteriorError(f"refresh_s: {self.refresh_s!r} must be a finite number >= 0")
         if self.grid < 11:
             raise LinkPosteriorError(f"grid: {self.grid} must be >= 11")
         if not (isinstance(self.penetration, (int, float)) and 0 <= self.penetration < 1):
@@ -142,6 +150,10 @@ class LinkPosteriorConfig:
         q = 1.0 - self.penetration_grid[:, None]
         p = np.power(q, np.arange(int(self.n_max))[None, :])
         return p / p.sum(axis=1, keepdims=True)
+
+    @property
+    def refresh_ticks(self) -> int:
+        return int(round(self.refresh_s / self.dt_s))
 
     @property
     def forgetting(self) -> float:
@@ -208,7 +220,8 @@ class PlatoonSpacing:
         self._pairs: dict[tuple, _ForgettingMean] = {}    # (nearer, farther) → the segment between them
         self._last_d: dict[object, float] = {}              # each sender's latest distance (the road order)
         self.active: set | None = None     # None: every sender takes part; else only these (and the one asked)
-        self._cache: tuple | None = None   # (inputs, result) of the last _chain
+        self._cache: tuple | None = None   # (inputs, tick, result) of the last _chain
+        self._ticks = 0                    # observe_senders calls (the pipeline's ticks)
 
     def spacing(self, v: float) -> float:
         """Population spacing l_av + H_av(v) [m]."""
@@ -233,6 +246,7 @@ class PlatoonSpacing:
         mixes different times — in a string-unstable platoon the far broadcasters' speeds match v_i at other
         moments than the near ones' — and the chain's order and segments go wrong (OpenACC part4: a
         broadcaster's mean ratio passed the one ahead of it)."""
+        self._ticks += 1
         heard = {}
         for sid, (d, vj) in samples.items():
             d, vj = float(d), float(vj)
@@ -306,8 +320,11 @@ class PlatoonSpacing:
                 segs.append(None)                     # below the one ahead: no information on κ or m
             prev, prev_ratio = sid, ratio
         key = (m0 if math.isfinite(m0) else None, tuple(sid for *_, sid in used), tuple(segs))
-        if self._cache is not None and self._cache[0] == key:
-            return self._cache[1]
+        if self._cache is not None:
+            (old_m0, old_order, _), old_tick, old_out = self._cache
+            same_chain = old_order == key[1] and (old_m0 is None) == (key[0] is None)
+            if self._cache[0] == key or (same_chain and self._ticks - old_tick < self.config.refresh_ticks):
+                return old_out
         lp = self.log_prior[None, :] + self._p_log_prior
         if math.isfinite(m0):
             lp = lp - 0.5 * (m0 - self.log_kappa[None, :]) ** 2 / (c.sigma_within ** 2 + c.sigma_obs ** 2)
@@ -347,7 +364,7 @@ class PlatoonSpacing:
                 cum = np.where(s > 0, nxt / np.maximum(s, 1e-300), cum)
             dists.append(cum)
         out = ([sid for *_, sid in used], lp, keep, dists)
-        self._cache = (key, out)
+        self._cache = (key, self._ticks, out)
         return out
 
     def log_kappa_posterior(self) -> np.ndarray:

@@ -377,11 +377,16 @@ def benchmark(repeats: int = 3000) -> dict:
 def posterior_chain_cost(broadcasters: int = 9, ticks: int = 300) -> dict:
     """CPU per 10 Hz tick of the link posterior with every broadcaster causal (one car apart, spacings
     breathing ±10 %): the segment samples plus every broadcaster's n̂ — uniform segment prior, learnt
-    penetration (10 values of p), and their ratio, measured in the same process."""
+    penetration (10 values of p), both recomputed on every tick (``refresh_s`` 0), and the learnt one at
+    the default refresh (once a second while the chain keeps its broadcasters); ratios measured in the same
+    process."""
     from .link_posterior import LinkPosteriorConfig, LinkPosteriorEstimator, PlatoonSpacing
     out = {}
-    for name, pm in (("uniform", 0.0), ("learnt", LinkPosteriorConfig.DEFAULT_PENETRATION_PRIOR_MEAN)):
-        sp = PlatoonSpacing(LinkPosteriorConfig(own_gap_is_traffic=False, penetration_prior_mean=pm))
+    learnt = LinkPosteriorConfig.DEFAULT_PENETRATION_PRIOR_MEAN
+    for name, pm, refresh in (("uniform", 0.0, 0.0), ("learnt", learnt, 0.0),
+                              ("learnt_refresh_1s", learnt, LinkPosteriorConfig.refresh_s)):
+        sp = PlatoonSpacing(LinkPosteriorConfig(own_gap_is_traffic=False, penetration_prior_mean=pm,
+                                                refresh_s=refresh))
         base = sp.spacing(20.0)
         ests = [LinkPosteriorEstimator(sp, j, observe=False) for j in range(1, broadcasters + 1)]
         c0 = time.process_time()
@@ -392,6 +397,7 @@ def posterior_chain_cost(broadcasters: int = 9, ticks: int = 300) -> dict:
                 e.estimate
         out[name] = (time.process_time() - c0) / ticks * 1e6
     out["ratio_learnt_uniform"] = out["learnt"] / out["uniform"]
+    out["ratio_refresh_every_tick"] = out["learnt_refresh_1s"] / out["learnt"]
     return out
 
 
