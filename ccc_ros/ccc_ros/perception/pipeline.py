@@ -18,7 +18,10 @@ Two methods (``PipelineConfig.method``): ``"paper"`` runs the dissertation's det
 estimator (5.26) as above; ``"posterior"`` (the product's default, issue 8) runs the same sequence with the
 surrogate significance test of :mod:`.significance` as the detector and the integer posterior of
 :mod:`.link_posterior` as the estimator (one spacing model shared by the observer's radar and every causal
-sender). The identifier and the restart rules are the same for both.
+sender). The identifier and the restart rules are the same for both. The "posterior" method also relays
+causality along the broadcasters (:class:`.significance.RelayedCausality`): each tick every sender's own test
+runs first, then the tests between neighbouring broadcasters, then the sequence above on the decisions, so
+that a far broadcaster is causal when the one behind it is and the two are linked.
 
 Link-length convention: ``link_length`` = n_i,j = i − j (5.14) with i the vehicle right ahead — the number of
 vehicles from j (exclusive) to the vehicle ahead (inclusive); the planning law's (2.15) needs the truck's
