@@ -67,3 +67,15 @@ def test_silent_sender_is_forgotten_after_timeout():
     log = feed(cfg, lambda k, s, v: {"veh0": (s[k, 0] - s[k, 4], v[k, 0])} if k < 300 else {})
     assert "veh0" in log[300 + int(cfg.sender_timeout_s / 0.1) - 1]
     assert "veh0" not in log[-1]
+
+
+def test_links_longer_than_identify_max_link_length_are_not_fitted():
+    """n̂ = 3 here: with the limit at 2 the link converges without a model (a fit costs 1-4 s of CPU; the
+    planner's slots need n̂ ≤ 4), with the limit at 3 it gets its model of order 2 n̂."""
+    from dataclasses import replace
+    for limit, order in ((2, 0), (3, 6)):
+        final = feed(replace(CFG, identify_max_link_length=limit),
+                     lambda k, s, v: {"veh0": (s[k, 0] - s[k, 4], v[k, 0])})[-1]["veh0"]
+        assert final.converged and final.link_length == 3 and len(final.model_a) == order
+    with pytest.raises(ValueError, match="identify_max_link_length"):
+        replace(CFG, identify_max_link_length=0)

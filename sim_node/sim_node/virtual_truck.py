@@ -381,7 +381,7 @@ def virtual_truck(args: argparse.Namespace) -> int:
         except RuntimeError as exc:      # a graph run failed: report it, go on with the other files
             print(f"ccc study virtual-truck: {csv}: {exc}", file=sys.stderr)
             failed.append(str(csv))
-    if len(args.csv) == 1:    # the contract: DIR/report.json for the file studied
+    if len(args.csv) == 1 and reports:    # the contract: DIR/report.json for the file studied (not for a failed run)
         (args.out / "report.json").write_text(json.dumps(reports[0], indent=2) + "\n")
     if args.csv and len(args.csv) > 1:
         (args.out / "report.md").write_text(markdown(reports))

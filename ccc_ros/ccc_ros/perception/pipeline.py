@@ -62,6 +62,11 @@ class PipelineConfig:
         sender_timeout_s: a sender silent for longer is forgotten.
         method: "posterior" (significance test + integer posterior, the default) or "paper" ((5.1)-(5.26)).
         identify: fit the identifier (5.27)-(5.35) at convergence (off for relevance/link-length studies).
+        identify_max_link_length: only links with n̂ up to this are fitted (None: every link). A fit of order
+            2 n̂ costs 1-4 s of CPU (n̂ = 1 … 8); with every car of a platoon causal (relayed causality) ten
+            links converge within seconds, and the graph's perception node fell 45 s of sim time behind on
+            OpenACC part4 (RTF 2.3) until its BSM queue overflowed. 4 covers the planner's V2V slots (the
+            truck's own link lengths 2-5 are n̂ + 1).
         significance, posterior: the settings of the "posterior" method's detector and estimator.
         relay_neighbours: "posterior" method only: each broadcaster is also tested against this many nearest
             broadcasters behind it, and is causal when one of them is (:class:`RelayedCausality`); 0 = off (a
@@ -81,11 +86,15 @@ class PipelineConfig:
     sender_timeout_s: float = 5.0
     method: str = "posterior"
     identify: bool = True
+    identify_max_link_length: int | None = 4
     significance: SignificanceConfig = field(default_factory=SignificanceConfig)
     posterior: LinkPosteriorConfig = field(default_factory=LinkPosteriorConfig)
     relay_neighbours: int = 2
 
     def __post_init__(self) -> None:
+        m = self.identify_max_link_length
+        if m is not None and not (isinstance(m, int) and not isinstance(m, bool) and m >= 1):
+            raise ValueError(f"identify_max_link_length: {m!r} must be an integer >= 1 or None")
         if not (isinstance(self.relay_neighbours, int) and self.relay_neighbours >= 0):
             raise ValueError(f"relay_neighbours: {self.relay_neighbours!r} must be an integer >= 0")
         if self.method not in METHODS:
@@ -245,7 +254,7 @@ class _Track:
             self.converged_at = t
             if self.first_converged is None:
                 self.first_converged = t
-            if cfg.identify:
+            if cfg.identify and (cfg.identify_max_link_length is None or self.n_hat <= cfg.identify_max_link_length):
                 self._fit(identifier)
 
     def _fit(self, identifier: NetworkIdentifier) -> None:
