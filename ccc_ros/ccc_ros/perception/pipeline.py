@@ -350,21 +350,21 @@ class PerceptionPipeline:
             heard[sid] = (d, float(vj))
         if self.spacing is not None:           # every sender's sample first (from its first message on, and
             self.spacing.observe_senders(heard, float(ahead_speed))   # the segments between them): one chain
-        samples = {}
-        for sid, (d, vj) in heard.items():
-            tr = self.tracks.get(sid)
-            if tr is None:
-                tr = self.tracks[sid] = _Track(sid, cfg, self.spacing)
-            tr.last_seen = t
-            samples[sid] = (d, vj)
+        for sid in heard:
+            if sid not in self.tracks:
+                self.tracks[sid] = _Track(sid, cfg, self.spacing)
+            self.tracks[sid].last_seen = t
+        samples = dict(heard)
         for sid in list(self.tracks):
-            if sid not in heard and t - self.tracks[sid].last_seen > cfg.sender_timeout_s:
+            if sid in heard:
+                continue
+            if t - self.tracks[sid].last_seen > cfg.sender_timeout_s:
                 if self.spacing is not None:
                     self.spacing.forget(sid)          # its statistics and its place in the fusion
                 if self.relay is not None:
                     self.relay.forget(sid)
                 del self.tracks[sid]
-            elif sid not in heard:
+            else:
                 samples[sid] = (np.nan, np.nan)       # a lost packet: the detectors hold
         for sid, (d, vj) in samples.items():          # 1. every direct test
             self.tracks[sid].observe(t, d, vj, float(ahead_speed))

@@ -414,12 +414,16 @@ def chain_markdown(rows: list[dict]) -> list[str]:
     return lines
 
 
+# the report's summary rows: (method, run kind, its control kind, label)
+SUMMARY_ROWS = tuple((m, "true", "control", m) for m in METHODS) + (
+    ("posterior", "fused", "fused_control", "posterior, j + 1 heard too"),)
+
+
 def summarise(rows: list[dict]) -> dict:
     """Per dataset and method: detection rate and delay per n, false positives, link accuracy, settling, cost."""
     out: dict = {}
     for ds in sorted({r["dataset"] for r in rows}):
-        for method, (kind, control, label) in [(m, ("true", "control", m)) for m in METHODS] + [
-                ("posterior", ("fused", "fused_control", "posterior, j + 1 heard too"))]:
+        for method, kind, control, label in SUMMARY_ROWS:
             true = [r for r in rows if r["dataset"] == ds and r["method"] == method and r["kind"] == kind]
             ctrl = [r for r in rows if r["dataset"] == ds and r["method"] == method and r["kind"] == control]
             if not true:

@@ -383,7 +383,7 @@ class RelayedCausality:
         wanted = set()
         for idx, far in enumerate(self.order):
             d_far, v_far = samples[far]
-            for near in self.order[max(0, idx - self.neighbours):idx]:
+            for near in self._behind(idx):
                 d_near, v_near = samples[near]
                 det = self.pairs.get((far, near))
                 if det is None:
@@ -393,8 +393,12 @@ class RelayedCausality:
         for key in set(self.pairs) - wanted:
             del self.pairs[key]
 
+    def _behind(self, idx: int) -> list:
+        """The ``neighbours`` broadcasters nearest behind ``order[idx]`` (closer to i), nearest to i first."""
+        return self.order[max(0, idx - self.neighbours):idx]
+
     def forget(self, sender) -> None:
-        """A broadcaster is gone (timeout) or starts a new configuration: its pairs and its place."""
+        """A broadcaster is gone (the pipeline calls this on its timeout): its pairs and its place."""
         self._distance.pop(sender, None)
         self.order = [s for s in self.order if s != sender]
         for key in [k for k in self.pairs if sender in k]:
@@ -410,7 +414,7 @@ class RelayedCausality:
         for idx, far in enumerate(self.order):
             if far not in out or out[far][0]:
                 continue
-            for near in reversed(self.order[max(0, idx - self.neighbours):idx]):   # the one closest to j first
+            for near in reversed(self._behind(idx)):  # the one closest to j first
                 det = self.pairs.get((far, near))
                 relay = out.get(near)
                 if det is not None and det.state.indicator and relay is not None and relay[0]:
