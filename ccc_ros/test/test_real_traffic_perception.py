@@ -65,6 +65,36 @@ def test_unrelated_vehicle_with_its_own_speed_changes_is_not_flagged():
     assert first is None
 
 
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_a_nearly_steady_broadcaster_does_not_explain_a_vehicle_ahead_that_swings_five_times_as_much(seed):
+    """Normalised accelerations carry no amplitude: v_j wanders by 0.3 m/s (sd) and the vehicle ahead repeats its
+    timing 4 s later at 5 × the amplitude (the one OpenACC control pair flagged before max_relative_mismatch: v_j's
+    spread 0.26-0.43 m/s, the vehicle ahead's 6-8 × that, mismatch 0.8-1.3 m/s). Every test's speed mismatch is
+    below the absolute 1.5 m/s, but 2.9-5.7 × v_j's spread: never flagged. The same timing at 1.5 × (string-unstable
+    growth over a few cars; real true links: ratio 0.53 median, 2.2 at the 99th percentile) is flagged."""
+    rng = np.random.default_rng(seed)
+    w = np.convolve(rng.standard_normal(len(T) + 200), np.hanning(60), "same")[100:-100]
+    vj = 20 + 0.3 * w / w.std()
+    swinging = follower(20 + 5.0 * (vj - 20), 4.0)
+    det = SignificanceDetector()
+    rel, mm = [], []
+    for k in range(len(T)):
+        st = det.update(swinging[k], vj[k], 90.0)
+        if det._since_test == 0 and st.informative:
+            rel.append(st.relative_mismatch)
+            mm.append(st.speed_mismatch)
+    assert st.tests > 100 and st.passes == 0 and not st.indicator
+    assert max(mm) < 1.5 and min(rel) > 2.5
+    first, _ = run_detector(swinging, vj, 90.0, SignificanceConfig(max_relative_mismatch=math.inf))
+    assert first is not None and first <= 40.0           # the absolute limit alone lets it through
+    first, st = run_detector(follower(20 + 1.5 * (vj - 20), 4.0), vj, 90.0)
+    assert first is not None and first <= 40.0 and 3.8 <= st.lag_s <= 5.0
+    with pytest.raises(SignificanceError, match="max_relative_mismatch"):
+        SignificanceConfig(max_relative_mismatch=0.0)
+    with pytest.raises(SignificanceError, match="max_relative_mismatch"):
+        SignificanceConfig(max_relative_mismatch=math.nan)
+
+
 def test_a_lag_the_distance_cannot_explain_is_rejected():
     vj = leader(T)
     vi = follower(vj, 12.0)             # 12 s lag over 30 m: > 0.13 s/m, no traffic wave is that slow

@@ -24,8 +24,10 @@ question, on accelerations (speed changes carry the information; a steady speed 
    whose best peak lies at 0.07-0.12 s/m. Without a distance (NaN) the band is [lag_min_s, lag_max_s].
 4. Statistic: the peak r = max over the band of c; null: the same peak over the band shifted by each
    offset that keeps it ``guard_s`` away from the band and from lag 0 (circularly shifted surrogates of a_j — they keep its spectrum and its events but
-   break their timing with a_i). p = (1 + #null ≥ r)/(1 + #null). A test *passes* when p ≤ ``alpha`` and
-   r ≥ ``min_correlation``.
+   break their timing with a_i). p = (1 + #null ≥ r)/(1 + #null). A test *passes* when p ≤ ``alpha``,
+   r ≥ ``min_correlation`` and the speeds agree after the lag: the RMS of v_i(t) − v_j(t − lag) at most
+   ``max_speed_mismatch_mps`` and at most ``max_relative_mismatch`` × v_j's standard deviation over the window
+   (normalised accelerations carry no amplitude; a nearly steady j cannot explain a swinging i).
 5. Decision: causal after ``confirm`` passing tests in a row whose lags agree within ``lag_tolerance_s``;
    not causal again after ``drop_after`` informative tests in a row that fail (a cut-out, a lane change).
    A flagged link is *kept* by a test that supports it more weakly (hysteresis: strong evidence to confirm,
@@ -74,6 +76,15 @@ class SignificanceConfig:
         max_speed_mismatch_mps: largest RMS of v_i(t) − v_j(t − lag) over the window that can pass (vehicles
             of one chain keep the same speed on average: after the lag, i repeats j's speed, not only the
             timing of its changes).
+        max_relative_mismatch: that RMS may also be at most this multiple of v_j's own standard deviation over
+            the window for a test to pass (∞ switches it off): the correlation of normalised accelerations cannot
+            see amplitudes, and a broadcaster whose speed barely moves does not explain a vehicle ahead that
+            swings several times as much. The one OpenACC control pair flagged without it (part4, observer 10,
+            v_j from part18 at 93 s) passed with v_j's spread 0.26-0.43 m/s against a mismatch of 0.8-1.3 m/s,
+            i.e. 2.96-3.16 × (the vehicle ahead's spread 6-8 × v_j's). Over the passing tests of the 106 true
+            links (detector alone) the ratio is 0.53 (median), 2.2 (99th percentile) on OpenACC and 0.34, 0.70 on
+            the road files. Sweep 2, 2.5, 3 (docs/figures/real_traffic/detector_sweep.py): OpenACC false-positive
+            pairs 1 → 0 of 62 for each, nothing else moves.
         guard_s: surrogate shifts keep this far from the tested band and from lag 0 (the accelerations'
             own correlation time is 1-3 s).
         min_distance_m: a sender closer than this to the vehicle ahead (or behind it) has no plausible lag: it
@@ -108,6 +119,7 @@ class SignificanceConfig:
     drop_after: int = 10
     guard_s: float = 3.0
     max_speed_mismatch_mps: float = 1.5
+    max_relative_mismatch: float = 2.5
     min_wave_speed_mps: float = -2.0
     min_distance_m: float = 3.0
     keep_alpha: float = 0.05
@@ -131,6 +143,10 @@ class SignificanceConfig:
             raise SignificanceError(f"min_distance_m: {self.min_distance_m!r} must be a finite number >= 0")
         if math.isnan(self.min_wave_speed_mps) or self.min_wave_speed_mps == math.inf:
             raise SignificanceError(f"min_wave_speed_mps: {self.min_wave_speed_mps!r} must be a number or -inf")
+        if not (isinstance(self.max_relative_mismatch, (int, float)) and self.max_relative_mismatch > 0
+                and not math.isnan(self.max_relative_mismatch)):
+            raise SignificanceError(f"max_relative_mismatch: {self.max_relative_mismatch!r} must be a number > 0 "
+                                    f"(inf switches it off)")
         if not 0 < self.alpha < 1:
             raise SignificanceError(f"alpha: {self.alpha} must lie in (0, 1)")
         if not self.alpha <= self.keep_alpha < 1:
@@ -168,6 +184,7 @@ class SignificanceState:
     concentration: float = math.nan   # 1 − p (kept for the report's concentration column)
     discrepancy: float = 0.0       # |lag of the last passing test − flagged lag| / (2 lag_tolerance): > 0.5 disagrees
     speed_mismatch: float = math.nan   # RMS of v_i(t) − v_j(t − lag) of the last test [m/s]
+    relative_mismatch: float = math.nan   # that RMS / the standard deviation of v_j over the window
     tests: int = 0
     passes: int = 0
     kept: int = 0                  # failing tests that still supported the flagged link (step 5)
@@ -307,7 +324,9 @@ class SignificanceDetector:
         st.correlation, st.p_value, st.concentration = r, p, 1.0 - p
         mismatch = float(np.sqrt(np.mean((vi[lag:] - vj[:len(vj) - lag]) ** 2))) if lag > 0 else math.inf
         st.speed_mismatch = mismatch
-        passed = p <= cfg.alpha and r >= cfg.min_correlation and mismatch <= cfg.max_speed_mismatch_mps
+        st.relative_mismatch = mismatch / max(float(np.std(vj)), 1e-9)
+        passed = (p <= cfg.alpha and r >= cfg.min_correlation and mismatch <= cfg.max_speed_mismatch_mps
+                  and st.relative_mismatch <= cfg.max_relative_mismatch)
         lag_s = lag * cfg.dt_s
         if passed:
             st.passes += 1
