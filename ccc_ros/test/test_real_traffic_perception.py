@@ -178,12 +178,34 @@ def test_a_flagged_link_is_kept_through_weaker_windows_of_the_same_lag():
     vi = follower(vj, 4.0) + 2.0 * np.where(T > 100, np.sin(2 * np.pi * (T - 100) / 37.0), 0.0)
     flagged = {}
     for name, kw in (("keep", {}), ("confirm only", {"keep_alpha": 0.001, "keep_max_speed_mismatch_mps": 1.5,
-                                                     "keep_lag_tolerance_s": 0.0})):
+                                                     "keep_lag_tolerance_s": 0.0, "keep_min_correlation": 0.5})):
         det = SignificanceDetector(SignificanceConfig(**kw))
         flags = np.array([det.update(a, b, 90.0).indicator for a, b in zip(vi, vj)])
         flagged[name] = (flags[T > 100].mean(), det.state.kept)
     assert flagged["keep"][0] == 1.0 and flagged["keep"][1] > 10
     assert flagged["confirm only"][0] < 0.8 and flagged["confirm only"][1] == 0
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_a_flagged_link_whose_correlation_weakens_but_stays_significant_is_kept(seed):
+    """keep_min_correlation: from 80 s on the vehicle ahead adds speed noise of its own (0.5 m/s sd, smooth over
+    ~4 s): the peak correlation at the link's lag falls to 0.2-0.6 (median 0.42-0.50) while it stays significant
+    against its surrogates. Kept at r >= 0.3 80-100 % of the time after 100 s; with the confirm threshold
+    r >= 0.5 (the default: a cut-out is noticed sooner, docs/perception.md §6) it drops for a while (43-82 %)."""
+    rng = np.random.default_rng(seed)
+    w = np.convolve(rng.standard_normal(len(T) + 200), np.hanning(40), "same")[100:-100]
+    vj = leader(T, events=((30, -4.0), (60, 3.0), (90, -3.0), (120, 2.0), (150, -3.0), (180, 3.0)))
+    vi = follower(vj, 4.0) + 0.5 * np.where(T > 80, w / w.std(), 0.0)
+    held = {}
+    for keep_r in (0.3, 0.5):
+        cfg = SignificanceConfig(keep_min_correlation=keep_r)
+        det = SignificanceDetector(cfg)
+        flags = np.array([det.update(a, b, 90.0).indicator for a, b in zip(vi, vj)])
+        held[keep_r] = flags[T > 100].mean()
+    assert SignificanceConfig().keep_min_correlation == 0.5
+    assert held[0.3] >= 0.78 and held[0.5] <= 0.85 and held[0.3] - held[0.5] >= 0.15, held
+    with pytest.raises(SignificanceError, match="keep_min_correlation"):
+        SignificanceConfig(keep_min_correlation=0.6)      # keeping may not need more than confirming
 
 
 def test_significance_config_errors_name_the_field():
@@ -487,8 +509,14 @@ def test_link_metrics_separate_a_dropped_link_from_a_wrong_link_length():
     assert m["correct_fraction"] == pytest.approx(5 / 8)       # the drop counts as wrong
     assert m["correct_while_causal"] == pytest.approx(5 / 6)   # the link length alone
     assert m["settle_s"] == pytest.approx(5.0)                 # from t = 2 to the last right stretch at t = 7
+    assert m["settle_causal_s"] == pytest.approx(5.0)          # the wrong n̂ at t = 4: next causal tick t = 7
+    dropped_only = real_traffic.link_metrics(t, causal, np.where(causal, 2, 0), 2)
+    assert dropped_only["settle_s"] == pytest.approx(5.0) and dropped_only["settle_causal_s"] == 0.0
+    ends_wrong = real_traffic.link_metrics(t, causal, np.where(t == 9, 3, np.where(causal, 2, 0)), 2)
+    assert ends_wrong["settle_s"] is None and ends_wrong["settle_causal_s"] is None
     never = real_traffic.link_metrics(t, np.zeros(10, bool), np.zeros(10, int), 2)
     assert never["correct_fraction"] == 0.0 and never["correct_while_causal"] is None and never["settle_s"] is None
+    assert never["settle_causal_s"] is None
 
 
 def drivers_chain(t, n_cars, swing_mps, events, seed=3):

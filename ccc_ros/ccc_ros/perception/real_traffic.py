@@ -219,7 +219,9 @@ def link_metrics(t: np.ndarray, causal: np.ndarray, nhat: np.ndarray, n_true: in
     fraction of time after the first detection with the right n̂ (0 if never detected; a dropped link counts
     as wrong), the fraction of the causal ticks with the right n̂ (None if never detected: the link length
     alone, without the detector's drops) and the settling time (from detection to the start of the last
-    stretch with the right n̂; None if it ends wrong)."""
+    stretch with the right n̂; None if it ends wrong), once counting a dropped link as wrong (``settle_s``)
+    and once over the causal ticks alone (``settle_causal_s``: from detection to the first causal tick after
+    which every causal tick has the right n̂ — the link length's settling, whatever the detector drops)."""
     on = np.flatnonzero(causal)
     known = nhat[nhat > 0]
     out = {"link_length": int(known[-1]) if len(known) else None}
@@ -232,8 +234,11 @@ def link_metrics(t: np.ndarray, causal: np.ndarray, nhat: np.ndarray, n_true: in
         wrong = np.flatnonzero(~right)
         out["settle_s"] = (0.0 if not len(wrong) else float(t[on[0] + wrong[-1] + 1] - t[on[0]])
                            if wrong[-1] + 1 < len(after) else None)
+        wrong_c = np.flatnonzero(nhat[on] != n_true)
+        out["settle_causal_s"] = (0.0 if not len(wrong_c) else float(t[on[wrong_c[-1] + 1]] - t[on[0]])
+                                  if wrong_c[-1] + 1 < len(on) else None)
     else:
-        out["correct_fraction"], out["settle_s"] = 0.0, None
+        out["correct_fraction"], out["settle_s"], out["settle_causal_s"] = 0.0, None, None
     return out
 
 
@@ -435,11 +440,17 @@ def summarise(rows: list[dict]) -> dict:
                     continue
                 delays = [r["delay_s"] for r in rs if r["delay_s"] is not None]
                 settle = [r["settle_s"] for r in rs if r.get("settle_s") is not None]
+                settle_c = [r["settle_causal_s"] for r in rs if r.get("settle_causal_s") is not None]
+                while_c = [r["correct_while_causal"] for r in rs if r.get("correct_while_causal") is not None]
                 per_n[n] = {"cases": len(rs), "detected": sum(r["detected"] for r in rs),
                             "delay_median_s": float(np.median(delays)) if delays else None,
                             "link_correct": sum(bool(r["link_correct"]) for r in rs),
                             "correct_fraction_mean": float(np.mean([r["correct_fraction"] for r in rs])),
-                            "settle_median_s": float(np.median(settle)) if settle else None}
+                            "settle_median_s": float(np.median(settle)) if settle else None,
+                            "correct_while_causal_mean": float(np.mean(while_c)) if while_c else None,
+                            "settled_causal": len(settle_c),
+                            "settled_causal_within_30s": sum(1 for x in settle_c if x <= 30.0),
+                            "settle_causal_median_s": float(np.median(settle_c)) if settle_c else None}
             delays = [r["delay_s"] for r in true if r["delay_s"] is not None]
             out[f"{ds}/{label}"] = {
                 "cases": len(true), "detected": sum(r["detected"] for r in true),
@@ -497,13 +508,17 @@ def markdown(summary: dict, rows: list[dict]) -> str:
                      f"| {s['cost_median_us']:.0f} µs |")
     lines += ["", "Per link length n:", "",
               "| dataset / method | n | cases | found | median delay [s] | final n right | time right after detection "
-              "| median settling [s] |", "|---|---|---|---|---|---|---|---|"]
+              "| median settling [s] | time right while causal | settled while causal (within 30 s) "
+              "| median settling while causal [s] |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for key, s in summary.items():
         for n, p in s["per_n"].items():
             d = "–" if p["delay_median_s"] is None else f"{p['delay_median_s']:.1f}"
             st = "–" if p["settle_median_s"] is None else f"{p['settle_median_s']:.1f}"
+            stc = "–" if p.get("settle_causal_median_s") is None else f"{p['settle_causal_median_s']:.1f}"
+            wc = "–" if p.get("correct_while_causal_mean") is None else f"{100 * p['correct_while_causal_mean']:.0f} %"
             lines.append(f"| {key} | {n} | {p['cases']} | {p['detected']} | {d} | {p['link_correct']} "
-                         f"| {100 * p['correct_fraction_mean']:.0f} % | {st} |")
+                         f"| {100 * p['correct_fraction_mean']:.0f} % | {st} | {wc} "
+                         f"| {p.get('settled_causal', 0)} ({p.get('settled_causal_within_30s', 0)}) | {stc} |")
     lines += ["", "Link length, final n̂ right, per n — the two methods alone; the posterior with the broadcaster",
               "j + 1 right behind j heard too (its segment to j is one spacing of the traffic in between); the",
               "posterior without the observer's radar spacing as a traffic sample (a CCC truck's view: its gap",

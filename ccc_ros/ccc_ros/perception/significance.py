@@ -31,11 +31,14 @@ question, on accelerations (speed changes carry the information; a steady speed 
 5. Decision: causal after ``confirm`` passing tests in a row whose lags agree within ``lag_tolerance_s``;
    not causal again after ``drop_after`` informative tests in a row that fail (a cut-out, a lane change).
    A flagged link is *kept* by a test that supports it more weakly (hysteresis: strong evidence to confirm,
-   moderate evidence to keep): p ≤ ``keep_alpha``, r ≥ ``min_correlation``, speed mismatch ≤
+   moderate evidence to keep): p ≤ ``keep_alpha``, r ≥ ``keep_min_correlation``, speed mismatch ≤
    ``keep_max_speed_mismatch_mps`` and a lag within ``keep_lag_tolerance_s`` of the flagged one; such a test
    resets the count of failures. In stop-and-go waves (long, smooth speed swings) the correlation of a true
    link stays at 0.8-0.9 while the surrogate peaks rise with it (p 0.01-0.05), and human followers lag their
-   leader's speed by 1.5-3 m/s RMS while a gap opens; both dropped true links that nothing had broken.
+   leader's speed by 1.5-3 m/s RMS while a gap opens; both dropped true links that nothing had broken. And
+   while a flagged link fails, it fails mostly on r (real traffic: 1604 of 1702 failing tests of flagged road
+   links have r < 0.5, OpenACC 556 of 790), often with the peak still significant against its surrogates;
+   a lower ``keep_min_correlation`` holds them longer and notices a cut-out later (its trade-off below).
 """
 from __future__ import annotations
 
@@ -90,12 +93,21 @@ class SignificanceConfig:
         min_distance_m: a sender closer than this to the vehicle ahead (or behind it) has no plausible lag: it
             is that vehicle's own BSM (GNSS and antenna offsets put it a few metres either side) or one beside
             it; the shortest real link is one spacing (≥ 6.5 m at standstill).
-        keep_alpha, keep_max_speed_mismatch_mps, keep_lag_tolerance_s: the weaker test that keeps a flagged
-            link (step 5; keep_alpha = alpha and keep_max_speed_mismatch_mps = max_speed_mismatch_mps and
-            keep_lag_tolerance_s = 0 switch it off). Over the 106 real cases (detector alone,
+        keep_alpha, keep_min_correlation, keep_max_speed_mismatch_mps, keep_lag_tolerance_s: the weaker test
+            that keeps a flagged link (step 5; keep_alpha = alpha, keep_min_correlation = min_correlation,
+            keep_max_speed_mismatch_mps = max_speed_mismatch_mps and keep_lag_tolerance_s = 0 switch it off).
+            Over the 106 real cases (detector alone,
             docs/figures/real_traffic/detector_sweep.py): the fraction of time a true link stays flagged after
             its first flag 0.60 → 0.66 (OpenACC) and 0.33 → 0.56 (road); found, within 20 s and false
             positives unchanged (60/62, 44, 1/62; 42/44, 20, 0/44), false-positive time 0.74 % / 0 % unchanged.
+            keep_min_correlation trades holding a true link against noticing a cut-out (stop 17, detector
+            sweep with a cut-out spliced into every true link 30 s after its first flag: v_j becomes the
+            control's). Time flagged after the first flag (OpenACC / road) and median time to drop the cut-out
+            link: 0.5 (default) 0.66 / 0.56, 15 / 10 s; 0.4 0.72 / 0.61, 18 / 16 s; 0.3 0.75 / 0.62, 20 / 18 s;
+            0.2 0.77 / 0.63; with keep_lag_tolerance_s 1.0 at 0.3: 0.68 / 0.59, 14 / 16 s. drop_after 20 (at 0.5):
+            0.78 / 0.71, 28 / 21 s. Found, within 20 s and false positives unchanged throughout. The default stays
+            the confirm threshold: a dropped true link costs attenuation, an unrelated vehicle held 8 s longer on
+            the road files costs safety.
         min_wave_speed_mps: slowest wave speed w (upstream positive, road frame) a lag may imply: T ≤ D/(v + w).
             −inf switches the bound off. Sweep over the 106 real cases (−inf, −8, −5, −3, −2, −1, 0): within
             20 s OpenACC 36, 36, 40, 42, 44, 45, 47 of 62, road 14, 20, 20, 20, 20, 20, 20 of 44; road false
@@ -125,6 +137,7 @@ class SignificanceConfig:
     keep_alpha: float = 0.05
     keep_max_speed_mismatch_mps: float = 3.0
     keep_lag_tolerance_s: float = 3.0
+    keep_min_correlation: float = 0.5
 
     def __post_init__(self) -> None:
         for name in ("dt_s", "window_s", "min_window_s", "eval_every_s", "smooth_s", "lag_max_s", "lag_tolerance_s"):
@@ -157,6 +170,10 @@ class SignificanceConfig:
                                     f"max_speed_mismatch_mps = {self.max_speed_mismatch_mps}")
         if not (math.isfinite(self.keep_lag_tolerance_s) and self.keep_lag_tolerance_s >= 0):
             raise SignificanceError(f"keep_lag_tolerance_s: {self.keep_lag_tolerance_s!r} must be a finite number >= 0")
+        if not -1 <= self.keep_min_correlation <= self.min_correlation:
+            raise SignificanceError(f"keep_min_correlation: {self.keep_min_correlation!r} must lie in [-1, "
+                                    f"min_correlation = {self.min_correlation}]: keeping a link needs no more "
+                                    f"evidence than confirming it")
         if not -1 <= self.min_correlation < 1:
             raise SignificanceError(f"min_correlation: {self.min_correlation} must lie in [-1, 1)")
         if not 0 < self.min_valid <= 1:
@@ -340,7 +357,7 @@ class SignificanceDetector:
                 st.indicator = True
                 st.lag_s = float(np.median(self._lags))
                 st.discrepancy = 0.0
-        elif (st.indicator and p <= cfg.keep_alpha and r >= cfg.min_correlation
+        elif (st.indicator and p <= cfg.keep_alpha and r >= cfg.keep_min_correlation
               and mismatch <= cfg.keep_max_speed_mismatch_mps
               and abs(lag_s - st.lag_s) <= cfg.keep_lag_tolerance_s + 1e-9):
             st.kept += 1                          # weaker, but still the same link: keep it
