@@ -248,10 +248,15 @@ def test_posterior_finds_n_in_traffic_that_keeps_the_population_spacing(n):
 
 
 def test_long_gap_traffic_is_learned_from_the_observer_radar():
-    # ACC at 1.5 × H_av everywhere: (5.26) with H_av says 6 for n = 4 (Theorem 13); the posterior says 4
-    est, sp = feed_posterior(1.5, 1.0, 4)
+    # ACC at 1.3 × H_av everywhere (long_setting_dynamic_part18's followers: 1.13-1.63 ×, mean 1.27): (5.26) with
+    # H_av says 5 for n = 4 (Theorem 13); the posterior, learning κ from the observer's radar, says 4
+    est, sp = feed_posterior(1.3, 1.0, 4)
     assert est.estimate == 4
-    assert sp.kappa == pytest.approx(1.5, rel=0.1)
+    assert 1.1 < sp.kappa < 1.3                  # the κ prior (σ_between 0.2) keeps it a little towards H_av
+    # at 1.5 × (2 σ_between) the prior wins over one radar sample: one too many, as (5.26) — the price of the
+    # prior that keeps chains of broadcasters from halving κ (docs/perception.md §6)
+    est, sp = feed_posterior(1.5, 1.0, 4)
+    assert est.estimate == 5 and 1.2 < sp.kappa < 1.35
 
 
 @pytest.mark.parametrize("prior_mean", [0.0, 0.1])
@@ -264,12 +269,11 @@ def test_atypical_observer_is_outvoted_by_broadcasters_one_car_apart(prior_mean)
     p_alone = sp0.posterior("j")[4]
     fused, sp = feed_posterior(1.0, 1.4, 5, extra={"a": 6, "b": 7}, config=cfg)
     post = sp.posterior("j")
-    assert post[4] > 3 * p_alone
+    assert post[4] > 2 * p_alone
     assert sp.kappa < 1.15                       # pulled from the observer's 1.4 towards the traffic's 1.0
-    if prior_mean == 0:                          # and all of them are counted: 5, 6 and 7
-        assert fused.estimate == 5 and LinkPosteriorEstimator(sp, "b").estimate == 7
-    else:   # a learnt penetration (two one-car segments: p̂ ≈ 0.12) makes a 5-car first segment less likely
-        assert abs(post[4] - post[3]) < 0.05     # than a 4-car one: 5 and 4 tie (0.47 / 0.49)
+    # and all of them are counted: 5, 6 and 7 (with the learnt penetration too: p(5) 0.52 against p(4) 0.44;
+    # under σ_between 0.35 the two tied, 0.47 / 0.49)
+    assert fused.estimate == 5 and LinkPosteriorEstimator(sp, "b").estimate == 7
 
 
 def test_a_truck_whose_gap_is_its_own_policy_is_not_taken_for_a_traffic_sample():
@@ -357,8 +361,9 @@ def test_the_segment_between_two_broadcasters_is_averaged_over_the_ticks_both_ar
 
 def test_one_broadcaster_teaches_no_penetration_and_keeps_the_uniform_answers():
     """A single broadcaster is one segment: nothing tells p, so the learnt prior stays near its mean and the
-    link length is what the uniform prior gives — right for n = 2..5 in H_av traffic, where the fixed 35 %
-    prior already pulls n = 4 and 5 down (the single-broadcaster cost found on the road files)."""
+    link length is what the uniform prior gives — right for n = 2..5 in H_av traffic. (The fixed 35 % prior
+    pulled n = 4 and 5 down to 3 and 4 under σ_between 0.35, the single-broadcaster cost found on the road
+    files; the narrower κ prior holds them.)"""
     got = {}
     for name, kw in (("uniform", {"penetration_prior_mean": 0.0}), ("learnt", {}),
                      ("fixed", {"penetration": 0.35, "penetration_prior_mean": 0.0})):
@@ -371,7 +376,7 @@ def test_one_broadcaster_teaches_no_penetration_and_keeps_the_uniform_answers():
             if name == "learnt":
                 assert sp.penetration < 0.12
     assert got["uniform"] == got["learnt"] == [2, 3, 4, 5]
-    assert got["fixed"][2:] == [3, 4]
+    assert got["fixed"][2:] == [4, 5]
 
 
 def test_posterior_ignores_unusable_samples_and_rejects_bad_settings():
@@ -421,18 +426,19 @@ def synthetic_chain(n, observer_factor, t_end=170.0):
 
 
 def test_pipeline_fuses_a_second_broadcaster_one_car_behind():
-    """Through the whole pipeline (run_series with ``others``): an observer at 1.4 × the traffic's gap counts
+    """Through the whole pipeline (run_series with ``others``): an observer at 1.6 × the traffic's gap counts
     4 for n = 5 alone. One more broadcaster j + 1 (its segment to j is one spacing) is one traffic sample
-    against the observer's one: it moves κ half-way and p(5) up, not yet to 5; with j + 2 too it counts 5."""
+    against the observer's one: it moves κ towards the traffic's and p(5) up, not yet to 5; with j + 2 too it
+    counts 5."""
     from ccc_ros.perception.study import run_series
-    series, spacing = synthetic_chain(5, 1.4)
+    series, spacing = synthetic_chain(5, 1.6)
     cfg = PipelineConfig(method="posterior", identify=False, ahead_length_m=4.5)
     alone = run_series(series, cfg)
     assert alone["causal_first_s"] is not None and alone["link_length"] == 4
     helpers = {h: {"dist": series["dist"] - (h - 1) * spacing, "vj": follower(series["vj"], 0.8 * (h - 1))}
                for h in (2, 3)}
     one = run_series(series, cfg, others={2: helpers[2]})
-    assert one["link_length"] == 4 and 1.1 < one["kappa"] < 1.25 < alone["kappa"]
+    assert one["link_length"] == 4 and 1.2 < one["kappa"] < 1.3 < alone["kappa"]
     two = run_series(series, cfg, others=helpers)
     assert two["link_length"] == 5 and two["kappa"] < one["kappa"]
     with pytest.raises(ValueError, match="others"):

@@ -56,7 +56,16 @@ class LinkPosteriorConfig:
     Args:
         n_max: largest link length considered.
         l_av_m: vehicle length in the spacing l_av + H_av(v).
-        mu_kappa, sigma_between: prior of the traffic's log spacing scale around H_av.
+        mu_kappa, sigma_between: prior of the traffic's log spacing scale around H_av. σ_between 0.2 (was
+            0.35, stop 17): the ten real files' traffic scales (median over every radar pair of a file) lie at
+            log κ −0.21 … +0.20, RMS 0.151 about H_av. At 0.35 a chain of broadcasters one car apart could halve
+            κ and double every segment's count (the √m-narrower likelihood of more cars, below) at little prior
+            cost: the CCC truck behind long_setting_dynamic_part18 counted 2 of 8 broadcasters right, 8 of 8 at
+            0.2. Report regenerated both ways (0.35 → 0.2): chains, truck view (learnt prior), OpenACC 15 → 21
+            of 21, road 19 → 20 of 32; one broadcaster, final n right OpenACC / road: 42 → 43 / 23 → 23, with
+            j + 1 heard 49 → 46 / 27 → 29, truck view 34 → 34 / 29 → 29. A split normal (0.35 above H_av,
+            0.2 below) fixed the chains too but cost the truck view 34 → 30 / 29 → 24: most real traffic sits
+            below H_av, and a prior skewed upwards pulls κ the wrong way when the broadcasters alone set it.
         sigma_within: spread of one vehicle's spacing around the traffic's.
         sigma_obs: spread of the time-averaged observations (speed changes, sensor noise).
         memory_s: time constant of the forgetting means [s].
@@ -87,7 +96,7 @@ class LinkPosteriorConfig:
     n_max: int = 8
     l_av_m: float = 4.5
     mu_kappa: float = 0.0
-    sigma_between: float = 0.35
+    sigma_between: float = 0.2
     sigma_within: float = 0.15
     sigma_obs: float = 0.05
     memory_s: float = 100.0
