@@ -549,7 +549,7 @@ def plot(summary: dict, path: Path) -> None:
     width = 0.8 / max(len(keys), 1)
     for ax, field, title in ((axes[0], "detected", "true links found"), (axes[1], "link_correct", "final n̂ = n")):
         for q, key in enumerate(keys):
-            per = summary[key]["per_n"]
+            per = {int(n): v for n, v in summary[key]["per_n"].items()}   # int keys, also read back from JSON
             ns = sorted(per)
             ax.bar(np.array(ns) + (q - len(keys) / 2 + 0.5) * width,
                    [100 * per[n][field] / per[n]["cases"] for n in ns], width, label=key)
