@@ -228,18 +228,24 @@ def link_metrics(t: np.ndarray, causal: np.ndarray, nhat: np.ndarray, n_true: in
     out["link_correct"] = out["link_length"] == n_true
     out["correct_while_causal"] = float((nhat[on] == n_true).mean()) if len(on) else None
     if len(on):
-        after = nhat[on[0]:]
-        right = after == n_true
-        out["correct_fraction"] = float(right.mean())
-        wrong = np.flatnonzero(~right)
-        out["settle_s"] = (0.0 if not len(wrong) else float(t[on[0] + wrong[-1] + 1] - t[on[0]])
-                           if wrong[-1] + 1 < len(after) else None)
-        wrong_c = np.flatnonzero(nhat[on] != n_true)
-        out["settle_causal_s"] = (0.0 if not len(wrong_c) else float(t[on[wrong_c[-1] + 1]] - t[on[0]])
-                                  if wrong_c[-1] + 1 < len(on) else None)
+        after = np.arange(on[0], len(t))
+        out["correct_fraction"] = float((nhat[after] == n_true).mean())
+        out["settle_s"] = settling_s(t, after, nhat[after] == n_true)
+        out["settle_causal_s"] = settling_s(t, on, nhat[on] == n_true)
     else:
         out["correct_fraction"], out["settle_s"], out["settle_causal_s"] = 0.0, None, None
     return out
+
+
+def settling_s(t: np.ndarray, ticks: np.ndarray, right: np.ndarray) -> float | None:
+    """From the first of ``ticks`` (indices into ``t``, from detection on) to the first tick after which every
+    one of them is ``right``: 0 if all are, None if the last one is wrong."""
+    wrong = np.flatnonzero(~right)
+    if not len(wrong):
+        return 0.0
+    if wrong[-1] + 1 >= len(ticks):
+        return None
+    return float(t[ticks[wrong[-1] + 1]] - t[ticks[0]])
 
 
 @dataclass(frozen=True)
