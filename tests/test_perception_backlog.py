@@ -90,7 +90,7 @@ def test_the_node_run_by_hand_with_only_a_fixed_penetration_uses_it():
         try:
             node = make_node(PerceptionNode, ctx)
             post = node.pipeline.config.posterior
-            assert (post.penetration, post.penetration_prior_mean) == expect
+            assert (post.penetration, post.prior_mean) == expect
             node.destroy_node()
         finally:
             rclpy.shutdown(context=ctx)

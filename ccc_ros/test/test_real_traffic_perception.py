@@ -1,6 +1,7 @@
 """Issue 8: the significance detector, the link-length posterior and the real-traffic report on synthetic
 data with known answers and on one excerpt of each real dataset."""
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -328,8 +329,14 @@ def test_a_chain_of_broadcasters_one_car_apart_needs_the_penetration_prior():
     with pytest.raises(LinkPosteriorError, match="penetration_prior_mean: -0.1"):
         LinkPosteriorConfig(penetration_prior_mean=-0.1)
     # the prior mean not given resolves in the config: learnt unless p is fixed
-    assert LinkPosteriorConfig().penetration_prior_mean == 0.1
-    assert LinkPosteriorConfig(penetration=0.35).penetration_prior_mean == 0.0
+    assert LinkPosteriorConfig().prior_mean == 0.1
+    assert LinkPosteriorConfig(penetration=0.35).prior_mean == 0.0
+    # ... and is not stored: a copy of the default config with p fixed fixes p (it used to raise "exclude")
+    fixed = replace(LinkPosteriorConfig(), penetration=0.35)
+    assert fixed.prior_mean == 0.0 and fixed.penetration_grid.tolist() == [0.35]
+    assert replace(fixed, penetration=0.0).prior_mean == 0.1
+    with pytest.raises(LinkPosteriorError, match=r"penetration_prior_mean: 0\.2 .* penetration: 0\.35"):
+        replace(fixed, penetration_prior_mean=0.2)
     learn = LinkPosteriorConfig(penetration_prior_mean=0.1)          # Beta(1, 9): ∝ (1 − p)^8 on 0, 0.1, …, 0.9
     assert np.exp(learn.penetration_log_prior).sum() == pytest.approx(1.0)
     assert np.exp(learn.penetration_log_prior[3] - learn.penetration_log_prior[0]) == pytest.approx(0.7 ** 8)

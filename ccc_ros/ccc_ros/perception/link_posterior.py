@@ -83,12 +83,12 @@ class LinkPosteriorConfig:
             follower, as in the real-traffic files). False for an observer whose gap follows its own range
             policy — the CCC truck — which then learns the spacing scale from its broadcasters alone.
         penetration: a fixed prior probability p that a vehicle broadcasts (the segment prior above; 0 for the
-            uniform prior on 1..n_max), used when ``penetration_prior_mean`` is 0.
+            uniform prior on 1..n_max), used when :attr:`prior_mean` is 0.
         penetration_prior_mean: > 0 makes p unknown: a Beta(1, 1/mean − 1) prior on the grid
             ``penetration_grid`` (p = 0 is the uniform prior), learnt jointly with κ from the broadcasters heard;
-            0 keeps p fixed at ``penetration``. None (the default) resolves here, the one place that does:
-            ``DEFAULT_PENETRATION_PRIOR_MEAN`` (0.1) unless ``penetration`` is fixed > 0, then 0. Both > 0 is an
-            error.
+            0 keeps p fixed at ``penetration``. None (the default) is resolved by :attr:`prior_mean`, the one
+            place that does: ``DEFAULT_PENETRATION_PRIOR_MEAN`` (0.1) unless ``penetration`` is fixed > 0, then
+            0. Both > 0 is an error.
     """
 
     DEFAULT_PENETRATION_PRIOR_MEAN = 0.1
@@ -124,21 +124,28 @@ class LinkPosteriorConfig:
             raise LinkPosteriorError(f"grid: {self.grid} must be >= 11")
         if not (isinstance(self.penetration, (int, float)) and 0 <= self.penetration < 1):
             raise LinkPosteriorError(f"penetration: {self.penetration!r} must lie in [0, 1)")
-        if self.penetration_prior_mean is None:        # frozen dataclass: the resolved value is stored once
-            object.__setattr__(self, "penetration_prior_mean",
-                               0.0 if self.penetration > 0 else self.DEFAULT_PENETRATION_PRIOR_MEAN)
         pm = self.penetration_prior_mean
-        if isinstance(pm, bool) or not (isinstance(pm, (int, float)) and 0 <= pm < 1):
+        if pm is not None and (isinstance(pm, bool) or not (isinstance(pm, (int, float)) and 0 <= pm < 1)):
             raise LinkPosteriorError(f"penetration_prior_mean: {pm!r} must lie in [0, 1)")
-        if pm > 0 and self.penetration > 0:
+        if pm is not None and pm > 0 and self.penetration > 0:
             raise LinkPosteriorError(f"penetration_prior_mean: {pm!r} (p learnt) and penetration: "
                                      f"{self.penetration!r} (p fixed) exclude each other; set one of them")
+
+    @property
+    def prior_mean(self) -> float:
+        """The penetration prior mean in use: ``penetration_prior_mean`` as given, or, when it is None, the
+        default (``DEFAULT_PENETRATION_PRIOR_MEAN``) unless ``penetration`` fixes p (then 0). Resolved here and
+        not stored in the field, so that ``dataclasses.replace(config, penetration=0.35)`` of a default config
+        fixes p instead of failing on a prior mean the user never set."""
+        if self.penetration_prior_mean is not None:
+            return float(self.penetration_prior_mean)
+        return 0.0 if self.penetration > 0 else self.DEFAULT_PENETRATION_PRIOR_MEAN
 
     @property
     def penetration_grid(self) -> np.ndarray:
         """The values of p the segment prior is evaluated at: the fixed ``penetration``, or 0, 0.1, …, 0.9
         when p is learnt (every point multiplies the cost of the chain)."""
-        if self.penetration_prior_mean > 0:
+        if self.prior_mean > 0:
             return np.round(np.arange(0.0, 0.9 + 1e-9, 0.1), 2)
         return np.array([float(self.penetration)])
 
@@ -146,8 +153,8 @@ class LinkPosteriorConfig:
     def penetration_log_prior(self) -> np.ndarray:
         """log prior of each p of :attr:`penetration_grid` (normalised): Beta(1, b) with b = 1/mean − 1, i.e.
         ∝ (1 − p)^(b − 1); a single 0 for a fixed p."""
-        if self.penetration_prior_mean > 0:
-            b = 1.0 / self.penetration_prior_mean - 1.0
+        if self.prior_mean > 0:
+            b = 1.0 / self.prior_mean - 1.0
             lw = (b - 1.0) * np.log1p(-self.penetration_grid)
             return lw - logsumexp(lw)
         return np.zeros(1)
