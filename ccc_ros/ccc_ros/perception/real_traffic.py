@@ -520,11 +520,11 @@ def markdown(summary: dict, rows: list[dict]) -> str:
         for n, p in s["per_n"].items():
             d = "–" if p["delay_median_s"] is None else f"{p['delay_median_s']:.1f}"
             st = "–" if p["settle_median_s"] is None else f"{p['settle_median_s']:.1f}"
-            stc = "–" if p.get("settle_causal_median_s") is None else f"{p['settle_causal_median_s']:.1f}"
-            wc = "–" if p.get("correct_while_causal_mean") is None else f"{100 * p['correct_while_causal_mean']:.0f} %"
+            stc = "–" if p["settle_causal_median_s"] is None else f"{p['settle_causal_median_s']:.1f}"
+            wc = "–" if p["correct_while_causal_mean"] is None else f"{100 * p['correct_while_causal_mean']:.0f} %"
             lines.append(f"| {key} | {n} | {p['cases']} | {p['detected']} | {d} | {p['link_correct']} "
                          f"| {100 * p['correct_fraction_mean']:.0f} % | {st} | {wc} "
-                         f"| {p.get('settled_causal', 0)} ({p.get('settled_causal_within_30s', 0)}) | {stc} |")
+                         f"| {p['settled_causal']} ({p['settled_causal_within_30s']}) | {stc} |")
     lines += ["", "Link length, final n̂ right, per n — the two methods alone; the posterior with the broadcaster",
               "j + 1 right behind j heard too (its segment to j is one spacing of the traffic in between); the",
               "posterior without the observer's radar spacing as a traffic sample (a CCC truck's view: its gap",
