@@ -126,7 +126,13 @@ def hindsight_link_lengths(case: dict, config: LinkPosteriorConfig | None = None
 
 
 def all_cases(excerpt_s: float | None = None, limit: int | None = None) -> list[dict]:
-    """Every (dataset, file, k, j, n) with n = 2..5, with its series and a control file."""
+    """Every (dataset, file, k, j, n) with n = 2..5, with its series and a control file.
+
+    ``observer_automated`` marks the road runs' CAV as observer (``ROAD_CAV``): its gap follows its own
+    connected-cruise-control range policy, so the report runs its posterior as the graph runs our CCC vehicle,
+    without its radar spacing as a traffic sample (``own_gap_is_traffic`` False; the CAV keeps 1.6-1.75 × the
+    traffic's spacing in 8vehicles_2/4). Every OpenACC observer is an ACC car of the platoon it measures.
+    """
     cases = []
     if OPENACC.is_dir():
         recs = {f: read_openacc(OPENACC / f) for f in OPENACC_FILES if (OPENACC / f).exists()}
@@ -140,7 +146,7 @@ def all_cases(excerpt_s: float | None = None, limit: int | None = None) -> list[
                 ctrl = recs[other]["speed"].get(j, recs[other]["speed"][min(recs[other]["speed"])])
                 cases.append({"dataset": "openacc", "file": f, "observer": k, "sender": j, "n": n, "series": ser,
                               "control_file": other, "control_vj": ctrl, "ahead_length": VEHICLE_LENGTH_M,
-                              "traffic_log_kappa": lk})
+                              "traffic_log_kappa": lk, "observer_automated": False})
     if ROAD.is_dir():
         from ..io.road_experiment import read_road_experiment
         files = {f: read_road_experiment(ROAD / f).vehicles for f in ROAD_FILES if (ROAD / f).exists()}
@@ -161,7 +167,8 @@ def all_cases(excerpt_s: float | None = None, limit: int | None = None) -> list[
                 src = ov[j] if j in ov else ov[min(ov)]
                 cases.append({"dataset": "road", "file": f, "observer": k, "sender": j, "n": n, "series": ser,
                               "control_file": other, "control_vj": np.asarray(src.vel, float),
-                              "ahead_length": ROAD_LENGTH_M, "traffic_log_kappa": lk})
+                              "ahead_length": ROAD_LENGTH_M, "traffic_log_kappa": lk,
+                              "observer_automated": ROAD_CAV.get(f) == k})
     if excerpt_s is not None:
         m = int(round(excerpt_s / 0.1))
         for c in cases:
@@ -267,6 +274,8 @@ def _job(args):
     case, method, kind = args
     how = KINDS[kind]
     cfg = method_config(method, case["ahead_length"])
+    if method == "posterior" and case["observer_automated"]:
+        cfg = replace(cfg, posterior=replace(cfg.posterior, own_gap_is_traffic=False))
     if how.posterior:
         cfg = replace(cfg, posterior=replace(cfg.posterior, **dict(how.posterior)))
     ser = control_series(case) if how.control else case["series"]
@@ -283,7 +292,8 @@ def run_report(cases: list[dict], processes: int = 2) -> list[dict]:
     j + 1, shows there);
     and the posterior that does not take the observer's radar spacing as a traffic sample ("truck": the view
     of a CCC truck, whose gap follows its own range policy), once more with the uniform segment prior
-    ("truck_uniform") — a progress bar on stderr."""
+    ("truck_uniform") — a progress bar on stderr. An automated observer (the road runs' CAV,
+    ``observer_automated``) never takes its own spacing as a traffic sample, in every kind."""
     jobs = [(c, m, kind) for c in cases for m in METHODS for kind in ("true", "control")]
     jobs += [(c, "posterior", kind) for c in cases if "helper" in c["series"] for kind in ("fused", "fused_control")]
     jobs += [(c, "posterior", kind) for c in cases for kind in ("truck", "truck_uniform")]
@@ -532,7 +542,9 @@ def markdown(summary: dict, rows: list[dict]) -> str:
               "penetration; and two hindsight rules that see the whole recording: the observer's own",
               "radar spacing copied (median D / own spacing), and the file's traffic spacing scale known exactly",
               "(median over every radar pair of the file) — the ceiling of any estimator that learns the",
-              "traffic's scale but not the spacing of the very cars in between:", "",
+              "traffic's scale but not the spacing of the very cars in between. The road runs' CAV observes",
+              "as our CCC vehicle does, its own spacing never a traffic sample (its gap follows its own range",
+              "policy), in every posterior column:", "",
               "| dataset | n | cases | paper | posterior | posterior, j + 1 heard too | posterior, own gap not a sample "
               "| the same, uniform prior | hindsight: own gap copied | hindsight: traffic scale known |",
               "|---|---|---|---|---|---|---|---|---|---|"]
