@@ -79,3 +79,26 @@ def test_links_longer_than_identify_max_link_length_are_not_fitted():
         assert final.converged and final.link_length == 3 and len(final.model_a) == order
     with pytest.raises(ValueError, match="identify_max_link_length"):
         replace(CFG, identify_max_link_length=0)
+
+
+def test_lost_packets_are_held_for_the_model_fit():
+    """Every fifth BSM lost: the fit holds the previous value and finds the model; a window that starts with
+    a lost sample (no previous value in it) takes the first finite one backwards instead of failing."""
+    pipe = PerceptionPipeline(CFG)
+    t, s, v = RUN["t"], RUN["s"], RUN["v"]
+    for k in range(len(t)):
+        heard = {} if k % 5 == 0 else {"veh0": (s[k, 0] - s[k, 4], v[k, 0])}
+        reps = pipe.update(t[k], v[k, 4], v[k, 3], s[k, 3] - 4.5 - s[k, 4], heard)
+    final = reps["veh0"]
+    assert final.causal and final.converged and final.link_length == 3
+    assert len(final.model_a) == 6 and final.prediction_rms_mps < 0.3
+    track = pipe.tracks["veh0"]
+    for m in range(3):                                  # the window's first samples lost
+        track.buf_vj[m] = track.buf_vi[m] = np.nan
+    track.model = None
+    track._fit(pipe.identifier)
+    assert track.model is not None and len(track.model.a) == 6
+    for m in range(len(track.buf_vj)):                  # nothing heard in the whole window: no model, no error
+        track.buf_vj[m] = np.nan
+    track._fit(pipe.identifier)
+    assert track.model is None

@@ -39,7 +39,7 @@ from .causality import CausalityConfig, CausalityDetector
 from .identifier import IdentifierConfig, IdentifierError, ModelPredictor, NetworkIdentifier
 from .link_length import EmpiricalRangePolicy, LinkLengthConfig, LinkLengthEstimator, SpacingCalibrator
 from .link_posterior import LinkPosteriorConfig, LinkPosteriorEstimator, PlatoonSpacing
-from .significance import RelayedCausality, SignificanceConfig, SignificanceDetector
+from .significance import RelayedCausality, SignificanceConfig, SignificanceDetector, hold_previous
 from . import METHODS
 
 
@@ -260,13 +260,10 @@ class _Track:
     def _fit(self, identifier: NetworkIdentifier) -> None:
         u = np.asarray(self.buf_vj, float)
         y = np.asarray(self.buf_vi, float)
-        ok = np.isfinite(u) & np.isfinite(y)
-        if not ok.all():                                  # lost packets: hold the last value for the fit
-            for arr in (u, y):
-                bad = ~np.isfinite(arr)
-                idx = np.where(~bad, np.arange(len(arr)), 0)
-                np.maximum.accumulate(idx, out=idx)
-                arr[:] = arr[idx]
+        if not (np.isfinite(u).any() and np.isfinite(y).any()):
+            self.model = None
+            return
+        u, y = hold_previous(u), hold_previous(y)         # lost packets: hold the last value for the fit
         try:
             self.model = identifier.fit(u, y, 2 * self.n_hat)
         except IdentifierError:
