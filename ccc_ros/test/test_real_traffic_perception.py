@@ -501,13 +501,15 @@ def test_the_road_runs_cav_observes_without_its_own_gap_as_a_traffic_sample():
     """The CAV of 8vehicles_2 (vehicle 7) keeps ≈ 1.7 × the traffic's spacing (its own CCC range policy). As
     observer of the leader (n = 5) the report runs it as the graph runs our CCC vehicle, its own spacing not
     a traffic sample, and counts 5; taken as a traffic sample, its long gap pulls the count to 3."""
-    case = next(c for c in real_traffic.all_cases() if (c["file"], c["observer"], c["sender"]) == ("8vehicles_2.mat", 7, 1))
-    assert case["observer_automated"] and case["n"] == 5
+    cases = real_traffic.all_cases()
+    # the README's CAVs and nobody else (every OpenACC observer and every human one is a traffic sample)
+    assert ({(c["file"], c["observer"]) for c in cases if c["observer_automated"]}
+            == {("8vehicles_2.mat", 7), ("8vehicles_4.mat", 7), ("4vehicles_3.mat", 4)})
+    case = next(c for c in cases if (c["file"], c["observer"], c["sender"]) == ("8vehicles_2.mat", 7, 1))
+    assert case["n"] == 5
     assert real_traffic._job((case, "posterior", "true"))["link_length"] == 5
     as_human = real_traffic._job((case | {"observer_automated": False}, "posterior", "true"))
     assert as_human["link_length"] == 3
-    assert not any(c["observer_automated"] for c in real_traffic.all_cases(limit=1, excerpt_s=1.0)
-                   if c["dataset"] == "openacc" or c["observer"] != real_traffic.ROAD_CAV.get(c["file"]))
 
 
 @pytest.mark.skipif(not real_traffic.OPENACC.is_dir(), reason="needs ../shared/data/openacc")
