@@ -1,4 +1,5 @@
-"""``ccc replay``: an imported OpenACC excerpt through perception and planning, open loop."""
+"""``ccc replay``: imported OpenACC and road-experiment bags through perception and planning, open loop."""
+import importlib.util
 import json
 from pathlib import Path
 
@@ -31,6 +32,26 @@ def test_openacc_excerpt_replays_through_perception_and_planning(tmp_path):
     # 45 s of bag at 10 Hz (perception) and at the ego-state rate (planning), allowing the first second
     assert len(links) > 0.8 * 45 / 0.1 and max(links) - min(links) > 40.0
     assert len(desired) > 0.8 * 450 and all(m.links[0].radar for m in desired)
+
+
+def test_an_imported_road_experiment_replays_with_every_broadcaster_tracked(tmp_path):
+    """A road-experiment bag has no GNSS (latitude, longitude and heading NaN, the along-road position given):
+    its BSMs pass the input gate and every broadcaster reaches perception. Until stop 18 every one of them was
+    rejected as non_finite_heading and the replay report had no sender at all."""
+    spec = importlib.util.spec_from_file_location("road_mat", REPO / "ccc_ros" / "test" / "road_mat.py")
+    road_mat = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(road_mat)
+    mat, _ = road_mat.platoon_mat(tmp_path)                  # 3 vehicles, 10 s
+    imported = tmp_path / "imported"
+    assert ccc("bag", "import-road-experiment", mat, "--ego", "3", "--out", str(imported)).returncode == 0
+    out = tmp_path / "replayed"
+    proc = ccc("replay", str(imported), "--out", str(out), "--rate", "2", "--report", str(tmp_path / "r.json"),
+               "--domain-id", str(unique_domain_id()))
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert set(json.loads((tmp_path / "r.json").read_text())["senders"]) == {"1", "2"}
+    rejected = {kv.key for _, _, m in read_messages(out, ["/diagnostics"]) for st in m.status
+                if st.name == "/perception_node" for kv in st.values if kv.key.startswith("rejected.")}
+    assert rejected == set()
 
 
 def test_replay_of_a_missing_bag_is_a_clear_error(tmp_path):

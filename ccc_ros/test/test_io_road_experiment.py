@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 import scipy.io as sio
 
+from road_mat import cells, platoon_mat
+
 from ccc_ros.io import DataError
 from ccc_ros.io.road_experiment import (ARC_FROM_HEADWAY, ARC_INTEGRATED, ARC_MISSING, ARC_RECORDED,
                                         read_road_experiment, road_experiment_case)
@@ -14,45 +16,8 @@ SHARED = os.path.normpath(os.path.join(os.path.dirname(__file__), "..", "..", ".
                                        "ccc-road-experiments"))
 
 
-def _cells(arrs):
-    c = np.empty(len(arrs), dtype=object)
-    for i, a in enumerate(arrs):
-        c[i] = np.asarray(a, float)
-    return c
-
-
-def _platoon(tmp_path, lose=(), nan_arc=(), name="p.mat"):
-    """3 vehicles at 10 m/s, 20 m apart (arc), hdwy = 15 m; ``lose``: (vehicle index0, sample) packets lost;
-    ``nan_arc``: (vehicle index0, sample) with arc NaN."""
-    t = np.round(np.arange(0, 10.0001, 0.1), 1)
-    times, arcs, vels, accs, tcoms, hdwys = [], [], [], [], [], []
-    for k in range(3):
-        keep = np.array([(k, i) not in lose for i in range(len(t))])
-        tk = t[keep]
-        arc = 10.0 * tk - 20.0 * k
-        for (kk, i) in nan_arc:
-            if kk == k:
-                arc[np.flatnonzero(np.isclose(tk, t[i]))] = np.nan
-        times.append(tk)
-        arcs.append(arc)
-        vels.append(np.full(len(tk), 10.0))
-        accs.append(np.zeros(len(tk)))
-        if k == 0:
-            tcoms.append(tk)
-            hdwys.append(np.zeros(len(tk)))
-        else:
-            tc = np.intersect1d(np.round(tk, 1), np.round(times[k - 1], 1))
-            tcoms.append(tc)
-            hdwys.append(np.full(len(tc), 15.0))
-    p = tmp_path / name
-    sio.savemat(p, {"time": _cells(times), "arc": _cells(arcs), "vel": _cells(vels), "acc": _cells(accs),
-                    "encons": _cells(accs), "tCom": _cells(tcoms), "hdwy": _cells(hdwys),
-                    "colours": np.eye(3)})
-    return str(p), t
-
-
 def test_synthetic_counts_numbering_and_radar(tmp_path):
-    p, t = _platoon(tmp_path, lose={(1, 10), (1, 11), (2, 50)})
+    p, t = platoon_mat(tmp_path, lose={(1, 10), (1, 11), (2, 50)})
     f = read_road_experiment(p)
     assert f.present == [1, 2, 3] and f.kind == "platoon"
     c = road_experiment_case(f, ego=3)
@@ -74,7 +39,7 @@ def test_synthetic_counts_numbering_and_radar(tmp_path):
 def test_nan_arc_rebuilt_from_headway_then_speed(tmp_path):
     # vehicle 2 (index 1): NaN at sample 30 -> from headway (vehicle 1 has it), vehicle 3 (index 2): NaN at
     # sample 60 where vehicle 2 lost its packet -> integrated from its own speed; vehicle 3 at 0 -> headway
-    p, t = _platoon(tmp_path, lose={(1, 60)}, nan_arc={(1, 30), (2, 60), (2, 0)})
+    p, t = platoon_mat(tmp_path, lose={(1, 60)}, nan_arc={(1, 30), (2, 60), (2, 0)})
     f = read_road_experiment(p)
     v2, v3 = f.vehicles[2], f.vehicles[3]
     i = int(np.flatnonzero(np.isclose(v2.time, 3.0))[0])
@@ -89,7 +54,7 @@ def test_nan_arc_rebuilt_from_headway_then_speed(tmp_path):
 
 
 def test_unrecoverable_arc_stays_missing(tmp_path):
-    p, t = _platoon(tmp_path, lose={(1, k) for k in range(40, 70)}, nan_arc={(2, 55)})
+    p, t = platoon_mat(tmp_path, lose={(1, k) for k in range(40, 70)}, nan_arc={(2, 55)})
     f = read_road_experiment(p, max_integrate_gap=0.05)
     v3 = f.vehicles[3]
     j = int(np.flatnonzero(np.isclose(v3.time, 5.5))[0])
@@ -98,7 +63,7 @@ def test_unrecoverable_arc_stays_missing(tmp_path):
 
 def test_synthetic_straight_road_positions(tmp_path):
     """With synthetic_road='straight' the BSM positions reproduce the recorded gaps through the GNSS module."""
-    p, _ = _platoon(tmp_path)
+    p, _ = platoon_mat(tmp_path)
     c = road_experiment_case(p, ego=1, broadcasters=[2, 3], synthetic_road="straight")
     by = c.bsm_by_sender()
     assert by[2][0].heading == 90.0 and not math.isnan(by[2][0].latitude)
@@ -120,10 +85,10 @@ def test_errors(tmp_path):
     with pytest.raises(DataError, match="cannot open"):
         read_road_experiment(tmp_path / "none.mat")
     q = tmp_path / "y.mat"
-    sio.savemat(q, {"time": _cells([[0, 1]]), "vel": _cells([[1, 1]])})
+    sio.savemat(q, {"time": cells([[0, 1]]), "vel": cells([[1, 1]])})
     with pytest.raises(DataError, match=r"missing variable\(s\) arc, acc, tCom, hdwy"):
         read_road_experiment(q)
-    p, _ = _platoon(tmp_path)
+    p, _ = platoon_mat(tmp_path)
     with pytest.raises(DataError, match="no vehicle 7"):
         road_experiment_case(p, ego=7)
     with pytest.raises(DataError, match="cannot also be a broadcaster"):

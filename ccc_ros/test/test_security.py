@@ -35,6 +35,18 @@ def test_each_implausible_field_is_rejected_by_name(change, reason):
     assert v.check(replace(GOOD, **change)) == reason and v.rejected[reason] == 1
 
 
+def test_a_bsm_without_a_gnss_fix_may_leave_its_heading_unavailable():
+    """A road-experiment import carries the along-road position alone: latitude, longitude and heading NaN
+    is a usable BSM; NaN heading next to a GNSS fix is not, nor an infinite one."""
+    no_fix = stream(3, latitude=math.nan, longitude=math.nan, heading=math.nan)
+    v = BsmValidator()
+    assert [v.check(b) for b in no_fix] == [None] * 3
+    v = BsmValidator()
+    assert v.check(replace(GOOD, heading=math.nan)) == "non_finite_heading"
+    assert v.check(replace(GOOD, heading=math.inf, latitude=math.nan, longitude=math.nan)) == "non_finite_heading"
+    assert v.check(replace(GOOD, heading=math.nan, latitude=math.nan)) == "non_finite_heading"   # half a fix
+
+
 def test_stream_checks_duplicates_jumps_and_counts():
     v = BsmValidator()
     s = stream(3)

@@ -5,7 +5,9 @@ speed 0..70 m/s, |longitudinal acceleration| <= 15 m/s^2, length 0..30 m, width 
 msg_count 0..127, sec_mark 0..59999 (65535 = unknown), generation time not after reception (+50 ms clock
 tolerance) and not older than 1 s, the same (id, msg_count, generation time) only once, position and
 msg_count consistent with the previous message of the sender (jump <= 5 m + 1.5 x the distance the reported
-speeds explain). NaN is allowed only where the field means "unknown" (road_position, lat/lon/elevation, yaw).
+speeds explain). NaN is allowed only where the field means "unknown" (road_position, lat/lon/elevation, yaw),
+and heading NaN only in a BSM without a GNSS fix (latitude and longitude NaN: J2735's "unavailable" goes with the
+fix, e.g. a road-experiment import that carries the along-road position alone); with a fix it is rejected.
 """
 from __future__ import annotations
 
@@ -83,9 +85,12 @@ class BsmValidator:
 
     def _reason(self, b: BsmFields) -> str | None:
         L = self.limits
-        for name in ("generation_time", "received", "speed", "heading", "accel_long", "length", "width"):
+        for name in ("generation_time", "received", "speed", "accel_long", "length", "width"):
             if not math.isfinite(getattr(b, name)):
                 return f"non_finite_{name}"
+        no_fix = math.isnan(b.latitude) and math.isnan(b.longitude)
+        if not (math.isfinite(b.heading) or (no_fix and math.isnan(b.heading))):
+            return "non_finite_heading"
         for name in ("latitude", "longitude", "road_position"):
             if math.isinf(getattr(b, name)):
                 return f"non_finite_{name}"
@@ -101,7 +106,7 @@ class BsmValidator:
             return "length_range"
         if not 0.0 < b.width <= L.max_width:
             return "width_range"
-        if not 0.0 <= b.heading < 360.0:
+        if not (math.isnan(b.heading) or 0.0 <= b.heading < 360.0):
             return "heading_range"
         if not (math.isnan(b.latitude) or -90.0 <= b.latitude <= 90.0) or \
                 not (math.isnan(b.longitude) or -180.0 <= b.longitude <= 180.0):
