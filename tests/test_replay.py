@@ -26,7 +26,7 @@ def test_openacc_excerpt_replays_through_perception_and_planning(tmp_path):
     assert params["perception_node"]["ros__parameters"]["own_gap_is_traffic"] is True
     assert set(report["senders"]) == {"1", "2", "3"}          # the three vehicles ahead of observer 4
     for rec in report["senders"].values():
-        assert set(rec) == {"causal_first_s", "link_length", "link_converged_s", "prediction_rms_mps"}
+        assert set(rec) == {"causal_first_s", "link_length", "final_causal", "link_converged_s", "prediction_rms_mps"}
     links = [stamp_s(m.header.stamp) for _, _, m in read_messages(out, ["/perception/links"])]
     desired = [m for _, _, m in read_messages(out, ["/planning/desired"])]
     # 45 s of bag at 10 Hz (perception) and at the ego-state rate (planning), allowing the first second
@@ -52,6 +52,27 @@ def test_an_imported_road_experiment_replays_with_every_broadcaster_tracked(tmp_
     rejected = {kv.key for _, _, m in read_messages(out, ["/diagnostics"]) for st in m.status
                 if st.name == "/perception_node" for kv in st.values if kv.key.startswith("rejected.")}
     assert rejected == set()
+
+
+def test_the_replay_report_keeps_the_last_link_length_when_the_link_drops(tmp_path):
+    """Per sender: the link length is the last one reported while the link had one (a link dropped at the
+    end keeps it, as the offline report's final n̂), final_causal says it was dropped."""
+    from builtin_interfaces.msg import Time
+    from ccc_msgs.msg import PerceptionReport, SenderLink
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Header
+    from ccc_ros.bag.writer import BagWriter
+    from ccc_ros.launch.replay import perception_report
+    bag = tmp_path / "links"
+    w = BagWriter(bag)
+    w.add_topic("/perception/links", "ccc_msgs/msg/PerceptionReport")
+    for k, (causal, length) in enumerate([(False, 0), (True, 4), (True, 4), (False, 0)]):
+        msg = PerceptionReport(header=Header(stamp=Time(sec=10 + k)),
+                               senders=[SenderLink(temporary_id=7, causal=causal, link_length=length)])
+        w.write("/perception/links", (10 + k) * 1_000_000_000, serialize_message(msg))
+    w.close()
+    rec = perception_report(bag)["senders"]["7"]
+    assert rec["causal_first_s"] == 1.0 and rec["link_length"] == 3 and rec["final_causal"] is False
 
 
 def test_replay_of_a_missing_bag_is_a_clear_error(tmp_path):

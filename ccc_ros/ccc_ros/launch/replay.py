@@ -175,8 +175,9 @@ class ReportWatcher:
 
 
 def perception_report(bag: Path) -> dict:
-    """Per sender (BSM temporary id): causal_first_s, link_length (final, counted from the vehicle ahead as in
-    the dissertation's n), link_converged_s, prediction_rms_mps; times relative to the first report."""
+    """Per sender (BSM temporary id): causal_first_s, link_length (the last one reported, counted from the vehicle
+    ahead as in the dissertation's n; kept when the link drops, as the offline ``run_series`` does), final_causal
+    (causal in the last report), link_converged_s, prediction_rms_mps; times relative to the first report."""
     senders: dict[str, dict] = {}
     t0 = None
     assigned = []
@@ -190,12 +191,15 @@ def perception_report(bag: Path) -> dict:
         t0 = t if t0 is None else t0
         for s in msg.senders:
             rec = senders.setdefault(str(s.temporary_id), {"causal_first_s": None, "link_length": None,
-                                                           "link_converged_s": None, "prediction_rms_mps": None})
+                                                           "final_causal": False, "link_converged_s": None,
+                                                           "prediction_rms_mps": None})
             if s.causal and rec["causal_first_s"] is None:
                 rec["causal_first_s"] = round(t - t0, 3)
             if s.converged and rec["link_converged_s"] is None:
                 rec["link_converged_s"] = round(t - t0, 3)
-            rec["link_length"] = (s.link_length - 1) if s.link_length > 0 else None
+            rec["final_causal"] = bool(s.causal)
+            if s.link_length > 0:
+                rec["link_length"] = s.link_length - 1
             if s.prediction_rms >= 0 and math.isfinite(s.prediction_rms):
                 rec["prediction_rms_mps"] = round(s.prediction_rms, 4)
     return {"senders": senders, "used_by_planning": sorted({int(x) for x in assigned})}
