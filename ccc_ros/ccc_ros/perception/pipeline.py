@@ -258,12 +258,8 @@ class _Track:
                 self._fit(identifier)
 
     def _fit(self, identifier: NetworkIdentifier) -> None:
-        u = np.asarray(self.buf_vj, float)
-        y = np.asarray(self.buf_vi, float)
-        if not (np.isfinite(u).any() and np.isfinite(y).any()):
-            self.model = None
-            return
-        u, y = hold_previous(u), hold_previous(y)         # lost packets: hold the last value for the fit
+        # lost packets: hold the last value for the fit (nothing heard stays NaN: IdentifierError, no model)
+        u, y = hold_previous(np.asarray(self.buf_vj, float)), hold_previous(np.asarray(self.buf_vi, float))
         try:
             self.model = identifier.fit(u, y, 2 * self.n_hat)
         except IdentifierError:

@@ -274,10 +274,9 @@ def _job(args):
     case, method, kind = args
     how = KINDS[kind]
     cfg = method_config(method, case["ahead_length"])
-    if method == "posterior" and case["observer_automated"]:
-        cfg = replace(cfg, posterior=replace(cfg.posterior, own_gap_is_traffic=False))
-    if how.posterior:
-        cfg = replace(cfg, posterior=replace(cfg.posterior, **dict(how.posterior)))
+    automated = {"own_gap_is_traffic": False} if method == "posterior" and case["observer_automated"] else {}
+    if automated or how.posterior:
+        cfg = replace(cfg, posterior=replace(cfg.posterior, **(automated | dict(how.posterior))))
     ser = control_series(case) if how.control else case["series"]
     others = {HELPER_ID: ser["helper"]} if how.helper else None
     res = evaluate(ser, cfg, None if how.control else case["n"], others)

@@ -371,10 +371,11 @@ class SignificanceDetector:
 
 
 def hold_previous(x: np.ndarray) -> np.ndarray:
-    """Fill NaNs by holding the previous finite value (the first finite value backwards)."""
+    """Fill NaNs by holding the previous finite value (the first finite value backwards); nothing finite: the
+    copy unchanged (all NaN, for the caller's finiteness check)."""
     x = x.copy()
     bad = ~np.isfinite(x)
-    if not bad.any():
+    if not bad.any() or bad.all():
         return x
     idx = np.where(~bad, np.arange(len(x)), 0)
     np.maximum.accumulate(idx, out=idx)
