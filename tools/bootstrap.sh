@@ -13,7 +13,8 @@ if [ ! -x "$VENV/bin/python" ] || ! cmp -s requirements.lock "$VENV/.requirement
   # The exported *_rosidl_generator_py cmake targets name the wheel build host's Python include dirs.
   PYINC=$("$VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')
   NPINC=$("$VENV/bin/python" -c 'import numpy; print(numpy.get_include())')
-  grep -rl /opt/python/cp311-cp311 "$VENV"/share/*/cmake/*.cmake 2>/dev/null | xargs -r sed -i \
+  # (grep finds nothing in a venv fixed up before, when only the lock changed: that is not an error)
+  { grep -rl /opt/python/cp311-cp311 "$VENV"/share/*/cmake/*.cmake 2>/dev/null || true; } | xargs -r sed -i \
     "s|/opt/python/cp311-cp311/include/python3.11|$PYINC|g; s|/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include|$NPINC|g"
   cp requirements.lock "$VENV/.requirements.lock"
   rm -rf build install
