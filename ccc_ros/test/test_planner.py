@@ -5,7 +5,7 @@ import pytest
 
 from ccc_ros.models.range_policy import RangePolicy
 from ccc_ros.planning.history import SampleHistory
-from ccc_ros.planning.planner import RADAR, CCCPlanner, PlannerLink
+from ccc_ros.planning.planner import NO_SOURCE, RADAR, CCCPlanner, PlannerLink
 
 RP = RangePolicy(30.0, 5.0, 35.0)
 
@@ -109,6 +109,42 @@ def test_inputs_that_arrive_after_their_step_are_counted_late():
     p.add_bsm(2, 0.0, 60.0, 15.0, received=0.01)
     p.add_bsm(2, 0.03, 60.5, 15.0, received=0.03)    # after the cut of 0.02: on time for step 0.06
     assert p.late_inputs == {"radar": 1, "bsm": 1}
+
+
+def test_perception_assignments_apply_by_stamp_not_by_arrival():
+    """Perception mode in lockstep: a report stamped t_r fills its slot at the first step at or after
+    t_r + delay, whether it arrived long before that step or just before it; one that arrives after that step
+    is applied at the next step and counted late; reports apply in stamp order, the newest last."""
+    def planner():
+        return CCCPlanner([PlannerLink(RADAR, 0.3, 0.5, 0.5, 1, 0.0), PlannerLink(NO_SOURCE, 0.0, 0.5, 0.3, 3, 0.0)],
+                          RP, input_delay=0.02)
+
+    def run(p, reports_at):
+        """Steps 0, 0.02, ... 0.3 s; reports_at {step index: [(stamp, source)]} arrive just before that step."""
+        sources = []
+        for k in range(16):
+            t = round(0.02 * k, 10)
+            for stamp, source in reports_at.get(k, []):
+                p.hold_assignment(stamp, {1: (source, 9.0)}, delay=0.1)
+            p.add_state(t, 15.0 * t, 15.0)
+            p.step(t)
+            sources.append(p.links[1].source)
+        return sources
+
+    early, just_in_time = planner(), planner()
+    a = run(early, {1: [(0.0, 7)], 2: [(0.1, NO_SOURCE)]})        # both long before their steps
+    b = run(just_in_time, {5: [(0.0, 7)], 10: [(0.1, NO_SOURCE)]})  # each just before step 0.1 / 0.2
+    assert a == b == [NO_SOURCE] * 5 + [7] * 5 + [NO_SOURCE] * 6
+    assert early.late_inputs["perception"] == just_in_time.late_inputs["perception"] == 0
+    assert [(ts, src) for ts, _, src in early.assignment_events] == [(0.0, 7), (0.1, NO_SOURCE)]
+    late = planner()
+    c = run(late, {7: [(0.0, 7)]})                                 # due at step 0.1 (index 5), arrives at 0.14
+    assert c == [NO_SOURCE] * 7 + [7] * 9 and late.late_inputs["perception"] == 1
+    ordered = planner()
+    d = run(ordered, {1: [(0.04, 5), (0.0, 7)]})                   # out of order: 7 at 0.1, then 5 at 0.14
+    assert d[5:7] == [7, 7] and d[7] == 5
+    with pytest.raises(ValueError, match="delay: -0.1 must be >= 0 s"):
+        ordered.hold_assignment(0.0, {1: (7, 9.0)}, delay=-0.1)
 
 
 def test_stale_link_drops_within_the_timeout_and_rejoins_after_the_hysteresis():

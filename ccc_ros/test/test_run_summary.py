@@ -4,10 +4,11 @@ import json
 from ccc_ros.bag.summary import lockstep_exactness
 
 
-def write_stats(path, late_bsm=0, unmatched=0, late_radar=0):
+def write_stats(path, late_bsm=0, unmatched=0, late_radar=0, late_perception=None):
     path.mkdir(parents=True, exist_ok=True)
+    late = {"radar": 0, "bsm": late_bsm, **({} if late_perception is None else {"perception": late_perception})}
     (path / "planning_node.json").write_text(json.dumps(
-        {"node": "planning_node", "published": {}, "received": {}, "late_inputs": {"radar": 0, "bsm": late_bsm}}))
+        {"node": "planning_node", "published": {}, "received": {}, "late_inputs": late}))
     (path / "execution_node.json").write_text(json.dumps(
         {"node": "execution_node", "published": {}, "received": {}, "lockstep_unmatched": unmatched,
          "late_radar": late_radar}))
@@ -26,7 +27,13 @@ def test_a_run_is_exact_only_when_every_counter_is_zero(tmp_path):
     assert lockstep_exactness(write_stats(tmp_path / "guard", late_radar=2))["exact"] is False
 
 
-def test_perception_links_or_missing_stats_leave_exactness_unknown(tmp_path):
+def test_perception_links_are_exact_when_no_report_came_late(tmp_path):
+    assert lockstep_exactness(write_stats(tmp_path / "p0", late_perception=0), perception_links=True)["exact"] is True
+    late = lockstep_exactness(write_stats(tmp_path / "p3", late_perception=3), perception_links=True)
+    assert late["exact"] is False and late["late_inputs"]["perception"] == 3
+
+
+def test_perception_links_without_a_late_count_or_missing_stats_leave_exactness_unknown(tmp_path):
     out = lockstep_exactness(write_stats(tmp_path / "p"), perception_links=True)
     assert out["exact"] is None and "perception" in out["reason"]
     gone = lockstep_exactness(tmp_path / "nothing")

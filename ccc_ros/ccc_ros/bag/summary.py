@@ -106,8 +106,9 @@ def lockstep_exactness(stats_dir: str | Path, perception_links: bool = False) ->
     sent a state again after waiting ``lockstep_resend_s``) is reported but does not spoil exactness: both nodes
     answer a repeat with their previous plan or command without stepping again. Then a rerun gives the same
     truck to the bit. With ``perception_links`` (the planner's slots follow perception reports, which arrive
-    at perception's own pace) exactness cannot be told from these counts: ``exact`` is None. A missing stats
-    file (a node that died) also gives None.
+    at perception's own pace) the planner applies each report a fixed time after its stamp and counts those
+    that came later (``late_inputs["perception"]``; a planner's stats without that counter give None). A
+    missing stats file (a node that died) also gives None.
     """
     stats = Path(stats_dir)
     try:
@@ -125,8 +126,8 @@ def lockstep_exactness(stats_dir: str | Path, perception_links: bool = False) ->
     # states the sim sent again after waiting lockstep_resend_s: answered again, never stepped twice
     out["resent_states"] = resent
     counts = [*late.values(), out["unmatched_states"], out["late_guard_radar"]]
-    if perception_links:
-        out["exact"], out["reason"] = None, "links assigned from perception reports (their arrival is not in lockstep)"
+    if perception_links and "perception" not in late:
+        out["exact"], out["reason"] = None, "links assigned from perception reports, and no count of late ones"
     elif any(c is None for c in counts):
         out["exact"], out["reason"] = None, "stats files without the lockstep counters"
     else:

@@ -17,6 +17,10 @@ import yaml
 from ..network import Network, NetworkError, bsm_temporary_id, perception_penetration
 from ..planning.planner import RADAR
 
+# lockstep: a perception report applies this long after its stamp. Perception runs beside the lockstep chain (the
+# sim does not wait for it); on 2 cores its reports trailed the state by up to 0.48 s of sim time in the cut-in
+# scenario (0.14 s of wall time), and by 8 s while the identifier's fits still ran inside its ticks
+PERCEPTION_REPORT_DELAY_S = 0.5
 CONTROL_STEP_S = 0.02  # lockstep control period: /vehicle/state, /planning/desired, /execution/command at 50 Hz
 NODES = (("recorder", "ccc_ros", "recorder_node"), ("perception", "ccc_ros", "perception_node"),
          ("planning", "ccc_ros", "planning_node"),
@@ -148,6 +152,7 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
         "planning_node": {**planner_parameters(network, slots=mode == "perception"),
                           "stats_file": str(sdir / "planning_node.json"),
                           "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
+                          "perception_delay_s": PERCEPTION_REPORT_DELAY_S if lockstep else 0.0,
                           "trust_anchor": str(anchor) if anchor else "",
                           "use_perception": mode == "perception",
                           "min_subscribers": subs.get("/planning/desired", 0),

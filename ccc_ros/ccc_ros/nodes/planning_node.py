@@ -59,7 +59,11 @@ class PlanningNode(Node):
         self.use_perception = p("use_perception", False).value
         self.l_av = p("l_av_m", 4.5).value
         self._lengths: dict[int, float] = {}
+        # perception mode: a report applies from the step this long after its stamp (in lockstep 0.5 s: perception
+        # runs beside the lockstep chain and trails it a little; launch/graph.py PERCEPTION_REPORT_DELAY_S)
+        self.perception_delay = p("perception_delay_s", 0.0).value
         if self.use_perception:
+            self.planner.late_inputs["perception"] = 0
             # the configured V2V links are slots keyed by link length, filled by the senders perception
             # marks causal with a converged link length of that value
             for k, lk in enumerate(self.planner.links):
@@ -106,7 +110,8 @@ class PlanningNode(Node):
                              received=from_time(msg.header.stamp))
 
     def on_perception(self, msg: PerceptionReport) -> None:
-        """Fill each V2V link slot with the causal, converged sender of its link length (or empty it)."""
+        """Fill each V2V link slot with the causal, converged sender of its link length (or empty it), from the
+        step ``perception_delay_s`` after the report's stamp on (the planner holds it until then)."""
         self.stats.received[TOPIC_LINKS] += 1
         usable = {}
         for s in msg.senders:
@@ -114,22 +119,29 @@ class PlanningNode(Node):
                 best = usable.get(s.link_length)
                 if best is None or s.concentration > best.concentration:
                     usable[s.link_length] = s
+        assignment = {}
         for k, lk in enumerate(self.planner.links):
             if lk.source == RADAR:
                 continue
             s = usable.get(lk.link_length)
             if s is None:
-                changed = self.planner.assign(k, NO_SOURCE, 0.0)
+                assignment[k] = (NO_SOURCE, 0.0)
             else:
                 # sum of lengths from j to the vehicle ahead: j's own (from its BSM), l_av for the others
                 lsum = self._lengths.get(s.temporary_id, self.l_av) + (lk.link_length - 1) * self.l_av
-                changed = self.planner.assign(k, int(s.temporary_id), lsum)
-            if changed:
-                self.get_logger().warning(f"link of length {lk.link_length}: "
-                                          + (f"sender {s.temporary_id}" if s is not None else "no sender"))
-                self.stats.extra.setdefault("perception_assignments", []).append(
-                    {"time": from_time(msg.header.stamp), "link_length": lk.link_length,
-                     "sender": None if s is None else int(s.temporary_id)})
+                assignment[k] = (int(s.temporary_id), lsum)
+        self.planner.hold_assignment(from_time(msg.header.stamp), assignment, self.perception_delay)
+
+    def _log_assignments(self) -> None:
+        """Log and record the slot changes the planning step just applied."""
+        for stamp, k, source in self.planner.assignment_events:
+            length = self.planner.links[k].link_length
+            sender = None if source == NO_SOURCE else int(source)
+            self.get_logger().warning(f"link of length {length}: "
+                                      + (f"sender {sender}" if sender is not None else "no sender"))
+            self.stats.extra.setdefault("perception_assignments", []).append(
+                {"time": stamp, "link_length": length, "sender": sender})
+        self.planner.assignment_events.clear()
 
     def on_radar(self, msg: RadarTrack) -> None:
         """Validate, then keep the radar range and range rate at the measurement time."""
@@ -166,6 +178,7 @@ class PlanningNode(Node):
         t = from_time(msg.header.stamp)
         self.planner.add_state(t, msg.position, msg.speed)
         plan = self.planner.step(t)
+        self._log_assignments()
         links = []
         for st in plan.links:
             lk = st.link

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import bisect
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -144,8 +145,8 @@ class CCCPlanner:
             engine saturated, a fallback ran), x_d and its history are shifted onto the measured state so
             that the plan stays one the truck can follow; ``reanchors`` counts it. 0 disables it.
 
-    ``late_inputs`` counts, per kind ("radar", "bsm"), the inputs that arrived after the step that should
-    have used them (stamped at or before an earlier step's t - input_delay): zero in an exact lockstep run;
+    ``late_inputs`` counts, per kind ("radar", "bsm", and "perception" once reports are held), the inputs that
+    arrived after the step that should have used them (stamped at or before an earlier step's t - input_delay): zero in an exact lockstep run;
     anything else means the run depended on delivery timing (an overloaded machine, a restarted node).
     """
 
@@ -173,6 +174,7 @@ class CCCPlanner:
         self._seq = 0
         self._cut = -math.inf                 # the newest step's release cut
         self.late_inputs = {"radar": 0, "bsm": 0}
+        self.assignment_events: list[tuple[float, int, int]] = []   # (report stamp, link index, new source)
         self._radar_none_t = -math.inf
         self.supervisor = supervisor or LinkSupervisor()
         if not (math.isfinite(radar_lost_decel) and radar_lost_decel >= 0):
@@ -214,9 +216,23 @@ class CCCPlanner:
         self._hold(generation_time if received is None else received,
                    ("bsm", source, generation_time, road_position, speed))
 
+    def hold_assignment(self, stamp: float, assignment: Mapping[int, tuple[int, float]], delay: float) -> None:
+        """Perception mode: point links at senders, {link index: (source, length sum)} from the perception
+        report stamped ``stamp``, applied by :meth:`assign` at the first step at or after ``stamp + delay``.
+
+        Like radar and BSM data the reports are used by stamp, not by arrival, so a lockstep run does not
+        depend on when perception's reports happen to arrive (it runs at its own pace beside the lockstep
+        chain); a report arriving after the step that should have applied it is applied at the next one and
+        counted in ``late_inputs["perception"]``. The changes made are in :attr:`assignment_events`.
+        """
+        if not (math.isfinite(delay) and delay >= 0):
+            raise ValueError(f"delay: {delay!r} must be >= 0 s")
+        self.late_inputs.setdefault("perception", 0)
+        self._hold(stamp + delay - self.input_delay, ("assign", stamp, dict(assignment)))
+
     def _hold(self, stamp: float, item: tuple) -> None:
         if stamp <= self._cut:
-            self.late_inputs["bsm" if item[0] == "bsm" else "radar"] += 1
+            self.late_inputs[{"bsm": "bsm", "assign": "perception"}.get(item[0], "radar")] += 1
         bisect.insort(self._pending, (stamp, self._seq, item))
         self._seq += 1
 
@@ -231,6 +247,10 @@ class CCCPlanner:
                 self.radar.add(*item[1:])
             elif item[0] == "radar_none":
                 self._radar_none_t = max(self._radar_none_t, item[1])
+            elif item[0] == "assign":
+                for index, (source, length_sum) in item[2].items():
+                    if self.assign(index, source, length_sum):
+                        self.assignment_events.append((item[1], index, source))
             else:
                 self.bsm.setdefault(item[1], SampleHistory(self._horizon)).add(*item[2:])
             k += 1
