@@ -1,5 +1,6 @@
 """Fig. 5.6 through the graph: perception finds the head's BSMs causal and sizes the link, planning uses it;
-vehicle 1 cuts in at 70 s, the indicator drops, recovers, and the link is re-sized from 3 to 4 vehicles."""
+vehicle 1 cuts in at 70 s, the indicator drops, recovers, and the link is re-sized from 3 to 4 vehicles. The run
+is an exact lockstep run: planning applied every perception report at the step its stamp gives."""
 import json
 
 from ccc_ros.bag.reader import read_messages, stamp_s
@@ -16,6 +17,8 @@ def test_perception_follows_the_head_through_a_cut_in(tmp_path):
     assert proc.returncode == 0, proc.stderr[-2000:]
     summary = json.loads(proc.stdout)
     assert summary["collision"] is False
+    # every report applied at the step its stamp gives (none later): a rerun gives the same truck
+    assert summary["lockstep"]["exact"] is True, summary["lockstep"]
     reports = [(stamp_s(m.header.stamp), {s.temporary_id: s for s in m.senders})
                for _, _, m in read_messages(bag, ["/perception/links"])]
     assert abs(len(reports) - DURATION / 0.1) <= 2                  # 10 Hz, none lost

@@ -102,3 +102,61 @@ def test_lost_packets_are_held_for_the_model_fit():
         track.buf_vj[m] = np.nan
     track._fit(pipe.identifier)
     assert track.model is None
+
+
+class _LateExecutor:
+    """An Executor whose futures run at once but say done only after ``polls`` looks (a fit that takes time)."""
+
+    def __init__(self, polls):
+        self.polls = polls
+        self.submitted = 0
+
+    def submit(self, fn, *args):
+        from concurrent.futures import Future
+        result, future, looks = fn(*args), Future(), [0]
+        self.submitted += 1
+
+        def done():
+            looks[0] += 1
+            if looks[0] > self.polls and not Future.done(future):
+                future.set_result(result)
+            return Future.done(future)
+        future.done = done
+        return future
+
+
+def _decisions(log):
+    return [{sid: (r.causal, r.link_length, r.converged, r.concentration) for sid, r in reps.items()} for reps in log]
+
+
+def test_a_fit_in_an_executor_leaves_every_decision_unchanged_and_attaches_its_model_when_done():
+    """perception_node fits in a worker process beside its ticks: the model comes some ticks after
+    convergence, and causality, link length and convergence are those of the fit made inside the tick."""
+    from concurrent.futures import ProcessPoolExecutor
+    import multiprocessing
+
+    t, s, v = RUN["t"], RUN["s"], RUN["v"]
+
+    def tick(pipe, k):
+        return pipe.update(t[k], v[k, 4], v[k, 3], s[k, 3] - 4.5 - s[k, 4], {"veh0": (s[k, 0] - s[k, 4], v[k, 0])})
+
+    def run(executor):
+        pipe = PerceptionPipeline(CFG, fit_executor=executor)
+        return [tick(pipe, k) for k in range(len(t))]
+
+    inline = run(None)
+    late = _LateExecutor(polls=20)
+    deferred = run(late)
+    assert _decisions(deferred) == _decisions(inline) and late.submitted >= 1
+    conv = next(k for k, reps in enumerate(inline) if reps["veh0"].converged)
+    # looked at from the next tick on, done at the 21st look: the model is there 21 ticks after convergence
+    assert inline[conv]["veh0"].model_a and not deferred[conv + 20]["veh0"].model_a
+    assert deferred[conv + 21]["veh0"].model_a == inline[conv]["veh0"].model_a          # the same fit
+    assert deferred[-1]["veh0"].prediction_rms_mps < 0.3
+    with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("forkserver")) as pool:
+        pipe = PerceptionPipeline(CFG, fit_executor=pool)    # the worker's own identifier (fit_in_process)
+        worker = [tick(pipe, k) for k in range(conv + 1)]
+        pipe.tracks["veh0"]._pending_fit.result()           # the fit submitted at convergence is done
+        worker += [tick(pipe, k) for k in range(conv + 1, len(t))]
+    assert _decisions(worker) == _decisions(inline)
+    assert worker[conv + 1]["veh0"].model_a == inline[conv]["veh0"].model_a

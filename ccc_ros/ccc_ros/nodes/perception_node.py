@@ -10,20 +10,32 @@ number the law's average distance (2.15) divides by.
 from __future__ import annotations
 
 import math
+import multiprocessing
+import os
 import sys
+import time
 from collections import deque
+from concurrent.futures import ProcessPoolExecutor
 
+import numpy as np
 from ccc_msgs.msg import BasicSafetyMessage, PerceptionReport, RadarTrack, SenderLink, VehicleState
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Header
 
+from ..perception.identifier import worker_identifier
 from ..perception.link_posterior import LinkPosteriorConfig
 from ..perception.pipeline import PerceptionPipeline, PipelineConfig
 from .common import (QOS_BSM_BACKLOG, QOS_SENSOR, QOS_SENSOR_BACKLOG, TOPIC_BSM, TOPIC_DIAGNOSTICS, TOPIC_LINKS,
                      TOPIC_RADAR, TOPIC_STATE, MatchedGate, TopicStats, diagnostic, drain, from_time, run_node)
 from .input_gate import InputGate
+
+
+def _fit_worker_init(config, orders) -> None:
+    """The fit worker process: below the nodes' priority, its identifier's candidate pools built."""
+    os.nice(10)
+    worker_identifier(config, orders)
 
 
 class PerceptionNode(Node):
@@ -36,15 +48,28 @@ class PerceptionNode(Node):
             own_gap_is_traffic=p("own_gap_is_traffic", True).value, penetration=float(p("penetration", 0.0).value),
             # not set: LinkPosteriorConfig resolves it (0.1, or 0 when ``penetration`` fixes p)
             penetration_prior_mean=p("penetration_prior_mean", Parameter.Type.DOUBLE).value)
-        self.pipeline = PerceptionPipeline(PipelineConfig(calibrate_h_av=p("calibrate_h_av", False).value,
-                                                          distance_reference="observer",
-                                                          method=p("method", "posterior").value,
-                                                          posterior=posterior))
+        config = PipelineConfig(calibrate_h_av=p("calibrate_h_av", False).value, distance_reference="observer",
+                                method=p("method", "posterior").value, posterior=posterior)
+        # the identifier's fits (1-4 s of CPU each) run in a worker process beside the ticks, so the reports keep
+        # pace with the state (planning applies them by stamp: one held back by a fit would come too late). It
+        # starts now, builds the candidate pools of every order it may be asked for, and runs at a lower
+        # priority than the nodes, so a fit takes the cores' idle share, not the graph's.
+        self._fits = None
+        if p("fit_in_worker", True).value and config.identify:
+            top = config.identify_max_link_length or 8
+            self._fits = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("forkserver"),
+                                             initializer=_fit_worker_init,
+                                             initargs=(config.identifier, tuple(2 * n for n in range(1, top + 1))))
+            self._fits.submit(int)                  # start it (and its pools) before the first fit is due
+        self.pipeline = PerceptionPipeline(config, fit_executor=self._fits)
+        self.pipeline.h_av(0.0)     # its lookup table now (0.26 s), not in the first tick that has a radar gap
         self.max_bsm_age = p("max_bsm_age_s", 0.3).value
         # lockstep: a tick at t uses BSMs and radar stamped by t − one control step (all surely arrived)
         self.input_delay = p("input_delay_s", 0.0).value
         self.gate = InputGate(p("trust_anchor", "").value)
         self.stats = TopicStats("perception_node", p("stats_file", "").value)
+        self._tick_cost: list[tuple[float, float]] = []     # (CPU seconds, state time) per tick
+        self.stats.extra_fn = self._tick_stats
         self.pub = self.create_publisher(PerceptionReport, TOPIC_LINKS, QOS_SENSOR)
         # no report before planning and the recorder hear this publisher: states are held until then and
         # ticked in order afterwards (the inputs are used by stamp, so the reports are the same)
@@ -110,7 +135,19 @@ class PerceptionNode(Node):
             if t + 1e-9 < self._next_tick:
                 continue
             self._next_tick += 0.1
+            start = time.perf_counter()
             self._tick(t, st)
+            self._tick_cost.append((time.perf_counter() - start, t))
+
+    def _tick_stats(self) -> dict:
+        """CPU time of the ticks [ms] (median, 99th percentile, max) and the five slowest with their state time."""
+        if not self._tick_cost:
+            return {}
+        ms = np.array([c for c, _ in self._tick_cost]) * 1e3
+        slow = sorted(self._tick_cost, reverse=True)[:5]
+        return {"tick_ms": {"n": int(ms.size), "p50": float(np.percentile(ms, 50)),
+                            "p99": float(np.percentile(ms, 99)), "max": float(ms.max())},
+                "slowest_ticks": [{"time": t, "ms": c * 1e3} for c, t in slow]}
 
     def _tick(self, t: float, st: VehicleState) -> None:
         cut = t - self.input_delay
@@ -144,6 +181,12 @@ class PerceptionNode(Node):
                 values[f"{s.temporary_id}.converged"] = s.converged
             self.pub_diag.publish(diagnostic(self, st.header.stamp, 0, "ok", values))
             self.stats.published[TOPIC_DIAGNOSTICS] += 1
+
+
+    def destroy_node(self) -> None:
+        if self._fits is not None:
+            self._fits.shutdown(wait=False, cancel_futures=True)
+        super().destroy_node()
 
 
 def main(args=None) -> int:

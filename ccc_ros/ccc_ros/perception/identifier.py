@@ -315,3 +315,27 @@ def _peak_gradient(e: np.ndarray, g: np.ndarray, p: float = 16.0) -> np.ndarray:
 def c1_term(c1: float, e: np.ndarray) -> float:
     """c1 ‖e‖∞ of (5.29)."""
     return c1 * float(np.max(np.abs(e))) if len(e) else 0.0
+
+
+_WORKER_IDENTIFIERS: dict = {}          # per process: one identifier (and its candidate pools) per config
+
+
+def worker_identifier(config: IdentifierConfig, orders=()) -> NetworkIdentifier:
+    """The identifier of ``config`` kept in this process, with the candidate pools of ``orders`` built."""
+    identifier = _WORKER_IDENTIFIERS.get(config)
+    if identifier is None:
+        identifier = _WORKER_IDENTIFIERS[config] = NetworkIdentifier(config)
+    for order in orders:
+        identifier.representatives(order)
+    return identifier
+
+
+def fit_in_process(config: IdentifierConfig, u: np.ndarray, y: np.ndarray, order: int) -> ArxModel | None:
+    """:meth:`NetworkIdentifier.fit` for a worker process (perception_node fits beside its 10 Hz ticks): one
+    identifier per config is kept in the process (:func:`worker_identifier`), so its candidate pools are built
+    once; None where the data cannot be fitted (IdentifierError)."""
+    identifier = worker_identifier(config)
+    try:
+        return identifier.fit(u, y, order)
+    except IdentifierError:
+        return None

@@ -36,7 +36,7 @@ from typing import Mapping
 import numpy as np
 
 from .causality import CausalityConfig, CausalityDetector
-from .identifier import IdentifierConfig, IdentifierError, ModelPredictor, NetworkIdentifier
+from .identifier import IdentifierConfig, IdentifierError, ModelPredictor, NetworkIdentifier, fit_in_process
 from .link_length import EmpiricalRangePolicy, LinkLengthConfig, LinkLengthEstimator, SpacingCalibrator
 from .link_posterior import LinkPosteriorConfig, LinkPosteriorEstimator, PlatoonSpacing
 from .significance import RelayedCausality, SignificanceConfig, SignificanceDetector, hold_previous
@@ -140,10 +140,13 @@ class SenderReport:
 class _Track:
     """State of one sender in the Fig. 5.2 sequence (detector, buffers, estimator, identifier)."""
 
-    def __init__(self, sender, cfg: PipelineConfig, spacing: PlatoonSpacing | None = None) -> None:
+    def __init__(self, sender, cfg: PipelineConfig, spacing: PlatoonSpacing | None = None,
+                 fit_executor=None) -> None:
         self.sender = sender
         self.cfg = cfg
         self.spacing = spacing
+        self.fit_executor = fit_executor
+        self._pending_fit = None
         if cfg.method == "paper":
             self.detector = CausalityDetector(cfg.causality)
         else:
@@ -172,6 +175,9 @@ class _Track:
         self._stop_identifier()
 
     def _stop_identifier(self) -> None:
+        if self._pending_fit is not None:
+            self._pending_fit.cancel()        # a fit of a configuration that is gone (running ones finish unused)
+            self._pending_fit = None
         self.converged = False
         self.converged_at: float | None = None
         self.model = None
@@ -190,6 +196,8 @@ class _Track:
     def observe(self, t: float, d: float, vj: float, vi: float) -> None:
         """First half of a tick: buffers, the frozen model's prediction, the direct causality test."""
         cfg = self.cfg
+        if self._pending_fit is not None and self._pending_fit.done():
+            self._attach_fit()               # with the buffers up to the previous tick, as a fit made there
         self.buf_t.append(t)
         self.buf_d.append(d)
         self.buf_vj.append(vj)
@@ -260,12 +268,27 @@ class _Track:
     def _fit(self, identifier: NetworkIdentifier) -> None:
         # lost packets: hold the last value for the fit (nothing heard stays NaN: IdentifierError, no model)
         u, y = hold_previous(np.asarray(self.buf_vj, float)), hold_previous(np.asarray(self.buf_vi, float))
+        if self.fit_executor is not None:
+            self._pending_fit = self.fit_executor.submit(fit_in_process, identifier.config, u, y, 2 * self.n_hat)
+            return
         try:
             self.model = identifier.fit(u, y, 2 * self.n_hat)
         except IdentifierError:
             self.model = None
             return
         self.predictor = ModelPredictor(self.model, y, u)
+
+    def _attach_fit(self) -> None:
+        """The model of a finished fit from ``fit_executor`` (None when it could not be fitted, or when the
+        worker failed: the track goes on without a model, as after an IdentifierError)."""
+        future, self._pending_fit = self._pending_fit, None
+        try:
+            self.model = future.result()
+        except Exception:            # a worker that died (BrokenProcessPool) costs the model, never the tick
+            self.model = None
+        if self.model is not None:
+            self.predictor = ModelPredictor(self.model, hold_previous(np.asarray(self.buf_vi, float)),
+                                            hold_previous(np.asarray(self.buf_vj, float)))
 
     def report(self, kappa: float) -> SenderReport:
         st = self.detector.state
@@ -290,6 +313,11 @@ class PerceptionPipeline:
 
     Args:
         config: :class:`PipelineConfig`.
+        fit_executor: a ``concurrent.futures.Executor`` to run the identifier's fits in (perception_node: a
+            worker process, so that a fit of 1-4 s of CPU does not hold its 10 Hz ticks back); the model is
+            attached at the first tick after the fit is done. None (the default): each fit runs inside the tick
+            that asks for it. Only the model and its prediction fields depend on it: causality, the link length
+            and convergence never use the model.
 
     Call :meth:`update` every 0.1 s (the detector's δt) with the observer's speed, the radar's gap and the
     speed of the vehicle ahead, and every sender heard this tick. A sender known from earlier ticks but
@@ -297,8 +325,9 @@ class PerceptionPipeline:
     ``sender_timeout_s``.
     """
 
-    def __init__(self, config: PipelineConfig | None = None) -> None:
+    def __init__(self, config: PipelineConfig | None = None, fit_executor=None) -> None:
         self.config = config or PipelineConfig()
+        self.fit_executor = fit_executor
         self.identifier = NetworkIdentifier(self.config.identifier)
         self.calibrator = SpacingCalibrator(self.config.h_av) if self.config.calibrate_h_av else None
         self.spacing = (PlatoonSpacing(self.config.posterior, self.config.h_av)
@@ -345,7 +374,7 @@ class PerceptionPipeline:
             self.spacing.observe_senders(heard, float(ahead_speed))   # the segments between them): one chain
         for sid in heard:
             if sid not in self.tracks:
-                self.tracks[sid] = _Track(sid, cfg, self.spacing)
+                self.tracks[sid] = _Track(sid, cfg, self.spacing, self.fit_executor)
             self.tracks[sid].last_seen = t
         samples = dict(heard)
         for sid in list(self.tracks):
