@@ -68,7 +68,7 @@ class PerceptionNode(Node):
         self.input_delay = p("input_delay_s", 0.0).value
         self.gate = InputGate(p("trust_anchor", "").value)
         self.stats = TopicStats("perception_node", p("stats_file", "").value)
-        self._tick_cost: list[tuple[float, float]] = []     # (CPU seconds, state time) per tick
+        self._tick_cost: list[tuple[float, float]] = []     # (wall seconds, state time) per tick
         self.stats.extra_fn = self._tick_stats
         self.pub = self.create_publisher(PerceptionReport, TOPIC_LINKS, QOS_SENSOR)
         # no report before planning and the recorder hear this publisher: states are held until then and
@@ -140,7 +140,7 @@ class PerceptionNode(Node):
             self._tick_cost.append((time.perf_counter() - start, t))
 
     def _tick_stats(self) -> dict:
-        """CPU time of the ticks [ms] (median, 99th percentile, max) and the five slowest with their state time."""
+        """Wall time of the ticks [ms] (median, 99th percentile, max) and the five slowest with their state time."""
         if not self._tick_cost:
             return {}
         ms = np.array([c for c, _ in self._tick_cost]) * 1e3
@@ -181,7 +181,6 @@ class PerceptionNode(Node):
                 values[f"{s.temporary_id}.converged"] = s.converged
             self.pub_diag.publish(diagnostic(self, st.header.stamp, 0, "ok", values))
             self.stats.published[TOPIC_DIAGNOSTICS] += 1
-
 
     def destroy_node(self) -> None:
         if self._fits is not None:

@@ -145,9 +145,10 @@ class CCCPlanner:
             engine saturated, a fallback ran), x_d and its history are shifted onto the measured state so
             that the plan stays one the truck can follow; ``reanchors`` counts it. 0 disables it.
 
-    ``late_inputs`` counts, per kind ("radar", "bsm", and "perception" once reports are held), the inputs that
-    arrived after the step that should have used them (stamped at or before an earlier step's t - input_delay): zero in an exact lockstep run;
-    anything else means the run depended on delivery timing (an overloaded machine, a restarted node).
+    ``late_inputs`` counts, per kind ("radar", "bsm", and "perception" once reports are held), the inputs
+    that arrived after the step that should have used them (stamped at or before an earlier step's
+    t - input_delay): zero in an exact lockstep run; anything else means the run depended on delivery timing
+    (an overloaded machine, a restarted node).
     """
 
     def __init__(self, links: list[PlannerLink], range_policy: RangePolicy, history_s: float = 10.0,
