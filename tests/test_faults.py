@@ -125,3 +125,25 @@ def test_respawn_after_kill_keeps_the_truck_safe_and_commanded(tmp_path, node):
         acc = np.array([state[x] for x in t[fb][1:] if x in state])
         assert acc.min() > -3.0 and -2.4 < np.median(acc[acc < -0.5]) < -1.6
 
+
+
+def test_ctrl_c_stops_every_node_cleanly_and_the_bag_keeps_everything_the_sim_sent(tmp_path):
+    """Ctrl-C of ``ccc run``: exit code 130, the summary says interrupted, every node wrote its stats, the bag is
+    closed and holds every /sim/truth and /vehicle/state message the sim published, and no node's log shows
+    a traceback (rclpy's own signal handlers used to shut the context down under a running callback)."""
+    proc, bag = start_run(tmp_path, 60.0)
+    wait_for_sim_time(bag, 8.0)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err[-3000:]
+    summary = json.loads(out)
+    assert summary["interrupted"] is True and summary["completed"] is False and summary["failed_nodes"] == []
+    assert (bag / "metadata.yaml").exists()
+    stats = {p.stem: json.loads(p.read_text()) for p in (bag / "stats").glob("*.json")}
+    assert set(stats) >= {"sim_node", "planning_node", "execution_node", "perception_node", "recorder_node"}
+    for topic in ("/sim/truth", "/vehicle/state"):
+        recorded = sum(1 for _ in read_messages(bag, [topic]))
+        assert recorded == stats["sim_node"]["published"][topic] > 8.0 / 0.02, topic
+    for log in (bag / "logs").glob("*.log"):
+        text = log.read_text()
+        assert "Traceback" not in text and "FATAL" not in text, (log.name, text[-2000:])

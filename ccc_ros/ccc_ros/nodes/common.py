@@ -192,23 +192,39 @@ def make_executor(context=None):
 
 
 def run_node(factory: Callable[[], Node], args=None) -> int:
-    """init → create the node → spin until done, Ctrl-C or external shutdown → write stats → 0.
+    """init → create the node → spin until done, Ctrl-C / SIGTERM or external shutdown → write stats → 0.
 
     A node may set ``node.done = True`` to end the spin and ``node.exit_code`` for the process result.
+
+    In the main thread SIGINT and SIGTERM only ask the loop to stop after the callback that runs: rclpy's own
+    handlers shut the context down at once, so a callback caught mid-way died on "publisher's context is
+    invalid" or a KeyboardInterrupt, and Ctrl-C of ``ccc run`` left a FATAL traceback in the node's log.
     """
-    rclpy.init(args=args if args is not None else sys.argv)
+    import signal
+    import threading
+    from rclpy.signals import SignalHandlerOptions
+    stop = []
+    own_signals = threading.current_thread() is threading.main_thread()
+    rclpy.init(args=args if args is not None else sys.argv,
+               signal_handler_options=SignalHandlerOptions.NO if own_signals else SignalHandlerOptions.ALL)
+    previous = {}
+    if own_signals:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            previous[sig] = signal.signal(sig, lambda signum, frame: stop.append(signum))
     node = None
     code = 0
     try:
         node = factory()
         executor = make_executor()
         executor.add_node(node)
-        while rclpy.ok() and not getattr(node, "done", False):
+        while rclpy.ok() and not stop and not getattr(node, "done", False):
             executor.spin_once(timeout_sec=0.1)
         code = int(getattr(node, "exit_code", 0))
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
     finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         if node is not None:
             stats = getattr(node, "stats", None)
             if stats is not None:
