@@ -73,9 +73,21 @@ class Counter(Node):
         self.n += 1
 
 
+def _fit_worker_cpu(node) -> float:
+    """CPU seconds so far of perception_node's fit worker processes (/proc: utime + stime); 0 without one."""
+    pool = getattr(node, "_fits", None)
+    total = 0.0
+    for pid in list(getattr(pool, "_processes", None) or {}):
+        with open(f"/proc/{pid}/stat") as fh:
+            fields = fh.read().rsplit(")", 1)[1].split()
+        total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    return total
+
+
 def node_cpu(kind: str) -> tuple[float, int]:
     """Process CPU seconds to feed DURATION_S of inputs into perception_node (or the counter) until it has
-    taken them all; its reports published (messages counted, for the baseline)."""
+    taken them all, with the CPU its fit worker process spent meanwhile (the identifier's fits run there); its
+    reports published (messages counted, for the baseline)."""
     ctx = rclpy.Context()
     rclpy.init(context=ctx, args=["bench", "--ros-args", "-p", "method:=" + kind] if kind != "baseline" else None)
     if kind == "baseline":
@@ -94,7 +106,10 @@ def node_cpu(kind: str) -> tuple[float, int]:
         deadline = time.monotonic() + 10
         while pubs[0].get_subscription_count() < 1 and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.05)
-        c0 = time.process_time()
+        pool = getattr(target, "_fits", None)
+        if pool is not None:
+            pool.submit(int).result()           # the worker has started and built its pools
+        c0 = time.process_time() + _fit_worker_cpu(target)
         for k in range(int(DURATION_S * STATE_HZ)):
             feed(*pubs, lambda: ex.spin_once(timeout_sec=0.0), k)      # each step's messages taken at once
         # drain: every state taken (baseline) / every 0.1 s tick published (perception)
@@ -107,7 +122,9 @@ def node_cpu(kind: str) -> tuple[float, int]:
             if got != last:
                 quiet, last = time.monotonic(), got
             ex.spin_once(timeout_sec=0.01)
-        cpu = time.process_time() - c0
+        if pool is not None:
+            pool.submit(int).result()           # one worker, first in first out: every fit asked for is done
+        cpu = time.process_time() + _fit_worker_cpu(target) - c0
         ticks = target.n if kind == "baseline" else target.stats.published[TOPIC_LINKS]
         return cpu, ticks
     finally:
