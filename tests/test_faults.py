@@ -40,6 +40,26 @@ def node_pid(bag, node):
     return mine[0]
 
 
+def descendants(pid: int) -> list[int]:
+    """Every process below ``pid`` (from /proc's parent ids)."""
+    import os
+    parent = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as fh:
+                    parent[int(entry)] = int(fh.read().rsplit(")", 1)[1].split()[1])
+            except OSError:
+                continue
+    out, todo = [], [pid]
+    while todo:
+        top = todo.pop()
+        kids = [p for p, pp in parent.items() if pp == top]
+        out += kids
+        todo += kids
+    return out
+
+
 def wait_for_sim_time(bag, t_sim, timeout=90.0):
     """Wait until the sim has published past t_sim (read from its log of progress in the bag's size)."""
     deadline = time.monotonic() + timeout
@@ -91,6 +111,24 @@ def test_dead_planning_node_is_named_and_the_bag_is_complete(tmp_path):
     assert summary["collision"] is False
 
 
+def test_a_sigkilled_perception_node_leaves_no_fit_worker_behind(tmp_path):
+    """The identifier's fit worker (and multiprocessing's resource tracker) go with their node even when it
+    cannot shut them down: before, a SIGKILLed perception_node left both running for good."""
+    proc, bag = start_run(tmp_path, 25.0)
+    wait_for_sim_time(bag, 5.0)
+    pid = node_pid(bag, "perception_node")
+    helpers = descendants(pid)
+    assert helpers
+    import os
+    os.kill(pid, signal.SIGKILL)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1 and "perception_node exited with code -9" in err
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline and any(os.path.exists(f"/proc/{h}") for h in helpers):
+        time.sleep(0.2)
+    assert not [h for h in helpers if os.path.exists(f"/proc/{h}")]
+
+
 @pytest.mark.parametrize("node", ["planning_node", "execution_node", "recorder_node"])
 def test_respawn_after_kill_keeps_the_truck_safe_and_commanded(tmp_path, node):
     # the planner case needs sim time for the fallback and the restarted planner's catch-up: while the
@@ -133,9 +171,14 @@ def test_ctrl_c_stops_every_node_cleanly_and_the_bag_keeps_everything_the_sim_se
     a traceback (rclpy's own signal handlers used to shut the context down under a running callback)."""
     proc, bag = start_run(tmp_path, 60.0)
     wait_for_sim_time(bag, 8.0)
+    helpers = descendants(node_pid(bag, "perception_node"))      # its fit worker and resource tracker
+    assert helpers, "perception_node runs its identifier fits in a worker process"
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err[-3000:]
+    time.sleep(1.0)
+    import os
+    assert not [pid for pid in helpers if os.path.exists(f"/proc/{pid}")], "a fit worker outlived its node"
     summary = json.loads(out)
     assert summary["interrupted"] is True and summary["completed"] is False and summary["failed_nodes"] == []
     assert (bag / "metadata.yaml").exists()

@@ -153,7 +153,7 @@ def test_a_fit_in_an_executor_leaves_every_decision_unchanged_and_attaches_its_m
     assert inline[conv]["veh0"].model_a and not deferred[conv + 20]["veh0"].model_a
     assert deferred[conv + 21]["veh0"].model_a == inline[conv]["veh0"].model_a          # the same fit
     assert deferred[-1]["veh0"].prediction_rms_mps < 0.3
-    with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("forkserver")) as pool:
+    with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn")) as pool:
         pipe = PerceptionPipeline(CFG, fit_executor=pool)    # the worker's own identifier (fit_in_process)
         worker = [tick(pipe, k) for k in range(conv + 1)]
         pipe.tracks["veh0"]._pending_fit.result()           # the fit submitted at convergence is done

@@ -13,6 +13,7 @@ import math
 import multiprocessing
 import os
 import sys
+import threading
 import time
 from collections import deque
 from concurrent.futures import ProcessPoolExecutor
@@ -33,8 +34,16 @@ from .input_gate import InputGate
 
 
 def _fit_worker_init(config, orders) -> None:
-    """The fit worker process: below the nodes' priority, its identifier's candidate pools built."""
+    """The fit worker process: below the nodes' priority, its identifier's candidate pools built, and gone
+    within a second of its node (a SIGKILLed node cannot shut its pool down: the worker would live on)."""
     os.nice(10)
+    node = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == node:
+            time.sleep(1.0)
+        os._exit(0)
+    threading.Thread(target=watch, name="fit-worker-watch", daemon=True).start()
     worker_identifier(config, orders)
 
 
@@ -57,7 +66,7 @@ class PerceptionNode(Node):
         self._fits = None
         if p("fit_in_worker", True).value and config.identify:
             top = config.identify_max_link_length or 8
-            self._fits = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("forkserver"),
+            self._fits = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
                                              initializer=_fit_worker_init,
                                              initargs=(config.identifier, tuple(2 * n for n in range(1, top + 1))))
             self._fits.submit(int)                  # start it (and its pools) before the first fit is due
