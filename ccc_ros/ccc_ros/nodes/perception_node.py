@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import multiprocessing
 import os
+import signal
 import sys
 import threading
 import time
@@ -37,6 +38,7 @@ def _fit_worker_init(config, orders) -> None:
     """The fit worker process: below the nodes' priority, its identifier's candidate pools built, and gone
     within a second of its node (a SIGKILLed node cannot shut its pool down: the worker would live on)."""
     os.nice(10)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)    # Ctrl-C in a terminal reaches it too: its node stops it
     node = os.getppid()
 
     def watch() -> None:
