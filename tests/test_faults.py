@@ -60,6 +60,23 @@ def descendants(pid: int) -> list[int]:
     return out
 
 
+def running(pids: list[int]) -> dict[int, str]:
+    """{pid: "state command"} of those of ``pids`` still running (a zombie has exited: reaping it is its new
+    parent's business, and the container's init may not do it)."""
+    out = {}
+    for pid in pids:
+        try:
+            with open(f"/proc/{pid}/stat") as fh:
+                state = fh.read().rsplit(")", 1)[1].split()[0]
+            with open(f"/proc/{pid}/cmdline") as fh:
+                cmd = fh.read().replace("\0", " ")[:120]
+        except OSError:
+            continue
+        if state != "Z":
+            out[pid] = f"{state} {cmd}"
+    return out
+
+
 def wait_for_sim_time(bag, t_sim, timeout=90.0):
     """Wait until the sim has published past t_sim (read from its log of progress in the bag's size)."""
     deadline = time.monotonic() + timeout
@@ -124,9 +141,9 @@ def test_a_sigkilled_perception_node_leaves_no_fit_worker_behind(tmp_path):
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 1 and "perception_node exited with code -9" in err
     deadline = time.monotonic() + 10.0
-    while time.monotonic() < deadline and any(os.path.exists(f"/proc/{h}") for h in helpers):
+    while time.monotonic() < deadline and running(helpers):
         time.sleep(0.2)
-    assert not [h for h in helpers if os.path.exists(f"/proc/{h}")]
+    assert not running(helpers)
 
 
 @pytest.mark.parametrize("node", ["planning_node", "execution_node", "recorder_node"])
@@ -177,8 +194,7 @@ def test_ctrl_c_stops_every_node_cleanly_and_the_bag_keeps_everything_the_sim_se
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err[-3000:]
     time.sleep(1.0)
-    import os
-    assert not [pid for pid in helpers if os.path.exists(f"/proc/{pid}")], "a fit worker outlived its node"
+    assert not running(helpers), "a fit worker outlived its node"
     summary = json.loads(out)
     assert summary["interrupted"] is True and summary["completed"] is False and summary["failed_nodes"] == []
     assert (bag / "metadata.yaml").exists()

@@ -114,7 +114,8 @@ def test_inputs_that_arrive_after_their_step_are_counted_late():
 def test_perception_assignments_apply_by_stamp_not_by_arrival():
     """Perception mode in lockstep: a report stamped t_r fills its slot at the first step at or after
     t_r + delay, whether it arrived long before that step or just before it; one that arrives after that step
-    is applied at the next step and counted late; reports apply in stamp order, the newest last."""
+    is applied at the next step and counted late unless it repeats the report before it; reports apply in
+    stamp order, the newest last."""
     def planner():
         return CCCPlanner([PlannerLink(RADAR, 0.3, 0.5, 0.5, 1, 0.0), PlannerLink(NO_SOURCE, 0.0, 0.5, 0.3, 3, 0.0)],
                           RP, input_delay=0.02)
@@ -143,6 +144,13 @@ def test_perception_assignments_apply_by_stamp_not_by_arrival():
     ordered = planner()
     d = run(ordered, {1: [(0.04, 5), (0.0, 7)]})                   # out of order: 7 at 0.1, then 5 at 0.14
     assert d[5:7] == [7, 7] and d[7] == 5
+    repeat = planner()                                             # perception re-sends its decision at 10 Hz:
+    e = run(repeat, {1: [(0.0, 7)], 12: [(0.1, 7)]})               # a late repeat changed no step, it is no
+    assert e == [NO_SOURCE] * 5 + [7] * 11                         # reason to call the run inexact
+    assert repeat.late_inputs["perception"] == 0 and repeat.late_reports_without_effect == 1
+    first = planner()                                              # a late first report that empties the
+    assert run(first, {8: [(0.0, NO_SOURCE)]}) == [NO_SOURCE] * 16  # empty slot: no effect either
+    assert first.late_inputs["perception"] == 0 and first.late_reports_without_effect == 1
     with pytest.raises(ValueError, match="delay: -0.1 must be >= 0 s"):
         ordered.hold_assignment(0.0, {1: (7, 9.0)}, delay=-0.1)
 

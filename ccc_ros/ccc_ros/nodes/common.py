@@ -5,6 +5,7 @@ import json
 import math
 import os
 import sys
+import time
 from collections import Counter
 from typing import Callable
 
@@ -229,7 +230,25 @@ def run_node(factory: Callable[[], Node], args=None) -> int:
             stats = getattr(node, "stats", None)
             if stats is not None:
                 stats.write()
+            _deliver_what_was_published(node)
             node.destroy_node()
         if rclpy.ok():
             rclpy.try_shutdown()
     return code
+
+
+def _deliver_what_was_published(node: Node, timeout_s: float = 1.0) -> None:
+    """Wait (at most ``timeout_s`` in all) until every reliable publisher's samples are acknowledged: a node
+    destroyed right after its last publish could take that message with it (a Ctrl-C test saw the bag hold
+    479 of the sim's 480 /sim/truth messages; the recorder is stopped last and still listening)."""
+    from rclpy.duration import Duration
+    deadline = time.monotonic() + timeout_s
+    for pub in list(node.publishers):
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return
+        if pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE:
+            try:
+                pub.wait_for_all_acked(Duration(seconds=left))
+            except Exception:          # a context already shut down (external shutdown): nothing to wait for
+                return

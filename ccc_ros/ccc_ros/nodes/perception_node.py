@@ -34,14 +34,13 @@ from .common import (QOS_BSM_BACKLOG, QOS_SENSOR, QOS_SENSOR_BACKLOG, TOPIC_BSM,
 from .input_gate import InputGate
 
 
-def _fit_worker_init(config, orders) -> None:
+def _fit_worker_init(node: int, config, orders) -> None:
     """The fit worker process: below the nodes' priority, its identifier's candidate pools built, and gone
     within a second of its node (a SIGKILLed node cannot shut its pool down: the worker would live on)."""
     os.nice(10)
     signal.signal(signal.SIGINT, signal.SIG_IGN)    # Ctrl-C in a terminal reaches it too: its node stops it
-    node = os.getppid()
 
-    def watch() -> None:
+    def watch() -> None:       # ``node`` is its pid, given by the node: one killed before this ran is gone too
         while os.getppid() == node:
             time.sleep(1.0)
         os._exit(0)
@@ -70,7 +69,8 @@ class PerceptionNode(Node):
             top = config.identify_max_link_length or 8
             self._fits = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
                                              initializer=_fit_worker_init,
-                                             initargs=(config.identifier, tuple(2 * n for n in range(1, top + 1))))
+                                             initargs=(os.getpid(), config.identifier,
+                                                       tuple(2 * n for n in range(1, top + 1))))
             self._fits.submit(int)                  # start it (and its pools) before the first fit is due
         self.pipeline = PerceptionPipeline(config, fit_executor=self._fits)
         self.pipeline.h_av(0.0)     # its lookup table now (0.26 s), not in the first tick that has a radar gap
@@ -195,7 +195,7 @@ class PerceptionNode(Node):
 
     def destroy_node(self) -> None:
         if self._fits is not None:
-            self._fits.shutdown(wait=False, cancel_futures=True)
+            self._fits.shutdown(wait=True, cancel_futures=True)   # joined: nothing writes to its pipes at exit
         super().destroy_node()
 
 

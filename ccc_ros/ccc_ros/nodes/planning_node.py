@@ -228,7 +228,8 @@ class PlanningNode(Node):
 
     def _latency_stats(self) -> dict:
         out = {"rejected": self.gate.rejected(), "accepted_bsm": self.gate.bsm.accepted,
-               "late_inputs": dict(self.planner.late_inputs)}
+               "late_inputs": dict(self.planner.late_inputs),
+               "late_reports_without_effect": self.planner.late_reports_without_effect}
         if not self._transport_ns:
             return out
         ms = np.asarray(self._transport_ns) * 1e-6

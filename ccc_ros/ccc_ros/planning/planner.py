@@ -115,6 +115,11 @@ class PlanStep:
     links: list[LinkStatus] = field(default_factory=list)
 
 
+def _same_slot(a: tuple[int, float] | None, b: tuple[int, float]) -> bool:
+    """Whether two (source, length sum) fillings of a slot are the same (an empty slot has no length sum)."""
+    return a is not None and a[0] == b[0] and (b[0] == NO_SOURCE or abs(a[1] - b[1]) < 1e-9)
+
+
 class CCCPlanner:
     """Evaluates (2.12) for the truck at t - xi for every link and integrates the desired state (2.2).
 
@@ -176,6 +181,8 @@ class CCCPlanner:
         self._cut = -math.inf                 # the newest step's release cut
         self.late_inputs = {"radar": 0, "bsm": 0}
         self.assignment_events: list[tuple[float, int, int]] = []   # (report stamp, link index, new source)
+        self._last_assignment: dict | None = None
+        self.late_reports_without_effect = 0
         self._radar_none_t = -math.inf
         self.supervisor = supervisor or LinkSupervisor()
         if not (math.isfinite(radar_lost_decel) and radar_lost_decel >= 0):
@@ -223,13 +230,26 @@ class CCCPlanner:
 
         Like radar and BSM data the reports are used by stamp, not by arrival, so a lockstep run does not
         depend on when perception's reports happen to arrive (it runs at its own pace beside the lockstep
-        chain); a report arriving after the step that should have applied it is applied at the next one and
-        counted in ``late_inputs["perception"]``. The changes made are in :attr:`assignment_events`.
+        chain); a report arriving after the step that should have applied it is applied at the next one. It is
+        counted in ``late_inputs["perception"]`` when it assigns other senders than the report before it
+        (they arrive in stamp order, from one publisher): only then did a step use other slots than in an exact
+        run. A late report that repeats the one before (the usual case: perception re-sends its decisions at
+        10 Hz) is counted in :attr:`late_reports_without_effect`. The changes made are in
+        :attr:`assignment_events`.
         """
         if not (math.isfinite(delay) and delay >= 0):
             raise ValueError(f"delay: {delay!r} must be >= 0 s")
         self.late_inputs.setdefault("perception", 0)
-        self._hold(stamp + delay - self.input_delay, ("assign", stamp, dict(assignment)))
+        assignment = dict(assignment)
+        before = self._last_assignment
+        if before is None:
+            before = {i: (self.links[i].source, self.links[i].length_sum) for i in assignment}
+        self._last_assignment = assignment
+        due = stamp + delay - self.input_delay
+        if due <= self._cut and all(_same_slot(before.get(i), a) for i, a in assignment.items()):
+            self.late_reports_without_effect += 1
+            return                                    # the slots hold (or are about to hold) just that
+        self._hold(due, ("assign", stamp, assignment))
 
     def _hold(self, stamp: float, item: tuple) -> None:
         if stamp <= self._cut:
@@ -262,7 +282,7 @@ class CCCPlanner:
         old = self.links[index]
         if old.source == RADAR:
             raise ValueError(f"link {index} is the radar link; its source cannot change")
-        if old.source == source and (source == NO_SOURCE or abs(old.length_sum - length_sum) < 1e-9):
+        if _same_slot((old.source, old.length_sum), (source, length_sum)):
             return False
         self.links[index] = PlannerLink(source, old.alpha, old.beta, old.delay, old.link_length, length_sum)
         return True
