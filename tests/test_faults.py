@@ -40,6 +40,12 @@ def node_pid(bag, node):
     return mine[0]
 
 
+def proc_stat(pid) -> list[str]:
+    """The fields of /proc/PID/stat after the command name (state first, then the parent id); OSError if gone."""
+    with open(f"/proc/{pid}/stat") as fh:
+        return fh.read().rsplit(")", 1)[1].split()
+
+
 def descendants(pid: int) -> list[int]:
     """Every process below ``pid`` (from /proc's parent ids)."""
     import os
@@ -47,8 +53,7 @@ def descendants(pid: int) -> list[int]:
     for entry in os.listdir("/proc"):
         if entry.isdigit():
             try:
-                with open(f"/proc/{entry}/stat") as fh:
-                    parent[int(entry)] = int(fh.read().rsplit(")", 1)[1].split()[1])
+                parent[int(entry)] = int(proc_stat(entry)[1])
             except OSError:
                 continue
     out, todo = [], [pid]
@@ -66,8 +71,7 @@ def running(pids: list[int]) -> dict[int, str]:
     out = {}
     for pid in pids:
         try:
-            with open(f"/proc/{pid}/stat") as fh:
-                state = fh.read().rsplit(")", 1)[1].split()[0]
+            state = proc_stat(pid)[0]
             with open(f"/proc/{pid}/cmdline") as fh:
                 cmd = fh.read().replace("\0", " ")[:120]
         except OSError:

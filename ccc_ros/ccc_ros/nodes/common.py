@@ -4,7 +4,9 @@ from __future__ import annotations
 import json
 import math
 import os
+import signal
 import sys
+import threading
 import time
 from collections import Counter
 from typing import Callable
@@ -12,8 +14,10 @@ from typing import Callable
 import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 # QoS of the topic contract (DESIGN.md): BSMs are best effort like a radio; the rest is reliable.
@@ -201,9 +205,6 @@ def run_node(factory: Callable[[], Node], args=None) -> int:
     handlers shut the context down at once, so a callback caught mid-way died on "publisher's context is
     invalid" or a KeyboardInterrupt, and Ctrl-C of ``ccc run`` left a FATAL traceback in the node's log.
     """
-    import signal
-    import threading
-    from rclpy.signals import SignalHandlerOptions
     stop = []
     own_signals = threading.current_thread() is threading.main_thread()
     rclpy.init(args=args if args is not None else sys.argv,
@@ -241,7 +242,6 @@ def _deliver_what_was_published(node: Node, timeout_s: float = 1.0) -> None:
     """Wait (at most ``timeout_s`` in all) until every reliable publisher's samples are acknowledged: a node
     destroyed right after its last publish could take that message with it (a Ctrl-C test saw the bag hold
     479 of the sim's 480 /sim/truth messages; the recorder is stopped last and still listening)."""
-    from rclpy.duration import Duration
     deadline = time.monotonic() + timeout_s
     for pub in list(node.publishers):
         left = deadline - time.monotonic()

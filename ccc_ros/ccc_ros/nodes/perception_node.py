@@ -148,7 +148,8 @@ class PerceptionNode(Node):
             self._next_tick += 0.1
             start = time.perf_counter()
             self._tick(t, st)
-            self._tick_cost.append((time.perf_counter() - start, t))
+            if len(self._tick_cost) < 1_000_000:      # bounded (28 h of ticks), as planning's latency samples
+                self._tick_cost.append((time.perf_counter() - start, t))
 
     def _tick_stats(self) -> dict:
         """Wall time of the ticks [ms] (median, 99th percentile, max) and the five slowest with their state time."""

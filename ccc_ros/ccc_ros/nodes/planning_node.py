@@ -134,14 +134,13 @@ class PlanningNode(Node):
 
     def _log_assignments(self) -> None:
         """Log and record the slot changes the planning step just applied."""
-        for stamp, k, source in self.planner.assignment_events:
+        for stamp, k, source in self.planner.take_assignment_events():
             length = self.planner.links[k].link_length
             sender = None if source == NO_SOURCE else int(source)
             self.get_logger().warning(f"link of length {length}: "
                                       + (f"sender {sender}" if sender is not None else "no sender"))
             self.stats.extra.setdefault("perception_assignments", []).append(
                 {"time": stamp, "link_length": length, "sender": sender})
-        self.planner.assignment_events.clear()
 
     def on_radar(self, msg: RadarTrack) -> None:
         """Validate, then keep the radar range and range rate at the measurement time."""

@@ -272,23 +272,27 @@ class _Track:
             self._pending_fit = self.fit_executor.submit(fit_in_process, identifier.config, u, y, 2 * self.n_hat)
             return
         try:
-            self.model = identifier.fit(u, y, 2 * self.n_hat)
+            model = identifier.fit(u, y, 2 * self.n_hat)
         except IdentifierError:
-            self.model = None
-            return
-        self.predictor = ModelPredictor(self.model, y, u)
+            model = None
+        self._freeze(model, y, u)
 
     def _attach_fit(self) -> None:
         """The model of a finished fit from ``fit_executor`` (None when it could not be fitted, or when the
         worker failed: the track goes on without a model, as after an IdentifierError)."""
         future, self._pending_fit = self._pending_fit, None
         try:
-            self.model = future.result()
+            model = future.result()
         except Exception:            # a worker that died (BrokenProcessPool) costs the model, never the tick
-            self.model = None
-        if self.model is not None:
-            self.predictor = ModelPredictor(self.model, hold_previous(np.asarray(self.buf_vi, float)),
-                                            hold_previous(np.asarray(self.buf_vj, float)))
+            model = None
+        self._freeze(model, hold_previous(np.asarray(self.buf_vi, float)),
+                     hold_previous(np.asarray(self.buf_vj, float)))
+
+    def _freeze(self, model, y: np.ndarray, u: np.ndarray) -> None:
+        """Keep ``model`` (None: none) and run its predictor on from the held buffers ``y`` = v_i, ``u`` = v_j."""
+        self.model = model
+        if model is not None:
+            self.predictor = ModelPredictor(model, y, u)
 
     def report(self, kappa: float) -> SenderReport:
         st = self.detector.state

@@ -251,6 +251,11 @@ class CCCPlanner:
             return                                    # the slots hold (or are about to hold) just that
         self._hold(due, ("assign", stamp, assignment))
 
+    def take_assignment_events(self) -> list[tuple[float, int, int]]:
+        """The slot changes (report stamp, link index, new source) applied since the last call."""
+        out, self.assignment_events = self.assignment_events, []
+        return out
+
     def _hold(self, stamp: float, item: tuple) -> None:
         if stamp <= self._cut:
             self.late_inputs[{"bsm": "bsm", "assign": "perception"}.get(item[0], "radar")] += 1
