@@ -75,9 +75,11 @@ def test_summary_has_the_contract_fields(runs):
     # the truck follows its desired state closely on this mild profile
     assert summary["tracking_rms_gap_m"] < 1.0
     assert summary["realtime_factor"] > 0.5
-    # every input was used in the step its stamp belongs to, every state answered with its own plan
+    # every input was used in the step its stamp belongs to, every state answered with its own plan, and
+    # perception's identifier models (if it fitted any in this short run) each attached at its fixed tick
     assert summary["lockstep"] == {"late_inputs": {"radar": 0, "bsm": 0}, "unmatched_states": 0,
-                                   "late_guard_radar": 0, "resent_states": 0, "exact": True}
+                                   "late_guard_radar": 0, "resent_states": 0, "exact": True,
+                                   "late_fits": 0, "reports_exact": True}
 
 
 def test_bsms_are_10hz_lossy_and_arrive_after_the_latency(runs):

@@ -96,11 +96,11 @@ def test_lost_packets_are_held_for_the_model_fit():
     for m in range(3):                                  # the window's first samples lost
         track.buf_vj[m] = track.buf_vi[m] = np.nan
     track.model = None
-    track._fit(pipe.identifier)
+    track._fit(pipe.identifier, t[-1])
     assert track.model is not None and len(track.model.a) == 6
     for m in range(len(track.buf_vj)):                  # nothing heard in the whole window: no model, no error
         track.buf_vj[m] = np.nan
-    track._fit(pipe.identifier)
+    track._fit(pipe.identifier, t[-1])
     assert track.model is None
 
 
@@ -160,3 +160,49 @@ def test_a_fit_in_an_executor_leaves_every_decision_unchanged_and_attaches_its_m
         worker += [tick(pipe, k) for k in range(conv + 1, len(t))]
     assert _decisions(worker) == _decisions(inline)
     assert worker[conv + 1]["veh0"].model_a == inline[conv]["veh0"].model_a
+
+
+class _TickExecutor:
+    """An Executor whose futures say done ``ticks`` ticks of ``clock`` after their submission (a worker's pace)."""
+
+    def __init__(self, ticks):
+        self.ticks, self.clock = ticks, [0]
+
+    def submit(self, fn, *args):
+        from concurrent.futures import Future
+        result, future, due = fn(*args), Future(), self.clock[0] + self.ticks
+        future.done = lambda: self.clock[0] >= due
+        future.result = lambda timeout=None: result
+        return future
+
+
+def test_a_fit_attached_a_fixed_time_after_it_was_asked_for_does_not_depend_on_the_workers_pace():
+    """Lockstep (``fit_attach_after_s``): the model is attached at the first tick 2 s after the tick that asked
+    for the fit, whether the worker finished it 3 or 15 ticks later, so two runs give the same reports; a fit
+    still running at that tick is attached when done and counted late."""
+    t, s, v = RUN["t"], RUN["s"], RUN["v"]
+
+    def run(ticks, after=2.0):
+        executor = _TickExecutor(ticks)
+        pipe = PerceptionPipeline(CFG, fit_executor=executor, fit_attach_after_s=after)
+        reps = []
+        for k in range(len(t)):
+            executor.clock[0] = k
+            reps.append(pipe.update(t[k], v[k, 4], v[k, 3], s[k, 3] - 4.5 - s[k, 4],
+                                    {"veh0": (s[k, 0] - s[k, 4], v[k, 0])}))
+        return reps, pipe.fit_counts
+
+    fast, fast_counts = run(ticks=3)
+    slow, slow_counts = run(ticks=15)
+    conv = next(k for k, reps in enumerate(fast) if reps["veh0"].converged)
+    assert [[repr(r) for r in reps.values()] for reps in fast] == [[repr(r) for r in reps.values()] for reps in slow]
+    assert not fast[conv + 19]["veh0"].model_a and fast[conv + 20]["veh0"].model_a     # 20 ticks = 2 s
+    assert fast_counts["late"] == slow_counts["late"] == 0 and fast_counts["attached"] >= 1
+    asap, _ = run(ticks=3, after=None)                      # realtime: attached at the first tick it is done
+    assert not asap[conv + 2]["veh0"].model_a and asap[conv + 3]["veh0"].model_a
+    late, late_counts = run(ticks=30)                       # not done at its tick: attached when it is
+    assert not late[conv + 29]["veh0"].model_a and late[conv + 30]["veh0"].model_a
+    assert late_counts["late"] >= 1
+    assert _decisions(late) == _decisions(fast)
+    with pytest.raises(ValueError, match="fit_attach_after_s: -1.0 must be >= 0 s"):
+        PerceptionPipeline(CFG, fit_executor=_TickExecutor(1), fit_attach_after_s=-1.0)

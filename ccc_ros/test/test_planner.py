@@ -155,6 +155,24 @@ def test_perception_assignments_apply_by_stamp_not_by_arrival():
         ordered.hold_assignment(0.0, {1: (7, 9.0)}, delay=-0.1)
 
 
+def test_the_lockstep_wait_knows_when_every_report_a_step_needs_has_arrived():
+    """Reports every 0.1 s, applied 0.1 s after their stamp: the step at 0.3 s needs the report stamped 0.2 s
+    (and none later); until it is there the step must wait, once it is there (or any newer one) it need not."""
+    p = CCCPlanner([PlannerLink(RADAR, 0.3, 0.5, 0.5, 1, 0.0), PlannerLink(NO_SOURCE, 0.0, 0.5, 0.3, 3, 0.0)],
+                   RP, input_delay=0.02)
+    assert not p.reports_complete(0.0, 0.1, 0.1)                 # nothing heard yet
+    p.hold_assignment(0.1, {1: (7, 9.0)}, delay=0.1)
+    assert p.reports_complete(0.2, 0.1, 0.1) and p.reports_complete(0.28, 0.1, 0.1)
+    assert not p.reports_complete(0.3, 0.1, 0.1)                 # the report stamped 0.2 applies at 0.3
+    p.hold_assignment(0.2, {1: (7, 9.0)}, delay=0.1)
+    assert p.reports_complete(0.3, 0.1, 0.1) and not p.reports_complete(0.4, 0.1, 0.1)
+    # stamps on the sim's 20 ms grid carry rounding: 0.1 * 3 is 0.30000000000000004
+    p.hold_assignment(0.1 * 3, {1: (7, 9.0)}, delay=0.1)
+    assert p.reports_complete(0.4, 0.1, 0.1) and not p.reports_complete(0.5, 0.1, 0.1)
+    with pytest.raises(ValueError, match="period: 0.0 must be > 0 s"):
+        p.reports_complete(0.5, 0.1, 0.0)
+
+
 def test_stale_link_drops_within_the_timeout_and_rejoins_after_the_hysteresis():
     """BSMs of vehicle 1 stop at t = 2 s and resume at t = 4 s (radar all along)."""
     p = CCCPlanner([PlannerLink(RADAR, 0.3, 0.5, 0.5, 1, 0.0), PlannerLink(1, 0.2, 0.2, 0.2, 3, 13.0)], RP)

@@ -38,3 +38,16 @@ def test_perception_links_without_a_late_count_or_missing_stats_leave_exactness_
     assert out["exact"] is None and "perception" in out["reason"]
     gone = lockstep_exactness(tmp_path / "nothing")
     assert gone["exact"] is None and "nothing" in gone["reason"]
+
+
+def test_reports_are_exact_when_every_identifier_model_attached_at_its_tick(tmp_path):
+    """A late fit changes only /perception/links's model fields: the truck's verdict stands, the reports' not."""
+    def with_fits(name, late):
+        path = write_stats(tmp_path / name)
+        (path / "perception_node.json").write_text(json.dumps(
+            {"node": "perception_node", "fits": {"attached": 3, "late": late}}))
+        return lockstep_exactness(path)
+    on_time, late = with_fits("f0", 0), with_fits("f2", 2)
+    assert on_time["exact"] is True and on_time["late_fits"] == 0 and on_time["reports_exact"] is True
+    assert late["exact"] is True and late["late_fits"] == 2 and late["reports_exact"] is False
+    assert "reports_exact" not in lockstep_exactness(write_stats(tmp_path / "inline"))   # no worker: no count

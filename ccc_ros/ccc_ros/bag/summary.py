@@ -108,7 +108,9 @@ def lockstep_exactness(stats_dir: str | Path, perception_links: bool = False) ->
     truck to the bit. With ``perception_links`` (the planner's slots follow perception reports, which arrive
     at perception's own pace) the planner applies each report a fixed time after its stamp and counts those
     that came later (``late_inputs["perception"]``; a planner's stats without that counter give None). A
-    missing stats file (a node that died) also gives None.
+    missing stats file (a node that died) also gives None. ``reports_exact`` (when perception fitted in a
+    worker) says whether /perception/links is exact too: every identifier model attached at its fixed tick
+    (``late_fits`` zero).
     """
     stats = Path(stats_dir)
     try:
@@ -132,6 +134,15 @@ def lockstep_exactness(stats_dir: str | Path, perception_links: bool = False) ->
         out["exact"], out["reason"] = None, "stats files without the lockstep counters"
     else:
         out["exact"] = not any(counts)
+    try:
+        fits = json.loads((stats / "perception_node.json").read_text()).get("fits")
+    except (OSError, ValueError):
+        fits = None
+    if fits is not None:
+        # perception's identifier models come from a worker: attached at a fixed tick unless a fit was late
+        # there (the truck never uses the model; /perception/links's model fields then depend on timing)
+        out["late_fits"] = fits.get("late")
+        out["reports_exact"] = None if out["exact"] is None else out["exact"] and fits.get("late") == 0
     return out
 
 

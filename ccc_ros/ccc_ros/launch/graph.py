@@ -17,10 +17,15 @@ import yaml
 from ..network import Network, NetworkError, bsm_temporary_id, perception_penetration
 from ..planning.planner import RADAR
 
-# lockstep: a perception report applies this long after its stamp. Perception runs beside the lockstep chain (the
-# sim does not wait for it); on 2 cores its reports trailed the state by up to 0.48 s of sim time in the cut-in
-# scenario (0.14 s of wall time), and by 8 s while the identifier's fits still ran inside its ticks
-PERCEPTION_REPORT_DELAY_S = 0.5
+# lockstep, perception mode: a report applies one perception period after its stamp (on a truck it arrives a few ms
+# after it and is used from the next step on), and each planning step waits (up to PERCEPTION_WAIT_S of wall time)
+# until the reports it needs are there, so the run does not depend on perception's pace beside the lockstep chain
+# (on 2 cores its reports had trailed the state by up to 0.48 s of sim time, 2.7 s while it started up)
+PERCEPTION_REPORT_DELAY_S = 0.1
+PERCEPTION_WAIT_S = 0.3    # below execution's 0.5 s wait for the plan
+# lockstep: perception attaches an identifier model this long after the tick that asked for the fit (the fit runs
+# in a worker at low priority; 0.5-1 s of CPU), so its reports do not depend on the worker's pace either
+FIT_ATTACH_AFTER_S = 10.0
 CONTROL_STEP_S = 0.02  # lockstep control period: /vehicle/state, /planning/desired, /execution/command at 50 Hz
 NODES = (("recorder", "ccc_ros", "recorder_node"), ("perception", "ccc_ros", "perception_node"),
          ("planning", "ccc_ros", "planning_node"),
@@ -153,6 +158,7 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
                           "stats_file": str(sdir / "planning_node.json"),
                           "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
                           "perception_delay_s": PERCEPTION_REPORT_DELAY_S if lockstep else 0.0,
+                          "perception_wait_s": PERCEPTION_WAIT_S if lockstep else 0.0,
                           "trust_anchor": str(anchor) if anchor else "",
                           "use_perception": mode == "perception",
                           "min_subscribers": subs.get("/planning/desired", 0),
@@ -166,6 +172,7 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
                                                     perception_penetration(network.extra.get("perception") or {}))
                                if v is not None},      # a prior mean not given: the node's config resolves it
                             "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
+                            "fit_attach_after_s": FIT_ATTACH_AFTER_S if lockstep else 0.0,
                             "min_subscribers": subs.get("/perception/links", 0),
                             "stats_file": str(sdir / "perception_node.json"), "use_sim_time": True},
         "execution_node": {"controller": opts.controller, "lockstep": lockstep, "guard": opts.guard,

@@ -72,7 +72,12 @@ class PerceptionNode(Node):
                                              initargs=(os.getpid(), config.identifier,
                                                        tuple(2 * n for n in range(1, top + 1))))
             self._fits.submit(int)                  # start it (and its pools) before the first fit is due
-        self.pipeline = PerceptionPipeline(config, fit_executor=self._fits)
+        # lockstep: each model is attached this long (of state time) after the tick that asked for it, so the
+        # reports do not depend on the worker's pace; 0: at the first tick after the fit is done
+        after = p("fit_attach_after_s", 0.0).value
+        if not (math.isfinite(after) and after >= 0):
+            raise ValueError(f"parameter fit_attach_after_s: {after!r} must be >= 0 s")
+        self.pipeline = PerceptionPipeline(config, fit_executor=self._fits, fit_attach_after_s=after or None)
         self.pipeline.h_av(0.0)     # its lookup table now (0.26 s), not in the first tick that has a radar gap
         self.max_bsm_age = p("max_bsm_age_s", 0.3).value
         # lockstep: a tick at t uses BSMs and radar stamped by t − one control step (all surely arrived)
@@ -152,12 +157,14 @@ class PerceptionNode(Node):
                 self._tick_cost.append((time.perf_counter() - start, t))
 
     def _tick_stats(self) -> dict:
-        """Wall time of the ticks [ms] (median, 99th percentile, max) and the five slowest with their state time."""
+        """Wall time of the ticks [ms] (median, 99th percentile, max) and the five slowest with their state time;
+        the worker's fits (models attached, and attached later than ``fit_attach_after_s``)."""
+        fits = {"fits": dict(self.pipeline.fit_counts)} if self._fits is not None else {}
         if not self._tick_cost:
-            return {}
+            return fits
         ms = np.array([c for c, _ in self._tick_cost]) * 1e3
         slow = sorted(self._tick_cost, reverse=True)[:5]
-        return {"tick_ms": {"n": int(ms.size), "p50": float(np.percentile(ms, 50)),
+        return {**fits, "tick_ms": {"n": int(ms.size), "p50": float(np.percentile(ms, 50)),
                             "p99": float(np.percentile(ms, 99)), "max": float(ms.max())},
                 "slowest_ticks": [{"time": t, "ms": c * 1e3} for c, t in slow]}
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 
 import numpy as np
 
@@ -59,9 +60,25 @@ class PlanningNode(Node):
         self.use_perception = p("use_perception", False).value
         self.l_av = p("l_av_m", 4.5).value
         self._lengths: dict[int, float] = {}
-        # perception mode: a report applies from the step this long after its stamp (in lockstep 0.5 s: perception
-        # runs beside the lockstep chain and trails it a little; launch/graph.py PERCEPTION_REPORT_DELAY_S)
+        # perception mode: a report applies from the step this long after its stamp (in lockstep one perception
+        # period, launch/graph.py PERCEPTION_REPORT_DELAY_S; 0 = from the first step after it arrives)
         self.perception_delay = p("perception_delay_s", 0.0).value
+        # lockstep: a step waits (up to this long, wall time; 0 = never) until the reports it needs are there,
+        # so the run does not depend on perception's pace; the first step up to perception_first_wait_s (the
+        # node may still be starting). Both stay below execution's waits for the plan (0.5 s, 5 s).
+        self.perception_wait = p("perception_wait_s", 0.0).value
+        self.perception_first_wait = p("perception_first_wait_s", 4.0).value
+        self.perception_period = p("perception_period_s", 0.1).value
+        for name, value in (("perception_delay_s", self.perception_delay), ("perception_wait_s", self.perception_wait),
+                            ("perception_first_wait_s", self.perception_first_wait)):
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"parameter {name}: {value!r} must be >= 0 s")
+        if not (math.isfinite(self.perception_period) and self.perception_period > 0):
+            raise ValueError(f"parameter perception_period_s: {self.perception_period!r} must be > 0 s")
+        self._waiting: VehicleState | None = None     # the state whose step waits for perception's reports
+        self._waiting_since = 0.0
+        self._perception_silent = False               # a wait timed out: no waiting until the next report
+        self._wait = {"steps": 0, "timeouts": 0, "max_ms": 0.0, "total_s": 0.0}
         if self.use_perception:
             self.planner.late_inputs["perception"] = 0
             # the configured V2V links are slots keyed by link length, filled by the senders perception
@@ -131,6 +148,28 @@ class PlanningNode(Node):
                 lsum = self._lengths.get(s.temporary_id, self.l_av) + (lk.link_length - 1) * self.l_av
                 assignment[k] = (int(s.temporary_id), lsum)
         self.planner.hold_assignment(from_time(msg.header.stamp), assignment, self.perception_delay)
+        self._perception_silent = False
+        if self._waiting is not None and self._reports_complete(self._waiting):
+            self._end_wait(timed_out=False)
+
+    def _reports_complete(self, msg: VehicleState) -> bool:
+        return self.planner.reports_complete(from_time(msg.header.stamp), self.perception_delay,
+                                             self.perception_period)
+
+    def _end_wait(self, timed_out: bool) -> None:
+        """Step the waiting state: its reports are there, or perception was silent for the whole wait (then the
+        step goes on without them, they count as late when they come, and no step waits until one arrives)."""
+        msg, self._waiting = self._waiting, None
+        waited = time.monotonic() - self._waiting_since
+        self._wait["steps"] += 1
+        self._wait["total_s"] += waited
+        self._wait["max_ms"] = max(self._wait["max_ms"], waited * 1e3)
+        if timed_out:
+            self._wait["timeouts"] += 1
+            self._perception_silent = True
+            self.get_logger().warning(f"t = {from_time(msg.header.stamp):.2f} s: no perception report for "
+                                      f"{waited:.2f} s; planning goes on without waiting until one arrives")
+        self._step(msg)
 
     def _log_assignments(self) -> None:
         """Log and record the slot changes the planning step just applied."""
@@ -155,13 +194,19 @@ class PlanningNode(Node):
         self.stats.published[TOPIC_DESIRED] += 1
 
     def _release_held_plan(self) -> None:
-        """Send the newest plan once the gate opens if it was held (its state may be waiting at execution)."""
+        """Send the newest plan once the gate opens if it was held (its state may be waiting at execution); end
+        a wait for perception that ran out."""
+        if self._waiting is not None:
+            limit = self.perception_wait if self.planner.newest_report_stamp > -math.inf \
+                else self.perception_first_wait
+            if time.monotonic() - self._waiting_since > limit:
+                self._end_wait(timed_out=True)
         if self._last_plan is not None and not self._plan_published and self.matched.ready():
             self._send_plan()
             self.stats.extra["released_after_matched"] = self.stats.extra.get("released_after_matched", 0) + 1
 
     def on_state(self, msg: VehicleState) -> None:
-        """One planning step at the state's time."""
+        """One planning step at the state's time (lockstep perception mode: once the reports it needs are there)."""
         self.stats.received[TOPIC_STATE] += 1
         last = self._last_plan
         if last is not None and not_newer(msg.header.stamp, last.header.stamp):
@@ -172,6 +217,20 @@ class PlanningNode(Node):
             if same_stamp(last.header.stamp, msg.header.stamp) and self.matched.ready():
                 self._send_plan()
             return
+        if self._waiting is not None:
+            if not_newer(msg.header.stamp, self._waiting.header.stamp):
+                # the state waiting for perception, resent (or an older one): it is stepped once, when it may be
+                self.stats.extra["duplicate_states"] = self.stats.extra.get("duplicate_states", 0) + 1
+                return
+            self._end_wait(timed_out=True)   # a newer state (not lockstep): the waiting one cannot wait longer
+        if (self.use_perception and self.perception_wait > 0 and not self._perception_silent
+                and not self._reports_complete(msg)):
+            self._waiting, self._waiting_since = msg, time.monotonic()
+            return
+        self._step(msg)
+
+    def _step(self, msg: VehicleState) -> None:
+        """The planning step at the state's time: the plan, the link events and the diagnostics."""
         drain(self._sub_bsm, self.on_bsm)
         drain(self._sub_radar, lambda m, info: self.on_radar(m))
         t = from_time(msg.header.stamp)
@@ -229,6 +288,8 @@ class PlanningNode(Node):
         out = {"rejected": self.gate.rejected(), "accepted_bsm": self.gate.bsm.accepted,
                "late_inputs": dict(self.planner.late_inputs),
                "late_reports_without_effect": self.planner.late_reports_without_effect}
+        if self.use_perception and self.perception_wait > 0:
+            out["perception_wait"] = dict(self._wait)
         if not self._transport_ns:
             return out
         ms = np.asarray(self._transport_ns) * 1e-6

@@ -29,6 +29,7 @@ own link length n + 1.
 """
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass, field, replace
 from typing import Mapping
@@ -141,12 +142,16 @@ class _Track:
     """State of one sender in the Fig. 5.2 sequence (detector, buffers, estimator, identifier)."""
 
     def __init__(self, sender, cfg: PipelineConfig, spacing: PlatoonSpacing | None = None,
-                 fit_executor=None) -> None:
+                 fit_executor=None, fit_attach_after_s: float | None = None, fit_counts: dict | None = None) -> None:
         self.sender = sender
         self.cfg = cfg
         self.spacing = spacing
         self.fit_executor = fit_executor
+        self.fit_attach_after_s = fit_attach_after_s
+        self.fit_counts = fit_counts if fit_counts is not None else {"attached": 0, "late": 0}
         self._pending_fit = None
+        self._fit_due: float | None = None    # the tick the pending fit's model is attached at (None: when done)
+        self._fit_late = False
         if cfg.method == "paper":
             self.detector = CausalityDetector(cfg.causality)
         else:
@@ -178,6 +183,7 @@ class _Track:
         if self._pending_fit is not None:
             self._pending_fit.cancel()        # a fit of a configuration that is gone (running ones finish unused)
             self._pending_fit = None
+        self._fit_due, self._fit_late = None, False
         self.converged = False
         self.converged_at: float | None = None
         self.model = None
@@ -196,8 +202,12 @@ class _Track:
     def observe(self, t: float, d: float, vj: float, vi: float) -> None:
         """First half of a tick: buffers, the frozen model's prediction, the direct causality test."""
         cfg = self.cfg
-        if self._pending_fit is not None and self._pending_fit.done():
-            self._attach_fit()               # with the buffers up to the previous tick, as a fit made there
+        if self._pending_fit is not None and (self._fit_due is None or t >= self._fit_due - 1e-9):
+            if self._pending_fit.done():
+                self._attach_fit()           # with the buffers up to the previous tick, as a fit made there
+            elif not self._fit_late:         # not done at its tick: attached when done, at a tick that
+                self._fit_late = True        # depends on the worker's pace
+                self.fit_counts["late"] += 1
         self.buf_t.append(t)
         self.buf_d.append(d)
         self.buf_vj.append(vj)
@@ -263,13 +273,15 @@ class _Track:
             if self.first_converged is None:
                 self.first_converged = t
             if cfg.identify and (cfg.identify_max_link_length is None or self.n_hat <= cfg.identify_max_link_length):
-                self._fit(identifier)
+                self._fit(identifier, t)
 
-    def _fit(self, identifier: NetworkIdentifier) -> None:
+    def _fit(self, identifier: NetworkIdentifier, t: float) -> None:
         # lost packets: hold the last value for the fit (nothing heard stays NaN: IdentifierError, no model)
         u, y = hold_previous(np.asarray(self.buf_vj, float)), hold_previous(np.asarray(self.buf_vi, float))
         if self.fit_executor is not None:
             self._pending_fit = self.fit_executor.submit(fit_in_process, identifier.config, u, y, 2 * self.n_hat)
+            self._fit_due = None if self.fit_attach_after_s is None else t + self.fit_attach_after_s
+            self._fit_late = False
             return
         try:
             model = identifier.fit(u, y, 2 * self.n_hat)
@@ -281,6 +293,7 @@ class _Track:
         """The model of a finished fit from ``fit_executor`` (None when it could not be fitted, or when the
         worker failed: the track goes on without a model, as after an IdentifierError)."""
         future, self._pending_fit = self._pending_fit, None
+        self.fit_counts["attached"] += 1
         try:
             model = future.result()
         except Exception:            # a worker that died (BrokenProcessPool) costs the model, never the tick
@@ -322,6 +335,10 @@ class PerceptionPipeline:
             attached at the first tick after the fit is done. None (the default): each fit runs inside the tick
             that asks for it. Only the model and its prediction fields depend on it: causality, the link length
             and convergence never use the model.
+        fit_attach_after_s: with ``fit_executor``, attach each model at the first tick this long after the tick
+            that asked for the fit (lockstep: the reports then do not depend on the worker's pace), not at the
+            first tick after it is done (None). A fit not done by then is attached when it is, and counted in
+            ``fit_counts["late"]``.
 
     Call :meth:`update` every 0.1 s (the detector's δt) with the observer's speed, the radar's gap and the
     speed of the vehicle ahead, and every sender heard this tick. A sender known from earlier ticks but
@@ -329,9 +346,14 @@ class PerceptionPipeline:
     ``sender_timeout_s``.
     """
 
-    def __init__(self, config: PipelineConfig | None = None, fit_executor=None) -> None:
+    def __init__(self, config: PipelineConfig | None = None, fit_executor=None,
+                 fit_attach_after_s: float | None = None) -> None:
         self.config = config or PipelineConfig()
         self.fit_executor = fit_executor
+        if fit_attach_after_s is not None and not (math.isfinite(fit_attach_after_s) and fit_attach_after_s >= 0):
+            raise ValueError(f"fit_attach_after_s: {fit_attach_after_s!r} must be >= 0 s (or None)")
+        self.fit_attach_after_s = fit_attach_after_s
+        self.fit_counts = {"attached": 0, "late": 0}   # fits from the executor: models attached, late ones
         self.identifier = NetworkIdentifier(self.config.identifier)
         self.calibrator = SpacingCalibrator(self.config.h_av) if self.config.calibrate_h_av else None
         self.spacing = (PlatoonSpacing(self.config.posterior, self.config.h_av)
@@ -378,7 +400,8 @@ class PerceptionPipeline:
             self.spacing.observe_senders(heard, float(ahead_speed))   # the segments between them): one chain
         for sid in heard:
             if sid not in self.tracks:
-                self.tracks[sid] = _Track(sid, cfg, self.spacing, self.fit_executor)
+                self.tracks[sid] = _Track(sid, cfg, self.spacing, self.fit_executor, self.fit_attach_after_s,
+                                          self.fit_counts)
             self.tracks[sid].last_seen = t
         samples = dict(heard)
         for sid in list(self.tracks):

@@ -183,6 +183,7 @@ class CCCPlanner:
         self.assignment_events: list[tuple[float, int, int]] = []   # (report stamp, link index, new source)
         self._last_assignment: dict | None = None
         self.late_reports_without_effect = 0
+        self.newest_report_stamp = -math.inf  # the newest perception report's stamp (hold_assignment)
         self._radar_none_t = -math.inf
         self.supervisor = supervisor or LinkSupervisor()
         if not (math.isfinite(radar_lost_decel) and radar_lost_decel >= 0):
@@ -240,6 +241,7 @@ class CCCPlanner:
         if not (math.isfinite(delay) and delay >= 0):
             raise ValueError(f"delay: {delay!r} must be >= 0 s")
         self.late_inputs.setdefault("perception", 0)
+        self.newest_report_stamp = max(self.newest_report_stamp, stamp)
         assignment = dict(assignment)
         before = self._last_assignment
         if before is None:
@@ -250,6 +252,18 @@ class CCCPlanner:
             self.late_reports_without_effect += 1
             return                                    # the slots hold (or are about to hold) just that
         self._hold(due, ("assign", stamp, assignment))
+
+    def reports_complete(self, t: float, delay: float, period: float) -> bool:
+        """Perception mode in lockstep: True when every report that applies at the step at ``t`` (stamped at or
+        before ``t - delay``, see :meth:`hold_assignment`) has arrived, so the step is the one of an exact run.
+
+        Reports come in stamp order from one publisher, at least ``period`` apart (perception ticks every 0.1 s
+        of state time): once the newest is stamped later than ``t - delay - period``, the next one is stamped
+        later than ``t - delay`` and applies only after this step. Before the first report: False.
+        """
+        if not (math.isfinite(period) and period > 0):
+            raise ValueError(f"period: {period!r} must be > 0 s")
+        return self.newest_report_stamp + period - 1e-6 > t - delay + 1e-9
 
     def take_assignment_events(self) -> list[tuple[float, int, int]]:
         """The slot changes (report stamp, link index, new source) applied since the last call."""
