@@ -3,19 +3,29 @@ vehicle 1 cuts in at 70 s, the indicator drops, recovers, and the link is re-siz
 is an exact lockstep run: planning applied every perception report at the step its stamp gives."""
 import json
 
+import numpy as np
+import pytest
+
 from ccc_ros.bag.reader import read_messages, stamp_s
 
 from .conftest import REPO, ccc, unique_domain_id
 
 DURATION = 135.0          # the offline study (and this graph) re-detect at 123.9 s
+SCENARIO = REPO / "scenarios" / "perception_5_6_cut_in.yaml"
 
 
-def test_perception_follows_the_head_through_a_cut_in(tmp_path):
-    bag = tmp_path / "bag"
-    proc = ccc("run", str(REPO / "scenarios" / "perception_5_6_cut_in.yaml"), "--bag", str(bag), "--json",
+@pytest.fixture(scope="module")
+def cut_in_run(tmp_path_factory):
+    """One graph run of the cut-in scenario: (bag folder, summary)."""
+    bag = tmp_path_factory.mktemp("cut_in") / "bag"
+    proc = ccc("run", str(SCENARIO), "--bag", str(bag), "--json",
                "--duration", str(DURATION), "--domain-id", str(unique_domain_id()), timeout=500)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    summary = json.loads(proc.stdout)
+    return bag, json.loads(proc.stdout)
+
+
+def test_perception_follows_the_head_through_a_cut_in(cut_in_run):
+    bag, summary = cut_in_run
     assert summary["collision"] is False
     # every report applied at the step its stamp gives (none later): a rerun gives the same truck
     assert summary["lockstep"]["exact"] is True, summary["lockstep"]
@@ -36,3 +46,19 @@ def test_perception_follows_the_head_through_a_cut_in(tmp_path):
     assert steps == [(3, 1), (3, None), (4, 1)], steps               # planning moves the head between slots
     links = [(stamp_s(m.header.stamp), m.links) for _, _, m in read_messages(bag, ["/planning/desired"])]
     assert any(lk.source_id == 1 and lk.active for t, ls in links if t > after[0][0] for lk in ls)
+
+
+def test_the_in_process_loop_reproduces_the_perception_graph(cut_in_run):
+    """sim_node.inprocess in perception mode (the sweeps' loop) ticks the same pipeline on the same inputs and
+    applies its reports at the same steps as perception_node and planning_node: the same slot changes, and the
+    truck where the graph's is."""
+    from ccc_ros.network import load_network
+    from sim_node.inprocess import run_in_process
+    bag, _ = cut_in_run
+    res = run_in_process(load_network(SCENARIO), duration=DURATION)
+    plan = json.loads((bag / "stats" / "planning_node.json").read_text())
+    assert [(round(a["time"], 6), a["link_length"], a["sender"]) for a in res.extra["perception_assignments"]] == \
+        [(round(a["time"], 6), a["link_length"], a["sender"]) for a in plan["perception_assignments"]]
+    truth = {round(stamp_s(m.header.stamp), 6): m.position[res.truck] for _, _, m in read_messages(bag, ["/sim/truth"])}
+    graph = np.array([truth[round(t, 6)] for t in res.t])
+    assert np.max(np.abs(graph - res.positions[:, res.truck])) < 1e-6

@@ -1,7 +1,8 @@
 """The whole truck loop in one process, without DDS: World → planner → safety guard + execution → World.
 
-The same algorithm objects the nodes wrap (CCCPlanner, ExecutionLevel, SafetyGuard, the validators), called
-in the order lockstep imposes, so sweeps of hundreds of scenarios run in seconds each. The graph stays the
+The same algorithm objects the nodes wrap (CCCPlanner, ExecutionLevel, SafetyGuard; in perception mode the
+PerceptionPipeline on perception_node's inputs, its reports applied as planning_node applies them), called in
+the order lockstep imposes, so sweeps of hundreds of scenarios run in seconds each. The graph stays the
 product; tests check that this loop and a ``ccc run`` of the same scenario agree.
 """
 from __future__ import annotations
@@ -13,10 +14,13 @@ import numpy as np
 
 from ccc_ros.execution.level import Desired, ExecutionLevel
 from ccc_ros.execution.safety_guard import SafetyGuard
-from ccc_ros.launch.graph import CONTROL_STEP_S, planner_parameters
+from ccc_ros.launch.graph import (CONTROL_STEP_S, PERCEPTION_REPORT_DELAY_S, perception_parameters, planner_parameters,
+                                  planning_mode)
 from ccc_ros.models.range_policy import RangePolicy
 from ccc_ros.network import Network
-from ccc_ros.planning.planner import CCCPlanner, PlannerLink
+from ccc_ros.perception.observation import ObserverInputs, link_length_from_truck, truck_pipeline_config
+from ccc_ros.perception.pipeline import PerceptionPipeline
+from ccc_ros.planning.planner import L_AV_M, NO_SOURCE, RADAR, CCCPlanner, PlannerLink, perceived_assignment
 
 from .world import World
 
@@ -55,16 +59,66 @@ class LoopResult:
                 "guard_time_s": float(np.count_nonzero(self.guard) * CONTROL_STEP_S)}
 
 
+@dataclass(frozen=True)
+class _Perceived:
+    """One sender of a perception report, as planning reads it (SenderLink's fields)."""
+
+    temporary_id: int
+    causal: bool
+    converged: bool
+    link_length: int
+    concentration: float
+
+
+class _Perception:
+    """perception_node and planning_node's report handling in one: a tick every 0.1 s of state time on the
+    inputs by stamp, its report's slot assignment held for the step PERCEPTION_REPORT_DELAY_S after it (the
+    identifier fits inside the tick: only its model fields, which planning never reads, differ from the graph's)."""
+
+    def __init__(self, network: Network, planner: CCCPlanner) -> None:
+        self.pipeline = PerceptionPipeline(truck_pipeline_config(**perception_parameters(network)))
+        self.inputs = ObserverInputs()
+        self.planner = planner
+        self.lengths: dict[int, float] = {}
+        self.next_tick: float | None = None
+        self.events: list[dict] = []
+        for k, lk in enumerate(planner.links):
+            if lk.source != RADAR:
+                planner.assign(k, NO_SOURCE, 0.0)
+
+    def tick(self, t: float, s: float, v: float) -> None:
+        if self.next_tick is None:
+            self.next_tick = t
+        if t + 1e-9 < self.next_tick:
+            return
+        self.next_tick += 0.1
+        ahead_speed, gap, senders = self.inputs.at(t, t - CONTROL_STEP_S, s, v)
+        reports = self.pipeline.update(t, v, ahead_speed, gap, senders)
+        perceived = [_Perceived(int(sid), bool(r.causal), bool(r.converged), link_length_from_truck(r.link_length),
+                                float(r.concentration) if math.isfinite(r.concentration) else 0.0)
+                     for sid, r in sorted(reports.items())]
+        self.planner.hold_assignment(t, perceived_assignment(self.planner.links, perceived, self.lengths, L_AV_M),
+                                     PERCEPTION_REPORT_DELAY_S)
+
+    def take_events(self) -> None:
+        for stamp, k, source in self.planner.take_assignment_events():
+            self.events.append({"time": stamp, "link_length": self.planner.links[k].link_length,
+                                "sender": None if source == NO_SOURCE else int(source)})
+
+
 def run_in_process(network: Network, controller: str = "asmc", duration: float | None = None,
-                   seed: int | None = None, guard: bool = True) -> LoopResult:
-    """Run ``network`` (which must have a truck) for ``duration`` s of sim time in lockstep order."""
+                   seed: int | None = None, guard: bool = True, links: str | None = None) -> LoopResult:
+    """Run ``network`` (which must have a truck) for ``duration`` s of sim time in lockstep order; ``links``
+    as ``ccc run --links`` (default: the scenario's planning.mode)."""
     world = World(network, step=CONTROL_STEP_S, seed=seed)
-    prm = planner_parameters(network)
+    perceive = planning_mode(network, links) == "perception"
+    prm = planner_parameters(network, slots=perceive)
     links = [PlannerLink(int(s), a, b, d, int(n), ls) for s, a, b, d, n, ls in
              zip(prm["link_source"], prm["link_alpha"], prm["link_beta"], prm["link_delay_s"],
                  prm["link_length"], prm["link_length_sum_m"])]
     planner = CCCPlanner(links, RangePolicy(prm["v_max_mps"], prm["h_st_m"], prm["h_go_m"]),
                          input_delay=CONTROL_STEP_S)
+    perception = _Perception(network, planner) if perceive else None
     level = ExecutionLevel(controller)
     sg = SafetyGuard()
     i = world.truck_index
@@ -77,6 +131,8 @@ def run_in_process(network: Network, controller: str = "asmc", duration: float |
         t = out.time
         for r in out.radar:
             planner.add_radar(r.time, r.range, r.range_rate, r.valid)
+            if perception is not None:
+                perception.inputs.add_radar(r.time, r.range, r.range_rate, r.valid)
         guard_queue += out.radar
         # the guard sees radar one control period after its stamp, as execution_node does in lockstep
         for r in [r for r in guard_queue if r.time <= t - CONTROL_STEP_S + 1e-9]:
@@ -89,9 +145,16 @@ def run_in_process(network: Network, controller: str = "asmc", duration: float |
         for d in out.bsm_deliveries:
             b = d.payload
             planner.add_bsm(b.temporary_id, b.generation_time, b.road_position, b.speed, received=d.time)
+            if perception is not None:
+                perception.inputs.add_bsm(b.temporary_id, d.time, b.generation_time, b.road_position, b.speed)
+                perception.lengths[b.temporary_id] = b.length
         s, v = float(world.chain.s[i]), float(world.chain.v[i])
         planner.add_state(t, s, v)
+        if perception is not None:
+            perception.tick(t, s, v)
         plan = planner.step(t)
+        if perception is not None:
+            perception.take_events()
         limit = math.inf
         if guard and radar is not None and t - radar.time < 0.5:
             limit = sg.decide(v, radar.range, radar.range_rate).accel_limit
@@ -110,4 +173,5 @@ def run_in_process(network: Network, controller: str = "asmc", duration: float |
     return LoopResult(np.array(rows["t"]), np.array(rows["s"]), np.array(rows["v"]), world.lengths.copy(), i,
                       np.array(rows["sd"]), np.array(rows["vd"]), np.array(rows["te"]), np.array(rows["gear"]),
                       np.array(rows["fb"]), np.array(rows["guard"]), world.chain.collision is not None,
-                      {"channel": vars(world.channel).get("delivered")})
+                      {"channel": vars(world.channel).get("delivered"),
+                       **({"perception_assignments": perception.events} if perception is not None else {})})

@@ -10,8 +10,8 @@ speed, radar to it. Three variants run through the node graph (sim, perception, 
 
 Metrics (:func:`metrics`) per variant and for the real last car against the head are written to
 ``OUT/<file>/report.json``, a speed plot to ``OUT/<file>/speeds.png`` and a table of every file to
-``OUT/report.md``. ``--inprocess`` runs variants (a) and (b) with the in-process loop instead (no perception,
-for tuning only).
+``OUT/report.md``. ``--inprocess`` runs every variant with the in-process loop instead (the same planner,
+perception pipeline and execution objects without DDS; for tuning — the graph is the product).
 """
 from __future__ import annotations
 
@@ -249,16 +249,18 @@ def study_file(csv: Path, out: Path, broadcasters: list[int] | None = None, dura
     raws = {}
     try:
         for variant in variants:
-            if inprocess and variant == "ccc_perceived":
-                continue
             scen = build_scenario(csv, variant, broadcasters, duration, start)
             sp = fdir / f"scenario_{variant}.yaml"
             sp.write_text(yaml.safe_dump(scen, sort_keys=False, width=120))
             t0 = time.monotonic()
             if inprocess:
                 from .inprocess import run_in_process
-                series, raw = series_from_loop(run_in_process(load_network(sp)))
+                loop = run_in_process(load_network(sp), links="perception" if variant == "ccc_perceived"
+                                      else "configured")
+                series, raw = series_from_loop(loop)
                 info = {"mode": "inprocess"}
+                if "perception_assignments" in loop.extra:
+                    info["planning"] = {"perception_assignments": loop.extra["perception_assignments"][:40]}
             else:
                 summary = run_graph(sp, bag_root / variant, "perception" if variant == "ccc_perceived"
                                     else "configured", domain_id)
@@ -355,7 +357,7 @@ def add_parser(sub) -> None:
                         "present vehicle ahead of the truck)")
     p.add_argument("--duration", type=float, default=None, help="sim seconds per run (default: the whole file)")
     p.add_argument("--start", type=float, default=0.0, help="seconds into the file where the replay starts")
-    p.add_argument("--inprocess", action="store_true", help="variants a and b in the in-process loop (tuning)")
+    p.add_argument("--inprocess", action="store_true", help="every variant in the in-process loop (tuning)")
     p.add_argument("--variants", nargs="+", choices=VARIANTS, default=list(VARIANTS))
     p.add_argument("--keep-bags", type=Path, default=None, help="keep the runs' bags under this folder")
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID of the runs (default: from the pid)")

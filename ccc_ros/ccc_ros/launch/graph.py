@@ -130,6 +130,17 @@ def perception_method(network: Network) -> str:
     return (network.extra.get("perception") or {}).get("method", METHODS[0])
 
 
+def perception_parameters(network: Network) -> dict:
+    """perception_node's pipeline parameters from the scenario (the keywords of
+    :func:`ccc_ros.perception.observation.truck_pipeline_config`)."""
+    extra = network.extra.get("perception") or {}
+    return {"method": perception_method(network),
+            # the observer is our CCC truck: its gap is its own range policy, not the traffic's
+            "own_gap_is_traffic": bool(extra.get("own_gap_is_traffic", False)),
+            **{k: v for k, v in zip(("penetration", "penetration_prior_mean"), perception_penetration(extra))
+               if v is not None}}      # a prior mean not given: the node's config resolves it
+
+
 def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
     """Write one ROS 2 params YAML per node into run_dir/params and return their paths."""
     pdir = opts.run_dir / "params"
@@ -164,13 +175,7 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
                           "min_subscribers": subs.get("/planning/desired", 0),
                           "use_sim_time": True},
         "perception_node": {"trust_anchor": str(anchor) if anchor else "",
-                            "method": perception_method(network),
-                            # the observer is our CCC truck: its gap is its own range policy, not the traffic's
-                            "own_gap_is_traffic": bool((network.extra.get("perception") or {})
-                                                       .get("own_gap_is_traffic", False)),
-                            **{k: v for k, v in zip(("penetration", "penetration_prior_mean"),
-                                                    perception_penetration(network.extra.get("perception") or {}))
-                               if v is not None},      # a prior mean not given: the node's config resolves it
+                            **perception_parameters(network),
                             "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
                             "fit_attach_after_s": FIT_ATTACH_AFTER_S if lockstep else 0.0,
                             "min_subscribers": subs.get("/perception/links", 0),

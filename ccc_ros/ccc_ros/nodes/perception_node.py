@@ -27,8 +27,8 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Header
 
 from ..perception.identifier import worker_identifier
-from ..perception.link_posterior import LinkPosteriorConfig
-from ..perception.pipeline import PerceptionPipeline, PipelineConfig
+from ..perception.observation import ObserverInputs, link_length_from_truck, truck_pipeline_config
+from ..perception.pipeline import PerceptionPipeline
 from .common import (QOS_BSM_BACKLOG, QOS_SENSOR, QOS_SENSOR_BACKLOG, TOPIC_BSM, TOPIC_DIAGNOSTICS, TOPIC_LINKS,
                      TOPIC_RADAR, TOPIC_STATE, MatchedGate, TopicStats, diagnostic, drain, from_time, run_node)
 from .input_gate import InputGate
@@ -54,12 +54,12 @@ class PerceptionNode(Node):
     def __init__(self) -> None:
         super().__init__("perception_node")
         p = self.declare_parameter
-        posterior = LinkPosteriorConfig(
-            own_gap_is_traffic=p("own_gap_is_traffic", True).value, penetration=float(p("penetration", 0.0).value),
+        config = truck_pipeline_config(
+            method=p("method", "posterior").value, own_gap_is_traffic=p("own_gap_is_traffic", True).value,
+            penetration=p("penetration", 0.0).value,
             # not set: LinkPosteriorConfig resolves it (0.1, or 0 when ``penetration`` fixes p)
-            penetration_prior_mean=p("penetration_prior_mean", Parameter.Type.DOUBLE).value)
-        config = PipelineConfig(calibrate_h_av=p("calibrate_h_av", False).value, distance_reference="observer",
-                                method=p("method", "posterior").value, posterior=posterior)
+            penetration_prior_mean=p("penetration_prior_mean", Parameter.Type.DOUBLE).value,
+            calibrate_h_av=p("calibrate_h_av", False).value)
         # the identifier's fits (1-4 s of CPU each) run in a worker process beside the ticks, so the reports keep
         # pace with the state (planning applies them by stamp: one held back by a fit would come too late). It
         # starts now, builds the candidate pools of every order it may be asked for, and runs at a lower
@@ -79,7 +79,7 @@ class PerceptionNode(Node):
             raise ValueError(f"parameter fit_attach_after_s: {after!r} must be >= 0 s")
         self.pipeline = PerceptionPipeline(config, fit_executor=self._fits, fit_attach_after_s=after or None)
         self.pipeline.h_av(0.0)     # its lookup table now (0.26 s), not in the first tick that has a radar gap
-        self.max_bsm_age = p("max_bsm_age_s", 0.3).value
+        self.inputs = ObserverInputs(p("max_bsm_age_s", 0.3).value)
         # lockstep: a tick at t uses BSMs and radar stamped by t − one control step (all surely arrived)
         self.input_delay = p("input_delay_s", 0.0).value
         self.gate = InputGate(p("trust_anchor", "").value)
@@ -97,10 +97,6 @@ class PerceptionNode(Node):
         self._sub_bsm = self.create_subscription(BasicSafetyMessage, TOPIC_BSM, self.on_bsm, QOS_BSM_BACKLOG)
         self._sub_radar = self.create_subscription(RadarTrack, TOPIC_RADAR, self.on_radar, QOS_SENSOR_BACKLOG)
         self.create_subscription(VehicleState, TOPIC_STATE, self.on_state, QOS_SENSOR_BACKLOG)
-        self.received: dict[int, deque] = {}          # per sender: accepted BSMs not yet used, by reception
-        self._latest: dict[int, BasicSafetyMessage] = {}   # per sender: the newest-generated BSM used so far
-        self._radar_queue: deque = deque()            # radar measurements not yet used, by stamp
-        self.radar: RadarTrack | None = None
         self.state: VehicleState | None = None
         self._next_tick: float | None = None
         self._last_diag = -math.inf
@@ -108,31 +104,15 @@ class PerceptionNode(Node):
     def on_bsm(self, msg: BasicSafetyMessage) -> None:
         """Queue an accepted BSM (used from the first tick at or after its reception stamp)."""
         self.stats.received[TOPIC_BSM] += 1
-        if self.gate.check(msg) is None and math.isfinite(msg.road_position):
-            self.received.setdefault(msg.temporary_id, deque()).append(msg)
+        if self.gate.check(msg) is None:
+            self.inputs.add_bsm(msg.temporary_id, from_time(msg.header.stamp), from_time(msg.generation_time),
+                                msg.road_position, msg.speed)
 
     def on_radar(self, msg: RadarTrack) -> None:
         """Queue an accepted radar measurement (used from the first tick at or after its stamp)."""
         self.stats.received[TOPIC_RADAR] += 1
         if self.gate.check_radar(msg) is None:
-            self._radar_queue.append(msg)
-
-    def _newest_bsms(self, t: float) -> dict[int, BasicSafetyMessage]:
-        """Per sender, the newest-generated BSM received by time t (the queues arrive in reception order)."""
-        for sid, q in self.received.items():
-            while q and from_time(q[0].header.stamp) <= t + 1e-9:
-                m = q.popleft()
-                old = self._latest.get(sid)
-                if old is None or from_time(m.generation_time) >= from_time(old.generation_time):
-                    self._latest[sid] = m
-        return self._latest
-
-    def _radar_at(self, t: float) -> RadarTrack | None:
-        """The newest radar measurement stamped by time t (None after an invalid one)."""
-        while self._radar_queue and from_time(self._radar_queue[0].header.stamp) <= t + 1e-9:
-            m = self._radar_queue.popleft()
-            self.radar = m if m.valid else None
-        return self.radar
+            self.inputs.add_radar(from_time(msg.header.stamp), msg.range, msg.range_rate, msg.valid)
 
     def on_state(self, msg: VehicleState) -> None:
         """Tick the pipeline every 0.1 s of state time (deterministic in lockstep)."""
@@ -169,14 +149,7 @@ class PerceptionNode(Node):
                 "slowest_ticks": [{"time": t, "ms": c * 1e3} for c, t in slow]}
 
     def _tick(self, t: float, st: VehicleState) -> None:
-        cut = t - self.input_delay
-        radar = self._radar_at(cut)
-        gap = radar.range if radar is not None else math.nan
-        ahead_speed = st.speed + radar.range_rate if radar is not None else math.nan
-        senders = {}
-        for sid, b in self._newest_bsms(cut).items():
-            if t - from_time(b.generation_time) <= self.max_bsm_age:
-                senders[sid] = (b.road_position - st.position, b.speed)
+        ahead_speed, gap, senders = self.inputs.at(t, t - self.input_delay, st.position, st.speed)
         reports = self.pipeline.update(t, st.speed, ahead_speed, gap, senders)
         out = PerceptionReport(header=Header(stamp=st.header.stamp, frame_id="truck"))
         for sid, r in sorted(reports.items()):
@@ -185,7 +158,7 @@ class PerceptionNode(Node):
                 lag_phase=r.lag_phase if math.isfinite(r.lag_phase) else -1.0,
                 concentration=float(r.concentration) if math.isfinite(r.concentration) else 0.0,
                 discrepancy=float(r.discrepancy) if math.isfinite(r.discrepancy) else 0.0,
-                link_length=int(r.link_length) + 1 if r.link_length > 0 else 0, converged=bool(r.converged),
+                link_length=link_length_from_truck(r.link_length), converged=bool(r.converged),
                 model_a=[float(x) for x in r.model_a], model_b=[float(x) for x in r.model_b],
                 prediction_rms=float(r.prediction_rms_mps) if math.isfinite(r.prediction_rms_mps) else -1.0))
         self.pub.publish(out)

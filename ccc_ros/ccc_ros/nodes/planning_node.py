@@ -20,7 +20,7 @@ from rclpy.node import Node
 from std_msgs.msg import Header
 
 from ..models.range_policy import RangePolicy
-from ..planning.planner import NO_SOURCE, RADAR, CCCPlanner, PlannerLink
+from ..planning.planner import L_AV_M, NO_SOURCE, RADAR, CCCPlanner, PlannerLink, perceived_assignment
 from ..planning.supervision import LinkSupervisor
 from .input_gate import InputGate
 from .common import (QOS_BSM, QOS_SENSOR, TOPIC_BSM, TOPIC_DESIRED, TOPIC_DIAGNOSTICS, TOPIC_LINKS,
@@ -58,7 +58,7 @@ class PlanningNode(Node):
         self.matched = MatchedGate(self.pub, p("min_subscribers", 0).value)
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_SENSOR)
         self.use_perception = p("use_perception", False).value
-        self.l_av = p("l_av_m", 4.5).value
+        self.l_av = p("l_av_m", L_AV_M).value
         self._lengths: dict[int, float] = {}
         # perception mode: a report applies from the step this long after its stamp (in lockstep one perception
         # period, launch/graph.py PERCEPTION_REPORT_DELAY_S; 0 = from the first step after it arrives)
@@ -130,23 +130,7 @@ class PlanningNode(Node):
         """Fill each V2V link slot with the causal, converged sender of its link length (or empty it), from the
         step ``perception_delay_s`` after the report's stamp on (the planner holds it until then)."""
         self.stats.received[TOPIC_LINKS] += 1
-        usable = {}
-        for s in msg.senders:
-            if s.causal and s.converged and s.link_length >= 2:
-                best = usable.get(s.link_length)
-                if best is None or s.concentration > best.concentration:
-                    usable[s.link_length] = s
-        assignment = {}
-        for k, lk in enumerate(self.planner.links):
-            if lk.source == RADAR:
-                continue
-            s = usable.get(lk.link_length)
-            if s is None:
-                assignment[k] = (NO_SOURCE, 0.0)
-            else:
-                # sum of lengths from j to the vehicle ahead: j's own (from its BSM), l_av for the others
-                lsum = self._lengths.get(s.temporary_id, self.l_av) + (lk.link_length - 1) * self.l_av
-                assignment[k] = (int(s.temporary_id), lsum)
+        assignment = perceived_assignment(self.planner.links, msg.senders, self._lengths, self.l_av)
         self.planner.hold_assignment(from_time(msg.header.stamp), assignment, self.perception_delay)
         self._perception_silent = False
         if self._waiting is not None and self._reports_complete(self._waiting):

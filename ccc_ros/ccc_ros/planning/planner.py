@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -18,6 +18,7 @@ from .supervision import LinkSupervisor
 
 RADAR = -1  # source id of the link measured by radar (the vehicle right ahead)
 NO_SOURCE = -2  # a link slot (perception mode) that no perceived sender fills at the moment
+L_AV_M = 4.5    # perception mode: the length taken for each unheard vehicle of a link's length sum (§5.4's l_av)
 
 
 @dataclass(frozen=True)
@@ -118,6 +119,36 @@ class PlanStep:
 def _same_slot(a: tuple[int, float] | None, b: tuple[int, float]) -> bool:
     """Whether two (source, length sum) fillings of a slot are the same (an empty slot has no length sum)."""
     return a is not None and a[0] == b[0] and (b[0] == NO_SOURCE or abs(a[1] - b[1]) < 1e-9)
+
+
+def perceived_assignment(links: Sequence[PlannerLink], senders, lengths: Mapping[int, float],
+                         l_av: float) -> dict[int, tuple[int, float]]:
+    """Perception mode: one report's slot assignment {link index: (source, length sum)} for
+    :meth:`CCCPlanner.hold_assignment`.
+
+    Each V2V slot (keyed by its link length) takes the causal, converged sender perceived at that link length
+    (counted from the truck, >= 2), the most concentrated if several; none: :data:`NO_SOURCE`. ``senders``:
+    objects with ``temporary_id``, ``causal``, ``converged``, ``link_length``, ``concentration`` (the report's
+    SenderLink entries). The length sum (2.15) from j to the vehicle ahead is j's own length (``lengths``, from
+    its BSMs) plus ``l_av`` for each vehicle in between.
+    """
+    usable = {}
+    for s in senders:
+        if s.causal and s.converged and s.link_length >= 2:
+            best = usable.get(s.link_length)
+            if best is None or s.concentration > best.concentration:
+                usable[s.link_length] = s
+    assignment = {}
+    for k, lk in enumerate(links):
+        if lk.source == RADAR:
+            continue
+        s = usable.get(lk.link_length)
+        if s is None:
+            assignment[k] = (NO_SOURCE, 0.0)
+        else:
+            assignment[k] = (int(s.temporary_id),
+                             lengths.get(s.temporary_id, l_av) + (lk.link_length - 1) * l_av)
+    return assignment
 
 
 class CCCPlanner:
