@@ -69,8 +69,8 @@ def test_a_busy_perception_node_loses_no_input_and_ticks_every_0_1_s():
         assert all([s.temporary_id for s in r.senders] == [7] for r in reports[2:])
         # the late tick at t used the BSM received by t − 0.02, not the newest in the queue: it is the one
         # received at t − 0.1 (BSMs every 0.1 s; the one received at t waits in the queue)
-        used = perception._latest[7]
-        assert abs(from_time(used.header.stamp) - (stamps[-1] - 0.1)) < 1e-6
+        used = perception.inputs._latest[7]
+        assert abs(used.received - (stamps[-1] - 0.1)) < 1e-6
     finally:
         ex.shutdown()
         perception.destroy_node()
