@@ -41,3 +41,12 @@ def test_a_report_fills_each_slot_with_the_most_concentrated_converged_sender_of
     assert perceived_assignment(links, senders, {6: 16.0}, 4.5) == {1: (6, 25.0), 2: (NO_SOURCE, 0.0)}
     assert perceived_assignment(links, [sender(6, 3, 0.9)], {}, 4.5)[1] == (6, 13.5)   # length unheard: l_av
     assert [link_length_from_truck(n) for n in (0, 1, 3)] == [0, 2, 4]
+
+
+def test_the_pipeline_ticks_every_fifth_20_ms_state_from_the_first_one_despite_rounding():
+    from ccc_ros.perception.observation import TickSchedule
+    ticks = TickSchedule()
+    states = [round(3.02 + 0.02 * k, 9) + (1e-12 if k % 3 else -1e-12) for k in range(500)]   # stamps jitter
+    due = [t for t in states if ticks.due(t)]
+    assert len(due) == 100 and max(abs(b - a - 0.1) for a, b in zip(due, due[1:])) < 1e-9
+    assert due[0] == states[0]

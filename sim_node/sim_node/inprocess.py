@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -18,7 +19,7 @@ from ccc_ros.launch.graph import (CONTROL_STEP_S, PERCEPTION_REPORT_DELAY_S, per
                                   planning_mode)
 from ccc_ros.models.range_policy import RangePolicy
 from ccc_ros.network import Network
-from ccc_ros.perception.observation import ObserverInputs, link_length_from_truck, truck_pipeline_config
+from ccc_ros.perception.observation import ObserverInputs, TickSchedule, sender_link_fields, truck_pipeline_config
 from ccc_ros.perception.pipeline import PerceptionPipeline
 from ccc_ros.planning.planner import L_AV_M, NO_SOURCE, RADAR, CCCPlanner, PlannerLink, perceived_assignment
 
@@ -59,17 +60,6 @@ class LoopResult:
                 "guard_time_s": float(np.count_nonzero(self.guard) * CONTROL_STEP_S)}
 
 
-@dataclass(frozen=True)
-class _Perceived:
-    """One sender of a perception report, as planning reads it (SenderLink's fields)."""
-
-    temporary_id: int
-    causal: bool
-    converged: bool
-    link_length: int
-    concentration: float
-
-
 class _Perception:
     """perception_node and planning_node's report handling in one: a tick every 0.1 s of state time on the
     inputs by stamp, its report's slot assignment held for the step PERCEPTION_REPORT_DELAY_S after it (the
@@ -80,23 +70,18 @@ class _Perception:
         self.inputs = ObserverInputs()
         self.planner = planner
         self.lengths: dict[int, float] = {}
-        self.next_tick: float | None = None
+        self.ticks = TickSchedule()
         self.events: list[dict] = []
         for k, lk in enumerate(planner.links):
             if lk.source != RADAR:
                 planner.assign(k, NO_SOURCE, 0.0)
 
     def tick(self, t: float, s: float, v: float) -> None:
-        if self.next_tick is None:
-            self.next_tick = t
-        if t + 1e-9 < self.next_tick:
+        if not self.ticks.due(t):
             return
-        self.next_tick += 0.1
         ahead_speed, gap, senders = self.inputs.at(t, t - CONTROL_STEP_S, s, v)
         reports = self.pipeline.update(t, v, ahead_speed, gap, senders)
-        perceived = [_Perceived(int(sid), bool(r.causal), bool(r.converged), link_length_from_truck(r.link_length),
-                                float(r.concentration) if math.isfinite(r.concentration) else 0.0)
-                     for sid, r in sorted(reports.items())]
+        perceived = [SimpleNamespace(temporary_id=int(sid), **sender_link_fields(r)) for sid, r in sorted(reports.items())]
         self.planner.hold_assignment(t, perceived_assignment(self.planner.links, perceived, self.lengths, L_AV_M),
                                      PERCEPTION_REPORT_DELAY_S)
 

@@ -27,7 +27,7 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Header
 
 from ..perception.identifier import worker_identifier
-from ..perception.observation import ObserverInputs, link_length_from_truck, truck_pipeline_config
+from ..perception.observation import ObserverInputs, TickSchedule, sender_link_fields, truck_pipeline_config
 from ..perception.pipeline import PerceptionPipeline
 from .common import (QOS_BSM_BACKLOG, QOS_SENSOR, QOS_SENSOR_BACKLOG, TOPIC_BSM, TOPIC_DIAGNOSTICS, TOPIC_LINKS,
                      TOPIC_RADAR, TOPIC_STATE, MatchedGate, TopicStats, diagnostic, drain, from_time, run_node)
@@ -98,7 +98,7 @@ class PerceptionNode(Node):
         self._sub_radar = self.create_subscription(RadarTrack, TOPIC_RADAR, self.on_radar, QOS_SENSOR_BACKLOG)
         self.create_subscription(VehicleState, TOPIC_STATE, self.on_state, QOS_SENSOR_BACKLOG)
         self.state: VehicleState | None = None
-        self._next_tick: float | None = None
+        self._ticks = TickSchedule()
         self._last_diag = -math.inf
 
     def on_bsm(self, msg: BasicSafetyMessage) -> None:
@@ -126,11 +126,8 @@ class PerceptionNode(Node):
         while self._held:
             st = self._held.popleft()
             t = from_time(st.header.stamp)
-            if self._next_tick is None:
-                self._next_tick = t
-            if t + 1e-9 < self._next_tick:
+            if not self._ticks.due(t):
                 continue
-            self._next_tick += 0.1
             start = time.perf_counter()
             self._tick(t, st)
             if len(self._tick_cost) < 1_000_000:      # bounded (28 h of ticks), as planning's latency samples
@@ -153,14 +150,7 @@ class PerceptionNode(Node):
         reports = self.pipeline.update(t, st.speed, ahead_speed, gap, senders)
         out = PerceptionReport(header=Header(stamp=st.header.stamp, frame_id="truck"))
         for sid, r in sorted(reports.items()):
-            out.senders.append(SenderLink(
-                temporary_id=int(sid), causal=bool(r.causal),
-                lag_phase=r.lag_phase if math.isfinite(r.lag_phase) else -1.0,
-                concentration=float(r.concentration) if math.isfinite(r.concentration) else 0.0,
-                discrepancy=float(r.discrepancy) if math.isfinite(r.discrepancy) else 0.0,
-                link_length=link_length_from_truck(r.link_length), converged=bool(r.converged),
-                model_a=[float(x) for x in r.model_a], model_b=[float(x) for x in r.model_b],
-                prediction_rms=float(r.prediction_rms_mps) if math.isfinite(r.prediction_rms_mps) else -1.0))
+            out.senders.append(SenderLink(temporary_id=int(sid), **sender_link_fields(r)))
         self.pub.publish(out)
         self.stats.published[TOPIC_LINKS] += 1
         if t - self._last_diag >= 1.0 - 1e-9:

@@ -64,6 +64,36 @@ class ObserverInputs:
         return ahead_speed, gap, senders
 
 
+class TickSchedule:
+    """The pipeline's 10 Hz ticks on the state stream: the first state, then the first one at or after each
+    0.1 s of state time since (the detector's δt)."""
+
+    def __init__(self, period_s: float = 0.1) -> None:
+        self.period_s = period_s
+        self._next: float | None = None
+
+    def due(self, t: float) -> bool:
+        """True when the state at ``t`` is a tick (and counts it)."""
+        if self._next is None:
+            self._next = t
+        if t + 1e-9 < self._next:
+            return False
+        self._next += self.period_s
+        return True
+
+
+def sender_link_fields(report) -> dict:
+    """A :class:`SenderReport` as the fields of a /perception/links SenderLink (all but ``temporary_id``):
+    plain numbers, NaN-free (−1 or 0 where the pipeline has none), the link length counted from the truck."""
+    r = report
+    return {"causal": bool(r.causal), "lag_phase": r.lag_phase if math.isfinite(r.lag_phase) else -1.0,
+            "concentration": float(r.concentration) if math.isfinite(r.concentration) else 0.0,
+            "discrepancy": float(r.discrepancy) if math.isfinite(r.discrepancy) else 0.0,
+            "link_length": link_length_from_truck(r.link_length), "converged": bool(r.converged),
+            "model_a": [float(x) for x in r.model_a], "model_b": [float(x) for x in r.model_b],
+            "prediction_rms": float(r.prediction_rms_mps) if math.isfinite(r.prediction_rms_mps) else -1.0}
+
+
 def link_length_from_truck(n: int) -> int:
     """The pipeline's link length n (cars from the sender to the vehicle ahead) counted from the truck, n + 1:
     the number the law's average distance (2.15) divides by (0: not sized yet)."""
