@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import math
 import signal
 import subprocess
 import sys
@@ -184,6 +185,42 @@ def test_respawn_after_kill_keeps_the_truck_safe_and_commanded(tmp_path, node):
         acc = np.array([state[x] for x in t[fb][1:] if x in state])
         assert acc.min() > -3.0 and -2.4 < np.median(acc[acc < -0.5]) < -1.6
 
+
+
+def test_a_respawned_perception_node_costs_one_wait_and_no_stale_link(tmp_path):
+    """Perception mode (the cut-in scenario): perception_node is SIGKILLed after it filled the slot (46.5 s).
+    Planning waits 0.3 s once, then runs on without it; 1 s of sim time after the newest report the slot is
+    emptied (radar only), not kept for the tens of seconds the new node needs to start and detect again; the
+    run is not called exact."""
+    import os
+    from .conftest import REPO
+    bag = tmp_path / "run"
+    exe = find_executable("ccc_ros", "ccc")
+    proc = subprocess.Popen([sys.executable, str(exe), "run", str(REPO / "scenarios" / "perception_5_6_cut_in.yaml"),
+                             "--duration", "90", "--respawn", "--bag", str(bag), "--json",
+                             "--domain-id", str(unique_domain_id())],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    wait_for_sim_time(bag, 50.0, timeout=200)
+    os.kill(node_pid(bag, "perception_node"), signal.SIGKILL)
+    out, err = proc.communicate(timeout=400)
+    assert proc.returncode == 0, err[-3000:]
+    summary = json.loads(out)
+    assert summary["completed"] and summary["collision"] is False
+    assert [r["node"] for r in summary["respawned"]] == ["perception_node"]
+    assert summary["lockstep"]["exact"] is False and summary["lockstep"]["perception_wait_timeouts"] == 1
+    plan = json.loads((bag / "stats" / "planning_node.json").read_text())
+    steps = [(a["link_length"], a["sender"]) for a in plan["perception_assignments"]]
+    assert steps[:2] == [(3, 1), (3, None)] and plan["perception_timeouts"] >= 1, plan["perception_assignments"]
+    emptied = plan["perception_assignments"][1]["time"]
+    reports = sorted(stamp_s(m.header.stamp) for _, _, m in read_messages(bag, ["/perception/links"]))
+    newest = max(r for r in reports if r < emptied)        # the dead node's last report
+    assert 50.0 < newest and emptied == pytest.approx(newest + 1.0 + 0.02, abs=0.021)
+    used = [stamp_s(m.header.stamp) for _, _, m in read_messages(bag, ["/planning/desired"])
+            if any(lk.source_id == 1 and not lk.radar for lk in m.links)]
+    refilled = [a["time"] for a in plan["perception_assignments"][2:] if a["sender"] == 1]
+    assert not [t for t in used if emptied <= t < (refilled[0] + 0.1 if refilled else math.inf)]
+    stamps = np.array(sorted(stamp_s(m.header.stamp) for _, _, m in read_messages(bag, ["/execution/command"])))
+    assert np.max(np.diff(stamps)) < 0.3 and stamps[-1] == pytest.approx(90.0)
 
 
 def test_ctrl_c_stops_every_node_cleanly_and_the_bag_keeps_everything_the_sim_sent(tmp_path):

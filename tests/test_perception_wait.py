@@ -95,8 +95,9 @@ def test_a_silent_perception_costs_one_wait_and_a_report_later_than_the_wait_is_
     assert len(out) == STEPS
     assert wait["timeouts"] == 1                       # then no step waits until a report comes again
     assert late["perception"] == 0                     # no report came after it fell silent
-    # the slot keeps the last decision it had (sender 7 from 0.6 s on): nothing was heard to end it
-    assert [src for t, src, _, _ in out if t >= 0.6] == [7] * (STEPS - 30)
+    # the slot keeps the last decision (sender 7 from 0.6 s on) until it is 1 s old (perception_timeout_s):
+    # the newest report is stamped 0.7 s, so from 1.72 s on the slot is empty (radar only)
+    assert [src for t, src, _, _ in out if t >= 0.6] == [7] * 56 + [0] * (STEPS - 30 - 56)
     exact, _, _ = drive(trail=3)
     slow, slow_wait, slow_late = drive(trail=3, slow=0.5)    # the report that fills the slot: too late
     assert slow_wait["timeouts"] == 1 and slow_late["perception"] == 1

@@ -225,3 +225,27 @@ def test_radar_without_a_target_means_an_open_road_not_a_sensor_failure():
     # alpha (v_max - v): accelerate towards v_max (bounded by the truck's 1.5 m/s^2), not brake
     assert out.acceleration == pytest.approx(min(0.3 * (30.0 - out.speed), 1.5), abs=1e-6)
     assert out.links[0].active
+
+
+def test_a_perception_that_falls_silent_leaves_no_decision_in_use_after_the_timeout():
+    """Reports every 0.1 s fill the slot with sender 7 until 1.0 s, then stop (perception died): 1 s after the
+    newest the slot is emptied (radar only); a late copy of an old report does not refill it; the first
+    report of a restarted perception fills it again."""
+    p = CCCPlanner([PlannerLink(RADAR, 0.3, 0.5, 0.5, 1, 0.0), PlannerLink(NO_SOURCE, 0.0, 0.5, 0.3, 3, 0.0)],
+                   RP, input_delay=0.02, perception_timeout=1.0)
+    sources = {}
+    for k in range(200):
+        t = round(0.02 * k, 10)
+        if k % 5 == 0 and (t <= 1.0 or t >= 3.0):
+            p.hold_assignment(t, {1: (7, 9.0)}, delay=0.1)
+        if k == 120:                                   # 2.4 s: a report of 0.9 s, delivered very late
+            p.hold_assignment(0.9, {1: (7, 9.0)}, delay=0.1)
+        p.add_state(t, 15.0 * t, 15.0)
+        p.step(t)
+        sources[t] = p.links[1].source
+    assert sources[0.1] == 7 and sources[2.0] == 7             # the newest report (1.0 s) is 1.0 s old
+    assert sources[2.02] == NO_SOURCE and sources[2.4] == NO_SOURCE and sources[3.08] == NO_SOURCE
+    assert sources[3.1] == 7 and p.perception_timeouts == 1
+    assert [(round(ts, 2), src) for ts, _, src in p.assignment_events] == [(0.0, 7), (2.02, NO_SOURCE), (3.0, 7)]
+    with pytest.raises(ValueError, match="perception_timeout: 0.0 must be > 0 s"):
+        CCCPlanner([PlannerLink(RADAR, 0.3, 0.5, 0.5, 1, 0.0)], RP, perception_timeout=0.0)

@@ -51,3 +51,15 @@ def test_reports_are_exact_when_every_identifier_model_attached_at_its_tick(tmp_
     assert on_time["exact"] is True and on_time["late_fits"] == 0 and on_time["reports_exact"] is True
     assert late["exact"] is True and late["late_fits"] == 2 and late["reports_exact"] is False
     assert "reports_exact" not in lockstep_exactness(write_stats(tmp_path / "inline"))   # no worker: no count
+
+
+def test_a_planning_step_that_stopped_waiting_for_perception_makes_the_run_inexact(tmp_path):
+    def waited(name, timeouts):
+        path = write_stats(tmp_path / name, late_perception=0)
+        plan = json.loads((path / "planning_node.json").read_text())
+        plan["perception_wait"] = {"steps": 12, "timeouts": timeouts, "max_ms": 300.0, "total_s": 0.4}
+        (path / "planning_node.json").write_text(json.dumps(plan))
+        return lockstep_exactness(path, perception_links=True)
+    assert waited("w0", 0)["exact"] is True and waited("w0", 0)["perception_wait_timeouts"] == 0
+    out = waited("w1", 1)
+    assert out["exact"] is False and out["perception_wait_timeouts"] == 1

@@ -21,7 +21,7 @@ from ccc_ros.models.range_policy import RangePolicy
 from ccc_ros.network import Network
 from ccc_ros.perception.observation import ObserverInputs, TickSchedule, sender_link_fields, truck_pipeline_config
 from ccc_ros.perception.pipeline import PerceptionPipeline
-from ccc_ros.planning.planner import L_AV_M, NO_SOURCE, RADAR, CCCPlanner, PlannerLink, perceived_assignment
+from ccc_ros.planning.planner import L_AV_M, NO_SOURCE, PERCEPTION_TIMEOUT_S, RADAR, CCCPlanner, PlannerLink, perceived_assignment
 
 from .world import World
 
@@ -102,7 +102,7 @@ def run_in_process(network: Network, controller: str = "asmc", duration: float |
              zip(prm["link_source"], prm["link_alpha"], prm["link_beta"], prm["link_delay_s"],
                  prm["link_length"], prm["link_length_sum_m"])]
     planner = CCCPlanner(links, RangePolicy(prm["v_max_mps"], prm["h_st_m"], prm["h_go_m"]),
-                         input_delay=CONTROL_STEP_S)
+                         input_delay=CONTROL_STEP_S, perception_timeout=PERCEPTION_TIMEOUT_S if perceive else None)
     perception = _Perception(network, planner) if perceive else None
     level = ExecutionLevel(controller)
     sg = SafetyGuard()

@@ -102,8 +102,10 @@ def lockstep_exactness(stats_dir: str | Path, perception_links: bool = False) ->
     Exact means no step depended on delivery timing: planning used every radar sample and BSM in the step
     its stamp belongs to (``late_inputs`` zero), execution answered every state with the plan of the same
     stamp (``unmatched_states``: answered after ``lockstep_wait_s`` without it — planning silent, restarted or
-    starved) and its guard had every radar sample in time (``late_guard_radar``). ``resent_states`` (the sim
-    sent a state again after waiting ``lockstep_resend_s``) is reported but does not spoil exactness: both nodes
+    starved) and its guard had every radar sample in time (``late_guard_radar``), and planning never stopped
+    waiting for a perception report (``perception_wait_timeouts``, perception mode in lockstep).
+    ``resent_states`` (the sim sent a state again after waiting ``lockstep_resend_s``) is reported but does
+    not spoil exactness: both nodes
     answer a repeat with their previous plan or command without stepping again. Then a rerun gives the same
     truck to the bit. With ``perception_links`` (the planner's slots follow perception reports, which arrive
     at perception's own pace) the planner applies each report a fixed time after its stamp and counts those
@@ -128,6 +130,10 @@ def lockstep_exactness(stats_dir: str | Path, perception_links: bool = False) ->
     # states the sim sent again after waiting lockstep_resend_s: answered again, never stepped twice
     out["resent_states"] = resent
     counts = [*late.values(), out["unmatched_states"], out["late_guard_radar"]]
+    if "perception_wait" in plan:
+        # a step that stopped waiting for perception went on without knowing what the reports would say
+        out["perception_wait_timeouts"] = plan["perception_wait"].get("timeouts")
+        counts.append(out["perception_wait_timeouts"])
     if perception_links and "perception" not in late:
         out["exact"], out["reason"] = None, "links assigned from perception reports, and no count of late ones"
     elif any(c is None for c in counts):

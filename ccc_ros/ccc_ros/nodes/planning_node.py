@@ -20,7 +20,7 @@ from rclpy.node import Node
 from std_msgs.msg import Header
 
 from ..models.range_policy import RangePolicy
-from ..planning.planner import L_AV_M, NO_SOURCE, RADAR, CCCPlanner, PlannerLink, perceived_assignment
+from ..planning.planner import L_AV_M, NO_SOURCE, PERCEPTION_TIMEOUT_S, RADAR, CCCPlanner, PlannerLink, perceived_assignment
 from ..planning.supervision import LinkSupervisor
 from .input_gate import InputGate
 from .common import (QOS_BSM, QOS_SENSOR, TOPIC_BSM, TOPIC_DESIRED, TOPIC_DIAGNOSTICS, TOPIC_LINKS,
@@ -48,16 +48,21 @@ class PlanningNode(Node):
         links = [PlannerLink(int(s), float(a), float(b), float(d), int(m), float(ls))
                  for s, a, b, d, m, ls in zip(sources, alpha, beta, delay, length, lsum)]
         rp = RangePolicy(p("v_max_mps", 30.0).value, p("h_st_m", 5.0).value, p("h_go_m", 35.0).value)
+        self.use_perception = p("use_perception", False).value
+        # perception mode: a decision no report renewed for this long is dropped (0: kept until the next report)
+        timeout = p("perception_timeout_s", PERCEPTION_TIMEOUT_S).value
+        if not (math.isfinite(timeout) and timeout >= 0):
+            raise ValueError(f"parameter perception_timeout_s: {timeout!r} must be >= 0 s")
         self.planner = CCCPlanner(links, rp, input_delay=p("input_delay_s", 0.0).value,
                                   supervisor=LinkSupervisor(p("link_timeout_s", 0.3).value,
                                                             p("link_rejoin_s", 1.0).value),
-                                  radar_lost_decel=p("radar_lost_decel_mps2", 1.5).value)
+                                  radar_lost_decel=p("radar_lost_decel_mps2", 1.5).value,
+                                  perception_timeout=timeout if self.use_perception and timeout > 0 else None)
         self.stats = TopicStats("planning_node", p("stats_file", "").value)
         self.gate = InputGate(p("trust_anchor", "").value)
         self.pub = self.create_publisher(DesiredState, TOPIC_DESIRED, QOS_SENSOR)
         self.matched = MatchedGate(self.pub, p("min_subscribers", 0).value)
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_SENSOR)
-        self.use_perception = p("use_perception", False).value
         self.l_av = p("l_av_m", L_AV_M).value
         self._lengths: dict[int, float] = {}
         # perception mode: a report applies from the step this long after its stamp (in lockstep one perception
@@ -272,6 +277,8 @@ class PlanningNode(Node):
         out = {"rejected": self.gate.rejected(), "accepted_bsm": self.gate.bsm.accepted,
                "late_inputs": dict(self.planner.late_inputs),
                "late_reports_without_effect": self.planner.late_reports_without_effect}
+        if self.use_perception:
+            out["perception_timeouts"] = self.planner.perception_timeouts
         if self.use_perception and self.perception_wait > 0:
             out["perception_wait"] = dict(self._wait)
         if not self._transport_ns:

@@ -19,6 +19,7 @@ from .supervision import LinkSupervisor
 RADAR = -1  # source id of the link measured by radar (the vehicle right ahead)
 NO_SOURCE = -2  # a link slot (perception mode) that no perceived sender fills at the moment
 L_AV_M = 4.5    # perception mode: the length taken for each unheard vehicle of a link's length sum (§5.4's l_av)
+PERCEPTION_TIMEOUT_S = 1.0  # perception mode: slots emptied once the newest report is this old (10 reports missed)
 
 
 @dataclass(frozen=True)
@@ -180,6 +181,9 @@ class CCCPlanner:
         reanchor_m: when the truck falls behind or ahead of x_d by more than this (the guard braked, the
             engine saturated, a fallback ran), x_d and its history are shifted onto the measured state so
             that the plan stays one the truck can follow; ``reanchors`` counts it. 0 disables it.
+        perception_timeout: [s] perception mode: once the newest report is older than this, every V2V slot is
+            emptied (the truck keeps its radar link) until reports come again — a decision nobody renews (a
+            dead or restarting perception) is not kept; ``perception_timeouts`` counts the silences. None: off.
 
     ``late_inputs`` counts, per kind ("radar", "bsm", and "perception" once reports are held), the inputs
     that arrived after the step that should have used them (stamped at or before an earlier step's
@@ -190,7 +194,8 @@ class CCCPlanner:
     def __init__(self, links: list[PlannerLink], range_policy: RangePolicy, history_s: float = 10.0,
                  input_delay: float = 0.0, supervisor: LinkSupervisor | None = None,
                  radar_lost_decel: float = 1.5, accel_limits: tuple[float, float] = (-6.0, 1.5),
-                 reanchor_m: float = 3.0, accel_bound=TruckAccelBound(), guard_cap="default") -> None:
+                 reanchor_m: float = 3.0, accel_bound=TruckAccelBound(), guard_cap="default",
+                 perception_timeout: float | None = None) -> None:
         if not links:
             raise ValueError("links: the planner needs at least the link to the vehicle right ahead")
         self.links = list(links)
@@ -235,6 +240,11 @@ class CCCPlanner:
         self.guard_capped_steps = 0
         self.reanchor_m = reanchor_m
         self.reanchors = 0
+        if perception_timeout is not None and not (math.isfinite(perception_timeout) and perception_timeout > 0):
+            raise ValueError(f"perception_timeout: {perception_timeout!r} must be > 0 s (or None)")
+        self.perception_timeout = perception_timeout
+        self.perception_timeouts = 0
+        self._perception_stale = False
 
     # ---- inputs --------------------------------------------------------------------------------
     def add_state(self, t: float, position: float, speed: float) -> None:
@@ -272,7 +282,9 @@ class CCCPlanner:
         if not (math.isfinite(delay) and delay >= 0):
             raise ValueError(f"delay: {delay!r} must be >= 0 s")
         self.late_inputs.setdefault("perception", 0)
-        self.newest_report_stamp = max(self.newest_report_stamp, stamp)
+        if stamp > self.newest_report_stamp:
+            self.newest_report_stamp = stamp
+            self._perception_stale = False
         assignment = dict(assignment)
         before = self._last_assignment
         if before is None:
@@ -319,13 +331,33 @@ class CCCPlanner:
             elif item[0] == "radar_none":
                 self._radar_none_t = max(self._radar_none_t, item[1])
             elif item[0] == "assign":
-                for index, (source, length_sum) in item[2].items():
-                    if self.assign(index, source, length_sum):
-                        self.assignment_events.append((item[1], index, source))
+                if self.perception_timeout is not None and t - item[1] > self.perception_timeout + 1e-9:
+                    pass                   # older than the timeout when due: expired (see _expire_assignments)
+                else:
+                    for index, (source, length_sum) in item[2].items():
+                        if self.assign(index, source, length_sum):
+                            self.assignment_events.append((item[1], index, source))
             else:
                 self.bsm.setdefault(item[1], SampleHistory(self._horizon)).add(*item[2:])
             k += 1
         del self._pending[:k]
+
+    def _expire_assignments(self, t: float) -> None:
+        """Empty every V2V slot once the newest perception report is older than ``perception_timeout``."""
+        if (self.perception_timeout is None or self.newest_report_stamp == -math.inf
+                or t - self.newest_report_stamp <= self.perception_timeout + 1e-9):
+            return
+        if not self._perception_stale:
+            self._perception_stale = True
+            self.perception_timeouts += 1
+        emptied = {}                         # every step while stale: an older report arriving late fills none
+
+        for index, lk in enumerate(self.links):
+            if lk.source != RADAR:
+                emptied[index] = (NO_SOURCE, 0.0)
+                if self.assign(index, NO_SOURCE, 0.0):
+                    self.assignment_events.append((t, index, NO_SOURCE))
+        self._last_assignment = emptied     # a late report repeating the old decision changes a slot again
 
     def assign(self, index: int, source: int, length_sum: float) -> bool:
         """Point link ``index`` at another sender (perception mode); NO_SOURCE empties it. True if changed."""
@@ -430,6 +462,7 @@ class CCCPlanner:
         if not len(self.own):
             raise LookupError("no own vehicle state yet")
         self._release(t)
+        self._expire_assignments(t)
         if self._t is None:
             s, v = self.own.at(t).values
             self._t, self._sd, self._vd = t, s, v
