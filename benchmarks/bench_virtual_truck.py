@@ -1,6 +1,6 @@
 """Benchmark of the virtual-truck study (issue 7): wall time per simulated minute with the 11 replayed vehicles of
 short_setting_dynamic_part4 in lockstep through the graph (sim with replay + perception + planning + execution +
-recorder), per variant, next to the in-process loop (no DDS) on the same scenario.
+recorder), per variant, next to the in-process loop (no DDS) on the same scenarios (ratio of the totals).
 
 "wall per sim minute (stepping)" is the sim node's own measure (first step to last); "total" includes process start,
 DDS discovery, the replay's GNSS along-road pre-processing, shutdown and reading the bag for the metrics.
@@ -50,22 +50,28 @@ def main() -> int:
                          "wall_per_sim_min_total_s": total / sim_s * 60.0,
                          "realtime_factor": summary["realtime_factor"]})
             print(json.dumps(rows[-1]), flush=True)
-        net = load_network(tmp / "ccc_configured.yaml")
-        t0 = time.monotonic()
-        ReplayTraffic(net)
-        prep = time.monotonic() - t0
-        t0 = time.monotonic()
-        run_in_process(net)
-        total = time.monotonic() - t0
-        rows.append({"variant": "ccc_configured", "loop": "inprocess", "replayed": len(net.vehicles) - 1,
-                     "sim_s": args.duration, "wall_per_sim_min_total_s": total / args.duration * 60.0,
-                     "replay_preprocessing_s": prep})
-        print(json.dumps(rows[-1]), flush=True)
-    print(f"\n{'variant':18s} {'loop':9s} {'replayed':>8s} {'wall/sim-min stepping':>22s} {'total':>8s}")
+        graph_total = {r["variant"]: r["wall_per_sim_min_total_s"] for r in rows}
+        for variant in args.variants:               # the same scenarios without DDS (perception mode too)
+            net = load_network(tmp / f"{variant}.yaml")
+            t0 = time.monotonic()
+            ReplayTraffic(net)
+            prep = time.monotonic() - t0
+            t0 = time.monotonic()
+            run_in_process(net, links="perception" if variant == "ccc_perceived" else "configured")
+            total = time.monotonic() - t0
+            per_min = total / args.duration * 60.0
+            rows.append({"variant": variant, "loop": "inprocess", "replayed": len(net.vehicles) - 1,
+                         "sim_s": args.duration, "wall_per_sim_min_total_s": per_min,
+                         "replay_preprocessing_s": prep, "ratio_to_graph_total": per_min / graph_total[variant]})
+            print(json.dumps(rows[-1]), flush=True)
+    print(f"\n{'variant':18s} {'loop':9s} {'replayed':>8s} {'wall/sim-min stepping':>22s} {'total':>8s} "
+          f"{'/ graph':>8s}")
     for r in rows:
         step = r.get("wall_per_sim_min_stepping_s")
+        ratio = r.get("ratio_to_graph_total")
         print(f"{r['variant']:18s} {r['loop']:9s} {r['replayed']:8d} "
-              f"{(f'{step:.1f} s') if step else '—':>22s} {r['wall_per_sim_min_total_s']:7.1f} s")
+              f"{(f'{step:.1f} s') if step else '—':>22s} {r['wall_per_sim_min_total_s']:7.1f} s "
+              f"{(f'{ratio:.3f}') if ratio else '':>8s}")
     return 0
 
 
