@@ -1,8 +1,10 @@
 """``ccc study degraded-v2v``: loss (Bernoulli and bursty) x latency sweeps of the truck loop (issue 4).
 
 Each grid point runs the in-process loop (:mod:`sim_node.inprocess`: the same planner, guard and execution
-objects as the nodes, without DDS) and reports the truck's min gap, tracking error, speed amplification,
-time with V2V links dropped and guard time; a markdown table, results.json and heatmaps are written.
+objects as the nodes, without DDS; with ``--links perception`` the perception pipeline fills the V2V links,
+as in the graph's perception mode) and reports the truck's min gap, tracking error, speed amplification,
+time with V2V links dropped (perception mode: also while no perceived sender fills a link) and guard time; a
+markdown table, results.json and heatmaps are written.
 """
 from __future__ import annotations
 
@@ -25,13 +27,17 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 def _point(job):
-    scenario, model, loss, latency, duration, burst = job
+    scenario, model, loss, latency, duration, burst, links = job
     net = load_network(scenario)
     channel = dataclasses.replace(net.channel, model=model, loss=loss, latency=latency,
                                   burst_length=burst if model == "gilbert_elliott" else 1.0)
     net = dataclasses.replace(net, channel=channel)
-    m = run_in_process(net, duration=duration).metrics()
-    return {"scenario": Path(scenario).stem, "model": model, "loss": loss, "latency": latency, **m}
+    res = run_in_process(net, duration=duration, links=links)
+    out = {"scenario": Path(scenario).stem, "links": links or "scenario", "model": model, "loss": loss,
+           "latency": latency, **res.metrics()}
+    if "perception_assignments" in res.extra:
+        out["perception_assignments"] = res.extra["perception_assignments"]
+    return out
 
 
 def add_parser(sub) -> None:
@@ -45,6 +51,8 @@ def add_parser(sub) -> None:
     d.add_argument("--latency", type=float, nargs="+", default=[0.0, 0.2, 0.4, 0.6])
     d.add_argument("--burst-length", type=float, default=5.0, help="mean burst length of the bursty model")
     d.add_argument("--duration", type=float, default=120.0, help="sim seconds per point")
+    d.add_argument("--links", choices=("configured", "perception"), default=None,
+                   help="V2V links as configured, or chosen and sized by perception (default: the scenario's)")
     d.add_argument("--jobs", type=int, default=2)
     d.add_argument("--out", type=Path, default=REPO / "docs" / "studies" / "degraded_v2v")
     d.set_defaults(func=degraded_v2v)
@@ -63,7 +71,7 @@ def degraded_v2v(args: argparse.Namespace) -> int:
     if bad:
         print(f"ccc study: loss must be in [0, 1) and latency >= 0, got {bad}", file=sys.stderr)
         return 2
-    jobs = [(str(s), m, loss, lat, args.duration, args.burst_length) for s in args.scenarios
+    jobs = [(str(s), m, loss, lat, args.duration, args.burst_length, args.links) for s in args.scenarios
             for m in ("bernoulli", "gilbert_elliott") for loss in args.loss for lat in args.latency]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         rows = list(tqdm(pool.map(_point, jobs), total=len(jobs), desc="degraded-v2v", unit="run"))
@@ -72,7 +80,7 @@ def degraded_v2v(args: argparse.Namespace) -> int:
     lines = ["| scenario | loss model | loss | latency [s] | collision | min gap [m] | tracking RMS [m] | "
              "speed ampl. | links dropped [s] | guard [s] |", "|" + "---|" * 10]
     for r in rows:
-        lines.append(f"| {r['scenario']} | {r['model']} | {r['loss']:.1f} | {r['latency']:.1f} | "
+        lines.append(f"| {r['scenario']}{' (' + r['links'] + ')' if args.links else ''} | {r['model']} | {r['loss']:.1f} | {r['latency']:.1f} | "
                      f"{'YES' if r['collision'] else 'no'} | {r['min_gap_m']:.2f} | {r['tracking_rms_gap_m']:.3f} | "
                      f"{r['speed_amplification']:.3f} | {r['time_in_fallback_s']:.1f} | {r['guard_time_s']:.1f} |")
     (args.out / "table.md").write_text("\n".join(lines) + "\n")
@@ -104,6 +112,7 @@ def _heatmaps(rows, args) -> None:
                 for (a, b), v in np.ndenumerate(grid):
                     ax.text(b, a, f"{v:.2g}", ha="center", va="center", color="w", fontsize=8)
                 fig.colorbar(im, ax=ax, shrink=0.8)
-        fig.suptitle(f"degraded V2V — {scen} ({args.duration:.0f} s per run, bursts of {args.burst_length:g})")
+        links = f", links: {args.links}" if args.links else ""
+        fig.suptitle(f"degraded V2V — {scen} ({args.duration:.0f} s per run, bursts of {args.burst_length:g}{links})")
         fig.savefig(args.out / f"heatmap_{scen}.png", dpi=110)
         plt.close(fig)
