@@ -188,7 +188,7 @@ def test_respawn_after_kill_keeps_the_truck_safe_and_commanded(tmp_path, node):
 
 
 def test_a_respawned_perception_node_costs_one_wait_and_no_stale_link(tmp_path):
-    """Perception mode (the cut-in scenario): perception_node is SIGKILLed after it filled the slot (46.5 s).
+    """Perception mode (the cut-in scenario): perception_node is SIGKILLed after it filled the slot (47.0 s).
     Planning waits 0.3 s once, then runs on without it; 1 s of sim time after the newest report the slot is
     emptied (radar only), not kept for the tens of seconds the new node needs to start and detect again; the
     run is not called exact."""

@@ -77,10 +77,12 @@ class _Perception:
                 planner.assign(k, NO_SOURCE, 0.0)
 
     def tick(self, t: float, s: float, v: float) -> None:
+        self.inputs.add_state(t, s, v)
         if not self.ticks.due(t):
             return
-        ahead_speed, gap, senders = self.inputs.at(t, t - CONTROL_STEP_S, s, v)
-        reports = self.pipeline.update(t, v, ahead_speed, gap, senders)
+        sample = self.inputs.at(t, t - CONTROL_STEP_S)
+        reports = {} if sample is None else self.pipeline.update(sample.time, sample.own_speed, sample.ahead_speed,
+                                                                 sample.ahead_gap, sample.senders)
         perceived = [SimpleNamespace(temporary_id=int(sid), **sender_link_fields(r)) for sid, r in sorted(reports.items())]
         self.planner.hold_assignment(t, perceived_assignment(self.planner.links, perceived, self.lengths, L_AV_M),
                                      PERCEPTION_REPORT_DELAY_S)

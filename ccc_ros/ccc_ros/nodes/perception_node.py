@@ -27,7 +27,8 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Header
 
 from ..perception.identifier import worker_identifier
-from ..perception.observation import ObserverInputs, TickSchedule, sender_link_fields, truck_pipeline_config
+from ..perception.observation import (SAMPLE_DELAY_S, ObserverInputs, TickSchedule, sender_link_fields,
+                                      truck_pipeline_config)
 from ..perception.pipeline import PerceptionPipeline
 from .common import (QOS_BSM_BACKLOG, QOS_SENSOR, QOS_SENSOR_BACKLOG, TOPIC_BSM, TOPIC_DIAGNOSTICS, TOPIC_LINKS,
                      TOPIC_RADAR, TOPIC_STATE, MatchedGate, TopicStats, diagnostic, drain, from_time, run_node)
@@ -79,7 +80,8 @@ class PerceptionNode(Node):
             raise ValueError(f"parameter fit_attach_after_s: {after!r} must be >= 0 s")
         self.pipeline = PerceptionPipeline(config, fit_executor=self._fits, fit_attach_after_s=after or None)
         self.pipeline.h_av(0.0)     # its lookup table now (0.26 s), not in the first tick that has a radar gap
-        self.inputs = ObserverInputs(p("max_bsm_age_s", 0.3).value)
+        # a tick looks at the world sample_delay_s ago (V2V latency up to about that long is absorbed)
+        self.inputs = ObserverInputs(p("max_bsm_age_s", 0.3).value, p("sample_delay_s", SAMPLE_DELAY_S).value)
         # lockstep: a tick at t uses BSMs and radar stamped by t − one control step (all surely arrived)
         self.input_delay = p("input_delay_s", 0.0).value
         self.gate = InputGate(p("trust_anchor", "").value)
@@ -120,6 +122,7 @@ class PerceptionNode(Node):
         drain(self._sub_bsm, lambda m, info: self.on_bsm(m))
         drain(self._sub_radar, lambda m, info: self.on_radar(m))
         self.state = msg
+        self.inputs.add_state(from_time(msg.header.stamp), msg.position, msg.speed)
         self._held.append(msg)
         if not self.matched.ready():
             return
@@ -146,8 +149,10 @@ class PerceptionNode(Node):
                 "slowest_ticks": [{"time": t, "ms": c * 1e3} for c, t in slow]}
 
     def _tick(self, t: float, st: VehicleState) -> None:
-        ahead_speed, gap, senders = self.inputs.at(t, t - self.input_delay, st.position, st.speed)
-        reports = self.pipeline.update(t, st.speed, ahead_speed, gap, senders)
+        sample = self.inputs.at(t, t - self.input_delay)
+        # the first sample_delay_s of a run: nothing to look at yet (a report without senders)
+        reports = {} if sample is None else self.pipeline.update(sample.time, sample.own_speed, sample.ahead_speed,
+                                                                 sample.ahead_gap, sample.senders)
         out = PerceptionReport(header=Header(stamp=st.header.stamp, frame_id="truck"))
         for sid, r in sorted(reports.items()):
             out.senders.append(SenderLink(temporary_id=int(sid), **sender_link_fields(r)))
