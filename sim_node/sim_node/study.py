@@ -80,7 +80,8 @@ def degraded_v2v(args: argparse.Namespace) -> int:
     lines = ["| scenario | loss model | loss | latency [s] | collision | min gap [m] | tracking RMS [m] | "
              "speed ampl. | links dropped [s] | guard [s] |", "|" + "---|" * 10]
     for r in rows:
-        lines.append(f"| {r['scenario']}{' (' + r['links'] + ')' if args.links else ''} | {r['model']} | {r['loss']:.1f} | {r['latency']:.1f} | "
+        name = f"{r['scenario']} ({r['links']})" if args.links else r["scenario"]
+        lines.append(f"| {name} | {r['model']} | {r['loss']:.1f} | {r['latency']:.1f} | "
                      f"{'YES' if r['collision'] else 'no'} | {r['min_gap_m']:.2f} | {r['tracking_rms_gap_m']:.3f} | "
                      f"{r['speed_amplification']:.3f} | {r['time_in_fallback_s']:.1f} | {r['guard_time_s']:.1f} |")
     (args.out / "table.md").write_text("\n".join(lines) + "\n")
