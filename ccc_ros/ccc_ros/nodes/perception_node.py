@@ -4,8 +4,9 @@ For every broadcaster heard (after the same signature and plausibility gate as p
 detector, the link-length estimator and the network-dynamics identifier in the activation sequence of
 Fig. 5.2 (:class:`ccc_ros.perception.pipeline.PerceptionPipeline`). The vehicle right ahead is seen by radar
 (gap, and its speed = own speed + range rate); the sender's along-road distance is its BSM road position minus
-the truck's own position. Reported link lengths are counted from the truck (the pipeline's n + 1), the
-number the law's average distance (2.15) divides by.
+the truck's own position. Each tick looks at the world ``sample_delay_s`` (0.5 s) ago, so that late BSMs count
+at the time they describe (:class:`ccc_ros.perception.observation.ObserverInputs`). Reported link lengths are
+counted from the truck (the pipeline's n + 1), the number the law's average distance (2.15) divides by.
 """
 from __future__ import annotations
 
