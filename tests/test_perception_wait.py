@@ -105,3 +105,32 @@ def test_a_silent_perception_costs_one_wait_and_a_report_later_than_the_wait_is_
     filled = [t for t, src, _, _ in slow if src == 7]
     assert filled[0] == 0.76 and [t for t, src, _, _ in exact if src == 7][0] == 0.6
     assert [x for x in slow if x[0] < 0.6] == [x for x in exact if x[0] < 0.6]
+
+
+def test_a_newer_state_ends_the_wait_of_the_one_before_it():
+    """A restarted planning node waits for its first report, but the sim has gone on (execution answered the
+    state without a plan): the next state steps the waiting one, counts one timeout, and is itself stepped
+    without waiting, as every step is until a report comes."""
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, args=["newer", "--ros-args", "-p", "use_perception:=true", "-p", "input_delay_s:=0.02",
+                                  "-p", "perception_delay_s:=0.1", "-p", "perception_wait_s:=0.3",
+                                  "-p", "link_source:=[-1, 7]", "-p", "link_alpha:=[0.3, 0.0]",
+                                  "-p", "link_beta:=[0.5, 0.5]", "-p", "link_delay_s:=[0.5, 0.3]",
+                                  "-p", "link_length:=[1, 3]", "-p", "link_length_sum_m:=[0.0, 13.5]"])
+    planning = make_node(PlanningNode, ctx)
+    stamps = []
+    planning.pub.publish = lambda m: stamps.append(round(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, 6))
+    planning.pub_diag.publish = lambda m: None
+    try:
+        for k in range(3):
+            t = 60.0 + DT * k
+            planning.on_radar(RadarTrack(header=Header(stamp=_time(t)), range=30.0, range_rate=0.0, valid=True))
+            planning.on_state(VehicleState(header=Header(stamp=_time(t)), position=20.0 * t, speed=20.0, gear=8))
+        assert stamps == [60.0, 60.02, 60.04]
+        assert planning._latency_stats()["perception_wait"]["timeouts"] == 1
+        planning.on_perception(_report(60.0, True))     # reports again: the next step waits as before
+        planning.on_state(VehicleState(header=Header(stamp=_time(60.2)), position=1204.0, speed=20.0, gear=8))
+        assert planning._waiting is not None and stamps[-1] == 60.04
+    finally:
+        planning.destroy_node()
+        rclpy.shutdown(context=ctx)

@@ -145,9 +145,10 @@ class PlanningNode(Node):
         return self.planner.reports_complete(from_time(msg.header.stamp), self.perception_delay,
                                              self.perception_period)
 
-    def _end_wait(self, timed_out: bool) -> None:
-        """Step the waiting state: its reports are there, or perception was silent for the whole wait (then the
-        step goes on without them, they count as late when they come, and no step waits until one arrives)."""
+    def _end_wait(self, timed_out: bool, why: str = "") -> None:
+        """Step the waiting state: its reports are there, or perception was silent for the whole wait or a newer
+        state came first (then the step goes on without them, they count as late when they come, and no step
+        waits until one arrives)."""
         msg, self._waiting = self._waiting, None
         waited = time.monotonic() - self._waiting_since
         self._wait["steps"] += 1
@@ -156,8 +157,9 @@ class PlanningNode(Node):
         if timed_out:
             self._wait["timeouts"] += 1
             self._perception_silent = True
-            self.get_logger().warning(f"t = {from_time(msg.header.stamp):.2f} s: no perception report for "
-                                      f"{waited:.2f} s; planning goes on without waiting until one arrives")
+            self.get_logger().warning(f"t = {from_time(msg.header.stamp):.2f} s: "
+                                      + (why or f"no perception report for {waited:.2f} s")
+                                      + "; planning goes on without waiting until one arrives")
         self._step(msg)
 
     def _log_assignments(self) -> None:
@@ -211,7 +213,9 @@ class PlanningNode(Node):
                 # the state waiting for perception, resent (or an older one): it is stepped once, when it may be
                 self.stats.extra["duplicate_states"] = self.stats.extra.get("duplicate_states", 0) + 1
                 return
-            self._end_wait(timed_out=True)   # a newer state (not lockstep): the waiting one cannot wait longer
+            # a newer state: the sim went on without this step's plan (execution answered it, e.g. while this
+            # node restarted), so the waiting one cannot wait longer
+            self._end_wait(timed_out=True, why="a newer state came before the perception report")
         if (self.use_perception and self.perception_wait > 0 and not self._perception_silent
                 and not self._reports_complete(msg)):
             self._waiting, self._waiting_since = msg, time.monotonic()
