@@ -154,8 +154,9 @@ def test_a_sigkilled_perception_node_leaves_no_fit_worker_behind(tmp_path):
 @pytest.mark.parametrize("node", ["planning_node", "execution_node", "recorder_node"])
 def test_respawn_after_kill_keeps_the_truck_safe_and_commanded(tmp_path, node):
     # the planner case needs sim time for the fallback and the restarted planner's catch-up: while the
-    # planner is gone execution answers at once, so the world runs on quickly
-    duration = 60.0 if node == "planning_node" else 25.0
+    # planner is gone execution answers at once, so the world runs on quickly (one run in about ten had the
+    # planner back only after the 60 s it used to run: 90 s)
+    duration = 90.0 if node == "planning_node" else 25.0
     proc, bag = start_run(tmp_path, duration, "--respawn")
     wait_for_sim_time(bag, 10.0)
     import os
