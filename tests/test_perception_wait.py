@@ -26,6 +26,17 @@ def _report(t: float, causal: bool) -> PerceptionReport:
                                                 concentration=0.9)])
 
 
+def _planning():
+    """A context and a PlanningNode in lockstep perception mode: radar, and a V2V slot of link length 3."""
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, args=["wait", "--ros-args", "-p", "use_perception:=true", "-p", "input_delay_s:=0.02",
+                                  "-p", "perception_delay_s:=0.1", "-p", "perception_wait_s:=0.3",
+                                  "-p", "link_source:=[-1, 7]", "-p", "link_alpha:=[0.3, 0.0]",
+                                  "-p", "link_beta:=[0.5, 0.5]", "-p", "link_delay_s:=[0.5, 0.3]",
+                                  "-p", "link_length:=[1, 3]", "-p", "link_length_sum_m:=[0.0, 13.5]"])
+    return ctx, make_node(PlanningNode, ctx)
+
+
 def drive(trail: int, silent_after: float = float("inf"), slow: float | None = None):
     """Steps 0 … 1.98 s; sender 7 becomes causal in the report stamped 0.5 s and stops being so at 1.2 s.
     Perception's report of a 0.1 s tick arrives ``trail`` steps after its state (0: at once), or sooner when
@@ -34,13 +45,7 @@ def drive(trail: int, silent_after: float = float("inf"), slow: float | None = N
     after it wait behind it).
     A wait with no report on its way runs out (its wall clock is put past the wait). Returns the published
     (stamp, slot source, slot active, position), the wait statistics and the late-input counts."""
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, args=["wait", "--ros-args", "-p", "use_perception:=true", "-p", "input_delay_s:=0.02",
-                                  "-p", "perception_delay_s:=0.1", "-p", "perception_wait_s:=0.3",
-                                  "-p", "link_source:=[-1, 7]", "-p", "link_alpha:=[0.3, 0.0]",
-                                  "-p", "link_beta:=[0.5, 0.5]", "-p", "link_delay_s:=[0.5, 0.3]",
-                                  "-p", "link_length:=[1, 3]", "-p", "link_length_sum_m:=[0.0, 13.5]"])
-    planning = make_node(PlanningNode, ctx)
+    ctx, planning = _planning()
     out = []
     planning.pub.publish = lambda m: out.append(
         (round(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, 6), m.links[1].source_id, m.links[1].active,
@@ -111,13 +116,7 @@ def test_a_newer_state_ends_the_wait_of_the_one_before_it():
     """A restarted planning node waits for its first report, but the sim has gone on (execution answered the
     state without a plan): the next state steps the waiting one, counts one timeout, and is itself stepped
     without waiting, as every step is until a report comes."""
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, args=["newer", "--ros-args", "-p", "use_perception:=true", "-p", "input_delay_s:=0.02",
-                                  "-p", "perception_delay_s:=0.1", "-p", "perception_wait_s:=0.3",
-                                  "-p", "link_source:=[-1, 7]", "-p", "link_alpha:=[0.3, 0.0]",
-                                  "-p", "link_beta:=[0.5, 0.5]", "-p", "link_delay_s:=[0.5, 0.3]",
-                                  "-p", "link_length:=[1, 3]", "-p", "link_length_sum_m:=[0.0, 13.5]"])
-    planning = make_node(PlanningNode, ctx)
+    ctx, planning = _planning()
     stamps = []
     planning.pub.publish = lambda m: stamps.append(round(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, 6))
     planning.pub_diag.publish = lambda m: None
