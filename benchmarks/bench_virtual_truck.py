@@ -41,7 +41,7 @@ def main() -> int:
             sp.write_text(yaml.safe_dump(scen, sort_keys=False))
             n_replay = sum(v["kind"] == "replay" for v in scen["vehicles"])
             t0 = time.monotonic()
-            summary = vt.run_graph(sp, tmp / variant, "perception" if variant == "ccc_perceived" else "configured")
+            summary = vt.run_graph(sp, tmp / variant, vt.variant_links(variant))
             vt.series_from_bag(tmp / variant)
             total = time.monotonic() - t0
             sim_s = args.duration
@@ -57,7 +57,7 @@ def main() -> int:
             ReplayTraffic(net)
             prep = time.monotonic() - t0
             t0 = time.monotonic()
-            run_in_process(net, links="perception" if variant == "ccc_perceived" else "configured")
+            run_in_process(net, links=vt.variant_links(variant))
             total = time.monotonic() - t0
             per_min = total / args.duration * 60.0
             rows.append({"variant": variant, "loop": "inprocess", "replayed": len(net.vehicles) - 1,

@@ -19,9 +19,10 @@ from ccc_ros.launch.graph import (CONTROL_STEP_S, PERCEPTION_REPORT_DELAY_S, per
                                   planning_mode)
 from ccc_ros.models.range_policy import RangePolicy
 from ccc_ros.network import Network
-from ccc_ros.perception.observation import ObserverInputs, TickSchedule, sender_link_fields, truck_pipeline_config
+from ccc_ros.perception.observation import (ObserverInputs, TickSchedule, perceive, sender_link_fields,
+                                           truck_pipeline_config)
 from ccc_ros.perception.pipeline import PerceptionPipeline
-from ccc_ros.planning.planner import L_AV_M, NO_SOURCE, PERCEPTION_TIMEOUT_S, RADAR, CCCPlanner, PlannerLink, perceived_assignment
+from ccc_ros.planning.planner import L_AV_M, PERCEPTION_TIMEOUT_S, CCCPlanner, PlannerLink, perceived_assignment
 
 from .world import World
 
@@ -72,25 +73,20 @@ class _Perception:
         self.lengths: dict[int, float] = {}
         self.ticks = TickSchedule()
         self.events: list[dict] = []
-        for k, lk in enumerate(planner.links):
-            if lk.source != RADAR:
-                planner.assign(k, NO_SOURCE, 0.0)
+        planner.empty_slots()
 
     def tick(self, t: float, s: float, v: float) -> None:
         self.inputs.add_state(t, s, v)
         if not self.ticks.due(t):
             return
-        sample = self.inputs.at(t, t - CONTROL_STEP_S)
-        reports = {} if sample is None else self.pipeline.update(sample.time, sample.own_speed, sample.ahead_speed,
-                                                                 sample.ahead_gap, sample.senders)
-        perceived = [SimpleNamespace(temporary_id=int(sid), **sender_link_fields(r)) for sid, r in sorted(reports.items())]
+        reports = perceive(self.pipeline, self.inputs, t, t - CONTROL_STEP_S)
+        perceived = [SimpleNamespace(temporary_id=int(sid), **sender_link_fields(r))
+                     for sid, r in sorted(reports.items())]
         self.planner.hold_assignment(t, perceived_assignment(self.planner.links, perceived, self.lengths, L_AV_M),
                                      PERCEPTION_REPORT_DELAY_S)
 
     def take_events(self) -> None:
-        for stamp, k, source in self.planner.take_assignment_events():
-            self.events.append({"time": stamp, "link_length": self.planner.links[k].link_length,
-                                "sender": None if source == NO_SOURCE else int(source)})
+        self.events += self.planner.take_slot_changes()
 
 
 def run_in_process(network: Network, controller: str = "asmc", duration: float | None = None,

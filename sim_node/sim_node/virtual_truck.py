@@ -118,6 +118,12 @@ def default_broadcasters(present: list[int]) -> list[int]:
     return present[-3:-1][::-1] if len(present) >= 3 else present[:-1]
 
 
+def variant_links(variant: str) -> str:
+    """How a variant's truck gets its V2V links: chosen and sized by perception (``ccc_perceived``) or as
+    configured (``ccc run --links``, ``run_in_process(links=)``)."""
+    return "perception" if variant == "ccc_perceived" else "configured"
+
+
 def build_scenario(csv: Path, variant: str, broadcasters: list[int] | None = None, duration: float | None = None,
                    start: float = 0.0, channel: dict | None = None) -> dict:
     """The scenario mapping of one variant (kind replay vehicles + the truck)."""
@@ -145,7 +151,7 @@ def build_scenario(csv: Path, variant: str, broadcasters: list[int] | None = Non
             "range_policy": RANGE_POLICY, "vehicles": vehicles,
             "channel": channel or {"latency": 0.0, "jitter": 0.0, "loss": 0.0, "range": 1000.0},
             "disturbances": False, "duration": round(min(duration or avail, avail), 1), "seed": 1,
-            "planning": {"mode": "perception" if variant == "ccc_perceived" else "configured"}}
+            "planning": {"mode": variant_links(variant)}}
 
 
 # ---- running -----------------------------------------------------------------------------------------------
@@ -255,15 +261,13 @@ def study_file(csv: Path, out: Path, broadcasters: list[int] | None = None, dura
             t0 = time.monotonic()
             if inprocess:
                 from .inprocess import run_in_process
-                loop = run_in_process(load_network(sp), links="perception" if variant == "ccc_perceived"
-                                      else "configured")
+                loop = run_in_process(load_network(sp), links=variant_links(variant))
                 series, raw = series_from_loop(loop)
                 info = {"mode": "inprocess"}
                 if "perception_assignments" in loop.extra:
                     info["planning"] = {"perception_assignments": loop.extra["perception_assignments"][:40]}
             else:
-                summary = run_graph(sp, bag_root / variant, "perception" if variant == "ccc_perceived"
-                                    else "configured", domain_id)
+                summary = run_graph(sp, bag_root / variant, variant_links(variant), domain_id)
                 series, raw = series_from_bag(bag_root / variant)
                 info = {"mode": "graph", "realtime_factor": summary.get("realtime_factor"),
                         "guard_or_fallback_steps": summary.get("fallback_steps"),

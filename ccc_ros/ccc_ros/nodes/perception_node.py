@@ -28,7 +28,7 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Header
 
 from ..perception.identifier import worker_identifier
-from ..perception.observation import (SAMPLE_DELAY_S, ObserverInputs, TickSchedule, sender_link_fields,
+from ..perception.observation import (SAMPLE_DELAY_S, ObserverInputs, TickSchedule, perceive, sender_link_fields,
                                       truck_pipeline_config)
 from ..perception.pipeline import PerceptionPipeline
 from .common import (QOS_BSM_BACKLOG, QOS_SENSOR, QOS_SENSOR_BACKLOG, TOPIC_BSM, TOPIC_DIAGNOSTICS, TOPIC_LINKS,
@@ -150,10 +150,7 @@ class PerceptionNode(Node):
                 "slowest_ticks": [{"time": t, "ms": c * 1e3} for c, t in slow]}
 
     def _tick(self, t: float, st: VehicleState) -> None:
-        sample = self.inputs.at(t, t - self.input_delay)
-        # the first sample_delay_s of a run: nothing to look at yet (a report without senders)
-        reports = {} if sample is None else self.pipeline.update(sample.time, sample.own_speed, sample.ahead_speed,
-                                                                 sample.ahead_gap, sample.senders)
+        reports = perceive(self.pipeline, self.inputs, t, t - self.input_delay)
         out = PerceptionReport(header=Header(stamp=st.header.stamp, frame_id="truck"))
         for sid, r in sorted(reports.items()):
             out.senders.append(SenderLink(temporary_id=int(sid), **sender_link_fields(r)))

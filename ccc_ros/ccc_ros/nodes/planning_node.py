@@ -20,7 +20,8 @@ from rclpy.node import Node
 from std_msgs.msg import Header
 
 from ..models.range_policy import RangePolicy
-from ..planning.planner import L_AV_M, NO_SOURCE, PERCEPTION_TIMEOUT_S, RADAR, CCCPlanner, PlannerLink, perceived_assignment
+from ..planning.planner import (L_AV_M, PERCEPTION_TIMEOUT_S, RADAR, CCCPlanner, PlannerLink,
+                                perceived_assignment)
 from ..planning.supervision import LinkSupervisor
 from .input_gate import InputGate
 from .common import (QOS_BSM, QOS_SENSOR, TOPIC_BSM, TOPIC_DESIRED, TOPIC_DIAGNOSTICS, TOPIC_LINKS,
@@ -88,9 +89,7 @@ class PlanningNode(Node):
             self.planner.late_inputs["perception"] = 0
             # the configured V2V links are slots keyed by link length, filled by the senders perception
             # marks causal with a converged link length of that value
-            for k, lk in enumerate(self.planner.links):
-                if lk.source != RADAR:
-                    self.planner.assign(k, NO_SOURCE, 0.0)
+            self.planner.empty_slots()
             self.create_subscription(PerceptionReport, TOPIC_LINKS, self.on_perception, QOS_SENSOR)
         # BSMs are only ever taken by the planning step's drain, with their DDS message info (the transport
         # latency statistic): their subscription lives on a reader node that no executor spins (the
@@ -164,13 +163,11 @@ class PlanningNode(Node):
 
     def _log_assignments(self) -> None:
         """Log and record the slot changes the planning step just applied."""
-        for stamp, k, source in self.planner.take_assignment_events():
-            length = self.planner.links[k].link_length
-            sender = None if source == NO_SOURCE else int(source)
-            self.get_logger().warning(f"link of length {length}: "
+        for change in self.planner.take_slot_changes():
+            sender = change["sender"]
+            self.get_logger().warning(f"link of length {change['link_length']}: "
                                       + (f"sender {sender}" if sender is not None else "no sender"))
-            self.stats.extra.setdefault("perception_assignments", []).append(
-                {"time": stamp, "link_length": length, "sender": sender})
+            self.stats.extra.setdefault("perception_assignments", []).append(change)
 
     def on_radar(self, msg: RadarTrack) -> None:
         """Validate, then keep the radar range and range rate at the measurement time."""

@@ -113,6 +113,15 @@ class ObserverInputs:
         return Sample(tau, own_speed, ahead_speed, gap, senders)
 
 
+def perceive(pipeline, inputs: ObserverInputs, t: float, cut: float) -> dict:
+    """One tick of ``pipeline`` (a :class:`PerceptionPipeline`) on what ``inputs`` held at ``t`` (arrived by
+    ``cut``): {sender: SenderReport}; none in the first ``sample_delay_s`` of a run (nothing to look at yet)."""
+    sample = inputs.at(t, cut)
+    if sample is None:
+        return {}
+    return pipeline.update(sample.time, sample.own_speed, sample.ahead_speed, sample.ahead_gap, sample.senders)
+
+
 class TickSchedule:
     """The pipeline's 10 Hz ticks on the state stream: the first state, then the first one at or after each
     0.1 s of state time since (the detector's δt)."""

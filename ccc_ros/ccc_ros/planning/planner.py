@@ -308,10 +308,12 @@ class CCCPlanner:
             raise ValueError(f"period: {period!r} must be > 0 s")
         return self.newest_report_stamp + period - 1e-6 > t - delay + 1e-9
 
-    def take_assignment_events(self) -> list[tuple[float, int, int]]:
-        """The slot changes (report stamp, link index, new source) applied since the last call."""
+    def take_slot_changes(self) -> list[dict]:
+        """The slot changes applied since the last call, as {"time": report stamp (or the expiry's step),
+        "link_length": the slot's, "sender": the new source, None for an emptied slot}."""
         out, self.assignment_events = self.assignment_events, []
-        return out
+        return [{"time": stamp, "link_length": self.links[k].link_length,
+                 "sender": None if source == NO_SOURCE else int(source)} for stamp, k, source in out]
 
     def _hold(self, stamp: float, item: tuple) -> None:
         if stamp <= self._cut:
@@ -331,9 +333,8 @@ class CCCPlanner:
             elif item[0] == "radar_none":
                 self._radar_none_t = max(self._radar_none_t, item[1])
             elif item[0] == "assign":
-                if self.perception_timeout is not None and t - item[1] > self.perception_timeout + 1e-9:
-                    pass                   # older than the timeout when due: expired (see _expire_assignments)
-                else:
+                # a report older than the timeout when due has expired (see _expire_assignments)
+                if self.perception_timeout is None or t - item[1] <= self.perception_timeout + 1e-9:
                     for index, (source, length_sum) in item[2].items():
                         if self.assign(index, source, length_sum):
                             self.assignment_events.append((item[1], index, source))
@@ -350,14 +351,14 @@ class CCCPlanner:
         if not self._perception_stale:
             self._perception_stale = True
             self.perception_timeouts += 1
-        emptied = {}                         # every step while stale: an older report arriving late fills none
+        # every step while stale: an older report arriving late fills none
+        self.assignment_events += [(t, index, NO_SOURCE) for index in self.empty_slots()]
+        # a late report repeating the old decision changes a slot again
+        self._last_assignment = {i: (NO_SOURCE, 0.0) for i, lk in enumerate(self.links) if lk.source != RADAR}
 
-        for index, lk in enumerate(self.links):
-            if lk.source != RADAR:
-                emptied[index] = (NO_SOURCE, 0.0)
-                if self.assign(index, NO_SOURCE, 0.0):
-                    self.assignment_events.append((t, index, NO_SOURCE))
-        self._last_assignment = emptied     # a late report repeating the old decision changes a slot again
+    def empty_slots(self) -> list[int]:
+        """Perception mode: empty every V2V link slot (the radar link stays); the indices that changed."""
+        return [i for i, lk in enumerate(self.links) if lk.source != RADAR and self.assign(i, NO_SOURCE, 0.0)]
 
     def assign(self, index: int, source: int, length_sum: float) -> bool:
         """Point link ``index`` at another sender (perception mode); NO_SOURCE empties it. True if changed."""
