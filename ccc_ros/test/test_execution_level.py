@@ -4,8 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from ccc_ros.execution.level import Desired, ExecutionLevel
-from ccc_ros.models.truck import TruckParams, TruckPlant, axle_torque_range
+from ccc_ros.execution.benchmark import feedforward_torque
+from ccc_ros.execution.level import Actuator, Desired, ExecutionLevel, desired_at
+from ccc_ros.models.truck import TruckParams, TruckPlant, allocate_axle_torque, axle_torque_range
 
 P = TruckParams()
 
@@ -26,10 +27,11 @@ def drive(level, t_end, desired_fn, v0=20.0, dt=0.02, limit_fn=lambda t, s, v: m
 
 def test_fallback_decelerates_at_the_bounded_rate_despite_the_wrong_mass():
     level = ExecutionLevel("asmc", fallback_decel=2.0)
-    log = drive(level, 20.0, lambda t, s, v: Desired(0.0, 20.0 * t, 20.0, 0.0, 0.0) if t < 0.1 else None)
+    log = drive(level, 20.0, lambda t, s, v: Desired(t, 20.0 * t, 20.0, 0.0, 0.0) if t < 0.1 else None)
     fb = [(t, a) for t, s, v, a, c in log if c.fallback and 2.0 < t < 8.0]
     acc = np.array([a for _, a in fb])
-    assert acc.size and abs(acc.mean() + 2.0) < 0.15 and acc.min() > -2.6
+    # the floor holds the command at what -2 m/s^2 needs (the truck's own model), so no overshoot at all
+    assert acc.size and abs(acc.mean() + 2.0) < 0.15 and acc.min() > -2.0 - 1e-6
     assert log[-1][2] == 0.0 and log[-1][4].brake_force > 0      # stopped and held
 
 
@@ -52,3 +54,62 @@ def test_bad_settings_and_state_are_rejected():
         ExecutionLevel(fallback_decel=20.0)
     with pytest.raises(ValueError, match="state v"):
         ExecutionLevel().step(0.0, 0.0, float("nan"), 0.0, None)
+
+
+def test_a_plan_is_carried_to_the_state_time_at_its_own_acceleration():
+    d = Desired(10.0, 100.0, 20.0, -1.0, -1.0)
+    at = desired_at(d, 10.3)
+    assert at.time == 10.3 and at.speed == pytest.approx(19.7) and at.position == pytest.approx(100 + 6 - 0.045)
+    assert desired_at(d, 9.0) is d                              # never carried backwards
+    stop = desired_at(Desired(0.0, 0.0, 2.0, -4.0, -4.0), 3.0)  # stops after 0.5 s, 0.5 m on, and stays
+    assert (stop.position, stop.speed, stop.acceleration) == (pytest.approx(0.5), 0.0, 0.0)
+
+
+def cruise_with_late_plans(age_steps: int, t_end: float = 10.0, v0: float = 25.0):
+    """A truck at 25 m/s given, at every step, the cruise plan of ``age_steps`` steps before (a planner that
+    answers late, as in real time); the plan itself is exact."""
+    level = ExecutionLevel("asmc")
+    return drive(level, t_end, lambda t, s, v: Desired(max(0.0, round(t - 0.02 * age_steps, 10)),
+                                                       v0 * max(0.0, t - 0.02 * age_steps), v0, 0.0, 0.0), v0=v0)
+
+
+def test_a_plan_one_step_old_tracks_as_well_as_a_current_one():
+    # the plan of one step before is 0.5 m behind the truck at 25 m/s; used as if current, lambda2 = 1e5
+    # turns that into the full service brake
+    now, late = cruise_with_late_plans(0), cruise_with_late_plans(1)
+    err = lambda log: max(abs(s - 25.0 * t) for t, s, v, a, c in log if t > 2.0)
+    assert err(late) < 0.05 and err(late) < 2 * err(now) + 0.01
+    assert max(c.brake_force for *_, c in late) == 0.0
+
+
+def test_a_frozen_plan_never_brakes_harder_than_the_fallback():
+    # planning stalls at 2 s: its last plan (cruise at 25 m/s) ages to stale_after, then the fallback ramps in
+    level = ExecutionLevel("asmc", stale_after=0.3, fallback_decel=2.0)
+    log = drive(level, 8.0, lambda t, s, v: Desired(min(t, 2.0), 25.0 * min(t, 2.0), 25.0, 0.0, 0.0), v0=25.0)
+    after = [(t, a, c) for t, s, v, a, c in log if t >= 2.0]
+    assert min(a for _, a, _ in after) > -2.0 - 1e-6
+    # the brake force is at most what -2 m/s^2 needs at that speed (the truck's own model, no headwind)
+    for t, s, v, a, c in log:
+        if t >= 2.0:
+            need = -min(0.0, feedforward_torque(P.theta(), -2.0, v, 0.0, 0.0)) / P.wheel_radius
+            assert c.brake_force <= need + 1.0
+    assert not any(c.fallback for t, a, c in after if t < 2.3 - 1e-9)
+    assert all(c.fallback for t, a, c in after if t > 2.32)
+    # ramped in at 4 m/s^3, not a step: 0.1 s after the onset its plan asks -0.4 m/s^2 (the ASMC, with its
+    # estimate of the mass twice the truth at the start, gives up to twice that)
+    assert min(a for t, a, _ in after if t <= 2.3 + 0.1 + 1e-9) > -0.4 * 2 - 0.1
+
+
+def test_before_the_first_plan_the_truck_holds_its_own_command():
+    level = ExecutionLevel("asmc", stale_after=0.3)
+    gear = level.shift.initial_gear(25.0)
+    axle = feedforward_torque(P.theta(), 0.0, 25.0, 0.0, 0.0)
+    te, fb = allocate_axle_torque(P, axle, gear, 25.0)
+    held = Actuator(te, gear, fb)
+    theta0 = level.theta_hat.copy()
+    for k in range(15):               # 0.28 s without a plan
+        cmd = level.step(0.02 * k, 25.0 * 0.02 * k, 25.0, 0.0, None, held=held)
+        assert (cmd.controller, cmd.engine_torque, cmd.brake_force, cmd.gear) == ("hold", pytest.approx(te), 0.0, gear)
+    assert np.array_equal(level.theta_hat, theta0)           # nothing adapted on a plan that does not exist
+    cmd = level.step(0.32, 8.0, 25.0, 0.0, None, held=held)  # still none after stale_after: the fallback
+    assert cmd.fallback and cmd.controller == "fallback"

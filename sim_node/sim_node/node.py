@@ -2,7 +2,10 @@
 
 Lockstep mode (default): the node is the clock. It publishes the outputs of step k and advances only when the
 truck's command for step k (stamped with t_k) arrives, so the run is deterministic and as fast as the graph.
-Real-time mode: a wall timer advances the world every step and the plant holds the latest command.
+Real-time mode: a wall timer advances the world every step and the plant holds the latest command for up to
+``command_timeout_s`` of wall time; after that the truck's own brake controller takes over (the fallback
+deceleration, jerk-limited, as a real truck's ECUs do when their command stream stops) until commands come
+again. The stats file's ``command_gaps`` block counts it.
 """
 from __future__ import annotations
 
@@ -16,6 +19,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
 
+from ccc_ros.execution.level import FALLBACK_JERK
 from ccc_ros.network import NetworkError, load_network
 from ccc_ros.nodes.common import (QOS_BSM, QOS_CLOCK, QOS_SENSOR, TOPIC_BSM, TOPIC_COMMAND, TOPIC_DIAGNOSTICS,
                                   TOPIC_RADAR, TOPIC_STATE, TOPIC_TRUTH, TopicStats, diagnostic,
@@ -39,6 +43,13 @@ class SimNode(Node):
         self.timeout = p("lockstep_timeout_s", 30.0).value
         self.resend_after = p("lockstep_resend_s", 1.0).value
         self._last_resend = 0.0
+        self.command_timeout = p("command_timeout_s", 0.3).value
+        self.fallback_decel = p("fallback_decel_mps2", 2.0).value
+        for name, value in (("command_timeout_s", self.command_timeout), ("fallback_decel_mps2", self.fallback_decel)):
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"parameter {name}: {value!r} must be > 0")
+        self._last_command_wall: float | None = None
+        self._gaps = {"max_wall_gap_s": 0.0, "plant_fallback_steps": 0, "episodes": []}
         self.stats = TopicStats("sim_node", p("stats_file", "").value)
         self.stats.extra_fn = lambda: {"sim_time_s_at_exit": self.world.t} if hasattr(self, "world") else {}
         if self.mode not in ("lockstep", "realtime"):
@@ -118,6 +129,12 @@ class SimNode(Node):
         if self.mode == "lockstep":
             if not self.started or not same_stamp(msg.header.stamp, to_time(self.world.t)):
                 return
+        now = time.monotonic()
+        if self._last_command_wall is not None:
+            self._gaps["max_wall_gap_s"] = max(self._gaps["max_wall_gap_s"], now - self._last_command_wall)
+        self._last_command_wall = now
+        if self.world.plant_fallback_accel is not None:
+            self.get_logger().warning(f"t = {self.world.t:.2f} s: commands again, the plant's brake hold ends")
         self.world.apply_command(msg.engine_torque, msg.gear, msg.brake_force)
         if self.mode == "lockstep":
             self._advance()
@@ -130,8 +147,24 @@ class SimNode(Node):
             self.started = True
             self._wall_start = time.monotonic()
             self._publish(self.world.sense_initial())
+            self._last_command_wall = time.monotonic()
             return
+        self._plant_timeout()
         self._advance()
+
+    def _plant_timeout(self) -> None:
+        """Real time: no command for command_timeout_s → the plant brakes on its own (see the module docstring)."""
+        if self.world.truck_index is None or self._last_command_wall is None:
+            return
+        silent = time.monotonic() - self._last_command_wall
+        if silent <= self.command_timeout:
+            return
+        if self.world.plant_fallback_accel is None:
+            self._gaps["episodes"].append({"t": self.world.t, "silent_s": silent})
+            self.get_logger().warning(f"t = {self.world.t:.2f} s: no /execution/command for {silent:.2f} s: "
+                                      f"the plant's own brake hold ({self.fallback_decel} m/s^2)")
+        self._gaps["plant_fallback_steps"] += 1
+        self.world.hold_deceleration(self.fallback_decel, FALLBACK_JERK)
 
     def _advance(self) -> None:
         if self.done:
@@ -152,6 +185,13 @@ class SimNode(Node):
                              "collision": None if self.world.chain.collision is None else
                              vars(self.world.chain.collision),
                              "resent_states": self.stats.extra.get("resent_states", 0)}
+        if self.mode == "realtime":
+            gaps = dict(self._gaps)
+            if self._last_command_wall is not None:     # a silence that lasted to the end counts too
+                gaps["max_wall_gap_s"] = max(gaps["max_wall_gap_s"], time.monotonic() - self._last_command_wall)
+            gaps["n_episodes"] = len(gaps["episodes"])
+            gaps["episodes"] = gaps["episodes"][:100]
+            self.stats.extra["command_gaps"] = gaps
         self.get_logger().info(f"scenario done: {self.world.t:.1f} s of sim time in {wall:.1f} s of wall time")
         self.done = True
 

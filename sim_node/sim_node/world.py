@@ -9,7 +9,8 @@ import numpy as np
 from ccc_ros.models.chain import ChainSimulator, Collision
 from ccc_ros.models.disturbances import ConstantSignal, disturbances
 from ccc_ros.models.profiles import make_profile
-from ccc_ros.models.truck import ShiftMap, TruckParams, TruckPlant, engine_speed
+from ccc_ros.execution.benchmark import feedforward_torque
+from ccc_ros.models.truck import ShiftMap, TruckParams, TruckPlant, allocate_axle_torque, engine_speed
 from ccc_ros.network import Channel, Network, NetworkError, bsm_temporary_id
 from ccc_ros.security.signing import Credentials, bsm_payload
 
@@ -269,7 +270,9 @@ class World:
         if self.truck_index is not None:
             gear = ShiftMap(self.params).initial_gear(float(self.chain.v[self.truck_index]))
             self.plant = TruckPlant(self.params, gear=gear)
-            self.command = TruckCommand(0.0, gear, 0.0)
+            # the truck starts as the uniform flow has it, in equilibrium: the torque that holds its speed
+            self.command = self._command_for(0.0, gear)
+        self.plant_fallback_accel: float | None = None   # the plant's own brake hold, while commands are missing
 
     # ---- replayed traffic ----------------------------------------------------------------------
     def _replay_accel(self, idx: int):
@@ -328,6 +331,24 @@ class World:
         if not 1 <= int(gear) <= self.params.n_gears:
             raise ValueError(f"command gear: {gear!r} must be in 1..{self.params.n_gears}")
         self.command = TruckCommand(float(engine_torque), int(gear), max(0.0, float(brake_force)))
+        self.plant_fallback_accel = None
+
+    def _command_for(self, accel: float, gear: int) -> TruckCommand:
+        """The actuator command that gives the truck ``accel`` now: (4.2) solved for the axle torque with the
+        truck's own parameters, split into engine torque and service brake."""
+        v, t = float(self.chain.v[self.truck_index]), self.t
+        axle = feedforward_torque(self.params.theta(), accel, v, float(self.grade(t)), float(self.headwind(t)))
+        engine_torque, brake = allocate_axle_torque(self.params, axle, gear, v)
+        return TruckCommand(engine_torque, gear, brake)
+
+    def hold_deceleration(self, decel: float, jerk: float) -> None:
+        """The truck's own brake controller when no command comes (a real truck's engine and brake ECUs time
+        out the same way): from its acceleration now, ramp at ``jerk`` [m/s^3] to ``-decel`` [m/s^2] and hold
+        it until the truck stands; call once per step until a command comes again (:meth:`apply_command`)."""
+        a0 = self.truck_accel if self.plant_fallback_accel is None else self.plant_fallback_accel
+        a = max(-decel, min(a0, 0.0) - jerk * self.step)
+        self.plant_fallback_accel = a
+        self.command = self._command_for(a, max(1, self.command.gear))
 
     @property
     def t(self) -> float:

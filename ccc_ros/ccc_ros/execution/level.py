@@ -1,7 +1,17 @@
 """The execution level as one step function: controller (4.6 or 4.15-4.19) + shift map + torque allocation.
 
-Used by execution_node (a thin shell) once per /vehicle/state. When the desired state goes stale it falls
-back to a bounded constant deceleration (not in the paper; a truck must not keep the last torque).
+Used by execution_node (a thin shell) and the in-process loop once per state. The rules for a plan that is not
+the plan of the state's own time (not in the paper, which assumes it always is):
+
+- The controller tracks the plan carried forward from its stamp to the state's time at its own acceleration
+  (:func:`desired_at`), never a frozen position: a plan one 20 ms step old is 0.5 m behind a truck at 25 m/s,
+  which the ASMC's lambda2 = 1e5 turns into the full service brake.
+- While the plan is older than the state, the command never decelerates harder than the fallback or the plan
+  itself asks (:func:`decel_floor`); only the safety guard may brake harder, on radar evidence.
+- A plan older than ``stale_after``: the fallback, a constant deceleration ramped in at its jerk limit from the
+  plan's last acceleration (a truck must not keep the last torque).
+- Before the first plan: the truck's own actuator command held (the torque it already drives with, so no brake
+  spike and no full throttle at start-up), for at most ``stale_after``, then the fallback.
 """
 from __future__ import annotations
 
@@ -28,6 +38,41 @@ class Desired:
 
 
 @dataclass(frozen=True)
+class Actuator:
+    """The actuator command the truck is executing now (what a VehicleState reports)."""
+
+    engine_torque: float
+    gear: int
+    brake_force: float
+
+
+def desired_at(d: Desired, t: float) -> Desired:
+    """The plan ``d`` carried from its stamp to time ``t`` at its own acceleration.
+
+    x_d'' = u_d held over the plan's age (the planner's (2.2) with its last u_d); the speed stops at 0 and the
+    position there (a plan never reverses). A plan stamped at or after ``t`` is returned as it is.
+    """
+    age = t - d.time
+    if age <= 0.0:
+        return d
+    a, v = d.acceleration, max(0.0, d.speed)
+    if a < 0.0 and v + a * age <= 0.0:
+        return Desired(t, d.position + 0.5 * v * (v / -a), 0.0, 0.0, 0.0)
+    return Desired(t, d.position + v * age + 0.5 * a * age * age, v + a * age, a, d.accel_law_actual)
+
+
+def decel_floor(fallback_decel: float, plan_accel: float) -> float:
+    """The lowest acceleration [m/s^2] a command may ask while its plan is late: the fallback's deceleration,
+    or the plan's own when that brakes harder."""
+    return min(-fallback_decel, plan_accel)
+
+
+def held_axle_torque(p: TruckParams, held: Actuator) -> float:
+    """Axle torque T_a (4.2) of an actuator command: eta T_e - R F_b."""
+    return p.eta(held.gear) * held.engine_torque - p.wheel_radius * held.brake_force
+
+
+@dataclass(frozen=True)
 class Command:
     """One actuator command."""
 
@@ -48,7 +93,8 @@ class ExecutionLevel:
             and the torque split; the controllers use their own (wrong) estimates of mass, drag, rolling
             resistance and headwind.
         stale_after: [s] a desired state older than this triggers the fallback.
-        fallback_decel: [m/s^2] > 0, the constant deceleration of the fallback.
+        fallback_decel: [m/s^2] > 0, the constant deceleration of the fallback, and the hardest a command
+            asks (the guard aside) while its plan is late.
     """
 
     def __init__(self, controller: str = "asmc", params: TruckParams | None = None,
@@ -72,6 +118,8 @@ class ExecutionLevel:
         self._last_t: float | None = None
         self._last_fraction = 0.3
         self._fallback_from: tuple[float, float, float] | None = None   # fallback's own (s_d, v_d, a_d)
+        self._first_t: float | None = None
+        self._last_plan_accel = 0.0
 
     @property
     def theta_hat(self):
@@ -79,12 +127,13 @@ class ExecutionLevel:
         return self.asmc.theta_hat if self.controller == "asmc" else self.benchmark.theta_hat
 
     def step(self, t: float, s: float, v: float, grade: float, desired: Desired | None,
-             accel_limit: float = math.inf) -> Command:
+             accel_limit: float = math.inf, held: Actuator | None = None) -> Command:
         """The command for the state (t, s, v, grade) given the newest desired state (None = none yet).
 
         ``accel_limit`` [m/s^2] is the safety guard's ceiling: the command never asks for more acceleration
         than that (converted to axle torque with the running controller's model); the controller then sees the
-        actuator as saturated, so its adaptation does not wind up.
+        actuator as saturated, so its adaptation does not wind up. ``held`` is the actuator command the truck
+        executes now; before the first plan it is held (see the module docstring).
         """
         for name, value in (("t", t), ("s", s), ("v", v), ("grade", grade)):
             if not math.isfinite(value):
@@ -92,34 +141,42 @@ class ExecutionLevel:
         p = self.params
         if self.gear is None:
             self.gear = self.shift.initial_gear(v)
+        if self._first_t is None:
+            self._first_t = t
         dt = 0.0 if self._last_t is None else max(0.0, t - self._last_t)
         self._last_t = t
-        gear = self.shift.select(self.gear, v, self._last_fraction, t)
+        if desired is None and held is not None and t - self._first_t <= self.stale_after:
+            return self._hold(v, held, accel_limit, grade)
         stale = desired is None or t - desired.time > self.stale_after
+        late = stale or t > desired.time
+        if not stale:
+            desired = desired_at(desired, t)
+            self._last_plan_accel = desired.acceleration
+        gear = self.shift.select(self.gear, v, self._last_fraction, t)
         lo, hi = axle_torque_range(p, gear, v)
-        guard_torque = math.inf
-        if math.isfinite(accel_limit):
-            # the ceiling in axle torque through the model of the controller that runs: the ASMC's adapted
-            # estimate (the benchmark's wrong mass, twice the true one, made the guard brake twice as hard as
-            # it asked), the benchmark's fixed one for the benchmark
-            if stale or self.controller == "asmc":
-                model, wind = self.asmc.theta_hat, self.asmc.headwind_hat
-            else:
-                model, wind = self.benchmark.theta_hat, self.benchmark.headwind_hat
-            guard_torque = feedforward_torque(model, accel_limit, v, grade, wind)
-            hi = max(lo, min(hi, guard_torque))
+        guard_torque = self._guard_torque(accel_limit, v, grade, stale)
+        hi = max(lo, min(hi, guard_torque))
+        if late:
+            # the truck's own model (its mass and resistances are known to it; the controllers' estimates start
+            # twice too heavy) turns the floor into the brake force that deceleration needs and no more
+            floor = decel_floor(self.fallback_decel, -self.fallback_decel if stale else desired.acceleration)
+            lo = min(hi, max(lo, feedforward_torque(p.theta(), floor, v, grade, self.asmc.headwind_hat)))
         if stale:
             # fallback: the ASMC tracks its own desired state, a constant deceleration from the state at the
-            # onset (a feedforward with the wrong mass estimate would brake twice as hard); brakes held at rest
-            # a jerk-limited ramp (4 m/s^3) from 0 to -fallback_decel, integrated from the state at the onset
+            # onset (a feedforward with the wrong mass estimate would brake twice as hard); brakes held at rest.
+            # A jerk-limited ramp (4 m/s^3) from the plan's last acceleration to -fallback_decel
             if self._fallback_from is None:
-                self._fallback_from = (s, v, 0.0)
-            s_d, v_d, a_d = self._fallback_from
-            a_d = max(-self.fallback_decel, a_d - FALLBACK_JERK * dt) if v_d > 0 else 0.0
-            v_new = max(0.0, v_d + a_d * dt)
-            s_d += 0.5 * (v_d + v_new) * dt
-            v_d = v_new
+                # it starts at the state it is asked for (integrating it one step on would put the truck a step
+                # behind its own fallback plan, which the ASMC answers with full throttle)
+                s_d, v_d, a_d = s, v, min(max(self._last_plan_accel, -self.fallback_decel), 0.0)
+            else:
+                s_d, v_d, a_d = self._fallback_from
+                a_d = max(-self.fallback_decel, a_d - FALLBACK_JERK * dt) if v_d > 0 else 0.0
+                v_new = max(0.0, v_d + a_d * dt)
+                s_d += 0.5 * (v_d + v_new) * dt
+                v_d = v_new
             self._fallback_from = (s_d, v_d, a_d)
+            self._last_plan_accel = a_d
             self.asmc.update(s, v, s_d, v_d, a_d, grade, dt, axle_torque_limits=(lo, hi))
             demand = self.asmc.last.demand
             name = "fallback"
@@ -142,3 +199,31 @@ class ExecutionLevel:
         self._last_fraction = demand_ratio(p, demand, gear)   # > 1: the shift map kicks down
         self.gear = gear
         return Command(engine_torque, gear, brake, demand, name, stale)
+
+    def _guard_torque(self, accel_limit: float, v: float, grade: float, stale: bool) -> float:
+        """The guard's ceiling in axle torque through the model of the controller that runs: the ASMC's adapted
+        estimate (the benchmark's wrong mass, twice the true one, made the guard brake twice as hard as it
+        asked), the benchmark's fixed one for the benchmark."""
+        if not math.isfinite(accel_limit):
+            return math.inf
+        if stale or self.controller == "asmc":
+            model, wind = self.asmc.theta_hat, self.asmc.headwind_hat
+        else:
+            model, wind = self.benchmark.theta_hat, self.benchmark.headwind_hat
+        return feedforward_torque(model, accel_limit, v, grade, wind)
+
+    def _hold(self, v: float, held: Actuator, accel_limit: float, grade: float) -> Command:
+        """Before the first plan: the truck's own command again (its gear, torque and brake), under the guard's
+        ceiling; the controller does not run, so nothing adapts on a plan that does not exist."""
+        p = self.params
+        gear = held.gear if 1 <= held.gear <= p.n_gears else self.gear
+        lo, hi = axle_torque_range(p, gear, v)
+        demand, name = held_axle_torque(p, Actuator(held.engine_torque, gear, held.brake_force)), "hold"
+        guard_torque = self._guard_torque(accel_limit, v, grade, True)
+        if demand > guard_torque:
+            demand, name = guard_torque, "guard"
+        axle = min(max(demand, lo), hi)
+        engine_torque, brake = allocate_axle_torque(p, axle, gear, v)
+        self.gear = gear
+        self._last_fraction = demand_ratio(p, demand, gear)
+        return Command(engine_torque, gear, brake, demand, name, False)

@@ -8,6 +8,7 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +28,9 @@ PERCEPTION_WAIT_S = 0.3    # below execution's 0.5 s wait for the plan
 # in a worker at low priority; 0.5-1 s of CPU), so its reports do not depend on the worker's pace either
 FIT_ATTACH_AFTER_S = 10.0
 CONTROL_STEP_S = 0.02  # lockstep control period: /vehicle/state, /planning/desired, /execution/command at 50 Hz
+# Nodes the truck's control path does not need: planning runs on its configured or radar-only links without
+# perception (its reports time out), so the graph goes on when one of them dies and the run says so at the end.
+OFF_CONTROL_PATH = ("perception_node",)
 NODES = (("recorder", "ccc_ros", "recorder_node"), ("perception", "ccc_ros", "perception_node"),
          ("planning", "ccc_ros", "planning_node"),
          ("execution", "ccc_ros", "execution_node"), ("sim", "sim_node", "sim_node"))
@@ -122,6 +126,7 @@ class GraphResult:
     failed: list[str] = field(default_factory=list)
     messages: list[str] = field(default_factory=list)
     respawned: list[dict] = field(default_factory=list)
+    dead: list[dict] = field(default_factory=list)     # nodes that died and were not restarted
 
 
 def perception_method(network: Network) -> str:
@@ -181,6 +186,7 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
                             "min_subscribers": subs.get("/perception/links", 0),
                             "stats_file": str(sdir / "perception_node.json"), "use_sim_time": True},
         "execution_node": {"controller": opts.controller, "lockstep": lockstep, "guard": opts.guard,
+                           "step_s": CONTROL_STEP_S,
                            "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
                            "min_subscribers": subs.get("/execution/command", 0),
                            "stats_file": str(sdir / "execution_node.json"), "use_sim_time": True},
@@ -270,11 +276,19 @@ class Graph:
                                                  "wall_time": time.time()})
                         self._respawn(n)
                     continue
-                if dead:
-                    for n in dead:
-                        result.failed.append(n.name)
-                        result.messages.append(f"{n.name} exited with code {n.proc.returncode} "
-                                               f"(log: {n.log}):\n{_tail(n.log)}")
+                fatal = [n for n in dead if n.name not in OFF_CONTROL_PATH]
+                for n in dead:
+                    if n.name in result.failed:
+                        continue
+                    result.failed.append(n.name)
+                    result.dead.append({"node": n.name, "exit_code": n.proc.returncode, "wall_time": time.time(),
+                                        "fatal": n in fatal})
+                    result.messages.append(f"{n.name} exited with code {n.proc.returncode} "
+                                           f"(log: {n.log}):\n{_tail(n.log)}")
+                    if n not in fatal:
+                        print(f"ccc run: {n.name} died (exit {n.proc.returncode}); the truck goes on without it, "
+                              f"the run will exit 1 at its end", file=sys.stderr, flush=True)
+                if fatal:
                     break
                 time.sleep(0.05)
         finally:

@@ -25,6 +25,11 @@ QOS_BSM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=Rel
                      durability=DurabilityPolicy.VOLATILE)
 QOS_SENSOR = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
+# The control path reads only the newest state and plan: after a pause (a stalled process, a loaded machine)
+# the reader holds just the last sample, so a node never answers states that are already history. Lockstep has
+# one state outstanding at a time, so nothing it needs is dropped.
+QOS_NEWEST = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
 # A node outside the lockstep loop (perception: its identifier fit takes 0.2-2 s of wall time while the sim
 # runs on) must not lose inputs while it computes: a backlog of a minute of states, radar and BSMs.
 QOS_SENSOR_BACKLOG = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=3000, reliability=ReliabilityPolicy.RELIABLE,

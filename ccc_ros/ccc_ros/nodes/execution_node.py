@@ -2,9 +2,12 @@
 
 One command per /vehicle/state, stamped with the state's time. In lockstep (``lockstep:=true``) the node
 waits for the desired state of the same stamp (up to ``lockstep_wait_s`` of wall time, then it uses the
-newest one it has) so runs are deterministic; otherwise it answers each state at once with the newest plan.
-A desired state older than ``stale_after_s`` switches to the bounded fallback deceleration, reported on
-/diagnostics; it recovers when planning returns.
+newest one it has) so runs are deterministic; otherwise it answers each state at once with the newest plan,
+carried to the state's time (:mod:`ccc_ros.execution.level`). Only the newest state is read: after a pause the
+states that went by meanwhile are dropped and counted, never answered. A desired state older than
+``stale_after_s`` switches to the bounded fallback deceleration, reported on /diagnostics; it recovers when
+planning returns. The stats file's ``deadlines`` block holds the realtime accounting (plan age at use, states
+answered later than one step, dropped states, pauses).
 """
 from __future__ import annotations
 
@@ -18,9 +21,9 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Header
 
-from ..execution.level import Desired, ExecutionLevel
+from ..execution.level import Actuator, Desired, ExecutionLevel
 from ..execution.safety_guard import SafetyGuard
-from .common import (QOS_SENSOR, TOPIC_COMMAND, TOPIC_DESIRED, TOPIC_DIAGNOSTICS, TOPIC_RADAR, TOPIC_STATE,
+from .common import (QOS_NEWEST, QOS_SENSOR, TOPIC_COMMAND, TOPIC_DESIRED, TOPIC_DIAGNOSTICS, TOPIC_RADAR, TOPIC_STATE,
                      MatchedGate, TopicStats,
                      diagnostic, from_time, not_newer, run_node, same_stamp)
 
@@ -58,8 +61,11 @@ class ExecutionNode(Node):
         self.matched = MatchedGate(self.pub, p("min_subscribers", 0).value)
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_SENSOR)
         self.create_subscription(RadarTrack, TOPIC_RADAR, self.on_radar, QOS_SENSOR)
-        self.create_subscription(DesiredState, TOPIC_DESIRED, self.on_desired, QOS_SENSOR)
-        self.create_subscription(VehicleState, TOPIC_STATE, self.on_state, QOS_SENSOR)
+        self.create_subscription(DesiredState, TOPIC_DESIRED, self.on_desired, QOS_NEWEST)
+        self.create_subscription(VehicleState, TOPIC_STATE, self.on_state, QOS_NEWEST)
+        self.step_s = p("step_s", 0.02).value
+        # a wall-time gap between states this long is logged as a pause of the graph (or of this node)
+        self.pause_log_s = p("pause_log_s", 0.25).value
         self.create_timer(0.05, self.on_watch, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.desired: DesiredState | None = None
         self.pending: VehicleState | None = None
@@ -77,6 +83,13 @@ class ExecutionNode(Node):
         self._radar_cut = -math.inf
         self._last_cmd: ActuatorCommand | None = None     # the newest command (a resent state gets it again)
         self._duplicates = 0
+        self._plan_age: list[float] = []    # state time - plan stamp at each command [s]
+        self._old_plan = 0                  # commands from a plan older than one step
+        self._answered_late = 0             # commands published more than one step after their state arrived
+        self._dropped_states = 0            # states that went by unanswered (the reader keeps only the newest)
+        self._pauses: list[dict] = []       # wall-time gaps between states longer than pause_log_s
+        self._last_state_wall: float | None = None
+        self._last_state_t: float | None = None
 
     def on_radar(self, msg: RadarTrack) -> None:
         """The guard's own view of the vehicle ahead (used from ``input_delay_s`` after its stamp)."""
@@ -121,6 +134,7 @@ class ExecutionNode(Node):
                 self.pub.publish(last)
                 self.stats.published[TOPIC_COMMAND] += 1
             return
+        self._account_state(msg)
         self.pending = msg
         self._pending_since = time.monotonic()
         d = self.desired
@@ -129,6 +143,20 @@ class ExecutionNode(Node):
         silent = self._last_desired_wall is not None and time.monotonic() - self._last_desired_wall > self.wait_s
         if not self.lockstep or silent or (d is not None and same_stamp(d.header.stamp, msg.header.stamp)):
             self._answer()
+
+    def _account_state(self, msg: VehicleState) -> None:
+        """Count the states that went by between two read ones and log a wall-time pause."""
+        now, t = time.monotonic(), from_time(msg.header.stamp)
+        if self._last_state_t is not None:
+            missed = int(round((t - self._last_state_t) / self.step_s)) - 1
+            if missed > 0:
+                self._dropped_states += missed
+            gap = now - self._last_state_wall
+            if gap > self.pause_log_s:
+                self._pauses.append({"t": t, "wall_gap_s": gap, "dropped_states": max(0, missed)})
+                self.get_logger().warning(f"t = {t:.2f} s: no state for {gap:.2f} s of wall time; "
+                                          f"{max(0, missed)} states went by unanswered, answering the newest")
+        self._last_state_t, self._last_state_wall = t, now
 
     def on_watch(self) -> None:
         """Lockstep: do not block the world forever when planning is gone; answer with the newest plan."""
@@ -160,8 +188,13 @@ class ExecutionNode(Node):
             decision = self.guard.decide(st.speed, self.radar.range, self.radar.range_rate)
             limit = decision.accel_limit
         c0 = time.perf_counter()
-        cmd = self.level.step(t, st.position, st.speed, st.grade, desired, accel_limit=limit)
+        cmd = self.level.step(t, st.position, st.speed, st.grade, desired, accel_limit=limit,
+                              held=Actuator(st.engine_torque, int(st.gear), st.brake_force))
         self._cost.append(time.perf_counter() - c0)
+        if desired is not None:
+            age = t - desired.time
+            self._plan_age.append(age)
+            self._old_plan += age > self.step_s + 1e-6
         self._guard_steps += cmd.controller == "guard"
         self._last_cmd = ActuatorCommand(header=Header(stamp=st.header.stamp, frame_id="truck"),
                                          engine_torque=cmd.engine_torque, gear=cmd.gear,
@@ -173,6 +206,7 @@ class ExecutionNode(Node):
         self._t_pub.append(now)
         self._stamps.append(t)
         self._latency.append(now - self._answer_since)
+        self._answered_late += now - self._answer_since > self.step_s
         self._fallback_steps += cmd.fallback
         changed = cmd.fallback != self._was_fallback
         if changed:
@@ -208,7 +242,10 @@ class ExecutionNode(Node):
         wall = np.diff(self._t_pub) if len(self._t_pub) > 1 else []
         stamps = np.diff(self._stamps) if len(self._stamps) > 1 else []
         return {"lockstep_unmatched": self._unmatched, "late_radar": self._late_radar,
-                "duplicate_states": self._duplicates,
+                "duplicate_states": self._duplicates, "fallback_steps": self._fallback_steps,
+                "deadlines": {"plan_age_ms": q(self._plan_age, 1e3), "commands_from_old_plan": self._old_plan,
+                              "answered_late": self._answered_late, "dropped_states": self._dropped_states,
+                              "pauses": self._pauses[:100], "n_pauses": len(self._pauses)},
                 "timing": {"period_wall_ms": q(wall, 1e3), "period_stamp_ms": q(stamps, 1e3),
                            "step_cost_us": q(self._cost, 1e6), "state_to_command_ms": q(self._latency, 1e3),
                            "sim_time_s": float(self._stamps[-1] - self._stamps[0]) if self._stamps else 0.0}}

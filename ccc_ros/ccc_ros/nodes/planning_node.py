@@ -24,7 +24,7 @@ from ..planning.planner import (L_AV_M, PERCEPTION_TIMEOUT_S, RADAR, CCCPlanner,
                                 perceived_assignment)
 from ..planning.supervision import LinkSupervisor
 from .input_gate import InputGate
-from .common import (QOS_BSM, QOS_SENSOR, TOPIC_BSM, TOPIC_DESIRED, TOPIC_DIAGNOSTICS, TOPIC_LINKS,
+from .common import (QOS_BSM, QOS_NEWEST, QOS_SENSOR, TOPIC_BSM, TOPIC_DESIRED, TOPIC_DIAGNOSTICS, TOPIC_LINKS,
                      TOPIC_RADAR, TOPIC_STATE, MatchedGate, TopicStats, diagnostic, drain, from_time, not_newer,
                      run_node, same_stamp)
 
@@ -98,7 +98,7 @@ class PlanningNode(Node):
         self._sub_bsm = self._bsm_reader.create_subscription(BasicSafetyMessage, TOPIC_BSM, self.on_bsm, QOS_BSM)
         # data subscriptions first: when several are ready together, the executor serves them before the state
         self._sub_radar = self.create_subscription(RadarTrack, TOPIC_RADAR, self.on_radar, QOS_SENSOR)
-        self.create_subscription(VehicleState, TOPIC_STATE, self.on_state, QOS_SENSOR)
+        self.create_subscription(VehicleState, TOPIC_STATE, self.on_state, QOS_NEWEST)
         self._last_diag = -math.inf
         self._last_plan: DesiredState | None = None      # the newest plan (a resent state gets it again)
         self._plan_published = False                     # False: held until the gate opens (then sent)
