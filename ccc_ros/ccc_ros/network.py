@@ -20,6 +20,27 @@ class NetworkError(ValueError):
     """A scenario / network file that cannot be used; the message names the field and the value."""
 
 
+# Plausibility limits. A value beyond one is a typo or a unit slip (a gain of 1e9 1/s, a delay of 1e6 s), not a
+# scenario: the integrator would run it and the actuators would saturate, so it is refused with field, value and
+# limit. The README's "Scenario YAML" lists them.
+MAX_GAIN = 10.0             # |alpha|, |beta| [1/s]; the dissertation's diagrams span -1.5..4.5
+MAX_DELAY_S = 5.0           # link delays, channel latency and jitter [s]; human reaction 0.5-1 s, V2V 0.1-0.4 s
+MAX_SPEED_MPS = 45.0        # every speed [m/s] (162 km/h): head profiles (sinusoid mean +- amplitude, CSV
+                            # values), initial and cut-in speeds, range-policy v_max
+MAX_OMEGA = 10.0            # sinusoid angular frequency [rad/s]; the paper excites 1.45 rad/s
+MAX_LENGTH_M = 60.0         # vehicle length [m]; a road train is 53.5 m
+MAX_GAP_M = 5000.0          # initial_gap [m]; section 5.4 starts a car 1200 m behind
+MAX_POLICY_GAP_M = 200.0    # range policy h_st, h_go [m]
+MAX_POLICY_SLOPE = 5.0      # steepest V'(h) of a range policy [1/s]: it multiplies alpha in (2.20) like a gain
+MAX_RANGE_M = 3000.0        # channel range, radar max_range, sensing_range [m]; DSRC reaches ~1 km
+MAX_RADAR_RATE_HZ = 100.0   # radar rate [Hz]
+MAX_DURATION_S = 86400.0    # duration and every time in the scenario [s] (profile, cut-in, maneuver, attack)
+MIN_ACCEL_MPS2, MAX_ACCEL_MPS2 = -15.0, 10.0   # maneuver acceleration [m/s^2]; a truck brakes at most ~8
+MAX_DECEL_MPS2 = 15.0       # an attacker's forged deceleration [m/s^2]
+MAX_BURST_LENGTH = 1000.0   # mean Gilbert-Elliott burst [packets]
+MAX_SEED = 2 ** 31 - 1      # a ROS integer parameter of every node
+
+
 VEHICLE_KINDS = ("head", "human", "ccc", "truck", "replay")
 
 
@@ -203,7 +224,9 @@ def _check_keys(where: str, data: Any, allowed: set[str]) -> Mapping[str, Any]:
 
 
 def _number(where: str, value: Any, *, lo: float | None = None, hi: float | None = None,
-            lo_open: bool = False, allow_inf: bool = False) -> float:
+            lo_open: bool = False, allow_inf: bool = False, limit: float | None = None) -> float:
+    """``value`` as a float in [lo, hi] (``lo_open``: > lo) and, where ``limit`` is given, within the
+    plausibility limit |value| <= limit (infinity, where allowed, means "none" and is exempt)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise NetworkError(f"{where}: {value!r} is not a number")
     value = float(value)
@@ -213,6 +236,9 @@ def _number(where: str, value: Any, *, lo: float | None = None, hi: float | None
         raise NetworkError(f"{where}: {value!r} must be {'>' if lo_open else '>='} {lo}")
     if hi is not None and value > hi:
         raise NetworkError(f"{where}: {value!r} must be <= {hi}")
+    if limit is not None and math.isfinite(value) and abs(value) > limit:
+        raise NetworkError(f"{where}: {value!r} is implausible: |{where.rsplit('.', 1)[-1]}| <= {limit:g} "
+                           "(a plausibility limit, README 'Scenario YAML')")
     return value
 
 
@@ -223,12 +249,19 @@ def _range_policy(where: str, data: Any, default: RangePolicy | None) -> RangePo
         return default
     data = _check_keys(where, data, RANGE_POLICY_KEYS)
     base = default or RangePolicy()
-    kwargs = {k: (_number(f"{where}.{k}", data[k]) if k != "shape" else data[k])
+    limits = {"v_max": MAX_SPEED_MPS, "h_st": MAX_POLICY_GAP_M, "h_go": MAX_POLICY_GAP_M}
+    kwargs = {k: (_number(f"{where}.{k}", data[k], limit=limits[k]) if k != "shape" else data[k])
               for k in RANGE_POLICY_KEYS if k in data}
     try:
-        return RangePolicy(**{**base.__dict__, **kwargs})
+        rp = RangePolicy(**{**base.__dict__, **kwargs})
     except RangePolicyError as exc:
         raise NetworkError(f"{where}: {exc}") from None
+    steepest = rp.slope(0.5 * (rp.h_st + rp.h_go))     # both shapes (2.10), (2.11) are steepest mid-way
+    if steepest > MAX_POLICY_SLOPE:
+        raise NetworkError(f"{where}: V'(h) up to {steepest:.3g} 1/s (v_max {rp.v_max:g} over h_go - h_st = "
+                           f"{rp.h_go - rp.h_st:g} m) is implausible: <= {MAX_POLICY_SLOPE:g} 1/s (a plausibility "
+                           "limit, README 'Scenario YAML')")
+    return rp
 
 
 def _profile(where: str, data: Any, base_dir: Path) -> Profile:
@@ -243,28 +276,47 @@ def _profile(where: str, data: Any, base_dir: Path) -> Profile:
         raise NetworkError(f"{where}.kind: {kind!r} must be one of {', '.join(PROFILE_KINDS)}")
     data = dict(_check_keys(where, data, allowed[kind]))
     if kind == "constant":
-        data["speed"] = _number(f"{where}.speed", data.get("speed"), lo=0)
+        data["speed"] = _number(f"{where}.speed", data.get("speed"), lo=0, limit=MAX_SPEED_MPS)
     elif kind == "sinusoid":
-        data["mean"] = _number(f"{where}.mean", data.get("mean"), lo=0)
-        data["amplitude"] = _number(f"{where}.amplitude", data.get("amplitude", 0.0), lo=0)
-        data["omega"] = _number(f"{where}.omega", data.get("omega"), lo=0)
-        data["start"] = _number(f"{where}.start", data.get("start", 0.0), lo=0)
+        data["mean"] = _number(f"{where}.mean", data.get("mean"), lo=0, limit=MAX_SPEED_MPS)
+        data["amplitude"] = _number(f"{where}.amplitude", data.get("amplitude", 0.0), lo=0, limit=MAX_SPEED_MPS)
+        data["omega"] = _number(f"{where}.omega", data.get("omega"), lo=0, limit=MAX_OMEGA)
+        data["start"] = _number(f"{where}.start", data.get("start", 0.0), lo=0, limit=MAX_DURATION_S)
         data["phase"] = _number(f"{where}.phase", data.get("phase", 0.0))
+        low, high = data["mean"] - data["amplitude"], data["mean"] + data["amplitude"]
+        if high > MAX_SPEED_MPS:
+            raise NetworkError(f"{where}: mean + amplitude = {high:g} m/s is implausible: <= {MAX_SPEED_MPS:g} "
+                               "(a plausibility limit, README 'Scenario YAML')")
+        if low < 0:
+            raise NetworkError(f"{where}: mean - amplitude = {low:g} m/s: the head would reverse (must be >= 0)")
     elif kind == "steps":
         times, speeds = data.get("times"), data.get("speeds")
         if not isinstance(times, list) or not isinstance(speeds, list) or len(times) != len(speeds) or not times:
             raise NetworkError(f"{where}: 'times' and 'speeds' must be non-empty lists of equal length")
-        data["times"] = [_number(f"{where}.times[{k}]", t, lo=0) for k, t in enumerate(times)]
-        data["speeds"] = [_number(f"{where}.speeds[{k}]", s, lo=0) for k, s in enumerate(speeds)]
+        data["times"] = [_number(f"{where}.times[{k}]", t, lo=0, limit=MAX_DURATION_S) for k, t in enumerate(times)]
+        data["speeds"] = [_number(f"{where}.speeds[{k}]", s, lo=0, limit=MAX_SPEED_MPS)
+                          for k, s in enumerate(speeds)]
         if any(b <= a for a, b in zip(data["times"], data["times"][1:])):
             raise NetworkError(f"{where}.times: {times} must increase strictly")
     else:
         data["path"] = _existing_file(where, data.get("path"), base_dir)
         if not isinstance(data.get("column"), str):
             raise NetworkError(f"{where}.column: {data.get('column')!r} must name a CSV column")
-        data["dt"] = _number(f"{where}.dt", data.get("dt", 0.1), lo=0, lo_open=True)
-        data["start"] = _number(f"{where}.start", data.get("start", 0.0), lo=0)
+        data["dt"] = _number(f"{where}.dt", data.get("dt", 0.1), lo=0, lo_open=True, limit=MAX_DURATION_S)
+        data["start"] = _number(f"{where}.start", data.get("start", 0.0), lo=0, limit=MAX_DURATION_S)
+        _check_csv_speeds(where, data)
     return Profile(kind=kind, params=data)
+
+
+def _check_csv_speeds(where: str, params: Mapping[str, Any]) -> None:
+    """Read a CSV profile now, so that a bad or implausible value (> MAX_SPEED_MPS) is refused before the run."""
+    from .models.profiles import read_csv_speed      # it imports this module
+    try:
+        read_csv_speed(params["path"], params["column"], params.get("time_column"), params["dt"], params["start"])
+    except NetworkError as exc:
+        raise NetworkError(f"{where}: {exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise NetworkError(f"{where}.path: {params['path']}: cannot read as a text CSV ({exc})") from None
 
 
 def _existing_file(where: str, path: Any, base_dir: Path) -> str:
@@ -283,7 +335,8 @@ def _replay_source(where: str, data: Any, base_dir: Path) -> ReplaySource:
     veh = data.get("vehicle")
     if isinstance(veh, bool) or not isinstance(veh, int) or veh < 1:
         raise NetworkError(f"{where}.vehicle: {veh!r} must be a 1-based vehicle number of the recording")
-    return ReplaySource(resolved, veh, _number(f"{where}.start", data.get("start", 0.0), lo=0))
+    return ReplaySource(resolved, veh, _number(f"{where}.start", data.get("start", 0.0), lo=0,
+                                               limit=MAX_DURATION_S))
 
 
 def _replay_vehicle(index: int, where: str, data: Mapping[str, Any], default_rp: RangePolicy,
@@ -295,7 +348,7 @@ def _replay_vehicle(index: int, where: str, data: Mapping[str, Any], default_rp:
                                f"it takes no {key}")
     if "source" not in data:
         raise NetworkError(f"{where}.source: missing (a replay vehicle needs {{path: CSV, vehicle: N}})")
-    length = _number(f"{where}.length", data.get("length", 4.8), lo=0, lo_open=True)
+    length = _number(f"{where}.length", data.get("length", 4.8), lo=0, lo_open=True, limit=MAX_LENGTH_M)
     broadcasts = data.get("broadcasts", False)
     if not isinstance(broadcasts, bool):
         raise NetworkError(f"{where}.broadcasts: {broadcasts!r} must be true or false")
@@ -317,7 +370,7 @@ def _vehicle(index: int, data: Any, default_rp: RangePolicy, base_dir: Path) -> 
     if index == 0 and kind != "head" or index > 0 and kind == "head":
         raise NetworkError(f"{where}.kind: {kind!r} — vehicle 0 and only vehicle 0 is the head "
                            "(or a replay vehicle)")
-    length = _number(f"{where}.length", data.get("length", 4.5), lo=0, lo_open=True)
+    length = _number(f"{where}.length", data.get("length", 4.5), lo=0, lo_open=True, limit=MAX_LENGTH_M)
     broadcasts = data.get("broadcasts", False)
     if not isinstance(broadcasts, bool):
         raise NetworkError(f"{where}.broadcasts: {broadcasts!r} must be true or false")
@@ -345,9 +398,9 @@ def _vehicle(index: int, data: Any, default_rp: RangePolicy, base_dir: Path) -> 
             raise NetworkError(f"{lw}.via: 'radar' sees only the vehicle right ahead ({index - 1}), not {src}")
         if any(lk.source == src and lk.via == via for lk in links):
             raise NetworkError(f"{lw}.from: {src} appears twice")
-        links.append(Link(source=src, alpha=_number(f"{lw}.alpha", ld["alpha"]),
-                          beta=_number(f"{lw}.beta", ld["beta"]),
-                          delay=_number(f"{lw}.delay", ld["delay"], lo=0), via=via))
+        links.append(Link(source=src, alpha=_number(f"{lw}.alpha", ld["alpha"], limit=MAX_GAIN),
+                          beta=_number(f"{lw}.beta", ld["beta"], limit=MAX_GAIN),
+                          delay=_number(f"{lw}.delay", ld["delay"], lo=0, limit=MAX_DELAY_S), via=via))
     links.sort(key=lambda lk: -lk.source)
     profile = None
     if index == 0:
@@ -364,12 +417,12 @@ def _vehicle(index: int, data: Any, default_rp: RangePolicy, base_dir: Path) -> 
                                "(gamma_i,i-1 = 1 always, 2.14)")
     initial_gap = data.get("initial_gap")
     if initial_gap is not None:
-        initial_gap = _number(f"{where}.initial_gap", initial_gap, lo=0, lo_open=True)
+        initial_gap = _number(f"{where}.initial_gap", initial_gap, lo=0, lo_open=True, limit=MAX_GAP_M)
     initial_speed = data.get("initial_speed")
     if initial_speed is not None:
-        initial_speed = _number(f"{where}.initial_speed", initial_speed, lo=0)
+        initial_speed = _number(f"{where}.initial_speed", initial_speed, lo=0, limit=MAX_SPEED_MPS)
     sensing = _number(f"{where}.sensing_range", data.get("sensing_range", math.inf), lo=0, lo_open=True,
-                      allow_inf=True)
+                      allow_inf=True, limit=MAX_RANGE_M)
     return Vehicle(index=index, kind=kind, length=length, broadcasts=broadcasts, range_policy=rp,
                    links=tuple(links), profile=profile, initial_gap=initial_gap,
                    initial_speed=initial_speed, sensing_range=sensing,
@@ -390,8 +443,8 @@ def _cut_in(where: str, kind: str, vehicle: Mapping[str, Any]) -> CutIn | None:
     for key in CUT_IN_KEYS:
         if key not in data:
             raise NetworkError(f"{where}.cut_in.{key}: missing")
-    return CutIn(time=_number(f"{where}.cut_in.time", data["time"], lo=0, lo_open=True),
-                 speed=_number(f"{where}.cut_in.speed", data["speed"], lo=0))
+    return CutIn(time=_number(f"{where}.cut_in.time", data["time"], lo=0, lo_open=True, limit=MAX_DURATION_S),
+                 speed=_number(f"{where}.cut_in.speed", data["speed"], lo=0, limit=MAX_SPEED_MPS))
 
 
 def _maneuvers(where: str, kind: str, data: Mapping[str, Any]) -> tuple[Maneuver, ...]:
@@ -407,9 +460,9 @@ def _maneuvers(where: str, kind: str, data: Mapping[str, Any]) -> tuple[Maneuver
         for key in ("start", "end", "accel"):
             if key not in m:
                 raise NetworkError(f"{mw}.{key}: missing")
-        start = _number(f"{mw}.start", m["start"], lo=0)
-        end = _number(f"{mw}.end", m["end"], lo=start, lo_open=True)
-        accel = _number(f"{mw}.accel", m["accel"], lo=-15.0, hi=10.0)
+        start = _number(f"{mw}.start", m["start"], lo=0, limit=MAX_DURATION_S)
+        end = _number(f"{mw}.end", m["end"], lo=start, lo_open=True, limit=MAX_DURATION_S)
+        accel = _number(f"{mw}.accel", m["accel"], lo=MIN_ACCEL_MPS2, hi=MAX_ACCEL_MPS2)
         if out and start < out[-1].end:
             raise NetworkError(f"{mw}.start: {start} overlaps the previous maneuver (ends {out[-1].end})")
         out.append(Maneuver(start, end, accel))
@@ -465,8 +518,10 @@ def _security(data: Any, vehicles: tuple[Vehicle, ...]) -> Security:
         if isinstance(target, bool) or not isinstance(target, int) or not 0 <= target < len(vehicles) \
                 or not vehicles[target].broadcasts:
             raise NetworkError(f"{where}.impersonate: {target!r} must be the index of a broadcasting vehicle")
-        attackers.append(Attacker(kind, target, _number(f"{where}.start", a.get("start", 0.0), lo=0),
-                                  _number(f"{where}.decel", a.get("decel", 8.0), lo=0, lo_open=True)))
+        attackers.append(Attacker(kind, target,
+                                  _number(f"{where}.start", a.get("start", 0.0), lo=0, limit=MAX_DURATION_S),
+                                  _number(f"{where}.decel", a.get("decel", 8.0), lo=0, lo_open=True,
+                                          limit=MAX_DECEL_MPS2)))
     return Security(sign, tuple(attackers))
 
 
@@ -492,19 +547,22 @@ def parse_network(data: Any, *, base_dir: str | Path = ".", source: str = "<dict
     model = ch.get("model", "bernoulli")
     if model not in CHANNEL_MODELS:
         raise NetworkError(f"channel.model: {model!r} must be one of {', '.join(CHANNEL_MODELS)}")
-    channel = Channel(latency=_number("channel.latency", ch.get("latency", 0.0), lo=0),
-                      jitter=_number("channel.jitter", ch.get("jitter", 0.0), lo=0),
+    channel = Channel(latency=_number("channel.latency", ch.get("latency", 0.0), lo=0, limit=MAX_DELAY_S),
+                      jitter=_number("channel.jitter", ch.get("jitter", 0.0), lo=0, limit=MAX_DELAY_S),
                       loss=_number("channel.loss", ch.get("loss", 0.0), lo=0, hi=1),
-                      range=_number("channel.range", ch.get("range", 1000.0), lo=0, lo_open=True),
-                      model=model, burst_length=_number("channel.burst_length", ch.get("burst_length", 1.0), lo=1))
+                      range=_number("channel.range", ch.get("range", 1000.0), lo=0, lo_open=True, limit=MAX_RANGE_M),
+                      model=model, burst_length=_number("channel.burst_length", ch.get("burst_length", 1.0), lo=1,
+                                                        limit=MAX_BURST_LENGTH))
     if model == "gilbert_elliott" and channel.loss >= 1.0:
         raise NetworkError("channel.loss: 1.0 with model gilbert_elliott never leaves the bad state; use < 1")
     rd = _check_keys("radar", data.get("radar", {}), RADAR_KEYS)
-    radar = Radar(rate_hz=_number("radar.rate_hz", rd.get("rate_hz", 20.0), lo=0, lo_open=True),
-                  max_range=_number("radar.max_range", rd.get("max_range", 250.0), lo=0, lo_open=True))
+    radar = Radar(rate_hz=_number("radar.rate_hz", rd.get("rate_hz", 20.0), lo=0, lo_open=True,
+                                  limit=MAX_RADAR_RATE_HZ),
+                  max_range=_number("radar.max_range", rd.get("max_range", 250.0), lo=0, lo_open=True,
+                                    limit=MAX_RANGE_M))
     seed = data.get("seed", 1)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise NetworkError(f"seed: {seed!r} must be a non-negative integer")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+        raise NetworkError(f"seed: {seed!r} must be an integer in 0..{MAX_SEED}")
     h_star = data.get("h_star")
     if h_star is not None:
         h_star = _number("h_star", h_star)
@@ -530,26 +588,44 @@ def parse_network(data: Any, *, base_dir: str | Path = ".", source: str = "<dict
     perception_penetration(perception)
     extra = {k: data[k] for k in ("name", "description", "execution", "planning", "perception") if k in data}
     return Network(vehicles=vehicles, range_policy=default_rp, channel=channel, radar=radar,
-                   duration=_number("duration", data.get("duration", 300.0), lo=0, lo_open=True),
+                   duration=_number("duration", data.get("duration", 300.0), lo=0, lo_open=True,
+                                    limit=MAX_DURATION_S),
                    seed=seed, dt=_number("dt", data.get("dt", 0.01), lo=1e-4, hi=0.1),
                    h_star=h_star, disturbances=disturbances, security=security, source=source, extra=extra)
+
+
+def read_scenario(path: str | Path) -> Any:
+    """The YAML content of a scenario file, unchecked (every reader of scenario files goes through here).
+
+    Raises:
+        NetworkError: naming the file, when it cannot be read, is not UTF-8 text (a binary file) or not YAML.
+    """
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise NetworkError(f"{path}: cannot read ({exc.strerror})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise NetworkError(f"{path}: not a UTF-8 text file (byte 0x{raw[exc.start]:02x} at offset {exc.start}); "
+                           "a scenario is YAML text") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise NetworkError(f"{path}: not valid YAML ({exc})") from None
+    except RecursionError:      # the composer recurses once per nesting level
+        raise NetworkError(f"{path}: not valid YAML (nested too deeply)") from None
 
 
 def load_network(path: str | Path) -> Network:
     """Read and check a scenario / network YAML file.
 
     Raises:
-        NetworkError: unreadable file, bad YAML, or a bad field (named with its value).
+        NetworkError: unreadable, binary or non-UTF-8 file, bad YAML, or a bad field (named with its value).
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise NetworkError(f"{path}: cannot read ({exc.strerror})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise NetworkError(f"{path}: not valid YAML ({exc})") from None
+    data = read_scenario(path)
     try:
         return parse_network(data, base_dir=path.parent, source=str(path))
     except NetworkError as exc:

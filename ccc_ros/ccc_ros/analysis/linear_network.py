@@ -15,9 +15,8 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
-import yaml
 
-from ..network import Network, NetworkError, parse_network
+from ..network import Network, NetworkError, parse_network, read_scenario
 
 CCC_KINDS = ("ccc", "truck")
 
@@ -190,12 +189,7 @@ def load_design_network(path: str | Path, h_star: float | None = None) -> Networ
         NetworkError: unreadable file, bad YAML, or a bad field (named with its value).
     """
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise NetworkError(f"{path}: cannot read ({exc.strerror})") from None
-    except yaml.YAMLError as exc:
-        raise NetworkError(f"{path}: not valid YAML ({exc})") from None
+    data = read_scenario(path)
     if h_star is not None and isinstance(data, Mapping):
         data = {**data, "h_star": h_star}
     try:

@@ -6,7 +6,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..network import NetworkError, Profile
+from ..network import MAX_SPEED_MPS, NetworkError, Profile
 
 
 class SpeedProfile:
@@ -26,7 +26,8 @@ def read_csv_speed(path: str, column: str, time_column: str | None = None, dt: f
     """Read a speed column (and optionally a time column) from a CSV; skips leading metadata rows.
 
     The header row is the first row that contains ``column``. Rows with an empty or non-numeric speed
-    raise :class:`NetworkError` naming file, line and column; the time axis starts at 0.
+    raise :class:`NetworkError` naming file, line and column, and so does a speed above the plausibility limit
+    MAX_SPEED_MPS; the time axis starts at 0.
 
     Raises:
         NetworkError: missing column, bad value, fewer than two samples.
@@ -53,6 +54,9 @@ def read_csv_speed(path: str, column: str, time_column: str | None = None, dt: f
                                f"{r[ci] if ci < len(r) else '<missing>'!r}") from None
         if not np.isfinite(speeds[-1]) or speeds[-1] < 0:
             raise NetworkError(f"{path}:{k}: column {column!r}: speed {speeds[-1]!r} is not a finite value >= 0")
+        if speeds[-1] > MAX_SPEED_MPS:
+            raise NetworkError(f"{path}:{k}: column {column!r}: speed {speeds[-1]!r} is implausible: <= "
+                               f"{MAX_SPEED_MPS:g} m/s (a plausibility limit, README 'Scenario YAML')")
     t = np.asarray(times) - times[0] if times else np.asarray(times)
     v = np.asarray(speeds)
     keep = t >= start
