@@ -13,6 +13,7 @@ import pytest
 import yaml
 
 from ccc_ros.bag.reader import read_messages, stamp_s
+from ccc_ros.launch import faults
 from ccc_ros.launch.graph import find_executable
 
 from .conftest import ccc, unique_domain_id
@@ -35,10 +36,7 @@ def start_run(tmp_path, duration=30.0, *extra):
 
 def node_pid(bag, node):
     """The pid of a node of this run (matched by its params file)."""
-    out = subprocess.run(["pgrep", "-f", f"params/{node}.yaml"], capture_output=True, text=True).stdout.split()
-    mine = [int(p) for p in out if str(bag) in open(f"/proc/{p}/cmdline").read().replace("\0", " ")]
-    assert len(mine) == 1, (node, out)
-    return mine[0]
+    return faults.node_pid(bag, node)
 
 
 def proc_stat(pid) -> list[str]:
@@ -83,19 +81,8 @@ def running(pids: list[int]) -> dict[int, str]:
 
 
 def wait_for_sim_time(bag, t_sim, timeout=90.0):
-    """Wait until the sim has published past t_sim (read from its log of progress in the bag's size)."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        mcaps = list(bag.glob("*.mcap"))
-        if mcaps and mcaps[0].stat().st_size > 0:
-            # the recorder flushes at least every 0.5 s of bag time: read what is on disk
-            from ccc_ros.bag.reindex import recover_messages
-            _, channels, msgs, _ = recover_messages(mcaps[0])
-            clock = [c.id for c in channels.values() if c.topic == "/clock"]
-            if clock and any(m.channel_id == clock[0] and m.log_time >= t_sim * 1e9 for m in msgs):
-                return
-        time.sleep(0.5)
-    raise AssertionError(f"sim did not reach {t_sim} s")
+    """Wait until the sim has passed t_sim (the newest /clock the recorder flushed to the bag)."""
+    faults.wait_for_sim_time(bag, t_sim, timeout)
 
 
 def test_sigkilled_recorder_leaves_a_bag_that_reindexes_with_at_most_a_second_lost(tmp_path):
@@ -145,6 +132,9 @@ def test_a_sigkilled_perception_node_leaves_no_fit_worker_behind(tmp_path):
     os.kill(pid, signal.SIGKILL)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 1 and "perception_node exited with code -9" in err
+    # perception is not on the control path: the truck drove the scenario to its end without it
+    summary = json.loads(out)
+    assert summary["completed"] and [d["node"] for d in summary["dead_nodes"]] == ["perception_node"]
     deadline = time.monotonic() + 10.0
     while time.monotonic() < deadline and running(helpers):
         time.sleep(0.2)
@@ -235,7 +225,10 @@ def test_ctrl_c_stops_every_node_cleanly_and_the_bag_keeps_everything_the_sim_se
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err[-3000:]
-    time.sleep(1.0)
+    # the worker's watch thread looks at its parent once a second: poll past that, do not sleep and hope
+    deadline = time.monotonic() + 10.0
+    while running(helpers) and time.monotonic() < deadline:
+        time.sleep(0.1)
     assert not running(helpers), "a fit worker outlived its node"
     summary = json.loads(out)
     assert summary["interrupted"] is True and summary["completed"] is False and summary["failed_nodes"] == []

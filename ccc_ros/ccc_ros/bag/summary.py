@@ -170,3 +170,77 @@ def format_table(summary: dict) -> str:
         for topic, c in summary["topics"].items():
             lines.append(f"{topic:<22} {c['published']:>10} {c['received']:>10} {c['subscribers']:>11}")
     return "\n".join(lines)
+
+
+def realtime_deadlines(stats_dir: str | Path) -> dict:
+    """The realtime run's deadline accounting from the nodes' stats files: execution's plan age at use
+    (p50 / p99 / max), commands from a plan older than one step, states answered more than one step after they
+    arrived, states that went by unanswered and wall-time pauses; the sim's longest wall-time gap between
+    commands and the steps its plant braked on its own (no command for ``command_timeout_s``). A node whose
+    stats file is missing (it died) gives None for its part."""
+    stats = Path(stats_dir)
+
+    def load(node: str) -> dict | None:
+        try:
+            return json.loads((stats / f"{node}.json").read_text())
+        except (OSError, ValueError):
+            return None
+    exe, sim = load("execution_node"), load("sim_node")
+    out: dict = {"execution": None, "plant": None}
+    if exe is not None and "deadlines" in exe:
+        d = exe["deadlines"]
+        age = d.get("plan_age_ms", {})
+        out["execution"] = {"plan_age_ms": {k: age.get(k) for k in ("p50", "p99", "max")},
+                            **{k: d.get(k) for k in ("commands_from_old_plan", "answered_late", "dropped_states",
+                                                     "n_pauses")},
+                            "fallback_steps": exe.get("fallback_steps")}
+    if sim is not None and "command_gaps" in sim:
+        g = sim["command_gaps"]
+        out["plant"] = {k: g.get(k) for k in ("max_wall_gap_s", "plant_fallback_steps", "n_episodes")}
+    return out
+
+
+def fault_metrics(bag: str | Path, stats_dir: str | Path | None = None, step_s: float = 0.02) -> dict:
+    """What a fault did to the truck, from its bag (and the nodes' stats for what the bag lost).
+
+    Outside the safety guard's steps: the hardest deceleration of the truck (/sim/truth's acceleration over the
+    step after each command) and the largest brake force commanded; over the run: collision, the smallest gap to
+    the vehicle ahead, the longest stretches of sim time without a plan and without a command (stamps on
+    /planning/desired and /execution/command, from 0 to the end), the guard's steps, and per topic the messages
+    the nodes published that the bag does not hold (``stats_dir``).
+    """
+    truth, cmd, plans = [], {}, []
+    for topic, _, msg in read_messages(bag, ["/sim/truth", "/execution/command", "/planning/desired"]):
+        t = round(stamp_s(msg.header.stamp) / step_s)
+        if topic == "/sim/truth":
+            i = int(msg.truck_index)
+            truth.append((t, msg.acceleration[i], msg.position[i - 1] - msg.length[i - 1] - msg.position[i],
+                          bool(msg.collision)))
+        elif topic == "/execution/command":
+            cmd[t] = (msg.brake_force, msg.controller)
+        else:
+            plans.append(t)
+    truth.sort()
+    end = truth[-1][0] if truth else 0
+    guard = {k for k, (_, c) in cmd.items() if c == "guard"}
+    # the acceleration at step k is the plant's over (k-1, k]: the command of step k-1 made it
+    decel = [-a for k, a, _, _ in truth if k - 1 in cmd and k - 1 not in guard]
+    brakes = [b for k, (b, c) in cmd.items() if k not in guard]
+
+    def longest_gap(steps: list[int]) -> float:
+        s = sorted(set(steps))
+        edges = [0, *s, end] if s else [0, end]
+        return float(max(np.diff(edges)) * step_s) if len(edges) > 1 else 0.0
+    out = {"collision": any(c for *_, c in truth) or bool(truth and min(g for _, _, g, _ in truth) < 0),
+           "max_decel_mps2": float(max(decel)) if decel else math.nan,
+           "max_brake_n": float(max(brakes)) if brakes else math.nan,
+           "min_gap_m": float(min(g for _, _, g, _ in truth)) if truth else math.nan,
+           "no_plan_s": longest_gap(plans), "no_command_s": longest_gap(list(cmd)), "guard_steps": len(guard)}
+    if stats_dir is not None:
+        topics, _ = merge_topic_stats(stats_dir)
+        recorded: dict[str, int] = {}
+        for topic, _, _ in read_messages(bag, list(topics)):
+            recorded[topic] = recorded.get(topic, 0) + 1
+        out["lost_in_bag"] = {t: c["published"] - recorded.get(t, 0) for t, c in topics.items()
+                              if c["published"] - recorded.get(t, 0) > 0}
+    return out

@@ -207,6 +207,7 @@ class CCCPlanner:
         self.bsm: dict[int, SampleHistory] = {}
         self._horizon = horizon
         self._t: float | None = None
+        self._t0 = math.inf              # the first step's time
         self._sd = self._vd = 0.0
         self._u = 0.0
         if not (math.isfinite(input_delay) and input_delay >= 0):
@@ -415,6 +416,10 @@ class CCCPlanner:
             for lk in self.links:
                 if statuses is not None:
                     statuses.append(LinkStatus(lk, False, math.inf, 0.0))
+            if not len(self.radar) and t - self._t0 <= self.supervisor.timeout_s:
+                # the first steps, before any radar sample was due (lockstep releases one a step after its
+                # stamp): nothing was lost yet, so hold the speed rather than brake at the start of every run
+                return 0.0
             return -self.radar_lost_decel if (self._vd if use_desired else self.own.at(t).values[1]) > 0 else 0.0
         for lk in self.links:
             td = t - lk.delay
@@ -467,6 +472,7 @@ class CCCPlanner:
         if self._t is None:
             s, v = self.own.at(t).values
             self._t, self._sd, self._vd = t, s, v
+            self._t0 = t
             # constant-speed history of x_d before the start (constant initial history)
             self.desired.add(t - self._horizon, s - v * self._horizon, v)
             self.desired.add(t, s, v)
