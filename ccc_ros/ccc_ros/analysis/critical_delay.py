@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..network import Network, NetworkError
-from .linear_network import check_theory
+from .linear_network import check_theory, equilibrium_gaps
 
 
 @dataclass(frozen=True)
@@ -59,15 +59,16 @@ def m1_anchor_report(vprime: float, xi: float) -> AnchorPoints:
 
 
 def network_anchor_report(network: Network, xi: float | None = None) -> AnchorPoints:
-    """(2.63)-(2.64) for the tail vehicle of a network: V'(h*) of its range policy, xi of its predecessor
-    link unless given.
+    """(2.63)-(2.64) for the tail vehicle of a network: V'(h*) of its range policy at its equilibrium gap
+    (:func:`~.linear_network.equilibrium_gaps`), xi of its predecessor link unless given.
 
     Raises:
         NetworkError: no h*, or the tail's predecessor link has zero delay (no anchor points).
     """
-    check_theory(network)
+    gaps = equilibrium_gaps(network)
+    check_theory(network, gaps)
     tail = network.vehicles[-1]
-    vp = float(tail.range_policy.slope(network.h_star))
+    vp = float(tail.range_policy.slope(gaps[tail.index]))
     if xi is None:
         xi = tail.link_from(tail.index - 1).delay
         if xi <= 0:

@@ -1,4 +1,8 @@
-"""The linearised network (2.18)-(2.20) at the uniform-flow equilibrium h*, with vectorised gains.
+"""The linearised network (2.18)-(2.20) at the uniform-flow equilibrium, with vectorised gains.
+
+The equilibrium (:func:`equilibrium_gaps`) is the file's ``h_star`` (every gap h*, the design files' convention)
+or, without one, the uniform flow at the head's mean speed v* (:func:`equilibrium_speed`), each vehicle at its
+Theorem-1 gap for v*.
 
 A :class:`LinearNetwork` keeps one row per link (follower i, source j, span i - j, gains, delay, V'(h*)).
 Gains may be arrays over a grid of design points (axis 1), so a whole stability diagram is evaluated in
@@ -16,7 +20,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..network import Network, NetworkError, parse_network, read_scenario
+from ..network import Network, NetworkError, Vehicle, parse_network, read_scenario
 
 CCC_KINDS = ("ccc", "truck")
 
@@ -106,18 +110,25 @@ class LinearNetwork:
                    vprime=np.full(len(arr), float(vprime)), kinds=kinds)
 
     @classmethod
-    def from_network(cls, network: Network) -> "LinearNetwork":
-        """Linearise a checked scenario at its h* (2.18)-(2.20); V'(h*) from each follower's range policy.
+    def from_network(cls, network: Network, v_star: float | None = None, check: bool = True) -> "LinearNetwork":
+        """Linearise a scenario (2.18)-(2.20) at :func:`equilibrium_gaps` (h_star, else the head's v*, or the
+        given ``v_star``): link (i, j) gets V_i'(h_ij*), the slope of follower i's range policy at the average
+        (2.15) of the equilibrium gaps between j and i (h* itself when all gaps are equal).
+
+        ``check=False`` skips :func:`check_theory` (the roots of a network outside it still exist; the caller
+        judges it); replayed vehicles (no law) then contribute no rows.
 
         Raises:
-            NetworkError: no h*, no follower, or a vehicle violating :func:`check_theory`.
+            NetworkError: no equilibrium, no follower, or (``check``) a vehicle violating :func:`check_theory`.
         """
-        check_theory(network)
+        gaps = equilibrium_gaps(network, v_star)
+        if check:
+            check_theory(network, gaps)
         rows = []
         for veh in network.vehicles[1:]:
-            vp = veh.range_policy.slope(network.h_star)
             for lk in veh.links:
-                rows.append((veh.index, lk.source, lk.alpha, lk.beta, lk.delay, vp))
+                h_ij = float(np.mean(gaps[lk.source + 1:veh.index + 1]))
+                rows.append((veh.index, lk.source, lk.alpha, lk.beta, lk.delay, veh.range_policy.slope(h_ij)))
         rows.sort(key=lambda r: (r[0], -r[1]))
         arr = np.array(rows, dtype=float)
         return cls(n_vehicles=len(network.vehicles), follower=arr[:, 0].astype(int),
@@ -126,33 +137,91 @@ class LinearNetwork:
                    kinds=tuple(v.kind for v in network.vehicles))
 
 
-def check_theory(network: Network) -> None:
+def equilibrium_speed(network: Network) -> float:
+    """v* [m/s]: the head's mean speed, the uniform flow the chain moves about (Theorem 1).
+
+    constant: its speed; sinusoid: its mean; steps (ramps between the points) and csv: the time average over
+    [0, duration] as the sim drives the head; a replayed head: its recorded mean speed over [start, start +
+    duration]. The mean rather than the initial speed: a recorded leader may start at rest (the OpenACC
+    handling file), where V'(h_st) = 0 leaves nothing to linearise.
+    """
+    head = network.vehicles[0]
+    if head.kind == "replay":
+        from ..io.openacc import read_openacc     # reads the recording: only replay scenarios pay for it
+        rec = read_openacc(head.replay.path)
+        t = rec.time - rec.time[0]
+        window = (t >= head.replay.start) & (t <= head.replay.start + network.duration)
+        return float(np.nanmean(rec.vehicle(head.replay.vehicle).speed[window]))
+    p = head.profile.params
+    if head.profile.kind == "constant":
+        return float(p["speed"])
+    if head.profile.kind == "sinusoid":
+        return float(p["mean"])
+    from ..models.profiles import make_profile
+    t = np.linspace(0.0, network.duration, max(2, int(network.duration / 0.1) + 1))
+    return float(np.mean(make_profile(head.profile)(t)))
+
+
+def equilibrium_gaps(network: Network, v_star: float | None = None) -> np.ndarray:
+    """Equilibrium gap h*_i of every vehicle to the one ahead (entry 0 NaN) that (2.18)-(2.20) linearise about.
+
+    The file's ``h_star`` for every vehicle when given (and ``v_star`` is not), the design tools' convention;
+    otherwise the uniform flow at ``v_star`` (default :func:`equilibrium_speed`), each gap from Theorem 1
+    (:func:`~ccc_ros.models.equilibrium.uniform_flow_gaps`: V_i^-1(v*) for a single range policy).
+
+    Raises:
+        NetworkError: no h_star and a head at rest on average (V'(h_st) = 0: nothing to linearise about), or
+            v* above a follower's v_max.
+    """
+    if v_star is None and network.h_star is not None:
+        return np.r_[np.nan, np.full(len(network.vehicles) - 1, float(network.h_star))]
+    v = equilibrium_speed(network) if v_star is None else float(v_star)
+    if v <= 0:
+        raise NetworkError(f"h_star: missing (the equilibrium gap h* [m] the analysis linearises about), and the "
+                           f"head's mean speed {v:g} m/s gives none")
+    from ..models.equilibrium import uniform_flow_gaps
+    try:
+        return uniform_flow_gaps(network, v)
+    except ValueError as exc:
+        raise NetworkError(f"h_star: missing, and the head's mean speed gives no equilibrium: {exc}") from None
+
+
+def check_theory(network: Network, gaps: np.ndarray | None = None) -> None:
     """Check what the linear analysis (Theorem 1, 2.20) needs; raise NetworkError naming vehicle and field.
 
-    - h* is given (``h_star``) and lies in (h_st, h_go) of every vehicle (checked by parse_network);
-    - there is at least one following vehicle;
+    - an equilibrium (``gaps``, default :func:`equilibrium_gaps`): h_star, which lies in (h_st, h_go) of every
+      vehicle (checked by parse_network), or the head's mean speed;
+    - there is at least one following vehicle, and every follower follows the law (no replayed vehicle);
     - the predecessor link of every follower has alpha >= 0 and beta >= 0 (Theorem 1 needs alpha > 0;
       alpha = 0 is the boundary (2.61) itself), longer links may have any sign (the paper's diagrams allow
       alpha_n < 0) but sum_j alpha_ij / (i - j) must be > 0, otherwise there is no unique equilibrium
       (D(0) = 0, 2.35) and G_i,0(0) = 1 fails.
     """
-    if network.h_star is None:
-        raise NetworkError("h_star: missing (the equilibrium gap h* [m] the analysis linearises about)")
     if len(network.vehicles) < 2:
         raise NetworkError("vehicles: only the head vehicle — the analysis needs at least one follower")
+    gaps = equilibrium_gaps(network) if gaps is None else gaps
     for veh in network.vehicles[1:]:
-        for k, lk in enumerate(veh.links):
-            if lk.source == veh.index - 1:
-                for name in ("alpha", "beta"):
-                    if getattr(lk, name) < 0:
-                        raise NetworkError(
-                            f"vehicles[{veh.index}].links[{k}].{name}: {getattr(lk, name)} < 0 — the predecessor "
-                            f"link of vehicle {veh.index} needs {name} >= 0 (Theorem 1)")
-        if sum(lk.alpha / (veh.index - lk.source) for lk in veh.links) <= 0:
-            raise NetworkError(f"vehicles[{veh.index}].links: sum of alpha/(i-j) is <= 0 — vehicle {veh.index} has "
-                               "no unique equilibrium (Theorem 1, D(0) = 0 in 2.35)")
-        if veh.range_policy.slope(network.h_star) <= 0:
-            raise NetworkError(f"vehicles[{veh.index}].range_policy: V'(h*={network.h_star}) = 0")
+        check_vehicle_theory(veh, gaps[veh.index])
+
+
+def check_vehicle_theory(veh: Vehicle, gap: float) -> None:
+    """The conditions of :func:`check_theory` on one follower, ``gap`` its equilibrium gap h*_i [m]."""
+    if veh.kind == "replay":
+        raise NetworkError(f"vehicles[{veh.index}].kind: 'replay' — a replayed vehicle follows no law, so the "
+                           "chain has no transfer function through it")
+    for k, lk in enumerate(veh.links):
+        if lk.source == veh.index - 1:
+            for name in ("alpha", "beta"):
+                if getattr(lk, name) < 0:
+                    raise NetworkError(
+                        f"vehicles[{veh.index}].links[{k}].{name}: {getattr(lk, name)} < 0 — the predecessor "
+                        f"link of vehicle {veh.index} needs {name} >= 0 (Theorem 1)")
+    if sum(lk.alpha / (veh.index - lk.source) for lk in veh.links) <= 0:
+        raise NetworkError(f"vehicles[{veh.index}].links: sum of alpha/(i-j) is <= 0 — vehicle {veh.index} has "
+                           "no unique equilibrium (Theorem 1, D(0) = 0 in 2.35)")
+    if veh.range_policy.slope(gap) <= 0:
+        raise NetworkError(f"vehicles[{veh.index}].range_policy: V'(h*={gap:g}) = 0 (the equilibrium gap is at "
+                           "h_st or h_go: no distance feedback to linearise)")
 
 
 def design_network_dict(data: Any) -> dict:

@@ -132,12 +132,13 @@ class PlantStability:
 def plant_stability(lin: LinearNetwork, point: int = 0, N: int = 32, count: int = 6) -> PlantStability:
     """Plant stability of the network (Theorem 3, 2.31): rightmost roots of every d_i, i = 1..n.
 
-    Followers with identical links are solved once. ``point`` picks the design point of a gain grid.
+    Followers with identical links are solved once. ``point`` picks the design point of a gain grid. A
+    vehicle without links (replayed from a recording) has no dynamics of its own and no d_i.
     """
     cache: dict[bytes, np.ndarray] = {}
     roots: dict[int, np.ndarray] = {}
     phi, kappa = lin.phi[:, min(point, lin.grid_size - 1)], lin.kappa[:, min(point, lin.grid_size - 1)]
-    for i in range(1, lin.n_vehicles):
+    for i in np.unique(lin.follower).tolist():
         rows = lin.links_of(i)
         key = np.concatenate([kappa[rows], phi[rows], lin.delay[rows]]).tobytes()
         if key not in cache:

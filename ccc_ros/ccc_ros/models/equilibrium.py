@@ -16,7 +16,8 @@ def uniform_flow_gaps(network: Network, v_star: float) -> np.ndarray:
     topology. For vehicles with different range policies the averaged distances (2.15) couple the gaps;
     each gap is then the unique root of sum_j alpha_ij (V_i(h_ij) - v*) = 0 given the gaps ahead, found
     with brentq (the sum is increasing in h_i when alpha_ij >= 0 and some alpha_ij > 0). At v* = 0 or v_max
-    the equilibrium gap is not unique; the boundary h_st or h_go is returned.
+    the equilibrium gap is not unique; the boundary h_st or h_go is returned. A vehicle without links (replayed
+    from a recording) is put at V^-1(v*) of its range policy.
     """
     gaps = np.full(len(network.vehicles), np.nan)
     s = np.zeros(len(network.vehicles))
@@ -27,6 +28,8 @@ def uniform_flow_gaps(network: Network, v_star: float) -> np.ndarray:
             raise ValueError(f"v_star {v_star} outside [0, v_max={rp.v_max}] of vehicle {i}")
         if v_star <= 0.0 or v_star >= rp.v_max:
             h = rp.h_st if v_star <= 0.0 else rp.h_go
+        elif not veh.links:        # a replayed vehicle follows no law: at its own range policy's gap
+            h = rp.gap(v_star)
         else:
             links = [lk for lk in veh.links if lk.alpha > 0] or [veh.link_from(i - 1)]
 
