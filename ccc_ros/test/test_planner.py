@@ -249,3 +249,39 @@ def test_a_perception_that_falls_silent_leaves_no_decision_in_use_after_the_time
     assert [(round(ts, 2), src) for ts, _, src in p.assignment_events] == [(0.0, 7), (2.02, NO_SOURCE), (3.0, 7)]
     with pytest.raises(ValueError, match="perception_timeout: 0.0 must be > 0 s"):
         CCCPlanner([PlannerLink(RADAR, 0.3, 0.5, 0.5, 1, 0.0)], RP, perception_timeout=0.0)
+
+
+def test_after_a_pause_the_plan_resumes_from_the_truck_without_a_step():
+    """Planning silent for 1 s while execution's fallback braked the truck at 2 m/s^2 from 20 m/s: the next
+    step puts x_d on the measured state and starts u_d at the truck's -2 m/s^2, moving to the law's value at
+    4 m/s^3; before, x_d had run on alone at 20 m/s (1 m ahead, 2 m/s faster) for the ASMC to chase."""
+    p = CCCPlanner([PlannerLink(RADAR, 0.3, 0.5, 0.5, 1, 0.0)], RP)
+    v, s = 20.0, 0.0
+    rng = 25.0       # V(25) = 22.5 > 20: the law asks to accelerate
+    for k in range(100):
+        t = 0.02 * k
+        p.add_state(t, v * t, v, 0.0)
+        p.add_radar(t, rng, 0.0, True)
+        p.step(t)
+    t_stop = 0.02 * 99
+    # 1 s without a planning step; the truck brakes at 2 m/s^2 (radar still arrives)
+    s0 = v * t_stop
+    for k in range(1, 51):
+        t = t_stop + 0.02 * k
+        p.add_radar(t, rng + 0.5 * 2.0 * (0.02 * k) ** 2, 2.0 * 0.02 * k, True)
+    t = t_stop + 1.0
+    s_now, v_now = s0 + v * 1.0 - 0.5 * 2.0 * 1.0, v - 2.0
+    p.add_state(t, s_now, v_now, -2.0)
+    first = p.step(t)
+    assert p.resumes == 1
+    assert (first.position, first.speed) == (pytest.approx(s_now), pytest.approx(v_now))
+    assert first.acceleration == pytest.approx(-2.0)
+    u = [first.acceleration]
+    for k in range(1, 60):
+        tk = t + 0.02 * k
+        p.add_state(tk, s_now + v_now * 0.02 * k, v_now, 0.0)
+        p.add_radar(tk, rng + 1.0, 0.0, True)
+        u.append(p.step(tk).acceleration)
+    du = [b - a for a, b in zip(u, u[1:])]
+    assert max(abs(x) for x in du) <= 4.0 * 0.02 + 1e-9      # the jerk limit, no step
+    assert u[-1] > 0.0                                       # and then the law's own (accelerating) value

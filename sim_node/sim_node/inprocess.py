@@ -132,7 +132,7 @@ def run_in_process(network: Network, controller: str = "asmc", duration: float |
                 perception.inputs.add_bsm(b.temporary_id, d.time, b.generation_time, b.road_position, b.speed)
                 perception.lengths[b.temporary_id] = b.length
         s, v = float(world.chain.s[i]), float(world.chain.v[i])
-        planner.add_state(t, s, v)
+        planner.add_state(t, s, v, world.truck_accel)
         if perception is not None:
             perception.tick(t, s, v)
         plan = planner.step(t)

@@ -49,6 +49,7 @@ class SimNode(Node):
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"parameter {name}: {value!r} must be > 0")
         self._last_command_wall: float | None = None
+        self._last_tick_wall: float | None = None
         self._gaps = {"max_wall_gap_s": 0.0, "plant_fallback_steps": 0, "episodes": []}
         self.stats = TopicStats("sim_node", p("stats_file", "").value)
         self.stats.extra_fn = lambda: {"sim_time_s_at_exit": self.world.t} if hasattr(self, "world") else {}
@@ -154,9 +155,16 @@ class SimNode(Node):
 
     def _plant_timeout(self) -> None:
         """Real time: no command for command_timeout_s → the plant brakes on its own (see the module docstring)."""
+        now = time.monotonic()
+        last_tick, self._last_tick_wall = self._last_tick_wall, now
         if self.world.truck_index is None or self._last_command_wall is None:
             return
-        silent = time.monotonic() - self._last_command_wall
+        if last_tick is not None and now - last_tick > self.command_timeout:
+            # the sim itself was not running (paused, starved): the world stood still as long, so the graph gets
+            # a fresh window to answer instead of a brake hold for our own silence
+            self.get_logger().warning(f"t = {self.world.t:.2f} s: the sim did not tick for {now - last_tick:.2f} s")
+            self._last_command_wall = max(self._last_command_wall, now - self.world.step)
+        silent = now - self._last_command_wall
         if silent <= self.command_timeout:
             return
         if self.world.plant_fallback_accel is None:

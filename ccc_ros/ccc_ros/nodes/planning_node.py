@@ -224,7 +224,7 @@ class PlanningNode(Node):
         drain(self._sub_bsm, self.on_bsm)
         drain(self._sub_radar, lambda m, info: self.on_radar(m))
         t = from_time(msg.header.stamp)
-        self.planner.add_state(t, msg.position, msg.speed)
+        self.planner.add_state(t, msg.position, msg.speed, msg.acceleration)
         plan = self.planner.step(t)
         self._log_assignments()
         links = []

@@ -181,6 +181,12 @@ class CCCPlanner:
         reanchor_m: when the truck falls behind or ahead of x_d by more than this (the guard braked, the
             engine saturated, a fallback ran), x_d and its history are shifted onto the measured state so
             that the plan stays one the truck can follow; ``reanchors`` counts it. 0 disables it.
+        resume_after: [s] a step this long after the previous one (planning was paused, starved or restarted: by
+            then execution has dropped the old plan for its fallback) re-anchors x_d and its history onto the
+            measured state, and u_d starts from the truck's measured acceleration and moves to the law's value
+            at ``resume_jerk`` [m/s^3]: no step in u_d, and no plan that ran on alone for the ASMC to chase
+            (it answered a desired state 0.7 m ahead and 1.4 m/s faster after a 1 s pause with full throttle);
+            ``resumes`` counts it.
         perception_timeout: [s] perception mode: once the newest report is older than this, every V2V slot is
             emptied (the truck keeps its radar link) until reports come again — a decision nobody renews (a
             dead or restarting perception) is not kept; ``perception_timeouts`` counts the silences. None: off.
@@ -195,7 +201,8 @@ class CCCPlanner:
                  input_delay: float = 0.0, supervisor: LinkSupervisor | None = None,
                  radar_lost_decel: float = 1.5, accel_limits: tuple[float, float] = (-6.0, 1.5),
                  reanchor_m: float = 3.0, accel_bound=TruckAccelBound(), guard_cap="default",
-                 perception_timeout: float | None = None) -> None:
+                 perception_timeout: float | None = None, resume_after: float = 0.3,
+                 resume_jerk: float = 4.0) -> None:
         if not links:
             raise ValueError("links: the planner needs at least the link to the vehicle right ahead")
         self.links = list(links)
@@ -246,11 +253,20 @@ class CCCPlanner:
         self.perception_timeout = perception_timeout
         self.perception_timeouts = 0
         self._perception_stale = False
+        for name, value in (("resume_after", resume_after), ("resume_jerk", resume_jerk)):
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name}: {value!r} must be > 0")
+        self.resume_after, self.resume_jerk = resume_after, resume_jerk
+        self.resumes = 0
+        self._own_accel = 0.0
+        self._ramp: tuple[float, float] | None = None     # (time, acceleration) u_d ramps from after a resume
 
     # ---- inputs --------------------------------------------------------------------------------
-    def add_state(self, t: float, position: float, speed: float) -> None:
-        """Own measured state at ``t``."""
+    def add_state(self, t: float, position: float, speed: float, acceleration: float = 0.0) -> None:
+        """Own measured state at ``t`` (the acceleration is used only where u_d resumes from it)."""
         self.own.add(t, position, speed)
+        if math.isfinite(acceleration):
+            self._own_accel = float(acceleration)
 
     def add_radar(self, t: float, rng: float, range_rate: float, valid: bool) -> None:
         """Radar range [m] and range rate [m/s] to the vehicle right ahead, measured at ``t``."""
@@ -486,7 +502,12 @@ class CCCPlanner:
             self._t = t
             self.desired.add(t, self._sd, self._vd)
             s_now, v_now = self.own.at(t).values
-            if self.reanchor_m > 0 and abs(s_now - self._sd) > self.reanchor_m:
+            if dt > self.resume_after:
+                self.desired.shift(s_now - self._sd, v_now - self._vd)
+                self._sd, self._vd = s_now, v_now
+                self._ramp = (t, self._own_accel)
+                self.resumes += 1
+            elif self.reanchor_m > 0 and abs(s_now - self._sd) > self.reanchor_m:
                 ds, dv = s_now - self._sd, v_now - self._vd
                 self.desired.shift(ds, dv)
                 self._sd, self._vd = s_now, v_now
@@ -500,7 +521,14 @@ class CCCPlanner:
         if cap < hi:
             hi = max(cap, 0.0)
             self.guard_capped_steps += 1
-        a_d = self._u = min(max(self._law(t, True, statuses), lo), hi)
+        a_d = min(max(self._law(t, True, statuses), lo), hi)
+        if self._ramp is not None:
+            t_r, a_r = self._ramp
+            width = self.resume_jerk * (t - t_r)
+            ramped = min(max(a_d, a_r - width), a_r + width)
+            self._ramp = None if ramped == a_d else self._ramp
+            a_d = min(max(ramped, lo), hi)
+        self._u = a_d
         a_act = self._law(t, False, None)
         gap = math.nan
         if len(self.radar) and len(self.own):
