@@ -136,3 +136,33 @@ def test_every_shipped_scenario_loads():
     assert len(paths) >= 10
     for path in paths:
         load_network(path)
+
+
+@pytest.mark.parametrize("case", ["binary", "alpha", "beta", "delay", "amplitude"])
+def test_ccc_run_exits_2_naming_file_field_and_value_and_writes_nothing(tmp_path, capsys, case):
+    """The issue's inputs through ``ccc run`` (in process: it stops before any node starts). beta = -5 on the
+    truck's predecessor link is within |beta| <= 10; the design check at load refuses it (Theorem 1)."""
+    from ccc_ros.cli.main import main
+    path = tmp_path / "scenario.yaml"
+    truck_link = ["vehicles", 2, "links", 0]
+    data, message = {
+        "binary": (None, r"scenario\.yaml: not a UTF-8 text file"),
+        "alpha": (with_value(truck_link + ["alpha"], 1e9), r"vehicles\[2\]\.links\[0\]\.alpha: 1000000000\.0 is "
+                                                             r"implausible"),
+        "beta": (with_value(truck_link + ["beta"], -5.0), r"vehicles\[2\]\.links\[0\]\.beta: -5\.0 < 0"),
+        "delay": (with_value(truck_link + ["delay"], 1e6), r"vehicles\[2\]\.links\[0\]\.delay: 1000000\.0 is "
+                                                             r"implausible"),
+        "amplitude": (with_value(["vehicles", 0, "profile"], {"kind": "sinusoid", "mean": 20.0, "amplitude": 1e6,
+                                                               "omega": 1.0}),
+                      r"profile\.amplitude: 1000000\.0 is implausible"),
+    }[case]
+    if data is None:
+        path.write_bytes(random.Random(4096).randbytes(4096))
+    else:
+        path.write_text(yaml.safe_dump(data))
+    bag = tmp_path / "bag"
+    assert main(["run", str(path), "--bag", str(bag)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"ccc run: {path}: ")
+    assert __import__("re").search(message, err), err
+    assert not bag.exists()

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ..bag.summary import format_table, lockstep_exactness, merge_topic_stats, summarize_bag
 from ..bag.writer import BagError
-from ..launch.graph import Graph, RunOptions, planner_parameters, planning_mode
+from ..launch.graph import Graph, RunOptions, design_check, planner_parameters, planning_mode
 from ..network import NetworkError, load_network
 
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[3] / "scenarios" / "default.yaml"
@@ -36,6 +36,8 @@ def add_parser(sub) -> None:
                    help="V2V links of the truck: as configured in the scenario, or chosen and sized by perception "
                         "(default: the scenario's planning.mode, else configured)")
     p.add_argument("--no-guard", action="store_true", help="disable the execution level's safety guard")
+    p.add_argument("--allow-unstable", action="store_true",
+                   help="run even if the design check finds the truck's links plant unstable (Theorem 3)")
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: derived from the pid)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
     p.set_defaults(func=run)
@@ -52,6 +54,7 @@ def run(args: argparse.Namespace) -> int:
             raise NetworkError(f"--seed: {args.seed} must be >= 0")
         if args.domain_id is not None and not 0 <= args.domain_id <= 101:
             raise NetworkError(f"--domain-id: {args.domain_id} must be in 0..101")
+        design = design_check(network, args.scenario, args.links, args.allow_unstable)
     except NetworkError as exc:
         print(f"ccc run: {exc}", file=sys.stderr)
         return 2
@@ -62,8 +65,9 @@ def run(args: argparse.Namespace) -> int:
     run_dir.mkdir(parents=True, exist_ok=True)
     opts = RunOptions(scenario=Path(args.scenario), run_dir=run_dir, realtime=args.realtime,
                       duration=args.duration, seed=args.seed, controller=args.controller,
-                      domain_id=args.domain_id, guard=not args.no_guard, respawn=args.respawn, links=args.links)
-    graph = Graph(network, opts)
+                      domain_id=args.domain_id, guard=not args.no_guard, respawn=args.respawn, links=args.links,
+                      allow_unstable=args.allow_unstable)
+    graph = Graph(network, opts, design)
     print(f"ccc run: {args.scenario} → {run_dir} (ROS_DOMAIN_ID={graph.domain_id}, "
           f"{'real time' if args.realtime else 'lockstep'})", file=sys.stderr)
     try:
@@ -77,6 +81,7 @@ def run(args: argparse.Namespace) -> int:
     summary: dict = {"scenario": str(args.scenario), "bag": str(run_dir), "completed": result.completed,
                      "interrupted": result.interrupted, "failed_nodes": result.failed,
                      "respawned": result.respawned}
+    summary["design_check"] = design.as_dict()
     try:
         summary |= summarize_bag(run_dir)
     except BagError as exc:

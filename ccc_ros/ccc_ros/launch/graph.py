@@ -103,6 +103,29 @@ class RunOptions:
     guard: bool = True
     respawn: bool = False
     links: str | None = None      # "configured" | "perception" (default: the scenario's planning.mode)
+    allow_unstable: bool = False  # run a truck whose links the design check finds plant unstable
+
+
+def design_check(network: Network, scenario: Path, links: str | None = None, allow_unstable: bool = False):
+    """The chapter-2 design check before any node starts (:mod:`ccc_ros.analysis.scenario_check`): a truck whose
+    links are not plant stable is refused (UnstableDesignError, a NetworkError) unless ``allow_unstable``; what
+    is only reported (head-to-tail string stability) is printed to stderr as a warning.
+
+    Returns:
+        the :class:`~ccc_ros.analysis.scenario_check.DesignCheck` (summary.json's ``design_check``).
+    """
+    from ..analysis.scenario_check import UnstableDesignError, scenario_design_check
+    try:
+        check = scenario_design_check(network, slots=planning_mode(network, links) == "perception")
+    except NetworkError as exc:
+        raise NetworkError(f"{scenario}: {exc}") from None
+    if not check.plant_stable and not allow_unstable:
+        raise UnstableDesignError(f"{scenario}: {check.refusal()} (--allow-unstable runs it anyway)")
+    notes = check.warnings() + ([f"running anyway (--allow-unstable): {check.refusal()}"]
+                                if not check.plant_stable else [])
+    for note in notes:
+        print(f"design check: warning: {scenario}: {note}", file=sys.stderr)
+    return check
 
 
 @dataclass
@@ -204,9 +227,10 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
 class Graph:
     """Start, watch and stop the node processes of one run."""
 
-    def __init__(self, network: Network, opts: RunOptions) -> None:
+    def __init__(self, network: Network, opts: RunOptions, design=None) -> None:
         self.network = network
         self.opts = opts
+        self.design = design          # the design check's result; start() runs it unless given
         self.procs: list[NodeProcess] = []
         self.domain_id = opts.domain_id if opts.domain_id is not None else 1 + os.getpid() % 100
         self.env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
@@ -215,7 +239,10 @@ class Graph:
         self._interrupted = False
 
     def start(self) -> None:
-        """Start every node (the recorder first so it hears everything), each in its own session."""
+        """Check the design (:func:`design_check`, may raise), then start every node (the recorder first so it
+        hears everything), each in its own session."""
+        if self.design is None:
+            self.design = design_check(self.network, self.opts.scenario, self.opts.links, self.opts.allow_unstable)
         files = node_parameter_files(self.network, self.opts)
         logs = self.opts.run_dir / "logs"
         logs.mkdir(parents=True, exist_ok=True)
