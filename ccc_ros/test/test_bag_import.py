@@ -74,7 +74,7 @@ def test_spmd_malformed_row_is_named_by_line_and_no_bag_is_left(tmp_path):
     assert "bsm_malformed.csv" in str(err.value) and "line 4" in str(err.value) and "Latitude" in str(err.value)
     assert not out.exists()
     res = import_spmd([BAD], out, skip_bad=True)
-    assert res.counts == {TOPIC_BSM: 6} and res.skipped == 2
+    assert res.counts == {TOPIC_BSM: 6} and res.skipped == {"bad_value": 1, "field_count": 1}
     assert "line 4" in res.errors[0] and "line 7" in res.errors[1]
 
 

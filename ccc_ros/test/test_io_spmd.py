@@ -119,7 +119,7 @@ def test_bad_values(tmp_path, row, col, line):
 
 
 def test_optional_columns_may_be_blank_and_blank_lines(tmp_path):
-    row = ROW.replace(",3276.7,95", ",,")
+    row = ROW.replace(",3276.7,95", ",,").replace(",277387259500000,", ",277387259600000,")
     p = _write(tmp_path, "x.csv", ROW + "\n\n" + row + "\n")
     recs, st = read_spmd(p)
     assert len(recs) == 2 and st.blank_lines == 1

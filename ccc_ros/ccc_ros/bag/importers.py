@@ -18,8 +18,12 @@ Conventions (docs/bags.md):
   unknown), never invented; BSMs are unsigned (empty certificate/signature).
 * ``road_position``: along-road position from :class:`ccc_ros.road.AlongRoadTracker` where GNSS exists (the
   reference point is documented per source below and in docs/bags.md).
+* every sample is checked against the physical limits and rules of :mod:`ccc_ros.io.validation` (finite, speed
+  0..70 m/s, |acceleration| <= 15 m/s^2, latitude/longitude in range, no position jump, no duplicate, no extra or
+  missing field) - the ones the BSM gate applies, so a bag holds nothing the gate rejects for them. An impossible
+  sample is an error, or with ``skip_bad`` it is dropped and counted by reason in ``ImportResult.skipped``.
 * any failure (bad input, unknown type, value out of a field's range) raises :class:`BagImportError` naming the file
-  (and line/column where known) and removes the partly written bag (``BagWriter.abort``).
+  (and line/column or variable/sample where known) and removes the partly written bag (``BagWriter.abort``).
 """
 from __future__ import annotations
 
@@ -34,6 +38,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from ..io.records import BsmRecord, Case, DataError, EgoRecord, RadarRecord
+from ..io.validation import Rejections, reject_jumps
 from .types import typestore
 from .writer import BagError, BagWriter, qos_dict
 
@@ -63,7 +68,7 @@ class ImportResult:
     start_ns: int = 0
     end_ns: int = 0
     rows: int = 0                 # input rows / samples turned into messages
-    skipped: int = 0              # malformed rows skipped (SPMD --skip-bad)
+    skipped: dict[str, int] = field(default_factory=dict)   # samples dropped by skip_bad, per reason
     filtered: int = 0             # rows excluded by a filter
     road_position: dict = field(default_factory=dict)   # messages with / without a road_position, per topic
     errors: list[str] = field(default_factory=list)
@@ -306,6 +311,25 @@ def spmd_road_positions(records: list[BsmRecord], ego_tx: int | None = None) -> 
     return used
 
 
+def spmd_without_jumps(records: list[BsmRecord], origins: list[tuple[str, int]],
+                       rejections: Rejections) -> list[BsmRecord]:
+    """The records (time order) without the position jumps of a sender as one receiver logged it (along
+    road_position where known, else GNSS: the gate's rule); each jump goes to ``rejections`` by file and line."""
+    by_link: dict[tuple[int, int], list[int]] = {}
+    for i, r in enumerate(records):
+        by_link.setdefault((r.rx_device, r.temporary_id), []).append(i)
+    drop = set()
+    for idx in by_link.values():
+        recs = [records[i] for i in idx]
+        cols = [np.array([getattr(r, a) for r in recs], dtype=float)
+                for a in ("t_gen", "speed", "road_position", "latitude", "longitude")]
+        keep = reject_jumps(*cols, lambda j, text: DataError(text, origins[idx[j]][0], origins[idx[j]][1],
+                                                              "Latitude/Longitude", kind="position_jump"),
+                            rejections)
+        drop.update(idx[j] for j in np.flatnonzero(~keep))
+    return [r for i, r in enumerate(records) if i not in drop] if drop else records
+
+
 def import_spmd(paths: Sequence[str | os.PathLike], out: str | Path, rx_device: int | Sequence[int] | None = None,
                 file_id: int | Sequence[int] | None = None, skip_bad: bool = False,
                 ego_tx: int | None = None) -> ImportResult:
@@ -322,9 +346,16 @@ def import_spmd(paths: Sequence[str | os.PathLike], out: str | Path, rx_device: 
         if bad:
             raise BagImportError(f"{', '.join(stats.files)}: {bad}")
     egos = spmd_road_positions(records, ego_tx)
+    rejections = Rejections(skip_bad)
+    rejections.absorb(stats.skipped, stats.errors)
+    try:
+        records = spmd_without_jumps(records, stats.origins, rejections)
+    except DataError as exc:
+        raise _data_error(exc) from None
     items = [(TOPIC_BSM, time_ns(r.t_gen), PendingBsm(r, f"rx{r.rx_device}")) for r in records]
     res = write_messages(out, items, ", ".join(stats.files))
-    res.rows, res.skipped, res.filtered, res.errors = stats.rows_ok, stats.rows_bad, stats.rows_filtered, stats.errors
+    res.rows, res.filtered = len(records), stats.rows_filtered
+    res.skipped, res.errors = dict(rejections.counts), rejections.errors
     res.road_position["ego_per_trip"] = egos
     res.road_position["per_tx"] = dict(Counter(r.temporary_id for r in records))
     res.seconds = time.perf_counter() - t0
@@ -333,13 +364,13 @@ def import_spmd(paths: Sequence[str | os.PathLike], out: str | Path, rx_device: 
 
 # ---- OpenACC and road experiments ------------------------------------------------------------------------------
 def import_openacc(path: str | os.PathLike, out: str | Path, ego: int,
-                   broadcasters: Sequence[int] | None = None) -> ImportResult:
+                   broadcasters: Sequence[int] | None = None, skip_bad: bool = False) -> ImportResult:
     """OpenACC CSV, observer ``ego`` -> bag. road_position: the ego's odometer along its own GNSS trail (0 at its
     first fix; /vehicle/state position) and, for a BSM, that + the tracker's along-road gap (GNSS antenna to GNSS
     antenna; the same reference as the IVS-based validation in docs/road_coordinate.md)."""
     from ..io.openacc import openacc_case
-    return _import_case(path, out, ego, lambda b: openacc_case(path, ego=ego, broadcasters=b, along_road=True),
-                        broadcasters)
+    return _import_case(path, out, ego, lambda b: openacc_case(path, ego=ego, broadcasters=b, along_road=True,
+                                                               skip_bad=skip_bad), broadcasters)
 
 
 def _import_case(path, out, ego: int, build, broadcasters) -> ImportResult:
@@ -352,15 +383,16 @@ def _import_case(path, out, ego: int, build, broadcasters) -> ImportResult:
         raise _data_error(exc) from None
     res = write_messages(out, case_messages(case, f"vehicle{ego}"), os.fspath(path))
     res.rows = len(case.ego)
+    res.skipped, res.errors = case.meta["skipped"], case.meta["errors"]
     res.seconds = time.perf_counter() - t0
     return res
 
 
 def import_road_experiment(path: str | os.PathLike, out: str | Path, ego: int,
-                           broadcasters: Sequence[int] | None = None) -> ImportResult:
+                           broadcasters: Sequence[int] | None = None, skip_bad: bool = False) -> ImportResult:
     """Road-experiment .mat, observer ``ego`` (1 = leader) -> bag. road_position = the file's ``arc`` (rebuilt from
     the headways where NaN; see :mod:`ccc_ros.io.road_experiment`); the files have no GNSS, so latitude/longitude/
     heading are NaN and the tracker is not used."""
     from ..io.road_experiment import road_experiment_case
-    return _import_case(path, out, ego, lambda b: road_experiment_case(path, ego=ego, broadcasters=b),
-                        broadcasters)
+    return _import_case(path, out, ego, lambda b: road_experiment_case(path, ego=ego, broadcasters=b,
+                                                                       skip_bad=skip_bad), broadcasters)

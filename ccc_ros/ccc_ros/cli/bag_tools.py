@@ -4,11 +4,13 @@
     ccc bag play BAG [--rate R] [--start S] [--topics T...] [--loop] [--clock]
     ccc bag plot BAG --out FILE.png
     ccc bag import-spmd CSV... --out DIR [--rx-device N] [--file-id N] [--skip-bad] [--ego-tx N]
-    ccc bag import-openacc CSV --ego K [--broadcasters J,...] --out DIR
-    ccc bag import-road-experiment FILE.mat --ego K [--broadcasters J,...] --out DIR
+    ccc bag import-openacc CSV --ego K [--broadcasters J,...] --out DIR [--skip-bad]
+    ccc bag import-road-experiment FILE.mat --ego K [--broadcasters J,...] --out DIR [--skip-bad]
 
 Every error (bad input, unreadable bag, unknown type) prints one line naming the file (line/column where known)
-to stderr and exits with code 2; an import that fails leaves no bag behind. See docs/bags.md.
+to stderr and exits with code 2; an import that fails leaves no bag behind. An importer refuses a physically
+impossible sample (ccc_ros.io.validation) the same way; with --skip-bad it drops it and the summary's ``skipped``
+counts it by reason. See docs/bags.md.
 """
 from __future__ import annotations
 
@@ -96,7 +98,8 @@ def add_bag_tools(bsub) -> None:
     s.add_argument("--out", type=Path, required=True, metavar="DIR")
     s.add_argument("--rx-device", type=_ids, default=None, metavar="N[,N...]", help="keep only these receivers")
     s.add_argument("--file-id", type=_ids, default=None, metavar="N[,N...]", help="keep only these trips")
-    s.add_argument("--skip-bad", action="store_true", help="skip (and count) malformed rows instead of failing")
+    s.add_argument("--skip-bad", action="store_true",
+                   help="skip (and count by reason) malformed or impossible rows instead of failing")
     s.add_argument("--ego-tx", type=int, default=None, metavar="N",
                    help="TxDevice whose own BSMs are the ego's GNSS trail for road_position (default: the "
                         "RxDevice, when its own BSMs are in the file)")
@@ -119,6 +122,8 @@ def _case_arguments(p: argparse.ArgumentParser, default_broadcasters: str) -> No
     p.add_argument("--broadcasters", type=_ids, default=None, metavar="J,...",
                    help=f"vehicles whose BSMs are heard (default: {default_broadcasters})")
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
+    p.add_argument("--skip-bad", action="store_true",
+                   help="skip (and count by reason) malformed rows and impossible samples instead of failing")
 
 
 # ---- record ----------------------------------------------------------------------------------------------------
@@ -209,7 +214,9 @@ def _run_import(name: str, fn, *a, **kw) -> int:
     d = res.as_dict()
     print(json.dumps(d))
     if res.skipped:
-        print(f"ccc bag {name}: skipped {res.skipped} malformed row(s); first: {res.errors[0]}", file=sys.stderr)
+        reasons = ", ".join(f"{k} {n}" for k, n in sorted(res.skipped.items()))
+        print(f"ccc bag {name}: skipped {sum(res.skipped.values())} sample(s) ({reasons}); first: {res.errors[0]}",
+              file=sys.stderr)
     return 0
 
 
@@ -222,13 +229,13 @@ def cmd_import_spmd(args: argparse.Namespace) -> int:
 def cmd_import_openacc(args: argparse.Namespace) -> int:
     from ..bag.importers import import_openacc
     return _run_import("import-openacc", import_openacc, args.csv, args.out, ego=args.ego,
-                       broadcasters=args.broadcasters)
+                       broadcasters=args.broadcasters, skip_bad=args.skip_bad)
 
 
 def cmd_import_road_experiment(args: argparse.Namespace) -> int:
     from ..bag.importers import import_road_experiment
     return _run_import("import-road-experiment", import_road_experiment, args.mat, args.out, ego=args.ego,
-                       broadcasters=args.broadcasters)
+                       broadcasters=args.broadcasters, skip_bad=args.skip_bad)
 
 
 def _register() -> None:

@@ -38,8 +38,13 @@ from scipy.signal import savgol_filter
 
 from .records import (DEFAULT_LENGTH_M, DEFAULT_WIDTH_M, NAN, BsmRecord, Case, DataError, EgoRecord, RadarRecord,
                       choose_broadcasters)
+from .validation import (LIMITS, Rejections, describe_value, field_count_problem, reject_jumps, time_order_problems,
+                         value_problems)
 
 QUANTITIES = ("Speed", "E", "N", "Lon", "Lat", "Alt")
+#: the physical quantity of each column of a vehicle (bounds in ccc_ros.io.validation; IVS is a range)
+COLUMN_QUANTITY = {"Speed": "speed", "E": "position", "N": "position", "Lon": "longitude", "Lat": "latitude",
+                   "Alt": "elevation", "IVS": "range"}
 _COL_RE = re.compile(r"^(Speed|E|N|Lon|Lat|Alt|IVS)(\d+)$")
 META_KEYS = ("Date", "Vehicle_order", "Number_of_vehicles", "ACC", "Distance_setting")
 SG_WINDOW = 11
@@ -80,6 +85,8 @@ class OpenAccFile:
     distance_setting: str
     time: np.ndarray
     vehicles: dict[int, OpenAccVehicle] = field(default_factory=dict)
+    lines: np.ndarray | None = None       # the file line of each row (for messages about a sample)
+    rejections: Rejections = field(default_factory=Rejections)   # what skip_bad dropped while reading
 
     @property
     def present(self) -> list[int]:
@@ -129,9 +136,14 @@ def _meta_row(rows, i, key, path):
     return [c.strip() for c in r[1:]]
 
 
-def read_openacc(path: str | os.PathLike, max_rows: int | None = None) -> OpenAccFile:
-    """Parse one OpenACC CSV. Raises :class:`DataError` (file, line, column) on any format problem."""
+def read_openacc(path: str | os.PathLike, max_rows: int | None = None, skip_bad: bool = False) -> OpenAccFile:
+    """Parse one OpenACC CSV. Raises :class:`DataError` (file, line, column, value) on any format problem and on a
+    physically impossible value (:mod:`ccc_ros.io.validation`). With ``skip_bad`` a malformed row (field count,
+    unparsable cell, missing, repeated or decreasing Time) is dropped whole and an impossible value drops that
+    vehicle's sample of the row (it becomes a missing sample, like a blank cell); each is counted by reason in
+    ``rejections``."""
     path = os.fspath(path)
+    rejections = Rejections(skip_bad)
     try:
         with open(path, newline="", encoding="utf-8-sig") as fh:
             reader = csv.reader(fh)
@@ -176,33 +188,16 @@ def read_openacc(path: str | os.PathLike, max_rows: int | None = None) -> OpenAc
                 if name in cols:
                     raise DataError(f"duplicate column {name!r}", path, 6, j + 1)
                 cols[name] = j
-            ncols = len(header)
-            names = header
-            data = []
-            line = 6
+            data, lines = [], []
             for row in reader:
                 line = reader.line_num
                 if not row or (len(row) == 1 and not row[0].strip()):
                     continue
-                if len(row) != ncols and not (len(row) > ncols and not any(c.strip() for c in row[ncols:])):
-                    raise DataError(f"expected {ncols} fields (as the header row), found {len(row)}", path, line,
-                                    names[len(row)] if len(row) < ncols else ncols + 1)
-                vals = []
-                for j in range(ncols):
-                    c = row[j]
-                    if c == "" or c.isspace():
-                        vals.append(NAN)
-                        continue
-                    try:
-                        vals.append(float(c))
-                    except ValueError:
-                        raise DataError(f"bad value {c!r} (expected a number or blank)", path, line,
-                                        names[j] or j + 1) from None
-                if not math.isfinite(vals[0]):
-                    raise DataError("missing Time", path, line, "Time")
-                if data and vals[0] <= data[-1][0]:
-                    raise DataError(f"Time {vals[0]} does not increase (previous {data[-1][0]})", path, line, "Time")
-                data.append(vals)
+                try:
+                    data.append(_row_values(row, header, path, line))
+                    lines.append(line)
+                except DataError as err:
+                    rejections.reject(err)
                 if max_rows is not None and len(data) >= max_rows:
                     break
     except OSError as exc:
@@ -213,8 +208,10 @@ def read_openacc(path: str | os.PathLike, max_rows: int | None = None) -> OpenAc
         raise DataError(f"CSV syntax error: {exc}", path) from None
     if not data:
         raise DataError("no data rows", path, 7)
-    arr = np.asarray(data, dtype=float)
-    f = OpenAccFile(path, (yyyy, mm, dd), order, n_vehicles, acc_mode, dist[0] if dist else "", arr[:, 0].copy())
+    arr, lines = _drop_time_problems(np.asarray(data, dtype=float), np.asarray(lines), path, rejections)
+    _drop_impossible_values(arr, lines, header, path, rejections)
+    f = OpenAccFile(path, (yyyy, mm, dd), order, n_vehicles, acc_mode, dist[0] if dist else "", arr[:, 0].copy(),
+                    lines=lines, rejections=rejections)
     idx = sorted({int(_COL_RE.match(c).group(2)) for c in cols if not c.startswith("IVS")})
     for k in idx:
         missing = [f"{q}{k}" for q in QUANTITIES if f"{q}{k}" not in cols]
@@ -232,6 +229,62 @@ def read_openacc(path: str | os.PathLike, max_rows: int | None = None) -> OpenAc
             if k not in f.vehicles or k + 1 not in f.vehicles:
                 raise DataError(f"column {c} refers to a vehicle without columns", path, 6, c)
     return f
+
+
+def _row_values(row: list[str], names: list[str], path: str, line: int) -> list[float]:
+    """The numbers of one data row (blank = NaN, a missing sample). Raises DataError naming the column for a wrong
+    field count, an unparsable cell or a missing Time."""
+    problem = field_count_problem(row, names)
+    if problem is not None:
+        raise DataError(problem[0], path, line, problem[1], kind="field_count")
+    vals = []
+    for j, name in enumerate(names):
+        c = row[j]
+        if c == "" or c.isspace():
+            vals.append(NAN)
+            continue
+        try:
+            vals.append(float(c))
+        except ValueError:
+            raise DataError(f"bad value {c!r} (expected a number or blank)", path, line, name or j + 1) from None
+    if not math.isfinite(vals[0]):
+        raise DataError(f"missing Time ({row[0]!r})", path, line, "Time", kind="non_finite_time")
+    return vals
+
+
+def _drop_time_problems(arr: np.ndarray, lines: np.ndarray, path: str, rejections: Rejections):
+    """Rows whose Time does not increase (a repeated row of the logger, or one out of order) are errors; with
+    skip_bad they are dropped. Returns the remaining rows and their lines."""
+    keep = np.ones(len(arr), dtype=bool)
+    for i, reason in time_order_problems(arr[:, 0]):
+        latest = float(np.max(arr[:i, 0]))              # what time_order_problems compared with
+        rejections.reject(DataError(f"Time {float(arr[i, 0])!r} does not increase (previous {latest!r})", path,
+                                    int(lines[i]), "Time", kind=reason))
+        keep[i] = False
+    return arr[keep], lines[keep]
+
+
+def _drop_impossible_values(arr: np.ndarray, lines: np.ndarray, header: list[str], path: str,
+                            rejections: Rejections) -> None:
+    """Check every vehicle column against its physical quantity (in file order); with skip_bad an impossible value
+    makes that vehicle's sample of the row missing (all its columns NaN; an IVS cell alone, which is the pair's
+    gap), counted once per sample."""
+    problems = []                                    # (row, column index, reason)
+    for j, name in enumerate(header):
+        m = _COL_RE.match(name)
+        if m is not None:
+            problems += [(i, j, reason) for i, reason in value_problems(arr[:, j], COLUMN_QUANTITY[m.group(1)])]
+    dropped = set()
+    for i, j, reason in sorted(problems):
+        prefix, k = _COL_RE.match(header[j]).groups()
+        sample = (i, prefix == "IVS", k)
+        if sample in dropped:
+            continue
+        rejections.reject(DataError(describe_value(COLUMN_QUANTITY[prefix], float(arr[i, j]), LIMITS), path,
+                                    int(lines[i]), header[j], kind=reason))
+        cols = [j] if prefix == "IVS" else [c for c, h in enumerate(header) if h in {q + k for q in QUANTITIES}]
+        arr[i, cols] = NAN
+        dropped.add(sample)
 
 
 def smooth_derivative(t: np.ndarray, x: np.ndarray, window: int = SG_WINDOW, order: int = SG_ORDER) -> np.ndarray:
@@ -289,9 +342,15 @@ def yaw_rate_from_heading(t: np.ndarray, heading: np.ndarray) -> np.ndarray:
 
 def openacc_case(path_or_file: str | os.PathLike | OpenAccFile, ego: int, broadcasters: list[int] | None = None,
                  *, t0: float | None = None, length: float = DEFAULT_LENGTH_M, width: float = DEFAULT_WIDTH_M,
-                 along_road: bool = True) -> Case:
-    """Build the observer case of vehicle ``ego`` (see the module doc). Returns a :class:`Case`."""
-    f = path_or_file if isinstance(path_or_file, OpenAccFile) else read_openacc(path_or_file)
+                 along_road: bool = True, skip_bad: bool = False) -> Case:
+    """Build the observer case of vehicle ``ego`` (see the module doc). Returns a :class:`Case`.
+
+    A sample whose derived acceleration is impossible or whose position jumps (:mod:`ccc_ros.io.validation`, the
+    rule of the BSM gate) makes no record: it raises DataError naming the file line, or with ``skip_bad`` it is
+    counted by reason in ``meta['skipped']`` (with the reader's drops; first messages in ``meta['errors']``)."""
+    f = path_or_file if isinstance(path_or_file, OpenAccFile) else read_openacc(path_or_file, skip_bad=skip_bad)
+    rejections = Rejections(skip_bad)
+    rejections.absorb(f.rejections.counts, f.rejections.errors)
     ev = f.vehicle(ego)
     broadcasters = choose_broadcasters(f.present, ego, broadcasters, f.path)
     bvs = [f.vehicle(k) for k in broadcasters]
@@ -314,9 +373,10 @@ def openacc_case(path_or_file: str | os.PathLike | OpenAccFile, ego: int, broadc
         road_ego, road_b = _along_road(f, frame, ev, bvs, t)
     ee, en, _ = frame.to_enu(ev.lat, ev.lon)
     e_hd = headings_from_positions(ee, en)
+    ego_rows = _plausible_rows(f, ego, np.flatnonzero(ego_ok), e_acc, road_ego, rejections)
     ego_recs = [EgoRecord(float(tu[i]), float(ev.speed[i]), float(e_acc[i]), float(road_ego[i]), float(ev.lat[i]),
                           float(ev.lon[i]), float(ev.alt[i]), float(e_hd[i]))
-                for i in np.flatnonzero(ego_ok)]
+                for i in ego_rows]
 
     # radar
     pred = f.vehicles.get(ego - 1)
@@ -342,9 +402,9 @@ def openacc_case(path_or_file: str | os.PathLike | OpenAccFile, ego: int, broadc
         ok = bv.valid
         missing[k] = int((~ok).sum())
         rp = road_b[k]
-        for i in np.flatnonzero(ok):
+        for i in _plausible_rows(f, k, np.flatnonzero(ok), acc, rp, rejections):
             tg = float(tu[i])
-            bsm.append(BsmRecord(tg, k, int(i % 128), int(round((tg % 60.0) * 1000.0)) % 60000,
+            bsm.append(BsmRecord(tg, k, _msg_count(t, i), int(round((tg % 60.0) * 1000.0)) % 60000,
                                  float(bv.lat[i]), float(bv.lon[i]), float(bv.alt[i]), float(bv.speed[i]),
                                  float(hd[i]), float(acc[i]), float(yr[i]), length, width, 0, float(rp[i])))
     bsm.sort(key=lambda r: (r.t_gen, r.temporary_id))
@@ -354,8 +414,41 @@ def openacc_case(path_or_file: str | os.PathLike | OpenAccFile, ego: int, broadc
             "length_default": length, "ego_missing_samples": int((~ego_ok).sum()), "bsm_missing_samples": missing,
             "radar_invalid": int(len(radar) - sum(r.valid for r in radar)),
             "radar_source": f"IVS{ego - 1}" if pred is not None and pred.ivs is not None else None,
-            "along_road": along_road, "frame_origin": (frame.lat0, frame.lon0)}
+            "along_road": along_road, "frame_origin": (frame.lat0, frame.lon0),
+            "skipped": dict(rejections.counts), "errors": rejections.errors}
     return Case(ego_recs, radar, bsm, meta)
+
+
+def _msg_count(t: np.ndarray, i: int) -> int:
+    """J2735 msg_count of row ``i``: the number of 0.1 s periods since the first row, mod 128 - from the time, so
+    that a row dropped by skip_bad shows as a lost packet (a count skip), as a receiver would see it."""
+    return int(round((t[i] - t[0]) / DT_NOMINAL)) % 128
+
+
+def _plausible_rows(f: OpenAccFile, k: int, rows: np.ndarray, acc: np.ndarray, road: np.ndarray,
+                    rejections: Rejections) -> np.ndarray:
+    """The rows of vehicle ``k``'s samples that may become records: a derived acceleration (``acc``) within the
+    physical bound and no position jump (along ``road`` where known, else GNSS: the gate's rule). The others go to
+    ``rejections``, named by the file line and the column they come from."""
+    v = f.vehicles[k]
+
+    def line(i):
+        return None if f.lines is None else int(f.lines[i])
+    keep = np.ones(len(rows), dtype=bool)
+    for j, reason in value_problems(acc[rows], "accel"):
+        i = rows[j]
+        rejections.reject(DataError(f"{describe_value('accel', float(acc[i]))} (derived from Speed{k} = "
+                                    f"{v.speed[i]!r} and its neighbours: {ACCEL_FILTER})", f.path, line(i),
+                                    f"Speed{k}", kind=reason))
+        keep[j] = False
+    rows = rows[keep]
+
+    def jump_error(j, text):
+        derived = " (road_position: the along-road tracker's estimate from these fixes)" \
+            if math.isfinite(road[rows[j]]) else ""
+        return DataError(text + derived, f.path, line(rows[j]), f"Lat{k}/Lon{k}", kind="position_jump")
+    keep = reject_jumps(f.time[rows], v.speed[rows], road[rows], v.lat[rows], v.lon[rows], jump_error, rejections)
+    return rows[keep]
 
 
 def _along_road(f: OpenAccFile, frame, ev: OpenAccVehicle, bvs: list[OpenAccVehicle], t: np.ndarray):

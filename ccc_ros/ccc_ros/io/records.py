@@ -21,14 +21,20 @@ class DataError(ValueError):
     """A log file could not be read; the message names the file and, where known, the line and column.
 
     ``line`` is 1-based (as an editor shows it), ``column`` is the column *name* when the file has one (else its
-    1-based index as a string).
+    1-based index as a string). A file without lines (a MATLAB .mat) is located by ``variable`` (e.g. ``vel{2}``)
+    and 1-based ``sample`` instead. ``kind`` is the reason key of an error about one sample (``speed_range``,
+    ``duplicate``... see :mod:`ccc_ros.io.validation`), under which ``skip_bad`` counts the dropped sample.
     """
 
     def __init__(self, message: str, path: str | None = None, line: int | None = None,
-                 column: str | int | None = None):
+                 column: str | int | None = None, *, variable: str | None = None, sample: int | None = None,
+                 kind: str = "bad_value"):
+        self.kind = kind
         self.path = None if path is None else str(path)
         self.line = line
         self.column = None if column is None else str(column)
+        self.variable = variable
+        self.sample = sample
         self.reason = message
         where = []
         if self.path is not None:
@@ -37,6 +43,10 @@ class DataError(ValueError):
             where.append(f"line {line}")
         if column is not None:
             where.append(f"column {self.column}")
+        if variable is not None:
+            where.append(f"variable {variable}")
+        if sample is not None:
+            where.append(f"sample {sample}")
         super().__init__(f"{', '.join(where)}: {message}" if where else message)
 
 

@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .records import DEFAULT_WIDTH_M, NAN, BsmRecord, Case, DataError, EgoRecord, RadarRecord, choose_broadcasters
+from .validation import Rejections, describe_value, reject_jumps, time_order_problems, value_problems
 
 HDWY_LENGTH_M = 5.0
 PLATOON_VARS = ("time", "arc", "vel", "acc", "tCom", "hdwy")
@@ -57,6 +58,7 @@ class RoadVehicle:
     hdwy: np.ndarray              # distance to the predecessor at tcom (minus 5 m)
     arc_source: np.ndarray        # ARC_* code per sample
     encons: np.ndarray | None = None
+    sample: np.ndarray | None = None   # 1-based index of each sample in the file's vectors (for messages)
 
 
 @dataclass
@@ -64,6 +66,7 @@ class RoadExperimentFile:
     path: str
     kind: str                     # 'platoon' or 'truck'
     vehicles: dict[int, RoadVehicle] = field(default_factory=dict)
+    rejections: Rejections = field(default_factory=Rejections)   # what skip_bad dropped while reading
 
     @property
     def present(self) -> list[int]:
@@ -102,9 +105,40 @@ def _cumtrapz(t, v):
     return out
 
 
-def read_road_experiment(path: str | os.PathLike, max_integrate_gap: float = 2.0) -> RoadExperimentFile:
-    """Load one road-experiment .mat file (see module doc). Raises :class:`DataError` on format problems."""
+def _valid_samples(path: str, series: list[tuple[str, np.ndarray, str, bool]], cell: int | None,
+                   rejections: Rejections) -> np.ndarray:
+    """The mask of the samples of parallel vectors that may be used: ``series`` is ``(variable, values, quantity,
+    required)`` with the time vector first. An impossible value (:mod:`ccc_ros.io.validation`) or a time that does
+    not increase goes to ``rejections``, named by variable (``vel{2}``) and 1-based sample; its sample is dropped
+    from every vector, as the files' own lost samples are absent from them."""
+    label = (lambda name: name) if cell is None else (lambda name: f"{name}{{{cell}}}")
+    time = series[0][1]
+    keep = np.ones(len(time), dtype=bool)
+    problems = sorted((i, order, reason) for order, (_, values, quantity, required) in enumerate(series)
+                      for i, reason in value_problems(values, quantity, required=required))
+    for i, order, reason in problems:
+        if keep[i]:
+            name, values, quantity, _ = series[order]
+            text = f"{describe_value(quantity, float(values[i]))} (at time {float(time[i])!r} s)"
+            rejections.reject(DataError(text, path, variable=label(name), sample=i + 1, kind=reason))
+            keep[i] = False
+    kept = np.flatnonzero(keep)
+    for j, reason in time_order_problems(time[kept]):
+        i = kept[j]
+        latest = float(np.max(time[kept[:j]]))          # what time_order_problems compared with
+        rejections.reject(DataError(f"time {float(time[i])!r} s does not increase (previous {latest!r} s)", path,
+                                    variable=label(series[0][0]), sample=i + 1, kind=reason))
+        keep[i] = False
+    return keep
+
+
+def read_road_experiment(path: str | os.PathLike, max_integrate_gap: float = 2.0,
+                         skip_bad: bool = False) -> RoadExperimentFile:
+    """Load one road-experiment .mat file (see module doc). Raises :class:`DataError` on format problems and on
+    impossible values (``vel`` 0..70 m/s, |``acc``| <= 15 m/s^2, no infinite value, times increasing); with
+    ``skip_bad`` such a sample is dropped instead and counted by reason in ``rejections``."""
     path = os.fspath(path)
+    rejections = Rejections(skip_bad)
     try:
         from scipy.io import loadmat
         m = loadmat(path, squeeze_me=True)
@@ -114,7 +148,7 @@ def read_road_experiment(path: str | os.PathLike, max_integrate_gap: float = 2.0
         raise DataError(f"not a readable MATLAB .mat file ({type(exc).__name__}: {exc})", path) from None
     keys = {k for k in m if not k.startswith("__")}
     if set(TRUCK_VARS) <= keys:
-        return _read_truck(path, m)
+        return _read_truck(path, m, rejections)
     missing = [v for v in PLATOON_VARS if v not in keys]
     if missing:
         raise DataError(f"missing variable(s) {', '.join(missing)} (has: {', '.join(sorted(keys))}); expected a "
@@ -131,7 +165,7 @@ def read_road_experiment(path: str | os.PathLike, max_integrate_gap: float = 2.0
     for v, c in cells.items():
         if c is not None and len(c) != n:
             raise DataError(f"cell array {v} has {len(c)} entries, time has {n}", path)
-    f = RoadExperimentFile(path, "platoon")
+    f = RoadExperimentFile(path, "platoon", rejections=rejections)
     for k in range(n):
         t = _vec(cells["time"][k], path, "time", k)
         arrs = {}
@@ -143,13 +177,19 @@ def read_road_experiment(path: str | os.PathLike, max_integrate_gap: float = 2.0
         hd = _vec(cells["hdwy"][k], path, "hdwy", k)
         if len(tc) != len(hd):
             raise DataError(f"tCom{{{k + 1}}} has {len(tc)} samples, hdwy{{{k + 1}}} has {len(hd)}", path)
-        if len(t) > 1 and not np.all(np.diff(t) > 0):
-            raise DataError(f"time{{{k + 1}}} is not strictly increasing", path)
+        keep = _valid_samples(path, [("time", t, "time", True), ("arc", arrs["arc"], "position", False),
+                                     ("vel", arrs["vel"], "speed", False), ("acc", arrs["acc"], "accel", False)],
+                              k + 1, rejections)
+        keep_c = _valid_samples(path, [("tCom", tc, "time", True), ("hdwy", hd, "range", False)], k + 1, rejections)
+        t, tc, hd = t[keep], tc[keep_c], hd[keep_c]
+        arrs = {v: a[keep] for v, a in arrs.items()}
         enc = None
         if cells.get("encons") is not None:
             enc = _vec(cells["encons"][k], path, "encons", k)
+            enc = enc[keep] if len(enc) == len(keep) else enc
         src = np.where(np.isfinite(arrs["arc"]), ARC_RECORDED, ARC_MISSING).astype(np.int8)
-        f.vehicles[k + 1] = RoadVehicle(k + 1, t, arrs["arc"].copy(), arrs["vel"], arrs["acc"], tc, hd, src, enc)
+        f.vehicles[k + 1] = RoadVehicle(k + 1, t, arrs["arc"].copy(), arrs["vel"], arrs["acc"], tc, hd, src, enc,
+                                        np.flatnonzero(keep) + 1)
     # rebuild NaN arcs, leader first
     for k in range(1, n + 1):
         v = f.vehicles[k]
@@ -195,39 +235,53 @@ def _integrate_gaps(v: RoadVehicle, max_gap: float) -> None:
         v.arc_source[i] = ARC_INTEGRATED
 
 
-def _read_truck(path, m) -> RoadExperimentFile:
+def _read_truck(path, m, rejections: Rejections) -> RoadExperimentFile:
+    """The truck file: its vectors share one time base, so a bad value in any of them drops that sample of all."""
     t = _vec(m["t"], path, "t")
     vals = {k: _vec(m[k], path, k) for k in TRUCK_VARS}
     for k, a in vals.items():
         if len(a) != len(t):
             raise DataError(f"{k} has {len(a)} samples, t has {len(t)}", path)
-    if len(t) > 1 and not np.all(np.diff(t) > 0):
-        raise DataError("t is not strictly increasing", path)
+    keep = _valid_samples(path, [("t", t, "time", True), ("v", vals["v"], "speed", False),
+                                 ("v1", vals["v1"], "speed", False), ("a", vals["a"], "accel", False),
+                                 ("a1", vals["a1"], "accel", False), ("h", vals["h"], "range", False)], None,
+                          rejections)
+    t = t[keep]
+    vals = {k: a[keep] for k, a in vals.items()}
+    sample = np.flatnonzero(keep) + 1
     arc_truck = _cumtrapz(t, np.where(np.isfinite(vals["v"]), vals["v"], 0.0))
     arc_lead = arc_truck + vals["h"] + HDWY_LENGTH_M
-    f = RoadExperimentFile(path, "truck")
+    f = RoadExperimentFile(path, "truck", rejections=rejections)
     zero = np.zeros(len(t))
     f.vehicles[1] = RoadVehicle(1, t, arc_lead, vals["v1"], vals["a1"], t.copy(), zero,
-                                np.where(np.isfinite(arc_lead), ARC_FROM_HEADWAY, ARC_MISSING).astype(np.int8))
+                                np.where(np.isfinite(arc_lead), ARC_FROM_HEADWAY, ARC_MISSING).astype(np.int8),
+                                sample=sample)
     # the truck-file h is the bumper-to-bumper range itself: stored as hdwy (the platoon convention is the same)
     f.vehicles[2] = RoadVehicle(2, t, arc_truck, vals["v"], vals["a"], t.copy(), vals["h"].copy(),
-                                np.full(len(t), ARC_INTEGRATED, np.int8))
+                                np.full(len(t), ARC_INTEGRATED, np.int8), sample=sample)
     return f
 
 
 def road_experiment_case(path_or_file, ego: int, broadcasters: list[int] | None = None, *, t0: float = 0.0,
                          length: float = HDWY_LENGTH_M, width: float = DEFAULT_WIDTH_M,
                          synthetic_road: str | None = None, origin: tuple[float, float] = DEFAULT_ORIGIN,
-                         road_heading: float = 90.0) -> Case:
-    """Observer case of vehicle ``ego`` (1 = leader). ``t0`` is added to the files' relative times."""
-    f = path_or_file if isinstance(path_or_file, RoadExperimentFile) else read_road_experiment(path_or_file)
+                         road_heading: float = 90.0, skip_bad: bool = False) -> Case:
+    """Observer case of vehicle ``ego`` (1 = leader). ``t0`` is added to the files' relative times.
+
+    A sample whose position jumps (along ``arc``, the BSM gate's rule of :mod:`ccc_ros.io.validation`) makes no
+    record: it raises DataError naming the variable and sample, or with ``skip_bad`` it is counted by reason in
+    ``meta['skipped']`` (with the reader's drops; first messages in ``meta['errors']``)."""
+    f = (path_or_file if isinstance(path_or_file, RoadExperimentFile)
+         else read_road_experiment(path_or_file, skip_bad=skip_bad))
+    rejections = Rejections(skip_bad)
+    rejections.absorb(f.rejections.counts, f.rejections.errors)
     ev = f.vehicle(ego)
     broadcasters = choose_broadcasters(f.present, ego, broadcasters, f.path)
     bvs = [f.vehicle(k) for k in broadcasters]
     if synthetic_road not in (None, "straight"):
         raise ValueError(f"synthetic_road must be None or 'straight', not {synthetic_road!r}")
     ego_recs = [EgoRecord(t0 + float(ev.time[i]), float(ev.vel[i]), float(ev.acc[i]), float(ev.arc[i]))
-                for i in range(len(ev.time)) if math.isfinite(ev.vel[i])]
+                for i in _plausible_samples(f.path, ev, rejections)]
     if synthetic_road == "straight":
         from ..road.coordinate import LocalFrame
         fr = LocalFrame(*origin)
@@ -264,9 +318,7 @@ def road_experiment_case(path_or_file, ego: int, broadcasters: list[int] | None 
         if frame is not None:
             lat, lon, _ = frame.to_geodetic(bv.arc * ue, bv.arc * un, 0.0)
             hd, yr, el = road_heading % 360.0, 0.0, 0.0
-        for i in range(len(bv.time)):
-            if not math.isfinite(bv.vel[i]):
-                continue
+        for i in _plausible_samples(f.path, bv, rejections):
             tg = t0 + float(bv.time[i])
             mc = int(round(bv.time[i] / 0.1)) % 128
             sm = int(round((tg % 60.0) * 1000.0)) % 60000
@@ -284,5 +336,18 @@ def road_experiment_case(path_or_file, ego: int, broadcasters: list[int] | None 
     meta = {"source": "road_experiment", "file": f.path, "kind": f.kind, "ego": ego, "broadcasters": broadcasters,
             "t0": t0, "length_default": length, "arc_sources": srcs, "synthetic_road": synthetic_road,
             "radar_invalid": int(sum(not r.valid for r in radar)),
-            "samples": {k: int(len(f.vehicles[k].time)) for k in [ego] + broadcasters}}
+            "samples": {k: int(len(f.vehicles[k].time)) for k in [ego] + broadcasters},
+            "skipped": dict(rejections.counts), "errors": rejections.errors}
     return Case(ego_recs, radar, bsm, meta)
+
+
+def _plausible_samples(path: str, v: RoadVehicle, rejections: Rejections) -> np.ndarray:
+    """Indices of the samples of ``v`` that become records: a speed (no speed, no record) and no position jump along
+    ``arc`` (recorded or rebuilt); a jump goes to ``rejections`` named by ``arc{k}`` and the file's sample."""
+    idx = np.flatnonzero(np.isfinite(v.vel))
+    nan = np.full(len(idx), NAN)                  # no GNSS in these files: the jump is judged along the road
+    sample = v.sample if v.sample is not None else np.arange(len(v.time)) + 1
+    keep = reject_jumps(v.time[idx], v.vel[idx], v.arc[idx], nan, nan,
+                        lambda j, text: DataError(text, path, variable=f"arc{{{v.index}}}",
+                                                  sample=int(sample[idx[j]]), kind="position_jump"), rejections)
+    return idx[keep]

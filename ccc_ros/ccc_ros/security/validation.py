@@ -1,19 +1,24 @@
 """Plausibility checks on every received BSM and radar message, before any algorithm sees it.
 
-A rejected message is counted by reason and never reaches the planner or perception. Bounds (defaults):
-speed 0..70 m/s, |longitudinal acceleration| <= 15 m/s^2, length 0..30 m, width 0..4 m, heading 0..360 deg,
-msg_count 0..127, sec_mark 0..59999 (65535 = unknown), generation time not after reception (+50 ms clock
-tolerance) and not older than 1 s, the same (id, msg_count, generation time) only once, position and
-msg_count consistent with the previous message of the sender (jump <= 5 m + 1.5 x the distance the reported
-speeds explain). NaN is allowed only where the field means "unknown" (road_position, lat/lon/elevation, yaw),
-and heading NaN only in a BSM without a GNSS fix (latitude and longitude NaN: J2735's "unavailable" goes with the
-fix, e.g. a road-experiment import that carries the along-road position alone); with a fix it is rejected.
+A rejected message is counted by reason and never reaches the planner or perception. The physical bounds and the
+position-jump rule are those of :mod:`ccc_ros.io.validation`, which the log importers apply too (so an imported
+bag holds nothing this gate rejects for them): speed 0..70 m/s, |longitudinal acceleration| <= 15 m/s^2,
+length 0..30 m, width 0..4 m, latitude/longitude in range, position consistent with the previous message of the
+sender (jump <= 5 m + 1.5 x the distance the reported speeds explain + 1/2 a_max dt^2). The gate adds what only a
+receiver can check: heading 0..360 deg, msg_count 0..127, sec_mark 0..59999 (65535 = unknown), generation time not
+after reception (+50 ms clock tolerance) and not older than 1 s, the same (id, msg_count, generation time) only
+once, msg_count consistent with the previous message. NaN is allowed only where the field means "unknown"
+(road_position, lat/lon/elevation, yaw), and heading NaN only in a BSM without a GNSS fix (latitude and longitude
+NaN: J2735's "unavailable" goes with the fix, e.g. a road-experiment import that carries the along-road position
+alone); with a fix it is rejected.
 """
 from __future__ import annotations
 
 import math
 from collections import Counter
 from dataclasses import dataclass
+
+from ..io.validation import PhysicalLimits, jump_excess, moved_distance, range_reason
 
 
 @dataclass(frozen=True)
@@ -36,26 +41,11 @@ class BsmFields:
 
 
 @dataclass(frozen=True)
-class ValidationLimits:
-    """The bounds of the module docstring."""
+class ValidationLimits(PhysicalLimits):
+    """The physical bounds (:class:`ccc_ros.io.validation.PhysicalLimits`) and the gate's timing bounds."""
 
-    max_speed: float = 70.0
-    max_accel: float = 15.0
-    max_length: float = 30.0
-    max_width: float = 4.0
     max_age: float = 1.0
     future_tolerance: float = 0.05
-    jump_margin: float = 5.0
-    jump_factor: float = 1.5
-
-
-EARTH_RADIUS_M = 6_371_000.0
-
-
-def _ground_distance(lat1, lon1, lat2, lon2) -> float:
-    p1, p2 = math.radians(lat1), math.radians(lat2)
-    a = math.sin((p2 - p1) / 2) ** 2 + math.cos(p1) * math.cos(p2) * math.sin(math.radians(lon2 - lon1) / 2) ** 2
-    return 2 * EARTH_RADIUS_M * math.asin(min(1.0, math.sqrt(a)))
 
 
 class BsmValidator:
@@ -98,19 +88,17 @@ class BsmValidator:
             return "msg_count_range"
         if not (0 <= b.sec_mark <= 59999 or b.sec_mark == 65535):
             return "sec_mark_range"
-        if not 0.0 <= b.speed <= L.max_speed:
-            return "speed_range"
-        if abs(b.accel_long) > L.max_accel:
-            return "accel_range"
-        if not 0.0 < b.length <= L.max_length:
-            return "length_range"
-        if not 0.0 < b.width <= L.max_width:
-            return "width_range"
+        for quantity, name in (("speed", "speed"), ("accel", "accel_long"), ("length", "length"),
+                               ("width", "width")):
+            reason = range_reason(quantity, getattr(b, name), L)
+            if reason is not None:
+                return reason
         if not (math.isnan(b.heading) or 0.0 <= b.heading < 360.0):
             return "heading_range"
-        if not (math.isnan(b.latitude) or -90.0 <= b.latitude <= 90.0) or \
-                not (math.isnan(b.longitude) or -180.0 <= b.longitude <= 180.0):
-            return "position_range"
+        for quantity in ("latitude", "longitude"):
+            value = getattr(b, quantity)
+            if not math.isnan(value) and range_reason(quantity, value, L) is not None:
+                return "position_range"
         if b.generation_time > b.received + L.future_tolerance:
             return "from_the_future"
         if b.received - b.generation_time > L.max_age:
@@ -126,14 +114,9 @@ class BsmValidator:
                 periods = round(dt / 0.1)
                 if periods >= 1 and (b.msg_count - prev.msg_count - periods) % 128 != 0:
                     return "msg_count_discontinuity"
-            explained = 0.5 * (b.speed + prev.speed) * dt
-            if math.isfinite(b.road_position) and math.isfinite(prev.road_position):
-                moved = abs(b.road_position - prev.road_position)
-            elif all(math.isfinite(x) for x in (b.latitude, b.longitude, prev.latitude, prev.longitude)):
-                moved = _ground_distance(prev.latitude, prev.longitude, b.latitude, b.longitude)
-            else:
-                moved = explained
-            if abs(moved - explained) > L.jump_margin + (L.jump_factor - 1.0) * explained + 0.5 * L.max_accel * dt * dt:
+            moved = moved_distance(prev.road_position, prev.latitude, prev.longitude, b.road_position, b.latitude,
+                                   b.longitude)
+            if jump_excess(moved, prev.speed, b.speed, dt, L) > 0:
                 return "position_jump"
         return None
 
