@@ -5,7 +5,9 @@ one row per 0.1 s with ``Time`` and per vehicle i (1 = leader) ``Speed{i}, E{i},
 ``IVS{i}`` (bumper-to-bumper gap from i to i+1). A vehicle whose logger failed has no columns at all; a blank or NaN
 cell is a missing sample. **Missing samples stay missing**: nothing is interpolated; a row where a vehicle has no
 position/speed produces no BSM / no ego record for it (the gap in ``msg_count`` shows it like a lost packet), and the
-radar reports ``valid=False``.
+radar reports ``valid=False``. **Impossible values** (:mod:`ccc_ros.io.validation`: infinite, Speed outside 0..70 m/s,
+Lat/Lon out of range, a derived acceleration beyond 15 m/s^2, a position jump, a repeated or decreasing Time, a row
+with more or fewer fields than the header) raise DataError naming line, column and value; ``skip_bad`` drops them.
 
 :func:`openacc_case` makes vehicle K the observer:
 
@@ -18,7 +20,8 @@ radar reports ``valid=False``.
 * BSMs for broadcasters J (default: every present vehicle ahead of K): position ``Lat/Lon/Alt{J}``, speed
   ``Speed{J}``, heading from successive positions (central difference of the ENU positions, held through stops where
   the vehicle moves < 0.2 m in 0.2 s), yaw rate from the heading's Savitzky-Golay derivative, temporary id = J,
-  ``msg_count = row index mod 128``, length/width the stated defaults (4.8 m x 1.9 m; the file has none).
+  ``msg_count`` = 0.1 s periods since the first row mod 128 (the row index in a file without dropped rows),
+  length/width the stated defaults (4.8 m x 1.9 m; the file has none).
 * times: the file's ``Time`` is a relative clock; it is anchored at 00:00:00 UTC of the Date row
   (``t_unix = t0 + Time``; pass ``t0=`` to override).
 * ``along_road=True``: ``EgoRecord.road_position`` is the ego's odometer along its own GNSS trail and

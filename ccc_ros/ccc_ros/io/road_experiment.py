@@ -12,6 +12,9 @@ leader). We number vehicles from **1 = leader** (as for OpenACC); the BSM tempor
   every position is counted in ``Case.meta['arc_sources']``.
 * **Missing samples stay missing**: a vehicle's ``time`` vector lacks the samples lost on the radio - no record is
   made for them (``msg_count = round(time/0.1) mod 128`` so the loss shows as a skip, as a receiver would see it).
+  A NaN ``vel`` is a missing sample too. **Impossible values** (:mod:`ccc_ros.io.validation`: infinite, ``vel``
+  outside 0..70 m/s, |``acc``| > 15 m/s^2, a time that does not increase, a jump of ``arc``) raise DataError naming
+  the variable (``vel{2}``) and 1-based sample; with ``skip_bad`` that sample is dropped, like a lost one.
 * Ego records: ``vel``, the recorded ``acc`` and ``arc`` of vehicle K at its own sample times.
 * Radar to K-1 from ``hdwy_K`` at ``tCom_K`` (``range_rate = vel_{K-1} - vel_K`` at the same instant); at the ego's
   other samples the radar record is ``valid=False`` (no data of the vehicle ahead at that time). K = 1 -> all invalid.
