@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..bag.summary import format_table, lockstep_exactness, merge_topic_stats, summarize_bag
+from ..bag.summary import format_table, lockstep_exactness, merge_topic_stats, realtime_deadlines, summarize_bag
 from ..bag.writer import BagError
 from ..launch.graph import Graph, RunOptions, design_check, planner_parameters, planning_mode
 from ..network import NetworkError, load_network
@@ -80,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"ccc run: {message}", file=sys.stderr)
     summary: dict = {"scenario": str(args.scenario), "bag": str(run_dir), "completed": result.completed,
                      "interrupted": result.interrupted, "failed_nodes": result.failed,
-                     "respawned": result.respawned}
+                     "respawned": result.respawned, "dead_nodes": result.dead}
     summary["design_check"] = design.as_dict()
     try:
         summary |= summarize_bag(run_dir)
@@ -94,6 +94,8 @@ def run(args: argparse.Namespace) -> int:
     if not args.realtime:
         summary["lockstep"] = lockstep_exactness(run_dir / "stats",
                                                  perception_links=planning_mode(network, args.links) == "perception")
+    else:
+        summary["realtime"] = realtime_deadlines(run_dir / "stats")
     summary["topics"] = topics
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(json.dumps(summary, indent=2) if args.json else format_table(summary))
