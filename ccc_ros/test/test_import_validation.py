@@ -21,10 +21,12 @@ from ccc_ros.bag.importers import (TOPIC_BSM, TOPIC_STATE, BagImportError, impor
                                    import_spmd)
 from ccc_ros.bag.reader import read_messages
 from ccc_ros.io.spmd import COLUMNS
-from ccc_ros.io.validation import LIMITS, value_problems
+from ccc_ros.io.records import DataError
+from ccc_ros.io.validation import DERIVED_JUMP, LIMITS, Rejections, reject_jumps, value_problems
 from ccc_ros.security.validation import BsmFields, BsmValidator, ValidationLimits
 
 OPENACC = Path(__file__).resolve().parent / "data" / "openacc" / "short4_v1-4_45s.csv"
+PART4 = Path("/work/shared/data/openacc/short_setting_dynamic_part4.csv")
 
 
 def _messages(bag, topic):
@@ -221,6 +223,59 @@ def test_spmd_gnss_jump(tmp_path):
         import_spmd([p], tmp_path / "bag")
     res = import_spmd([p], tmp_path / "bag", skip_bad=True)
     assert res.skipped == {"position_jump": 1} and res.counts == {TOPIC_BSM: 9}
+
+
+# ---- a jump of a value we derived (the tracker's road_position) is not the file's fault -------------------------
+def _track(road_spike: float = 0.0, gnss_spike: float = 0.0):
+    """10 samples of a car at 10 m/s (1 m per 0.1 s, north); sample 5's road_position / GNSS fix off by a spike."""
+    t = np.arange(10) * 0.1
+    speed = np.full(10, 10.0)
+    road = np.arange(10, dtype=float)
+    lat = 42.0 + np.arange(10) / 111_195.0
+    road[5] += road_spike
+    lat[5] += gnss_spike / 111_195.0
+    return t, speed, road, lat, np.full(10, -83.0)
+
+
+def _error_at(i, text):
+    return DataError(text, "f.csv", i + 7, "Lat1/Lon1", kind="position_jump")
+
+
+@pytest.mark.parametrize("skip_bad", [False, True])
+def test_a_jump_of_the_derived_road_position_alone_is_dropped_and_counted(skip_bad):
+    rej = Rejections(skip_bad)
+    keep = reject_jumps(*_track(road_spike=15.0), _error_at, rej, road_derived=True)
+    assert list(np.flatnonzero(~keep)) == [5] and dict(rej.counts) == {DERIVED_JUMP: 1} and rej.derived == 1
+    assert rej.errors[0].startswith(f"{DERIVED_JUMP}: f.csv, line 12, column Lat1/Lon1: position jump")
+
+
+def test_a_jump_the_files_fixes_make_too_stays_an_error():
+    with pytest.raises(DataError, match="line 12, column Lat1/Lon1: position jump") as err:
+        reject_jumps(*_track(road_spike=15.0, gnss_spike=15.0), _error_at, Rejections(), road_derived=True)
+    assert err.value.kind == "position_jump"
+    rej = Rejections(skip_bad=True)
+    reject_jumps(*_track(road_spike=15.0, gnss_spike=15.0), _error_at, rej, road_derived=True)
+    assert dict(rej.counts) == {"position_jump": 1}
+
+
+def test_a_jump_of_a_road_position_the_file_holds_stays_an_error():
+    """road_derived=False (a road experiment's arc): the same jump is the file's."""
+    with pytest.raises(DataError, match="position jump"):
+        reject_jumps(*_track(road_spike=15.0), _error_at, Rejections())
+
+
+@pytest.mark.skipif(not PART4.exists(), reason="the OpenACC data set is not on this host")
+def test_openacc_part4_far_senders_import_without_skip_bad(tmp_path):
+    """part4's first 80 rows, ego 11, all 10 cars ahead as senders: the tracker's road_position jumps for 19 BSMs
+    (the whole file has no more); they are dropped and counted, with a note, and the import succeeds."""
+    p = tmp_path / "part4_80.csv"
+    p.write_text("".join(PART4.read_text().splitlines(keepends=True)[:86]))
+    code, stdout, stderr = _cli("bag", "import-openacc", str(p), "--ego", "11", "--out", str(tmp_path / "bag"))
+    assert code == 0, stderr
+    d = json.loads(stdout)
+    assert d["skipped"] == {DERIVED_JUMP: 19} and d["messages"][TOPIC_BSM] == 80 * 10 - 19
+    assert "dropped 19 sample(s) whose road_position jumps" in stderr and "tracker" in stderr
+    assert "skipped" not in stderr                       # nothing else was dropped, no --skip-bad line
 
 
 # ---- one set of limits -----------------------------------------------------------------------------------------

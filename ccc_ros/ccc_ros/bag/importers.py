@@ -22,6 +22,8 @@ Conventions (docs/bags.md):
   0..70 m/s, |acceleration| <= 15 m/s^2, latitude/longitude in range, no position jump, no duplicate, no extra or
   missing field) - the ones the BSM gate applies, so a bag holds nothing the gate rejects for them. An impossible
   sample is an error, or with ``skip_bad`` it is dropped and counted by reason in ``ImportResult.skipped``.
+  Exception: a jump of the tracker's road_position (derived here, not in the file) where the file's GNSS fixes do
+  not jump is always dropped and counted as ``derived_position_jump``; ``ImportResult.notes`` says so.
 * any failure (bad input, unknown type, value out of a field's range) raises :class:`BagImportError` naming the file
   (and line/column or variable/sample where known) and removes the partly written bag (``BagWriter.abort``).
 """
@@ -73,6 +75,16 @@ class ImportResult:
     road_position: dict = field(default_factory=dict)   # messages with / without a road_position, per topic
     errors: list[str] = field(default_factory=list)
     seconds: float = 0.0
+    notes: list[str] = field(default_factory=list)   # one line each for stderr (derived values dropped)
+
+    def note_derived(self) -> None:
+        """Add the note of the samples dropped for a jump of the tracker's road_position (if any)."""
+        from ..io.validation import DERIVED_JUMP
+        n = self.skipped.get(DERIVED_JUMP, 0)
+        if n:
+            self.notes.append(f"dropped {n} sample(s) whose road_position jumps ({DERIVED_JUMP}): that value is "
+                              "the along-road tracker's estimate from the GNSS fixes, not the file's; the fixes "
+                              "do not jump and the BSM gate would reject these samples too")
 
     def as_dict(self) -> dict:
         return {"bag": self.bag, "messages": self.counts, "start_s": self.start_ns / 1e9, "end_s": self.end_ns / 1e9,
@@ -325,7 +337,7 @@ def spmd_without_jumps(records: list[BsmRecord], origins: list[tuple[str, int]],
                 for a in ("t_gen", "speed", "road_position", "latitude", "longitude")]
         keep = reject_jumps(*cols, lambda j, text: DataError(text, origins[idx[j]][0], origins[idx[j]][1],
                                                               "Latitude/Longitude", kind="position_jump"),
-                            rejections)
+                            rejections, road_derived=True)
         drop.update(idx[j] for j in np.flatnonzero(~keep))
     return [r for i, r in enumerate(records) if i not in drop] if drop else records
 
@@ -358,6 +370,7 @@ def import_spmd(paths: Sequence[str | os.PathLike], out: str | Path, rx_device: 
     res.skipped, res.errors = dict(rejections.counts), rejections.errors
     res.road_position["ego_per_trip"] = egos
     res.road_position["per_tx"] = dict(Counter(r.temporary_id for r in records))
+    res.note_derived()
     res.seconds = time.perf_counter() - t0
     return res
 
@@ -384,6 +397,7 @@ def _import_case(path, out, ego: int, build, broadcasters) -> ImportResult:
     res = write_messages(out, case_messages(case, f"vehicle{ego}"), os.fspath(path))
     res.rows = len(case.ego)
     res.skipped, res.errors = case.meta["skipped"], case.meta["errors"]
+    res.note_derived()
     res.seconds = time.perf_counter() - t0
     return res
 

@@ -10,7 +10,8 @@
 Every error (bad input, unreadable bag, unknown type) prints one line naming the file (line/column where known)
 to stderr and exits with code 2; an import that fails leaves no bag behind. An importer refuses a physically
 impossible sample (ccc_ros.io.validation) the same way; with --skip-bad it drops it and the summary's ``skipped``
-counts it by reason. See docs/bags.md.
+counts it by reason. A jump of the along-road tracker's road_position alone (our value, not the file's) is always
+dropped, counted as ``derived_position_jump`` and noted in one line on stderr. See docs/bags.md.
 """
 from __future__ import annotations
 
@@ -213,9 +214,14 @@ def _run_import(name: str, fn, *a, **kw) -> int:
         return _fail(name, exc)
     d = res.as_dict()
     print(json.dumps(d))
-    if res.skipped:
-        reasons = ", ".join(f"{k} {n}" for k, n in sorted(res.skipped.items()))
-        print(f"ccc bag {name}: skipped {sum(res.skipped.values())} sample(s) ({reasons}); first: {res.errors[0]}",
+    for note in res.notes:
+        print(f"ccc bag {name}: {note}", file=sys.stderr)
+    from ..io.validation import DERIVED_JUMP
+    bad = {k: n for k, n in res.skipped.items() if k != DERIVED_JUMP}
+    if bad:   # what --skip-bad dropped (a derived jump has its note above)
+        reasons = ", ".join(f"{k} {n}" for k, n in sorted(bad.items()))
+        first = next((e for e in res.errors if not e.startswith(DERIVED_JUMP)), "")
+        print(f"ccc bag {name}: skipped {sum(bad.values())} sample(s) ({reasons}); first: {first}",
               file=sys.stderr)
     return 0
 

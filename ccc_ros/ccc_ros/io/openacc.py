@@ -8,6 +8,8 @@ position/speed produces no BSM / no ego record for it (the gap in ``msg_count`` 
 radar reports ``valid=False``. **Impossible values** (:mod:`ccc_ros.io.validation`: infinite, Speed outside 0..70 m/s,
 Lat/Lon out of range, a derived acceleration beyond 15 m/s^2, a position jump, a repeated or decreasing Time, a row
 with more or fewer fields than the header) raise DataError naming line, column and value; ``skip_bad`` drops them.
+A jump of the along-road tracker's road_position alone (ours, not the file's) is always dropped and counted as
+``derived_position_jump``.
 
 :func:`openacc_case` makes vehicle K the observer:
 
@@ -432,7 +434,8 @@ def _plausible_rows(f: OpenAccFile, k: int, rows: np.ndarray, acc: np.ndarray, r
                     rejections: Rejections) -> np.ndarray:
     """The rows of vehicle ``k``'s samples that may become records: a derived acceleration (``acc``) within the
     physical bound and no position jump (along ``road`` where known, else GNSS: the gate's rule). The others go to
-    ``rejections``, named by the file line and the column they come from."""
+    ``rejections``, named by the file line and the column they come from; a jump of the tracker's ``road`` alone
+    (the fixes do not jump) is always dropped, as ``derived_position_jump`` (not the file's fault)."""
     v = f.vehicles[k]
 
     def line(i):
@@ -450,7 +453,8 @@ def _plausible_rows(f: OpenAccFile, k: int, rows: np.ndarray, acc: np.ndarray, r
         derived = " (road_position: the along-road tracker's estimate from these fixes)" \
             if math.isfinite(road[rows[j]]) else ""
         return DataError(text + derived, f.path, line(rows[j]), f"Lat{k}/Lon{k}", kind="position_jump")
-    keep = reject_jumps(f.time[rows], v.speed[rows], road[rows], v.lat[rows], v.lon[rows], jump_error, rejections)
+    keep = reject_jumps(f.time[rows], v.speed[rows], road[rows], v.lat[rows], v.lon[rows], jump_error, rejections,
+                        road_derived=True)
     return rows[keep]
 
 

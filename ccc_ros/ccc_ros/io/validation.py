@@ -20,6 +20,12 @@ sample), column and value, or - with ``skip_bad`` - drops the sample and counts 
 The reasons are the keys of those counts and of the gate's rejections: ``non_finite_<quantity>``, ``speed_range``,
 ``accel_range``, ``position_range``, ``length_range``, ``width_range``, ``position_jump``, ``duplicate``,
 ``out_of_order``, ``field_count``, ``bad_value``.
+
+One exception: a jump of a value the importer derived itself - the along-road tracker's road_position of OpenACC
+and SPMD, estimated from the file's GNSS - while the file's own fixes of those samples do not jump is not the
+file's fault. Such a sample is always dropped (the gate would reject it too) and counted as
+``derived_position_jump``, never raised (:func:`reject_jumps` with ``road_derived``). A jump in a value the file
+holds (road-experiment ``arc``, GNSS fixes) stays an error unless ``skip_bad``.
 """
 from __future__ import annotations
 
@@ -32,6 +38,7 @@ import numpy as np
 from .records import DataError
 
 EARTH_RADIUS_M = 6_371_000.0
+DERIVED_JUMP = "derived_position_jump"   # a jump of a value we derived (the tracker's road_position), not the file's
 
 
 @dataclass(frozen=True)
@@ -211,6 +218,19 @@ class Rejections:
         if len(self.errors) < self.keep:
             self.errors.append(str(error))
 
+    def drop(self, error: DataError) -> None:
+        """Count and drop the sample of ``error`` whatever ``skip_bad`` says: a value we derived ourselves, not the
+        file's (``derived_position_jump``); :meth:`derived` says how many. Its message is kept prefixed with the
+        reason, so a reader of ``errors`` tells it from what ``skip_bad`` dropped."""
+        self.counts[error.kind] += 1
+        if len(self.errors) < self.keep:
+            self.errors.append(f"{error.kind}: {error}")
+
+    @property
+    def derived(self) -> int:
+        """Samples dropped for a jump of a derived value (see :meth:`drop`)."""
+        return self.counts.get(DERIVED_JUMP, 0)
+
     def absorb(self, counts: dict[str, int], errors: list[str]) -> None:
         """Add the counts and messages of an earlier stage of the same import (the reader's, in a case builder)."""
         self.counts.update(counts)
@@ -223,12 +243,24 @@ class Rejections:
 
 
 def reject_jumps(t, speed, road, lat, lon, error_at: Callable[[int, str], DataError], rejections: Rejections,
-                 limits: PhysicalLimits = LIMITS) -> np.ndarray:
+                 limits: PhysicalLimits = LIMITS, road_derived: bool = False) -> np.ndarray:
     """Pass every position jump of one vehicle's samples to ``rejections`` (``error_at(index, text)`` builds the
     DataError, of kind ``position_jump``, that names its file, line and column) and return the mask of the samples
-    to keep."""
+    to keep.
+
+    ``road_derived``: ``road`` is not a value of the file but ours (the along-road tracker's estimate from the
+    file's GNSS). A jump along it where the file's own GNSS fixes of the same two samples do not jump (or are
+    unknown) is then not the file's fault: it is dropped whatever ``skip_bad`` says and counted as
+    ``derived_position_jump`` (:meth:`Rejections.drop`). A jump the fixes make too stays a ``position_jump``."""
     keep = np.ones(len(t), dtype=bool)
     for i, ref in position_jumps(t, speed, road, lat, lon, limits):
-        rejections.reject(error_at(i, describe_jump(i, ref, t, speed, road, lat, lon, limits)))
+        error = error_at(i, describe_jump(i, ref, t, speed, road, lat, lon, limits))
+        if road_derived and np.isfinite(road[i]) and np.isfinite(road[ref]) and not (
+                jump_excess(ground_distance(lat[ref], lon[ref], lat[i], lon[i]), speed[ref], speed[i],
+                            t[i] - t[ref], limits) > 0):
+            error.kind = DERIVED_JUMP
+            rejections.drop(error)
+        else:
+            rejections.reject(error)
         keep[i] = False
     return keep
