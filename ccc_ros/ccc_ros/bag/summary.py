@@ -96,6 +96,13 @@ def merge_topic_stats(stats_dir: str | Path) -> tuple[dict, dict]:
     return dict(sorted(topics.items())), sim_extra
 
 
+def node_stats_file(stats_dir: str | Path, node: str) -> Path:
+    """The stats file of ``node``'s newest instance: ``NODE.json``, or ``NODE_K.json`` of its K-th restart."""
+    stats = Path(stats_dir)
+    restarts = [p for p in stats.glob(f"{node}_*.json") if p.stem.rsplit("_", 1)[1].isdigit()]
+    return max(restarts, key=lambda p: int(p.stem.rsplit("_", 1)[1])) if restarts else stats / f"{node}.json"
+
+
 def lockstep_exactness(stats_dir: str | Path, perception_links: bool = False) -> dict:
     """Whether a lockstep run was exact, from the planning and execution nodes' stats files.
 
@@ -116,8 +123,8 @@ def lockstep_exactness(stats_dir: str | Path, perception_links: bool = False) ->
     """
     stats = Path(stats_dir)
     try:
-        plan = json.loads((stats / "planning_node.json").read_text())
-        exe = json.loads((stats / "execution_node.json").read_text())
+        plan = json.loads(node_stats_file(stats, "planning_node").read_text())
+        exe = json.loads(node_stats_file(stats, "execution_node").read_text())
     except (OSError, ValueError):
         return {"exact": None, "reason": f"no planning/execution stats in {stats}"}
     late = plan.get("late_inputs", {})
@@ -141,7 +148,7 @@ def lockstep_exactness(stats_dir: str | Path, perception_links: bool = False) ->
     else:
         out["exact"] = not any(counts)
     try:
-        fits = json.loads((stats / "perception_node.json").read_text()).get("fits")
+        fits = json.loads(node_stats_file(stats, "perception_node").read_text()).get("fits")
     except (OSError, ValueError):
         fits = None
     if fits is not None:
@@ -182,7 +189,7 @@ def realtime_deadlines(stats_dir: str | Path) -> dict:
 
     def load(node: str) -> dict | None:
         try:
-            return json.loads((stats / f"{node}.json").read_text())
+            return json.loads(node_stats_file(stats, node).read_text())
         except (OSError, ValueError):
             return None
     exe, sim = load("execution_node"), load("sim_node")

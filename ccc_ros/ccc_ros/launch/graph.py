@@ -263,9 +263,11 @@ class Graph:
         """Start a dead node again (a restarted recorder writes a new bag in run_dir/respawn_<k>)."""
         n.restarts += 1
         cmd = list(n.cmd)
+        # each instance counts in its own stats file: the dead one's last flush stays, so the run's topic counts
+        # add up across the restart
+        cmd += ["-p", f"stats_file:={self.opts.run_dir / 'stats' / f'{n.name}_{n.restarts}.json'}"]
         if n.name == "recorder_node":
-            cmd += ["-p", f"output:={self.opts.run_dir / f'respawn_{n.restarts}'}",
-                    "-p", f"stats_file:={self.opts.run_dir / 'stats' / f'recorder_node_{n.restarts}.json'}"]
+            cmd += ["-p", f"output:={self.opts.run_dir / f'respawn_{n.restarts}'}"]
         with open(n.log, "a") as fh:
             fh.write(f"\n==== ccc run: restart {n.restarts} after exit code {n.proc.returncode} ====\n")
         n.proc = self._spawn(cmd, n.log, "a")

@@ -89,8 +89,12 @@ def _header(stamp: Time):
     return Header(stamp=stamp)
 
 
+STATS_FLUSH_S = 1.0   # [s] of wall time between two writes of a node's stats file while it runs
+
+
 class TopicStats:
-    """Per-topic counts of messages a node published and received, written to a JSON file at exit."""
+    """Per-topic counts of messages a node published and received, written to a JSON file every
+    STATS_FLUSH_S while the node runs and at exit."""
 
     def __init__(self, node_name: str, path: str) -> None:
         self.node_name = node_name
@@ -224,8 +228,14 @@ def run_node(factory: Callable[[], Node], args=None) -> int:
         node = factory()
         executor = make_executor()
         executor.add_node(node)
+        stats = getattr(node, "stats", None)
+        flushed = time.monotonic()
         while rclpy.ok() and not stop and not getattr(node, "done", False):
             executor.spin_once(timeout_sec=0.1)
+            if stats is not None and time.monotonic() - flushed >= STATS_FLUSH_S:
+                # a node that is SIGKILLed never reaches the write below: its counts up to the last second stay
+                stats.write()
+                flushed = time.monotonic()
         code = int(getattr(node, "exit_code", 0))
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
