@@ -135,14 +135,12 @@ def test_clock_playback_drives_a_sim_time_recorder(original, tmp_path):
     orig = [ns for _, ns, _ in read_messages(original, ["/vehicle/state"])]
     new = [ns for _, ns, _ in read_messages(out, ["/vehicle/state"])]
     assert len(new) == len(orig)
-    # the recorder's sim-time log time is the newest /clock it had taken when the message came: never ahead of
-    # the message by more than the one clock period (20 ms) the player publishes between them, and behind it
-    # by the recorder's scheduling delay times the rate (4): on an idle machine a median of 0, beside two CPU
-    # hogs 25 ms was seen (6 ms of delay); 0.1 s of bag time is 25 ms of wall time per message
-    d = (np.array(new) - np.array(orig)) / 1e9
-    assert d.max() <= 0.02 + 1e-6, d.max()
-    lag = -d
-    assert np.median(lag) <= 0.1 and np.percentile(lag, 95) <= 0.4 and lag.max() < 1.0, np.percentile(lag, [50, 95, 100])
+    # the recorder's sim-time log time is the newest /clock it had taken when it took the message: its two
+    # subscriptions are served in turn, so a delay of the recorder's process puts the log time behind or ahead
+    # of the message's by that delay times the rate (4): 0 on an idle machine, a median of 25 ms of bag time
+    # beside two CPU hogs; 0.1 s of bag time is 25 ms of wall time per message
+    d = np.abs(np.array(new) - np.array(orig)) / 1e9
+    assert np.median(d) <= 0.1 and np.percentile(d, 95) <= 0.4 and d.max() < 1.0, np.percentile(d, [50, 95, 100])
     clocks = [m.clock.sec + m.clock.nanosec * 1e-9 for _, _, m in read_messages(out, ["/clock"])]
     assert clocks == sorted(clocks) and clocks[-1] == pytest.approx(DURATION, abs=0.02)
 

@@ -206,4 +206,4 @@ def test_forced_upshift_after_a_kickdown_waits_two_seconds_but_not_the_full_lock
         if new != gear:
             break
         assert engine_speed(P, v, gear) <= P.max_engine_speed
-    assert new > gear and 2.0 <= t - t_kick < sm.reverse_lockout
+    assert new > gear and 2.0 - 1e-9 <= t - t_kick < sm.reverse_lockout   # dwell times to the nanosecond

@@ -356,7 +356,9 @@ class ShiftMap:
         self.last_direction = int(state["last_direction"])
 
     def _allowed(self, direction: int, t: float, forced: bool) -> bool:
-        since = t - self.last_shift_time
+        # times are multiples of the control step, written as k * 0.02 in one loop and as nanosecond stamps in
+        # another: a dwell that ends exactly at a step must end there in both (2.8 - 0.8 is 1.9999999999999998)
+        since = t - self.last_shift_time + 1e-9
         if self.last_direction == -direction:
             return since >= (self.min_reversal if forced else self.reverse_lockout)
         return forced or since >= self.min_dwell
