@@ -50,7 +50,11 @@ class SimNode(Node):
                 raise ValueError(f"parameter {name}: {value!r} must be > 0")
         self._last_command_wall: float | None = None
         self._last_tick_wall: float | None = None
-        self._gaps = {"max_wall_gap_s": 0.0, "plant_fallback_steps": 0, "episodes": []}
+        # late_command_steps: steps the world advanced before the command for its current state had come (the
+        # plant held an older one: a deadline missed somewhere in the graph)
+        self._gaps = {"max_wall_gap_s": 0.0, "plant_fallback_steps": 0, "late_command_steps": 0,
+                      "out_of_order_commands": 0, "episodes": []}
+        self._last_command_stamp = -math.inf
         self.stats = TopicStats("sim_node", p("stats_file", "").value)
         self.stats.extra_fn = lambda: {"sim_time_s_at_exit": self.world.t} if hasattr(self, "world") else {}
         if self.mode not in ("lockstep", "realtime"):
@@ -131,6 +135,13 @@ class SimNode(Node):
             if not self.started or not same_stamp(msg.header.stamp, to_time(self.world.t)):
                 return
         now = time.monotonic()
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        if self.mode == "realtime" and stamp < self._last_command_stamp:
+            # an answer to a state older than the one already applied (a node catching up after a pause):
+            # history, not a command
+            self._gaps["out_of_order_commands"] += 1
+            return
+        self._last_command_stamp = stamp
         if self._last_command_wall is not None:
             self._gaps["max_wall_gap_s"] = max(self._gaps["max_wall_gap_s"], now - self._last_command_wall)
         self._last_command_wall = now
@@ -151,6 +162,8 @@ class SimNode(Node):
             self._last_command_wall = time.monotonic()
             return
         self._plant_timeout()
+        if self.world.truck_index is not None and self._last_command_stamp < self.world.t - 1e-6:
+            self._gaps["late_command_steps"] += 1
         self._advance()
 
     def _plant_timeout(self) -> None:

@@ -183,7 +183,8 @@ def realtime_deadlines(stats_dir: str | Path) -> dict:
     """The realtime run's deadline accounting from the nodes' stats files: execution's plan age at use
     (p50 / p99 / max), commands from a plan older than one step, states answered more than one step after they
     arrived, states that went by unanswered and wall-time pauses; the sim's longest wall-time gap between
-    commands and the steps its plant braked on its own (no command for ``command_timeout_s``). A node whose
+    commands, the steps it advanced before the command for its current state had come, answers to older states
+    it ignored, and the steps its plant braked on its own (no command for ``command_timeout_s``). A node whose
     stats file is missing (it died) gives None for its part."""
     stats = Path(stats_dir)
 
@@ -203,7 +204,8 @@ def realtime_deadlines(stats_dir: str | Path) -> dict:
                             "fallback_steps": exe.get("fallback_steps")}
     if sim is not None and "command_gaps" in sim:
         g = sim["command_gaps"]
-        out["plant"] = {k: g.get(k) for k in ("max_wall_gap_s", "plant_fallback_steps", "n_episodes")}
+        out["plant"] = {k: g.get(k) for k in ("max_wall_gap_s", "late_command_steps", "plant_fallback_steps",
+                                              "n_episodes", "out_of_order_commands")}
     return out
 
 
