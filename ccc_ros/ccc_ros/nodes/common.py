@@ -20,10 +20,12 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-# QoS of the topic contract (DESIGN.md): BSMs are best effort like a radio; the rest is reliable.
+# QoS of the topic contract (DESIGN.md): BSMs are best effort like a radio; the rest is reliable. A reliable
+# KEEP_LAST writer drops its oldest sample when its history is full, acknowledged or not: the depth is what a
+# stalled reader (a recorder paused for seconds) can catch up on, 20 s at 50 Hz.
 QOS_BSM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.BEST_EFFORT,
                      durability=DurabilityPolicy.VOLATILE)
-QOS_SENSOR = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+QOS_SENSOR = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
 # The control path reads only the newest state and plan: after a pause (a stalled process, a loaded machine)
 # the reader holds just the last sample, so a node never answers states that are already history. Lockstep has
@@ -36,7 +38,7 @@ QOS_SENSOR_BACKLOG = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=3000, rel
                                 durability=DurabilityPolicy.VOLATILE)
 QOS_BSM_BACKLOG = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=6000, reliability=ReliabilityPolicy.BEST_EFFORT,
                              durability=DurabilityPolicy.VOLATILE)
-QOS_CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+QOS_CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 
 TOPIC_BSM = "/v2x/bsm"

@@ -34,9 +34,16 @@ def cell(node: str, kind: str, pause: float, links: str, clock: str, work: Path)
     row = {"node": node, "fault": fault.label(), "links": links, "clock": clock, "exit": code,
            "dead_nodes": [d["node"] for d in summary.get("dead_nodes", [])],
            "completed": summary.get("completed")}
+    if not (run_dir / "metadata.yaml").exists():
+        # a SIGKILLed recorder never closed its bag: measure what `ccc bag reindex` recovers, as a user would
+        from ccc_ros.launch.graph import find_executable
+        import subprocess
+        rc = subprocess.run([sys.executable, str(find_executable("ccc_ros", "ccc")), "bag", "reindex", str(run_dir)],
+                            capture_output=True, text=True).returncode
+        row["reindexed"] = rc == 0
     try:
         row |= fault_metrics(run_dir, run_dir / "stats")
-    except Exception as exc:          # a bag the recorder could not close (SIGKILLed recorder)
+    except Exception as exc:          # a bag that could not be recovered either
         row["bag"] = f"{type(exc).__name__}: {exc}"
     if clock == "realtime":
         rt = realtime_deadlines(run_dir / "stats")
@@ -58,6 +65,8 @@ def table(rows: list[dict]) -> str:
         lost = r.get("lost_in_bag")
         lost = "none" if lost == {} else (", ".join(f"{t} {n}" for t, n in lost.items()) if lost else
                                           r.get("bag", "–"))
+        if r.get("reindexed"):
+            lost = f"(after `ccc bag reindex`) {lost}"
         cells = (r["clock"], r["links"], r["fault"], str(r["exit"]), str(r.get("collision", "–")),
                  num(r, "max_decel_mps2"), num(r, "max_brake_n", 1e-3), num(r, "min_gap_m"), num(r, "no_plan_s"),
                  num(r, "no_command_s"), num(r, "plant_gap_s"), lost)
@@ -70,11 +79,15 @@ def main(argv=None) -> int:
     ap.add_argument("--clock", default="lockstep,realtime")
     ap.add_argument("--links", default="configured,perception")
     ap.add_argument("--nodes", default=",".join(NODES))
+    ap.add_argument("--faults", default="kill,stop", help="fault kinds to run (kill, stop)")
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "figures" / "faults")
+    ap.add_argument("--merge", action="store_true",
+                    help="replace the same cells in OUT/results.json and keep the others")
     a = ap.parse_args(argv)
     work = Path(tempfile.mkdtemp(prefix="ccc_faults_"))
+    kinds = a.faults.split(",")
     plan = [(n, k, p, lk, c) for c in a.clock.split(",") for lk in a.links.split(",")
-            for n in a.nodes.split(",") for k, p in FAULTS]
+            for n in a.nodes.split(",") for k, p in FAULTS if k in kinds]
     rows = []
     t0 = time.monotonic()
     for i, args in enumerate(plan):
@@ -83,6 +96,11 @@ def main(argv=None) -> int:
         print(f"[{i + 1}/{len(plan)} {time.monotonic() - t0:.0f} s] {r['clock']} {r['links']} {r['fault']}: exit {r['exit']}, "
               f"max decel {r.get('max_decel_mps2', float('nan')):.2f}, no command {r.get('no_command_s')}", flush=True)
     a.out.mkdir(parents=True, exist_ok=True)
+    if a.merge and (a.out / "results.json").exists():
+        key = lambda r: (r["clock"], r["links"], r["fault"])
+        new = {key(r): r for r in rows}
+        old = json.loads((a.out / "results.json").read_text())
+        rows = [new.pop(key(r), r) for r in old] + list(new.values())
     (a.out / "results.json").write_text(json.dumps(rows, indent=1) + "\n")
     (a.out / "table.md").write_text(table(rows) + "\n")
     shutil.rmtree(work, ignore_errors=True)
