@@ -12,14 +12,10 @@ import argparse
 import dataclasses
 import json
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-import numpy as np
-
-from ccc_ros.network import NetworkError, load_network
-
-from .inprocess import run_in_process
+# numpy, the network loader and the in-process loop (scipy) are imported where used, so that `ccc --help` does
+# not load them.
 
 METRICS = (("min_gap_m", "min gap [m]"), ("tracking_rms_gap_m", "tracking RMS [m]"),
            ("speed_amplification", "speed amplification"), ("time_in_fallback_s", "time with links dropped [s]"))
@@ -27,6 +23,9 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 def _point(job):
+    from ccc_ros.network import load_network
+
+    from .inprocess import run_in_process
     scenario, model, loss, latency, duration, burst, links = job
     net = load_network(scenario)
     channel = dataclasses.replace(net.channel, model=model, loss=loss, latency=latency,
@@ -60,7 +59,11 @@ def add_parser(sub) -> None:
 
 def degraded_v2v(args: argparse.Namespace) -> int:
     """Run the sweep, write table, JSON and heatmaps."""
+    from concurrent.futures import ProcessPoolExecutor
+
     from tqdm import tqdm
+
+    from ccc_ros.network import NetworkError, load_network
     for s in args.scenarios:
         try:
             load_network(s)
@@ -89,11 +92,13 @@ def degraded_v2v(args: argparse.Namespace) -> int:
     print("\n".join(lines))
     collisions = [r for r in rows if r["collision"]]
     print(f"\n{len(rows)} runs, {len(collisions)} with a collision; written to {args.out}")
-    return 1 if collisions else 0
+    # a sweep measures: a collision at a grid point is a result in the table, not a failure of the study
+    return 0
 
 
 def _heatmaps(rows, args) -> None:
     import matplotlib
+    import numpy as np
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     for scen in sorted({r["scenario"] for r in rows}):

@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-REPO = Path(__file__).resolve().parents[2]
-VARIANTS = ("predecessor_only", "ccc_configured", "ccc_perceived")
+from .virtual_truck_cli import REPO, VARIANTS, add_parser  # noqa: F401 - the study's variants and its parser
+
 DEFAULT_LAST_LENGTH_M = 4.8      # the last car has no follower in the file, hence no measured length
 TRUCK_LENGTH_M = 12.0
 # One set of settings for every file (tuned on the shared OpenACC files; see docs/virtual_truck.md).
@@ -343,30 +343,6 @@ def markdown(reports: list[dict]) -> str:
                                                     else f"{v:.3g}"))
             lines.append(f"| {rep['file']} | {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
-
-
-def add_parser(sub) -> None:
-    """Add ``study virtual-truck`` (next to the other studies under ``study``)."""
-    study = sub.choices.get("study") if hasattr(sub, "choices") else None
-    if study is None:
-        study = sub.add_parser("study", help="parameter studies of the truck loop")
-        ssub = study.add_subparsers(dest="study", required=True)
-    else:
-        ssub = next(a for a in study._actions if isinstance(a, argparse._SubParsersAction))
-    p = ssub.add_parser("virtual-truck", help="a virtual CCC truck behind replayed OpenACC platoons (graph)",
-                        description=__doc__.split("\n\n")[0])
-    p.add_argument("csv", nargs="+", type=Path, help="OpenACC CSV file(s)")
-    p.add_argument("--broadcasters", type=int, nargs="+", default=None,
-                   help="recorded vehicle numbers the configured variant links to (default: the 2nd and 3rd "
-                        "present vehicle ahead of the truck)")
-    p.add_argument("--duration", type=float, default=None, help="sim seconds per run (default: the whole file)")
-    p.add_argument("--start", type=float, default=0.0, help="seconds into the file where the replay starts")
-    p.add_argument("--inprocess", action="store_true", help="every variant in the in-process loop (tuning)")
-    p.add_argument("--variants", nargs="+", choices=VARIANTS, default=list(VARIANTS))
-    p.add_argument("--keep-bags", type=Path, default=None, help="keep the runs' bags under this folder")
-    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID of the runs (default: from the pid)")
-    p.add_argument("--out", type=Path, default=REPO / "docs" / "figures" / "virtual_truck")
-    p.set_defaults(func=virtual_truck)
 
 
 def virtual_truck(args: argparse.Namespace) -> int:

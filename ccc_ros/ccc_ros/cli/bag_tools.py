@@ -21,7 +21,8 @@ import os
 import sys
 from pathlib import Path
 
-from ..bag.writer import BagError
+# The bag, node and importer modules (numpy, mcap, rclpy) are imported inside each command, so that
+# `ccc --help` does not load them.
 
 
 def _ids(text: str) -> list[int]:
@@ -43,6 +44,7 @@ def _fail(cmd: str, exc: Exception) -> int:
 
 
 def _domain(args) -> None:
+    from ..bag.writer import BagError
     if getattr(args, "domain_id", None) is not None:
         if not 0 <= args.domain_id <= 101:
             raise BagError(f"--domain-id {args.domain_id}: must be in 0..101")
@@ -130,6 +132,7 @@ def _case_arguments(p: argparse.ArgumentParser, default_broadcasters: str) -> No
 # ---- record ----------------------------------------------------------------------------------------------------
 def cmd_record(args: argparse.Namespace) -> int:
     """Run the recorder node in this process until Ctrl-C / SIGTERM / --duration; the bag is then closed."""
+    from ..bag.writer import BagError
     out = Path(args.out)
     try:
         _domain(args)
@@ -179,6 +182,7 @@ def cmd_record(args: argparse.Namespace) -> int:
 def cmd_play(args: argparse.Namespace) -> int:
     """Play a bag (see ccc_ros.bag.player)."""
     from ..bag.player import run_player
+    from ..bag.writer import BagError
     from ..nodes.common import parse_topic_counts
     try:
         _domain(args)
@@ -196,6 +200,7 @@ def cmd_play(args: argparse.Namespace) -> int:
 # ---- plot ------------------------------------------------------------------------------------------------------
 def cmd_plot(args: argparse.Namespace) -> int:
     from ..bag.plot import plot_bag
+    from ..bag.writer import BagError
     try:
         info = plot_bag(args.bag, args.out)
     except BagError as exc:
@@ -207,6 +212,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 # ---- importers -------------------------------------------------------------------------------------------------
 def _run_import(name: str, fn, *a, **kw) -> int:
     from ..bag.importers import BagImportError
+    from ..bag.writer import BagError
     from ..io.records import DataError
     try:
         res = fn(*a, **kw)

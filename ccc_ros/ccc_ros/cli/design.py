@@ -10,9 +10,7 @@ import argparse
 import json
 import sys
 
-import numpy as np
-
-from ..network import NetworkError
+# numpy and the analysis modules are imported inside each command, so that `ccc --help` does not load them.
 
 
 def add_parser(subparsers) -> None:
@@ -73,6 +71,7 @@ def _fail(exc: Exception) -> int:
 
 def run_diagram(args) -> int:
     """``ccc design diagram``: write DIR/diagram.png and DIR/diagram.json."""
+    from ..network import NetworkError
     from ..analysis.diagram import compute_diagram, write_diagram
     from ..analysis.linear_network import LinearNetwork, load_design_network
 
@@ -103,6 +102,7 @@ def run_diagram(args) -> int:
 
 def run_check(args) -> int:
     """``ccc design check``: JSON with plant_stable, rightmost_root_real, string_stable, sup_gain, peak_omega."""
+    from ..network import NetworkError
     from ..analysis.linear_network import LinearNetwork, load_design_network
     from ..analysis.string_stability import string_stability
 
@@ -119,12 +119,14 @@ def run_check(args) -> int:
         plot_bode(lin, args.bode, res.max_local_omega)
         out["bode"] = args.bode
     print(json.dumps(out, indent=2))
-    return 0
+    # the user asked for a verdict: exit 1 when it is "unstable" (README, Commands: exit codes)
+    return 0 if res.plant_stable and res.string_stable else 1
 
 
 def plot_bode(lin, path: str, peak: float) -> None:
     """|G_i,0(jw)| of every follower, the tail bold (Fig. 2.6(c) style)."""
     import matplotlib
+    import numpy as np
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -150,6 +152,7 @@ def plot_bode(lin, path: str, peak: float) -> None:
 
 def run_critical_delay(args) -> int:
     """``ccc design critical-delay``: anchor points (2.63) and xi_cr (2.64) as JSON."""
+    from ..network import NetworkError
     from ..analysis.critical_delay import network_anchor_report
     from ..analysis.linear_network import load_design_network
 

@@ -15,9 +15,7 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
-
-from ..network import NetworkError
+# numpy and the analysis modules are imported inside the command, so that `ccc --help` does not load them.
 
 
 def _mark(text: str) -> tuple[str, tuple[float, float]]:
@@ -61,6 +59,7 @@ def add_nonlinear_parser(design_subparsers) -> None:
 
 
 def _pair(values, name):
+    from ..network import NetworkError
     pts = list(values) * 2 if len(values) == 1 else list(values[:2])
     if min(pts) < 2:
         raise NetworkError(f"{name}: {pts} must be >= 2")
@@ -72,7 +71,9 @@ def run_nonlinear(args) -> int:
     from ..analysis.feasible_region import feasible_region
     from ..analysis.nonlinear_diagram import (nonlinear_diagram, plot_feasible, point_verdicts, with_link_gains,
                                              write_outputs)
-    from ..network import load_network
+    import numpy as np
+
+    from ..network import NetworkError, load_network
 
     try:
         net = load_network(args.network)

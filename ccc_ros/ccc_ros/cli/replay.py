@@ -8,8 +8,6 @@ import sys
 import time
 from pathlib import Path
 
-from ..bag.writer import BagError
-from ..launch.replay import run_replay, write_report
 from ..perception import METHODS
 
 RUNS = Path(__file__).resolve().parents[3] / "bags" / "runs"
@@ -36,6 +34,8 @@ def add_parser(sub) -> None:
 
 def cmd_replay(args: argparse.Namespace) -> int:
     """Replay and report."""
+    from ..bag.writer import BagError  # imported here so that `ccc --help` stays light
+    from ..launch.replay import run_replay, write_report
     if not args.rate > 0:
         print(f"ccc replay: --rate {args.rate} must be > 0", file=sys.stderr)
         return 2

@@ -7,11 +7,6 @@ import sys
 import time
 from pathlib import Path
 
-from ..bag.summary import format_table, lockstep_exactness, merge_topic_stats, realtime_deadlines, summarize_bag
-from ..bag.writer import BagError
-from ..launch.graph import Graph, RunOptions, design_check, planner_parameters, planning_mode
-from ..network import NetworkError, load_network
-
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[3] / "scenarios" / "default.yaml"
 RUNS_DIR = Path(__file__).resolve().parents[3] / "bags" / "runs"
 
@@ -45,6 +40,11 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Validate, start the graph, wait, stop, summarise. Exit 0 when the scenario completed."""
+    # imported here, not at the top: `ccc --help` must not pay for numpy/scipy (README, Commands)
+    from ..bag.summary import format_table, lockstep_exactness, merge_topic_stats, realtime_deadlines, summarize_bag
+    from ..bag.writer import BagError
+    from ..launch.graph import Graph, RunOptions, design_check, planner_parameters, planning_mode
+    from ..network import NetworkError, load_network
     try:
         network = load_network(args.scenario)
         planner_parameters(network, slots=planning_mode(network, args.links) == "perception")
@@ -103,4 +103,4 @@ def run(args: argparse.Namespace) -> int:
         return 1
     if result.interrupted:
         return 130
-    return 0
+    return 1 if summary.get("collision") else 0   # a collision is a safety failure (README: exit codes)

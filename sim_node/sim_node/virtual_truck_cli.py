@@ -1,0 +1,39 @@
+"""The ``ccc study virtual-truck`` parser, apart from :mod:`sim_node.virtual_truck` so that ``ccc --help`` does
+not import numpy and the study's modules; the command itself imports them when it runs."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+VARIANTS = ("predecessor_only", "ccc_configured", "ccc_perceived")
+DESCRIPTION = '``ccc study virtual-truck CSV…``: a virtual CCC truck behind a real OpenACC platoon, closed-loop in the graph.'
+
+
+def add_parser(sub) -> None:
+    """Add ``study virtual-truck`` (next to the other studies under ``study``)."""
+    study = sub.choices.get("study") if hasattr(sub, "choices") else None
+    if study is None:
+        study = sub.add_parser("study", help="parameter studies of the truck loop")
+        ssub = study.add_subparsers(dest="study", required=True)
+    else:
+        ssub = next(a for a in study._actions if isinstance(a, argparse._SubParsersAction))
+    p = ssub.add_parser("virtual-truck", help="a virtual CCC truck behind replayed OpenACC platoons (graph)",
+                        description=DESCRIPTION)
+    p.add_argument("csv", nargs="+", type=Path, help="OpenACC CSV file(s)")
+    p.add_argument("--broadcasters", type=int, nargs="+", default=None,
+                   help="recorded vehicle numbers the configured variant links to (default: the 2nd and 3rd "
+                        "present vehicle ahead of the truck)")
+    p.add_argument("--duration", type=float, default=None, help="sim seconds per run (default: the whole file)")
+    p.add_argument("--start", type=float, default=0.0, help="seconds into the file where the replay starts")
+    p.add_argument("--inprocess", action="store_true", help="every variant in the in-process loop (tuning)")
+    p.add_argument("--variants", nargs="+", choices=VARIANTS, default=list(VARIANTS))
+    p.add_argument("--keep-bags", type=Path, default=None, help="keep the runs' bags under this folder")
+    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID of the runs (default: from the pid)")
+    p.add_argument("--out", type=Path, default=REPO / "docs" / "figures" / "virtual_truck")
+    p.set_defaults(func=_virtual_truck)
+
+
+def _virtual_truck(args: argparse.Namespace) -> int:
+    from .virtual_truck import virtual_truck
+    return virtual_truck(args)
