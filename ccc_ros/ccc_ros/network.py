@@ -34,6 +34,10 @@ MAX_POLICY_GAP_M = 200.0    # range policy h_st, h_go [m]
 MAX_POLICY_SLOPE = 5.0      # steepest V'(h) of a range policy [1/s]: it multiplies alpha in (2.20) like a gain
 MAX_RANGE_M = 3000.0        # channel range, radar max_range, sensing_range [m]; DSRC reaches ~1 km
 MAX_RADAR_RATE_HZ = 100.0   # radar rate [Hz]
+# start_time: the wall-clock date a sim run's bag is stamped from (sim time 0). A fixed default keeps runs
+# reproducible; the plausible range is that of the drives and data sets ccc works with (and of int64 ns).
+DEFAULT_START_TIME = "2025-01-01T00:00:00Z"
+START_TIME_RANGE = ("2000-01-01T00:00:00Z", "2100-01-01T00:00:00Z")
 MAX_DURATION_S = 86400.0    # duration and every time in the scenario [s] (profile, cut-in, maneuver, attack)
 MIN_ACCEL_MPS2, MAX_ACCEL_MPS2 = -15.0, 10.0   # maneuver acceleration [m/s^2]; a truck brakes at most ~8
 MAX_DECEL_MPS2 = 15.0       # an attacker's forged deceleration [m/s^2]
@@ -182,6 +186,7 @@ class Network:
     h_star: float | None = None
     disturbances: bool = False
     security: Security = Security()
+    start_time_ns: int = 0
     source: str = "<dict>"
     extra: Mapping[str, Any] = field(default_factory=dict)
 
@@ -196,7 +201,7 @@ class Network:
         return [v.index for v in self.vehicles if v.broadcasts]
 
 
-TOP_KEYS = {"range_policy", "vehicles", "channel", "radar", "duration", "seed", "dt", "h_star",
+TOP_KEYS = {"range_policy", "vehicles", "channel", "radar", "duration", "seed", "dt", "h_star", "start_time",
             "disturbances", "name", "description", "execution", "planning", "security", "perception"}
 SECURITY_KEYS = {"sign", "attackers"}
 ATTACKER_KEYS = {"kind", "impersonate", "start", "decel"}
@@ -591,7 +596,41 @@ def parse_network(data: Any, *, base_dir: str | Path = ".", source: str = "<dict
                    duration=_number("duration", data.get("duration", 300.0), lo=0, lo_open=True,
                                     limit=MAX_DURATION_S),
                    seed=seed, dt=_number("dt", data.get("dt", 0.01), lo=1e-4, hi=0.1),
-                   h_star=h_star, disturbances=disturbances, security=security, source=source, extra=extra)
+                   h_star=h_star, disturbances=disturbances, security=security,
+                   start_time_ns=start_time_ns(data.get("start_time", DEFAULT_START_TIME)), source=source, extra=extra)
+
+
+def start_time_ns(value: Any = DEFAULT_START_TIME) -> int:
+    """``start_time`` (ISO 8601 with a UTC offset, e.g. ``2025-01-01T00:00:00Z``; YAML may hand it over as a
+    timestamp) in ns since the Unix epoch.
+
+    Raises:
+        NetworkError: not a date with a time zone, or outside START_TIME_RANGE (a plausibility limit).
+    """
+    import datetime as dt
+
+    def parse(v: Any) -> dt.datetime:
+        if isinstance(v, dt.datetime):
+            return v
+        if isinstance(v, str):
+            try:
+                return dt.datetime.fromisoformat(v.replace("Z", "+00:00"))
+            except ValueError:
+                pass
+        raise NetworkError(f"start_time: {v!r} is not an ISO 8601 date and time (e.g. {DEFAULT_START_TIME})")
+
+    t = parse(value)
+    if t.tzinfo is None:
+        # PyYAML turns a timestamp with Z or +hh:mm into a UTC time without tzinfo; a string must say its zone
+        if isinstance(value, str):
+            raise NetworkError(f"start_time: {value!r} has no time zone; add Z (UTC) or +hh:mm")
+        t = t.replace(tzinfo=dt.timezone.utc)
+    lo, hi = (parse(x) for x in START_TIME_RANGE)
+    if not lo <= t < hi:
+        raise NetworkError(f"start_time: {value!s} is implausible: {START_TIME_RANGE[0]} <= start_time < "
+                           f"{START_TIME_RANGE[1]} (a plausibility limit, README 'Scenario YAML')")
+    delta = t - dt.datetime(1970, 1, 1, tzinfo=dt.timezone.utc)
+    return (delta.days * 86400 + delta.seconds) * 1_000_000_000 + delta.microseconds * 1000
 
 
 def read_scenario(path: str | Path) -> Any:

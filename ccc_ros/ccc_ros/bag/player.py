@@ -26,7 +26,7 @@ from typing import Callable
 import yaml
 
 from .reader import open_bag
-from .writer import BagError
+from .writer import SIM_TIME_OFFSET_KEY, BagError
 
 CLOCK_TOPIC = "/clock"
 
@@ -104,6 +104,8 @@ class BagPlayer:
                 raise BagError(f"{self.bag}: the bag holds no messages: nothing to play")
             self.t_start = reader.start_time
             self.t_end = reader.end_time
+            # a ccc sim bag's log time is its scenario's start_time + sim time: /clock gets the sim time back
+            self.clock_offset_ns = int((reader.metadata.custom or {}).get(SIM_TIME_OFFSET_KEY, 0))
             conns = list(reader.connections)
         finally:
             reader.close()
@@ -142,7 +144,8 @@ class BagPlayer:
     def _publish_clock(self, ns: int) -> None:
         from builtin_interfaces.msg import Time
         from rosgraph_msgs.msg import Clock
-        self.clock_pub.publish(Clock(clock=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)))
+        sim = ns - self.clock_offset_ns
+        self.clock_pub.publish(Clock(clock=Time(sec=sim // 1_000_000_000, nanosec=sim % 1_000_000_000)))
         self.stats.clock_msgs += 1
         self._last_clock = ns
 

@@ -4,11 +4,10 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-import yaml
 from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 
-from .writer import BagError, BagWriter
+from .writer import BagError, BagWriter, load_qos
 
 
 def recover_messages(mcap_path: Path) -> tuple[dict[int, Schema], dict[int, Channel], list[Message], str | None]:
@@ -53,8 +52,8 @@ def reindex(bag: str | Path) -> dict:
         schema = schemas.get(ch.schema_id)
         if schema is None:
             continue
-        qos = yaml.safe_load(ch.metadata.get("offered_qos_profiles", "") or "[]") or []
-        writer.add_topic(ch.topic, schema.name, qos, ch.metadata.get("topic_type_hash") or None)
+        writer.add_topic(ch.topic, schema.name, load_qos(ch.metadata.get("offered_qos_profiles")),
+                         ch.metadata.get("topic_type_hash") or None)
     by_topic = {ch.id: ch.topic for ch in channels.values()}
     for m in sorted(messages, key=lambda m: m.log_time):
         topic = by_topic.get(m.channel_id)

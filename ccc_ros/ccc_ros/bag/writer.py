@@ -24,18 +24,50 @@ class BagError(RuntimeError):
     """A bag that cannot be written or read; the message names the path and the reason."""
 
 
+# rmw's RMW_DURATION_INFINITE, as rosbag2 writes an unset deadline / lifespan / lease duration
+INFINITE = {"sec": 9223372036, "nsec": 854775807}
+HISTORY = ("system_default", "keep_last", "keep_all", "unknown")
+RELIABILITY = ("system_default", "reliable", "best_effort", "unknown", "best_available")
+DURABILITY = ("system_default", "transient_local", "volatile", "unknown", "best_available")
+LIVELINESS = ("system_default", "automatic", "manual_by_topic", "unknown", "best_available")
+# custom_data key of the offset between a bag's log time and the sim time its nodes ran on (ns, as a string:
+# rosbag2 keeps custom_data as string -> string)
+SIM_TIME_OFFSET_KEY = "ccc.sim_time_offset_ns"
+
+
 def qos_dict(reliability: str = "reliable", durability: str = "volatile", history: str = "keep_last",
-             depth: int = 10) -> dict[str, Any]:
-    """One offered QoS profile in the rosbag2 v9 metadata form (infinite deadline/lifespan/lease)."""
-    inf = {"sec": 9223372036, "nsec": 854775807}
+             depth: int = 10, deadline: dict | None = None, lifespan: dict | None = None,
+             liveliness: str = "automatic", liveliness_lease_duration: dict | None = None) -> dict[str, Any]:
+    """One offered QoS profile in rosbag2's version 9 form: policies by name (rmw's ``*_to_str``), durations as
+    ``{sec, nsec}`` (infinite unless given).
+
+    Raises:
+        BagError: a policy name rosbag2 would not parse (the message names the field and the value).
+    """
+    for field, value, allowed in (("history", history, HISTORY), ("reliability", reliability, RELIABILITY),
+                                  ("durability", durability, DURABILITY), ("liveliness", liveliness, LIVELINESS)):
+        if value not in allowed:
+            raise BagError(f"offered QoS {field}: {value!r} is not one of {', '.join(allowed)}")
+    if not (isinstance(depth, int) and depth >= 0):
+        raise BagError(f"offered QoS depth: {depth!r} must be an integer >= 0")
     return {"history": history, "depth": depth, "reliability": reliability, "durability": durability,
-            "deadline": dict(inf), "lifespan": dict(inf), "liveliness": "automatic",
-            "liveliness_lease_duration": dict(inf), "avoid_ros_namespace_conventions": False}
+            "deadline": dict(deadline or INFINITE), "lifespan": dict(lifespan or INFINITE), "liveliness": liveliness,
+            "liveliness_lease_duration": dict(liveliness_lease_duration or INFINITE),
+            "avoid_ros_namespace_conventions": False}
 
 
 def dump_qos(profiles: list[dict[str, Any]]) -> str:
-    """The offered_qos_profiles YAML string rosbag2 keeps per topic."""
-    return yaml.safe_dump(profiles, default_flow_style=False, sort_keys=False).strip() if profiles else ""
+    """The offered QoS profiles as the YAML text rosbag2's MCAP plugin keeps in a channel's metadata (a string
+    map, so text there; a YAML sequence, ``[]`` when there is none, like ``serialize_rclcpp_qos_vector``)."""
+    return yaml.safe_dump(list(profiles), default_flow_style=False, sort_keys=False).strip()
+
+
+def load_qos(text: str | list | None) -> list[dict[str, Any]]:
+    """The profiles of a channel's ``offered_qos_profiles`` (YAML text) or of a metadata entry (a list)."""
+    profiles = yaml.safe_load(text) if isinstance(text, str) else text
+    if isinstance(profiles, dict):
+        profiles = [profiles]
+    return list(profiles or [])
 
 
 class BagWriter:
@@ -53,7 +85,8 @@ class BagWriter:
     """
 
     def __init__(self, path: str | Path, chunk_size: int = 256 * 1024, flush_interval_s: float = 0.5,
-                 file_name: str | None = None, max_chunk_span_s: float = 0.5) -> None:
+                 file_name: str | None = None, max_chunk_span_s: float = 0.5,
+                 custom_data: dict[str, str] | None = None) -> None:
         self.path = Path(path)
         if (self.path / "metadata.yaml").exists() or any(self.path.glob("*.mcap")):
             raise BagError(f"{self.path}: already holds a bag (metadata.yaml or .mcap); choose another folder")
@@ -71,6 +104,7 @@ class BagWriter:
         self.closed = False
         self.t_min: int | None = None
         self.t_max: int | None = None
+        self.custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
 
     def add_topic(self, topic: str, msgtype: str, offered_qos: list[dict[str, Any]] | None = None,
                   type_description_hash: str | None = None) -> None:
@@ -84,13 +118,17 @@ class BagWriter:
                 raise BagError(f"{self.path}: topic {topic}: unknown message type {msgtype!r} ({exc})") from None
             self._schemas[msgtype] = self._writer.register_schema(msgtype, "ros2msg", text.encode())
         rihs = type_description_hash or type_hash(msgtype)
-        qos_text = dump_qos(offered_qos or [])
+        qos = [qos_dict(**{k: v for k, v in q.items() if k != "avoid_ros_namespace_conventions"})
+               for q in (offered_qos or [])]
         cid = self._writer.register_channel(topic, "cdr", self._schemas[msgtype],
-                                            {"offered_qos_profiles": qos_text, "topic_type_hash": rihs})
-        self.topics[topic] = {"id": cid, "type": msgtype, "qos": offered_qos or [], "hash": rihs, "count": 0}
+                                            {"offered_qos_profiles": dump_qos(qos), "topic_type_hash": rihs})
+        self.topics[topic] = {"id": cid, "type": msgtype, "qos": qos, "hash": rihs, "count": 0}
 
     def write(self, topic: str, log_time_ns: int, data: bytes, publish_time_ns: int | None = None) -> None:
-        """Append one serialised message of a declared topic."""
+        """Append one serialised message of a declared topic.
+
+        ``log_time_ns`` is when it was received (rosbag2's ``recv_timestamp``), ``publish_time_ns`` when its sender
+        sent it (``send_timestamp``: the DDS source timestamp); without one the log time stands for both."""
         info = self.topics.get(topic)
         if info is None:
             raise BagError(f"{self.path}: topic {topic} was not declared with add_topic")
@@ -118,7 +156,9 @@ class BagWriter:
             self._flush()
 
     def metadata(self) -> dict[str, Any]:
-        """The rosbag2 metadata of what was written so far."""
+        """The rosbag2 version 9 metadata of what was written so far, keys and YAML types as rosbag2 jazzy's
+        ``yaml.hpp`` encodes them: ``offered_qos_profiles`` a sequence of maps, ``custom_data`` a string map
+        (null when empty)."""
         start = self.t_min or 0
         duration = (self.t_max - self.t_min) if self.t_min is not None else 0
         count = sum(t["count"] for t in self.topics.values())
@@ -129,13 +169,13 @@ class BagWriter:
             "message_count": count,
             "topics_with_message_count": [
                 {"topic_metadata": {"name": name, "type": t["type"], "serialization_format": "cdr",
-                                    "offered_qos_profiles": dump_qos(t["qos"]),
+                                    "offered_qos_profiles": [dict(q) for q in t["qos"]],
                                     "type_description_hash": t["hash"]},
                  "message_count": t["count"]} for name, t in self.topics.items()],
             "compression_format": "", "compression_mode": "",
             "files": [{"path": self.mcap_path.name, "starting_time": {"nanoseconds_since_epoch": start},
                        "duration": {"nanoseconds": duration}, "message_count": count}],
-            "custom_data": None, "ros_distro": "jazzy"}}
+            "custom_data": dict(self.custom_data) or None, "ros_distro": "jazzy"}}
 
     def close(self) -> None:
         """Finish the MCAP (summary, footer) and write metadata.yaml atomically. Idempotent."""

@@ -9,6 +9,7 @@ import json
 import os
 import signal
 import subprocess
+import struct
 import sys
 import time
 from dataclasses import dataclass
@@ -44,8 +45,10 @@ def recorded_sim_time(run_dir: Path) -> float:
         return -1.0
     _, channels, msgs, _ = recover_messages(mcaps[0])
     clock = [c.id for c in channels.values() if c.topic == "/clock"]
-    times = [m.log_time for m in msgs if clock and m.channel_id == clock[0]]
-    return max(times) / 1e9 if times else -1.0
+    # the Clock message itself (CDR: 4-byte header, int32 sec, uint32 nanosec), not the log time, which a sim
+    # bag offsets by its scenario's start_time
+    times = [struct.unpack_from("<iI", m.data, 4) for m in msgs if clock and m.channel_id == clock[0]]
+    return max(sec + nsec * 1e-9 for sec, nsec in times) if times else -1.0
 
 
 def wait_for_sim_time(run_dir: Path, t_sim: float, timeout: float = 90.0, proc: subprocess.Popen | None = None,

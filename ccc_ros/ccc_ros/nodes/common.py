@@ -49,6 +49,12 @@ TOPIC_DESIRED = "/planning/desired"
 TOPIC_COMMAND = "/execution/command"
 TOPIC_TRUTH = "/sim/truth"
 TOPIC_DIAGNOSTICS = "/diagnostics"
+TOPIC_CLOCK = "/clock"
+# The QoS each topic's publishers offer (sim_node, planning, execution, perception). DDS discovery does not carry
+# history and depth, so the recorder writes them into a bag's offered QoS from here.
+PUBLISHER_QOS = {TOPIC_BSM: QOS_BSM, TOPIC_RADAR: QOS_SENSOR, TOPIC_STATE: QOS_SENSOR, TOPIC_LINKS: QOS_SENSOR,
+                 TOPIC_DESIRED: QOS_SENSOR, TOPIC_COMMAND: QOS_SENSOR, TOPIC_TRUTH: QOS_SENSOR,
+                 TOPIC_DIAGNOSTICS: QOS_SENSOR, TOPIC_CLOCK: QOS_CLOCK}
 
 
 def to_time(t: float) -> Time:

@@ -1,8 +1,20 @@
 """recorder_node: records topics of the graph into a rosbag2 (v9) MCAP bag, like ``ros2 bag record``.
 
 Discovers topics and types every ``discovery_period_s``, subscribes (raw, no deserialisation) with a QoS that
-matches the publishers' offered reliability, and writes each message with its receive time (the node clock:
-sim time under use_sim_time). On Ctrl-C / SIGTERM / the end of the run the bag is closed with its metadata.
+matches the publishers' offered reliability, and writes each message as rosbag2 jazzy's recorder does:
+
+* log time = receive time: the node clock (sim time under use_sim_time) plus ``log_time_offset_ns``. ``ccc run``
+  passes the scenario's ``start_time`` there, so a sim bag is dated like a drive, while the nodes keep running
+  on sim time from 0; the offset is kept in the metadata's custom_data (``SIM_TIME_OFFSET_KEY``), and
+  ``ccc bag play --clock`` subtracts it, so a replayed /clock equals the recorded one and the header stamps.
+* publish time = the DDS source timestamp of the message (the sender's wall clock at ``publish``), from the
+  subscription's message info, exactly rosbag2's ``send_timestamp``; under sim time it is therefore on the
+  wall-clock time base, not the log time's.
+* offered QoS = each publisher's profile: reliability, durability, deadline, lifespan and liveliness as DDS
+  discovery reports them; history and depth, which DDS discovery does not carry (it reports ``unknown``, 0), from
+  the topic contract (:data:`ccc_ros.nodes.common.PUBLISHER_QOS`) for ccc's topics, else as reported.
+
+On Ctrl-C / SIGTERM / the end of the run the bag is closed with its metadata.
 """
 from __future__ import annotations
 
@@ -13,11 +25,25 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from ..bag.writer import BagWriter, qos_dict
-from .common import TopicStats, run_node
+from ..bag.writer import SIM_TIME_OFFSET_KEY, BagWriter, qos_dict
+from .common import PUBLISHER_QOS, TopicStats, run_node
 
-_RELIABILITY = {ReliabilityPolicy.RELIABLE: "reliable", ReliabilityPolicy.BEST_EFFORT: "best_effort"}
-_DURABILITY = {DurabilityPolicy.VOLATILE: "volatile", DurabilityPolicy.TRANSIENT_LOCAL: "transient_local"}
+
+def _duration(d) -> dict[str, int]:
+    """An rclpy Duration as rosbag2's ``{sec, nsec}`` (rmw's infinite is 9223372036 s 854775807 ns)."""
+    ns = int(d.nanoseconds)
+    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+
+def offered_qos(topic: str, profile: QoSProfile) -> dict:
+    """The rosbag2 form of one publisher's offered ``profile`` as discovery reports it (see the module doc)."""
+    history, depth = profile.history.name.lower(), int(profile.depth)
+    known = PUBLISHER_QOS.get(topic)
+    if known is not None and history == "unknown":
+        history, depth = known.history.name.lower(), int(known.depth)
+    return qos_dict(profile.reliability.name.lower(), profile.durability.name.lower(), history, depth,
+                    _duration(profile.deadline), _duration(profile.lifespan), profile.liveliness.name.lower(),
+                    _duration(profile.liveliness_lease_duration))
 
 
 def message_class(msgtype: str):
@@ -29,8 +55,8 @@ def message_class(msgtype: str):
 class RecorderNode(Node):
     """Thin shell around :class:`BagWriter`."""
 
-    def __init__(self) -> None:
-        super().__init__("recorder_node")
+    def __init__(self, **node_kwargs) -> None:
+        super().__init__("recorder_node", **node_kwargs)
         p = self.declare_parameter
         self.out = p("output", "").value
         if not self.out:
@@ -38,7 +64,9 @@ class RecorderNode(Node):
         self.wanted = set(p("topics", [""]).value) - {""}
         self.exclude = set(p("exclude", ["/rosout", "/parameter_events"]).value)
         self.stats = TopicStats("recorder_node", p("stats_file", "").value)
-        self.bag = BagWriter(self.out, flush_interval_s=p("flush_interval_s", 0.5).value)
+        self.offset_ns = int(p("log_time_offset_ns", 0).value)
+        self.bag = BagWriter(self.out, flush_interval_s=p("flush_interval_s", 0.5).value,
+                             custom_data={SIM_TIME_OFFSET_KEY: str(self.offset_ns)} if self.offset_ns else None)
         self._subs = {}
         # wall-clock timers: under use_sim_time a sim-time timer would wait for a /clock that may never come
         wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -55,9 +83,7 @@ class RecorderNode(Node):
             if not infos:
                 continue
             msgtype = types[0]
-            offered = [qos_dict(_RELIABILITY.get(i.qos_profile.reliability, "reliable"),
-                                _DURABILITY.get(i.qos_profile.durability, "volatile"),
-                                depth=i.qos_profile.depth) for i in infos]
+            offered = [offered_qos(topic, i.qos_profile) for i in infos]
             reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
             qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                              reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
@@ -73,9 +99,10 @@ class RecorderNode(Node):
             self._subs[topic] = self.create_subscription(cls, topic, self._callback(topic), qos, raw=True)
 
     def _callback(self, topic: str):
-        def on_message(data: bytes) -> None:
+        def on_message(data: bytes, info: dict) -> None:
             self.stats.received[topic] += 1
-            self.bag.write(topic, self.get_clock().now().nanoseconds, data)
+            log_ns = self.get_clock().now().nanoseconds + self.offset_ns
+            self.bag.write(topic, log_ns, data, info.get("source_timestamp") or log_ns)
         return on_message
 
     def destroy_node(self) -> None:
