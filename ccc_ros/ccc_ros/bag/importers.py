@@ -51,8 +51,8 @@ BSM_TYPE = "ccc_msgs/msg/BasicSafetyMessage"
 STATE_TYPE = "ccc_msgs/msg/VehicleState"
 RADAR_TYPE = "ccc_msgs/msg/RadarTrack"
 # the topic contract's QoS (ccc_ros/nodes/common.py), written as the offered QoS of each imported topic
-QOS = {TOPIC_BSM: [qos_dict("best_effort", depth=200)], TOPIC_STATE: [qos_dict("reliable", depth=100)],
-       TOPIC_RADAR: [qos_dict("reliable", depth=100)]}
+QOS = {TOPIC_BSM: [qos_dict("best_effort", depth=200)], TOPIC_STATE: [qos_dict("reliable", depth=1000)],
+       TOPIC_RADAR: [qos_dict("reliable", depth=1000)]}
 _TOPIC_ORDER = {TOPIC_STATE: 0, TOPIC_RADAR: 1, TOPIC_BSM: 2}
 NAN = float("nan")
 

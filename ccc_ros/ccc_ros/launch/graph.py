@@ -214,7 +214,7 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
                            "min_subscribers": subs.get("/execution/command", 0),
                            "stats_file": str(sdir / "execution_node.json"), "use_sim_time": True},
         "recorder_node": {"output": str(opts.run_dir), "stats_file": str(sdir / "recorder_node.json"),
-                          "use_sim_time": True},
+                          "use_sim_time": True, "log_time_offset_ns": network.start_time_ns},
     }
     files = {}
     for node, values in params.items():
