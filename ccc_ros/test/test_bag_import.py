@@ -178,7 +178,9 @@ def test_openacc_excerpt_import(tmp_path):
     meta = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     qos = {t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"]
            for t in meta["topics_with_message_count"]}
-    assert "best_effort" in qos[TOPIC_BSM] and "reliable" in qos[TOPIC_STATE]
+    # version 9: a sequence of profiles, the topic contract's (rosbag2 jazzy refuses a YAML string here)
+    assert [(q["reliability"], q["history"], q["depth"]) for q in qos[TOPIC_BSM]] == [("best_effort", "keep_last", 200)]
+    assert [(q["reliability"], q["history"], q["depth"]) for q in qos[TOPIC_STATE]] == [("reliable", "keep_last", 1000)]
 
 
 def test_openacc_broadcaster_selection_and_errors(tmp_path):
