@@ -22,6 +22,7 @@ setup(
             "execution_node = ccc_ros.nodes.execution_node:main",
             "recorder_node = ccc_ros.nodes.recorder_node:main",
             "perception_node = ccc_ros.nodes.perception_node:main",
+            "foxglove_node = ccc_ros.nodes.foxglove_node:main",
             "player_node = ccc_ros.bag.player:main",
             "ccc = ccc_ros.cli.main:main",
         ],

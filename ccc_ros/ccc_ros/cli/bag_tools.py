@@ -1,7 +1,7 @@
 """``ccc bag record | play | plot | import-spmd | import-openacc | import-road-experiment`` (registered in cli/bag.py).
 
     ccc bag record [TOPICS...] --out DIR [--duration S] [--use-sim-time]   record until Ctrl-C (or S seconds)
-    ccc bag play BAG [--rate R] [--start S] [--topics T...] [--loop] [--clock]
+    ccc bag play BAG [--rate R] [--start S] [--topics T...] [--loop] [--clock] [--foxglove [PORT]]
     ccc bag plot BAG --out FILE.png
     ccc bag import-spmd CSV... --out DIR [--rx-device N] [--file-id N] [--skip-bad] [--ego-tx N]
     ccc bag import-openacc CSV --ego K [--broadcasters J,...] --out DIR [--skip-bad]
@@ -19,7 +19,12 @@ import argparse
 import json
 import os
 import sys
+import tempfile
 from pathlib import Path
+
+from .live_view import add_foxglove_args, check_foxglove_args, foxglove_banner, start_foxglove_node, stop_process
+
+FOXGLOVE_WAIT_S = 10.0   # [s] bag play --foxglove waits this long at most for the view's subscriptions
 
 # The bag, node and importer modules (numpy, mcap, rclpy) are imported inside each command, so that
 # `ccc --help` does not load them.
@@ -66,6 +71,7 @@ def _add_play_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--expect", nargs="+", default=[], metavar="TOPIC=N",
                    help="with --wait-subscribers: wait for N subscribers on TOPIC (default 1 per topic)")
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: the environment's)")
+    add_foxglove_args(p)
     p.set_defaults(func=cmd_play)
 
 
@@ -184,15 +190,28 @@ def cmd_play(args: argparse.Namespace) -> int:
     from ..bag.player import run_player
     from ..bag.writer import BagError
     from ..nodes.common import parse_topic_counts
+    viewer = None
+    wait = args.wait_subscribers
     try:
         _domain(args)
+        check_foxglove_args(args)
+        if args.foxglove is not None:
+            log = Path(tempfile.gettempdir()) / f"ccc_bag_play_foxglove_{os.getpid()}.log"
+            viewer = start_foxglove_node(args.foxglove_host, args.foxglove, log, use_sim_time=args.clock)
+            print(f"ccc bag play: {foxglove_banner(args.foxglove_host, args.foxglove, log)}", file=sys.stderr,
+                  flush=True)
+            # the view subscribes to every topic: play once it has (or after the wait), so it misses nothing
+            wait = FOXGLOVE_WAIT_S if wait is None else wait
         stats = run_player(args.bag, rate=args.rate, start_s=args.start, topics=args.topics, loop=args.loop,
                            clock=args.clock, clock_hz=args.clock_hz,
-                           wait_subscribers=args.wait_subscribers is not None,
-                           wait_timeout_s=args.wait_subscribers or 0.0,
+                           wait_subscribers=wait is not None,
+                           wait_timeout_s=wait or 0.0,
                            expect=parse_topic_counts("--expect", args.expect))
-    except (BagError, ValueError) as exc:
+    except (BagError, ValueError, FileNotFoundError) as exc:
         return _fail("play", exc)
+    finally:
+        if viewer is not None:
+            stop_process(viewer)
     print(json.dumps(stats.as_dict()))
     return 0
 

@@ -7,6 +7,8 @@ import sys
 import time
 from pathlib import Path
 
+from .live_view import add_foxglove_args, check_foxglove_args, foxglove_banner
+
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[3] / "scenarios" / "default.yaml"
 RUNS_DIR = Path(__file__).resolve().parents[3] / "bags" / "runs"
 
@@ -35,6 +37,7 @@ def add_parser(sub) -> None:
                    help="run even if the design check finds the truck's links plant unstable (Theorem 3)")
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: derived from the pid)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
+    add_foxglove_args(p)
     p.set_defaults(func=run)
 
 
@@ -54,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
             raise NetworkError(f"--seed: {args.seed} must be >= 0")
         if args.domain_id is not None and not 0 <= args.domain_id <= 101:
             raise NetworkError(f"--domain-id: {args.domain_id} must be in 0..101")
+        check_foxglove_args(args, NetworkError)
         design = design_check(network, args.scenario, args.links, args.allow_unstable)
     except NetworkError as exc:
         print(f"ccc run: {exc}", file=sys.stderr)
@@ -66,7 +70,8 @@ def run(args: argparse.Namespace) -> int:
     opts = RunOptions(scenario=Path(args.scenario), run_dir=run_dir, realtime=args.realtime,
                       duration=args.duration, seed=args.seed, controller=args.controller,
                       domain_id=args.domain_id, guard=not args.no_guard, respawn=args.respawn, links=args.links,
-                      allow_unstable=args.allow_unstable)
+                      allow_unstable=args.allow_unstable, foxglove_port=args.foxglove,
+                      foxglove_host=args.foxglove_host)
     graph = Graph(network, opts, design)
     print(f"ccc run: {args.scenario} → {run_dir} (ROS_DOMAIN_ID={graph.domain_id}, "
           f"{'real time' if args.realtime else 'lockstep'})", file=sys.stderr)
@@ -75,6 +80,9 @@ def run(args: argparse.Namespace) -> int:
     except FileNotFoundError as exc:
         print(f"ccc run: {exc}", file=sys.stderr)
         return 2
+    if args.foxglove is not None:
+        banner = foxglove_banner(args.foxglove_host, args.foxglove, run_dir / "logs" / "foxglove_node.log")
+        print(f"ccc run: {banner}", file=sys.stderr, flush=True)
     result = graph.run()
     for message in result.messages:
         print(f"ccc run: {message}", file=sys.stderr)

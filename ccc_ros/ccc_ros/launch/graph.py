@@ -29,9 +29,11 @@ PERCEPTION_WAIT_S = 0.3    # below execution's 0.5 s wait for the plan
 FIT_ATTACH_AFTER_S = 10.0
 CONTROL_STEP_S = 0.02  # lockstep control period: /vehicle/state, /planning/desired, /execution/command at 50 Hz
 # Nodes the truck's control path does not need: planning runs on its configured or radar-only links without
-# perception (its reports time out), so the graph goes on when one of them dies and the run says so at the end.
-OFF_CONTROL_PATH = ("perception_node",)
-NODES = (("recorder", "ccc_ros", "recorder_node"), ("perception", "ccc_ros", "perception_node"),
+# perception (its reports time out), and the Foxglove live view only listens, so the graph goes on when one of
+# them dies and the run says so at the end.
+OFF_CONTROL_PATH = ("perception_node", "foxglove_node")
+NODES = (("recorder", "ccc_ros", "recorder_node"), ("foxglove", "ccc_ros", "foxglove_node"),
+         ("perception", "ccc_ros", "perception_node"),
          ("planning", "ccc_ros", "planning_node"),
          ("execution", "ccc_ros", "execution_node"), ("sim", "sim_node", "sim_node"))
 
@@ -104,6 +106,8 @@ class RunOptions:
     respawn: bool = False
     links: str | None = None      # "configured" | "perception" (default: the scenario's planning.mode)
     allow_unstable: bool = False  # run a truck whose links the design check finds plant unstable
+    foxglove_port: int | None = None   # serve the live Foxglove view on this port (None: no view)
+    foxglove_host: str = "127.0.0.1"
 
 
 def design_check(network: Network, scenario: Path, links: str | None = None, allow_unstable: bool = False):
@@ -216,6 +220,9 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
         "recorder_node": {"output": str(opts.run_dir), "stats_file": str(sdir / "recorder_node.json"),
                           "use_sim_time": True, "log_time_offset_ns": network.start_time_ns},
     }
+    if opts.foxglove_port is not None:
+        params["foxglove_node"] = {"host": opts.foxglove_host, "port": int(opts.foxglove_port),
+                                   "use_sim_time": True}
     files = {}
     for node, values in params.items():
         path = pdir / f"{node}.yaml"
@@ -247,7 +254,8 @@ class Graph:
         logs = self.opts.run_dir / "logs"
         logs.mkdir(parents=True, exist_ok=True)
         for name, package, exe in NODES:
-            if name == "recorder" and not self.opts.record:
+            if (name == "recorder" and not self.opts.record) or (name == "foxglove" and
+                                                                  self.opts.foxglove_port is None):
                 continue
             node = f"{exe}" if exe.endswith("_node") else f"{exe}_node"
             cmd = [str(find_executable(package, exe)), "--ros-args", "--params-file", str(files[node]),
