@@ -8,6 +8,7 @@ find_package(builtin_interfaces REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/BasicSafetyMessage.msg"
+  "msg/PathHistoryPoint.msg"
   "msg/RadarTrack.msg"
   "msg/VehicleState.msg"
   "msg/LinkUse.msg"

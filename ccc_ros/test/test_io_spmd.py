@@ -31,7 +31,7 @@ def test_header_file_counts_and_times():
     r = recs[0]
     assert (r.temporary_id, r.msg_count, r.sec_mark, r.rx_device, r.file_id) == (101, 17, 59500, 30, 500)
     assert (r.latitude, r.longitude, r.elevation, r.speed, r.heading) == (42.28, -83.74, 250.5, 12.5, 90.25)
-    assert r.accel_vert == 9.81 and r.radius_of_curve == 3276.7 and r.tx_random == 9101 and r.brake_status == 0
+    assert r.accel_vert == 9.81 and r.radius_of_curve == 3276.7 and r.tx_random == 9101 and r.brake_status == 0x10
     # the trip crosses a minute boundary: DSecond wraps, and Gentime -> sec mark agrees (POSIX UTC, no leap seconds)
     assert st.dsecond_offset_s == 0
     assert {x.sec_mark for x in recs if x.file_id == 500} >= {59500, 0, 20}

@@ -5,6 +5,7 @@ from dataclasses import replace
 import pytest
 from cryptography.hazmat.primitives import serialization
 
+from ccc_ros.j2735 import RADIUS_STRAIGHT_M, PathHistoryPoint
 from ccc_ros.security.signing import BsmVerifier, CertificateAuthority, bsm_payload
 from ccc_ros.security.validation import BsmFields, BsmValidator, RadarValidator
 
@@ -24,7 +25,8 @@ def test_a_plausible_stream_is_accepted():
 
 
 @pytest.mark.parametrize("change, reason", [
-    ({"speed": math.nan}, "non_finite_speed"), ({"speed": 90.0}, "speed_range"),
+    ({"speed": math.inf}, "non_finite_speed"), ({"speed": 90.0}, "speed_range"),
+    ({"accel_long": -math.inf}, "non_finite_accel_long"), ({"length": math.nan}, "non_finite_length"),
     ({"accel_long": -30.0}, "accel_range"), ({"length": 0.0}, "length_range"), ({"heading": 400.0}, "heading_range"),
     ({"msg_count": 200}, "msg_count_range"), ({"generation_time": 5.0}, "from_the_future"),
     ({"received": 9.0}, "too_old"), ({"latitude": 123.0}, "position_range"),
@@ -35,16 +37,18 @@ def test_each_implausible_field_is_rejected_by_name(change, reason):
     assert v.check(replace(GOOD, **change)) == reason and v.rejected[reason] == 1
 
 
-def test_a_bsm_without_a_gnss_fix_may_leave_its_heading_unavailable():
-    """A road-experiment import carries the along-road position alone: latitude, longitude and heading NaN
-    is a usable BSM; NaN heading next to a GNSS fix is not, nor an infinite one."""
+def test_j2735_unavailable_is_accepted_and_infinity_is_not():
+    """NaN is J2735's "unavailable" (speed 8191, heading 28800, acceleration 2001): a road-experiment import
+    without GNSS (latitude, longitude and heading NaN) and a sender whose speed, heading or acceleration is
+    unavailable next to a fix pass the gate; an infinite value never does."""
     no_fix = stream(3, latitude=math.nan, longitude=math.nan, heading=math.nan)
     v = BsmValidator()
     assert [v.check(b) for b in no_fix] == [None] * 3
+    unavailable = stream(3, speed=math.nan, heading=math.nan, accel_long=math.nan)
     v = BsmValidator()
-    assert v.check(replace(GOOD, heading=math.nan)) == "non_finite_heading"
+    assert [v.check(b) for b in unavailable] == [None] * 3 and v.accepted == 3 and not v.rejected
     assert v.check(replace(GOOD, heading=math.inf, latitude=math.nan, longitude=math.nan)) == "non_finite_heading"
-    assert v.check(replace(GOOD, heading=math.nan, latitude=math.nan)) == "non_finite_heading"   # half a fix
+    assert v.check(replace(GOOD, speed=-math.inf)) == "non_finite_speed"
 
 
 def test_stream_checks_duplicates_jumps_and_counts():
@@ -82,6 +86,19 @@ def test_signatures_chain_validity_and_forgery():
     tampered = bsm_payload(2, 10, 1000, 1_000_000_000, 42.0, -83.0, 0.0, 5.0, 90.0, -8.0, 0.0, 4.5, 1.8, 15,
                            100.0)
     assert verifier.verify(tampered, sig, cred.certificate_der, 1.0) == "bad_signature"
+    # the fields beyond the core are signed too: a forged brake boost or path history fails
+    full = dict(brake_boost=1, path_history=[PathHistoryPoint(0.0, -1e-4, 0.0, 0.5, 20.0, 90.0)],
+                path_history_count=1, radius_of_curvature=RADIUS_STRAIGHT_M)
+    core = (2, 10, 1000, 1_000_000_000, 42.0, -83.0, 0.0, 20.0, 90.0, 0.0, 0.0, 4.5, 1.8, 0, 100.0)
+    sig_full = cred.sign(bsm_payload(*core, **full))
+    assert verifier.verify(bsm_payload(*core, **full), sig_full, cred.certificate_der, 1.0) is None
+    assert bsm_payload(*core) != bsm_payload(*core, **full)
+    for forged in (dict(full, brake_boost=2),
+                   dict(full, path_history=[PathHistoryPoint(0.0, -2e-4, 0.0, 0.5, 20.0, 90.0)]),
+                   dict(full, path_history=[]), dict(full, radius_of_curvature=50.0)):
+        assert verifier.verify(bsm_payload(*core, **forged), sig_full, cred.certificate_der, 1.0) == "bad_signature"
+    with pytest.raises(TypeError, match="no BSM field brake_boosts"):
+        bsm_payload(*core, brake_boosts=2)
     rogue = CertificateAuthority(name="ccc test CA").issue("vehicle 1")      # same names, other key: not trusted
     assert verifier.verify(payload, rogue.sign(payload), rogue.certificate_der, 1.0) == "untrusted_issuer"
     assert verifier.verify(payload, sig, cred.certificate_der, 500.0) == "certificate_not_valid_at_generation_time"

@@ -13,7 +13,8 @@ import math
 import sys
 import time
 
-from ccc_msgs.msg import ActuatorCommand, BasicSafetyMessage, RadarTrack, SimTruth, VehicleState
+from ccc_msgs.msg import (ActuatorCommand, BasicSafetyMessage, PathHistoryPoint, RadarTrack, SimTruth,
+                          VehicleState)
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -25,7 +26,26 @@ from ccc_ros.nodes.common import (QOS_BSM, QOS_CLOCK, QOS_SENSOR, TOPIC_BSM, TOP
                                   TOPIC_RADAR, TOPIC_STATE, TOPIC_TRUTH, TopicStats, diagnostic,
                                   parse_topic_counts, run_node, same_stamp, to_time)
 
-from .world import StepOutput, World
+from ccc_ros.security.signing import EXTENSION_DEFAULTS
+
+from .world import BsmSample, StepOutput, World
+
+
+def bsm_message(b: BsmSample, received: float) -> BasicSafetyMessage:
+    """The BasicSafetyMessage of a sample delivered to the truck's radio at ``received`` [s]: every field of the
+    sample, by name (the sample and the message share the J2735 field names)."""
+    return BasicSafetyMessage(
+        header=Header(stamp=to_time(received), frame_id="truck_radio"),
+        generation_time=to_time(b.generation_time), temporary_id=b.temporary_id,
+        msg_count=b.msg_count, sec_mark=b.sec_mark, certificate=list(b.certificate),
+        signature=list(b.signature),
+        latitude=b.latitude, longitude=b.longitude, elevation=b.elevation, speed=b.speed,
+        heading=b.heading, accel_long=b.accel_long, yaw_rate=b.yaw_rate, length=b.length,
+        width=b.width, brake_status=b.brake_status, road_position=b.road_position,
+        path_history=[PathHistoryPoint(latitude_offset=p.latitude_offset, longitude_offset=p.longitude_offset,
+                                       elevation_offset=p.elevation_offset, time_offset=p.time_offset,
+                                       speed=p.speed, heading=p.heading) for p in b.path_history],
+        **{name: getattr(b, name) for name in EXTENSION_DEFAULTS})
 
 
 class SimNode(Node):
@@ -237,15 +257,7 @@ class SimNode(Node):
                                               range=r.range, range_rate=r.range_rate, valid=r.valid))
             self.stats.published[TOPIC_RADAR] += 1
         for d in out.bsm_deliveries:
-            b = d.payload
-            self.pub_bsm.publish(BasicSafetyMessage(
-                header=Header(stamp=to_time(d.time), frame_id="truck_radio"),
-                generation_time=to_time(b.generation_time), temporary_id=b.temporary_id,
-                msg_count=b.msg_count, sec_mark=b.sec_mark, certificate=list(b.certificate),
-                signature=list(b.signature),
-                latitude=b.latitude, longitude=b.longitude, elevation=b.elevation, speed=b.speed,
-                heading=b.heading, accel_long=b.accel_long, yaw_rate=b.yaw_rate, length=b.length,
-                width=b.width, brake_status=b.brake_status, road_position=b.road_position))
+            self.pub_bsm.publish(bsm_message(d.payload, d.time))
             self.stats.published[TOPIC_BSM] += 1
         chain = w.chain
         self.pub_truth.publish(SimTruth(

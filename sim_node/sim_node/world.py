@@ -12,7 +12,8 @@ from ccc_ros.models.profiles import make_profile
 from ccc_ros.execution.benchmark import feedforward_torque
 from ccc_ros.models.truck import ShiftMap, TruckParams, TruckPlant, allocate_axle_torque, engine_speed
 from ccc_ros.network import Channel, Network, NetworkError, bsm_temporary_id
-from ccc_ros.security.signing import Credentials, bsm_payload
+from ccc_ros import j2735
+from ccc_ros.security.signing import Credentials, bsm_payload, extension_fields
 
 from .channel import Delivery, V2VChannel
 
@@ -44,6 +45,26 @@ class BsmSample:
     brake_status: int
     road_position: float
     sec_mark: int = 65535
+    # the rest of J2735 part I and part II (ccc_msgs/BasicSafetyMessage documents the codes); defaults: unavailable
+    semi_major_accuracy: float = math.nan
+    semi_minor_accuracy: float = math.nan
+    semi_major_orientation: float = math.nan
+    transmission_state: int = j2735.TRANSMISSION_UNAVAILABLE
+    steering_wheel_angle: float = math.nan
+    accel_lat: float = math.nan
+    accel_vert: float = math.nan
+    traction_control: int = j2735.STATUS_UNAVAILABLE
+    abs_status: int = j2735.STATUS_UNAVAILABLE
+    stability_control: int = j2735.STATUS_UNAVAILABLE
+    brake_boost: int = j2735.STATUS_UNAVAILABLE
+    auxiliary_brakes: int = j2735.STATUS_UNAVAILABLE
+    path_history: list = field(default_factory=list)     # of j2735.PathHistoryPoint, newest first
+    path_history_count: int = j2735.PATH_COUNT_UNAVAILABLE
+    radius_of_curvature: float = math.nan
+    path_confidence: float = math.nan
+    vehicle_class: int = j2735.VEHICLE_CLASS_UNKNOWN
+    mass: float = math.nan
+    height: float = math.nan
     certificate: bytes = b""
     signature: bytes = b""
 
@@ -57,7 +78,7 @@ class BsmSample:
         return bsm_payload(self.temporary_id, self.msg_count, self.sec_mark, self.generation_time_ns,
                            self.latitude, self.longitude, self.elevation, self.speed, self.heading,
                            self.accel_long, self.yaw_rate, self.length, self.width, self.brake_status,
-                           self.road_position)
+                           self.road_position, **extension_fields(self))
 
     def signed(self, cred: Credentials | None) -> "BsmSample":
         """This sample with its certificate and signature (unchanged without credentials)."""
@@ -263,6 +284,7 @@ class World:
         self.lengths = self.chain.lengths
         self.accel = np.zeros(len(network.vehicles))
         self._msg_count = {v.index: 0 for v in network.vehicles if v.broadcasts}
+        self._histories: dict[int, j2735.PathHistory] = {}     # per sender: its part II path history
         self._radar_every = max(1, int(round(1.0 / (network.radar.rate_hz * network.dt))))
         self._bsm_every = int(round(BSM_PERIOD_S / network.dt))
         self.receiver = self.truck_index if self.truck_index is not None else len(network.vehicles) - 1
@@ -370,6 +392,39 @@ class World:
         rate = float(self.chain.v[j] - self.chain.v[i])
         return RadarSample(self.t, rng if valid else math.nan, rate if valid else math.nan, valid)
 
+    def j2735_fields(self, index: int, a: float) -> dict:
+        """The J2735 fields of a simulated vehicle beyond position and motion, now, for its acceleration ``a``
+        [m/s^2] (the :class:`BsmSample` keywords; docs/bsm.md).
+
+        The truck reports its actuators: wheel brakes exactly while the service-brake force is > 0, the engine
+        brake as the auxiliary brake while the engine torque is < 0, its gear as the transmission state, its mass.
+        A car of the chain has no actuator model: its brake lights follow its deceleration (BRAKE_LIGHT_DECEL)
+        and what it does not model is unavailable. Neither models wheel slip, so traction control, ABS,
+        stability control and brake assist are unavailable. The road is straight and flat: steering wheel angle
+        and lateral acceleration 0, the accelerometer's vertical reading g cos(grade), a straight predicted path
+        with full confidence. The fixes are the true positions (road_to_wgs84; the sim has no GNSS noise
+        model), hence an error ellipse of 0 m, whose orientation a circle does not have (unavailable)."""
+        fields = dict(semi_major_accuracy=0.0, semi_minor_accuracy=0.0, steering_wheel_angle=0.0, accel_lat=0.0,
+                      radius_of_curvature=j2735.RADIUS_STRAIGHT_M, path_confidence=100.0)
+        if index == self.truck_index:
+            c = self.command
+            fields.update(brake_status=j2735.BRAKES_ALL_WHEELS if c.brake_force > 0.0 else j2735.BRAKES_NONE,
+                          auxiliary_brakes=j2735.STATUS_ON if c.engine_torque < 0.0 else j2735.STATUS_OFF,
+                          transmission_state=j2735.transmission_state(c.gear),
+                          accel_vert=self.params.g * math.cos(float(self.grade(self.t))),
+                          vehicle_class=j2735.VEHICLE_CLASS_TRUCK, mass=float(self.params.mass))
+        else:
+            fields.update(brake_status=j2735.BRAKES_ALL_WHEELS if a < BRAKE_LIGHT_DECEL else j2735.BRAKES_NONE,
+                          accel_vert=self.params.g, vehicle_class=j2735.VEHICLE_CLASS_PASSENGER)
+        return fields
+
+    def _path_history(self, index: int, now: j2735.PathPoint) -> dict:
+        """Part II path history of ``index`` at ``now`` (its trajectory so far, J2945/1's chord rule)."""
+        history = self._histories.setdefault(index, j2735.PathHistory())
+        history.update(now)
+        points = history.points(now)
+        return dict(path_history=points, path_history_count=len(points))
+
     def _bsm(self, index: int) -> BsmSample | None:
         if self.replay is not None and index in self.replay.indices:
             return self._replay_bsm(index)
@@ -380,9 +435,11 @@ class World:
         return BsmSample(sender=index, temporary_id=bsm_temporary_id(index), msg_count=count,
                          generation_time=self.t, latitude=lat, longitude=lon, elevation=0.0, speed=v,
                          heading=90.0, accel_long=a, yaw_rate=0.0, length=float(self.lengths[index]),
-                         width=2.5 if index == self.truck_index else 1.8,
-                         brake_status=0x0F if a < BRAKE_LIGHT_DECEL else 0, road_position=s,
-                         sec_mark=int(round(self.t * 1000)) % 60000).signed(self.credentials.get(index))
+                         width=2.5 if index == self.truck_index else 1.8, road_position=s,
+                         sec_mark=int(round(self.t * 1000)) % 60000,
+                         **self.j2735_fields(index, a),
+                         **self._path_history(index, j2735.PathPoint(self.t, lat, lon, 0.0, v, 90.0))
+                         ).signed(self.credentials.get(index))
 
     def _replay_bsm(self, index: int) -> BsmSample | None:
         """The BSM of a replayed vehicle from its recorded GNSS sample of this instant (None if missing)."""
@@ -390,13 +447,18 @@ class World:
         if got is None:
             return None
         lat, lon, alt, speed, heading, accel, yaw, road, row = got
+        # a recorded car: what OpenACC logs (GNSS, speed, derived heading/acceleration/yaw rate), its brake lights
+        # from its deceleration, a path history from its recorded fixes; everything else unavailable
         return BsmSample(sender=index, temporary_id=bsm_temporary_id(index), msg_count=row % 128,
                          generation_time=self.t, latitude=float(lat), longitude=float(lon), elevation=float(alt),
                          speed=float(speed), heading=float(heading),
                          accel_long=float(accel) if math.isfinite(accel) else 0.0,
                          yaw_rate=float(yaw) if math.isfinite(yaw) else 0.0, length=float(self.lengths[index]),
                          width=1.9, brake_status=0x0F if accel < BRAKE_LIGHT_DECEL else 0, road_position=road,
-                         sec_mark=int(round(self.t * 1000)) % 60000).signed(self.credentials.get(index))
+                         sec_mark=int(round(self.t * 1000)) % 60000, vehicle_class=j2735.VEHICLE_CLASS_PASSENGER,
+                         **self._path_history(index, j2735.PathPoint(self.t, float(lat), float(lon), float(alt),
+                                                                     float(speed), float(heading)))
+                         ).signed(self.credentials.get(index))
 
     def _attack(self, k: int) -> None:
         """The scenario's attackers transmit (outsider: a phantom braking hard; insider: implausible data)."""

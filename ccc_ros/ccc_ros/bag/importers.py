@@ -113,6 +113,22 @@ def _header(ns: int, frame_id: str):
 _EMPTY = np.zeros(0, dtype=np.uint8)
 
 
+def _extension(r: BsmRecord) -> tuple:
+    """The message fields after road_position of a record, in message order (the logs carry no path history
+    points, so path_history is empty; path_history_count keeps a logged count)."""
+    return (float(r.semi_major_accuracy), float(r.semi_minor_accuracy), float(r.semi_major_orientation),
+            int(r.transmission_state), float(r.steering_wheel_angle), float(r.accel_lat), float(r.accel_vert),
+            int(r.traction_control), int(r.abs_status), int(r.stability_control), int(r.brake_boost),
+            int(r.auxiliary_brakes), int(r.path_count), float(r.radius_of_curve), float(r.confidence),
+            int(r.vehicle_class), float(r.mass), float(r.height))
+
+
+_EXT_NAMES = ("semi_major_accuracy", "semi_minor_accuracy", "semi_major_orientation", "transmission_state",
+              "steering_wheel_angle", "accel_lat", "accel_vert", "traction_control", "abs_status",
+              "stability_control", "brake_boost", "auxiliary_brakes", "path_history_count", "radius_of_curvature",
+              "path_confidence", "vehicle_class", "mass", "height")
+
+
 def bsm_message(r: BsmRecord, frame_id: str = ""):
     """A BasicSafetyMessage (rosbags object) of a record; stamp = generation time."""
     ns = time_ns(r.t_gen)
@@ -123,7 +139,7 @@ def bsm_message(r: BsmRecord, frame_id: str = ""):
              longitude=float(r.longitude), elevation=float(r.elevation), speed=float(r.speed), heading=heading,
              accel_long=float(r.accel_long), yaw_rate=float(r.yaw_rate), length=float(r.length),
              width=float(r.width), brake_status=int(r.brake_status), road_position=float(r.road_position),
-             certificate=_EMPTY, signature=_EMPTY)
+             path_history=[], **dict(zip(_EXT_NAMES, _extension(r))), certificate=_EMPTY, signature=_EMPTY)
 
 
 def state_message(r: EgoRecord, frame_id: str = ""):
@@ -187,7 +203,17 @@ def bsm_cdr(r: BsmRecord, frame_id: str = "") -> bytes:
     out += _pack("<9dB", r.latitude, r.longitude, r.elevation, r.speed, heading, r.accel_long, r.yaw_rate,
                  r.length, r.width, int(r.brake_status))
     out += b"\0" * (-(len(out) - 4) % 8)
-    out += _pack("<dII", r.road_position, 0, 0)      # road_position, empty certificate, empty signature
+    (semi_major, semi_minor, orientation, transmission, steering, accel_lat, accel_vert, traction, abs_, stability,
+     boost, aux, path_count, radius, confidence, vehicle_class, mass, height) = _extension(r)
+    out += _pack("<4dB", r.road_position, semi_major, semi_minor, orientation, transmission)
+    out += b"\0" * (-(len(out) - 4) % 8)
+    out += _pack("<3d5B", steering, accel_lat, accel_vert, traction, abs_, stability, boost, aux)
+    out += b"\0" * (-(len(out) - 4) % 4)
+    out += _pack("<Ii", 0, path_count)               # empty path_history, its count
+    out += b"\0" * (-(len(out) - 4) % 8)
+    out += _pack("<2dB", radius, confidence, vehicle_class)
+    out += b"\0" * (-(len(out) - 4) % 8)
+    out += _pack("<2dII", mass, height, 0, 0)        # ..., empty certificate, empty signature
     return bytes(out)
 
 
@@ -205,7 +231,10 @@ def _fast_bsm_ok() -> bool:
     if _FAST_BSM is None:
         store = typestore()
         samples = [BsmRecord(1350302459.5, 101, 17, 59500, 42.28, -83.74, 250.5, 12.5, 90.25, 0.1, 0.5),
-                   BsmRecord(1.25, 4294967295, 127, 65535, NAN, NAN, NAN, 0.0, 359.9, -3.0, NAN, 4.8, 1.9, 3, 12.5)]
+                   BsmRecord(1.25, 4294967295, 127, 65535, NAN, NAN, NAN, 0.0, 359.9, -3.0, NAN, 4.8, 1.9, 3, 12.5),
+                   BsmRecord(2.5, 7, 3, 2500, 42.0, -83.0, 1.0, 5.0, 10.0, 0.5, 1.0, 4.8, 1.9, 0x10, 3.0, 0.25,
+                             9.81, 30, 500, 9101, 5, 3276.7, 95.0, 1.5, 0.75, 45.0, 2, -30.0, 1, 2, 3, 1, 2, 25,
+                             15876.0, 3.9)]
         try:
             _FAST_BSM = all(bsm_cdr(r, f) == bytes(store.serialize_cdr(bsm_message(r, f), BSM_TYPE))
                             for r in samples for f in ("", "a", "rx30", "vehicle12", "abcdefgh"))

@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.signal import savgol_filter
 
+from ..j2735 import BRAKES_UNAVAILABLE, VEHICLE_CLASS_PASSENGER
 from .records import (DEFAULT_LENGTH_M, DEFAULT_WIDTH_M, NAN, BsmRecord, Case, DataError, EgoRecord, RadarRecord,
                       choose_broadcasters)
 from .validation import (LIMITS, Rejections, describe_value, field_count_problem, reject_jumps, time_order_problems,
@@ -411,7 +412,8 @@ def openacc_case(path_or_file: str | os.PathLike | OpenAccFile, ego: int, broadc
             tg = float(tu[i])
             bsm.append(BsmRecord(tg, k, _msg_count(t, i), int(round((tg % 60.0) * 1000.0)) % 60000,
                                  float(bv.lat[i]), float(bv.lon[i]), float(bv.alt[i]), float(bv.speed[i]),
-                                 float(hd[i]), float(acc[i]), float(yr[i]), length, width, 0, float(rp[i])))
+                                 float(hd[i]), float(acc[i]), float(yr[i]), length, width, BRAKES_UNAVAILABLE,
+                                 float(rp[i]), vehicle_class=VEHICLE_CLASS_PASSENGER))
     bsm.sort(key=lambda r: (r.t_gen, r.temporary_id))
     meta = {"source": "openacc", "file": f.path, "ego": ego, "broadcasters": broadcasters,
             "names": {k: f.vehicles[k].name for k in [ego] + broadcasters}, "acc": f.acc,

@@ -58,7 +58,11 @@ class BsmRecord:
     ``sec_mark`` is the J2735 DSecond: milliseconds within the UTC minute (0-59999, 60000-60999 in a leap second).
     ``heading`` is degrees clockwise from true north in [0, 360) (nan if unknown); ``yaw_rate`` deg/s.
     ``road_position`` is the sender's position along the road [m] in the importer's road frame, or nan.
-    The optional tail fields carry what some sources add (SPMD receiver/trip ids, lateral/vertical acceleration...).
+    The optional tail fields carry what some sources add (SPMD receiver/trip ids, lateral/vertical acceleration,
+    path count, radius of curvature, confidence...); the rest of J2735 part I and II defaults to J2735's
+    "unavailable" (NaN, or the enumeration's code: ``ccc_msgs/BasicSafetyMessage`` and :mod:`ccc_ros.j2735`).
+    ``path_count`` is the message's ``path_history_count``, ``radius_of_curve`` its ``radius_of_curvature`` [m],
+    ``confidence`` its ``path_confidence`` [%].
     """
 
     t_gen: float
@@ -85,6 +89,19 @@ class BsmRecord:
     path_count: int = -1
     radius_of_curve: float = NAN
     confidence: float = NAN
+    semi_major_accuracy: float = NAN
+    semi_minor_accuracy: float = NAN
+    semi_major_orientation: float = NAN
+    transmission_state: int = 7          # J2735 TransmissionState unavailable
+    steering_wheel_angle: float = NAN
+    traction_control: int = 0            # J2735 TractionControlStatus unavailable (also ABS, stability control...)
+    abs_status: int = 0
+    stability_control: int = 0
+    brake_boost: int = 0
+    auxiliary_brakes: int = 0
+    vehicle_class: int = 0               # J2735 BasicVehicleClass unknown
+    mass: float = NAN
+    height: float = NAN
 
 
 @dataclass(slots=True)

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..j2735 import BRAKES_UNAVAILABLE
 from .records import DEFAULT_WIDTH_M, NAN, BsmRecord, Case, DataError, EgoRecord, RadarRecord, choose_broadcasters
 from .validation import Rejections, describe_value, reject_jumps, time_order_problems, value_problems
 
@@ -330,7 +331,7 @@ def road_experiment_case(path_or_file, ego: int, broadcasters: list[int] | None 
             else:
                 la = lo = h = y = e = NAN
             bsm.append(BsmRecord(tg, bv.index, mc, sm, la, lo, e, float(bv.vel[i]), h, float(bv.acc[i]), y,
-                                 length, width, 0, float(bv.arc[i])))
+                                 length, width, BRAKES_UNAVAILABLE, float(bv.arc[i])))
     bsm.sort(key=lambda r: (r.t_gen, r.temporary_id))
     srcs = {}
     for k in [ego] + broadcasters:

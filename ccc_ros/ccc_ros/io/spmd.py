@@ -12,8 +12,11 @@ Ax, Ay, Az, Yawrate, PathCount, RadiusOfCurve, Confidence.
   follows: the most common offset in whole seconds between the Gentime-derived second-of-minute and DSecond (0 for
   POSIX, 3 for 2012-2013 data that counts leap seconds).
 * One record per row; TxDevice becomes the temporary id, DSecond the sec_mark, MsgCount the msg_count, Ax the
-  longitudinal acceleration. SPMD has no size or brake fields: length/width take the defaults given to
-  :func:`read_spmd`, brake_status is 0.
+  longitudinal acceleration, Ay/Az the lateral/vertical acceleration (Az as the sensor reads it, gravity
+  included), PathCount the path_history_count (the points themselves are not in the file), RadiusOfCurve the
+  radius_of_curvature [m] (3276.7 = straight) and Confidence the path_confidence [%]. SPMD has no size or brake
+  fields: length/width take the defaults given to :func:`read_spmd`, brake_status is J2735's "unavailable"
+  (0x10); every other J2735 field is unavailable too (docs/bsm.md).
 * A row with more or fewer fields than the header (or, without a header, than the 19 columns), a non-numeric value,
   a physically impossible one (:mod:`ccc_ros.io.validation`: Speed 0..70 m/s, |Ax| <= 15 m/s^2, Latitude/Longitude
   in range, no infinite value in any column), an out-of-range field (MsgCount 0..127, DSecond 0..65535, Heading
@@ -33,6 +36,7 @@ from collections import Counter
 from dataclasses import dataclass, field
 from typing import Iterable, Sequence
 
+from ..j2735 import BRAKES_UNAVAILABLE
 from .records import DEFAULT_LENGTH_M, DEFAULT_WIDTH_M, NAN, BsmRecord, DataError
 from .validation import LIMITS, Rejections, bound, describe_value, field_count_problem
 
@@ -299,7 +303,7 @@ def read_spmd(paths: str | os.PathLike | Iterable[str | os.PathLike], rx_device:
                     sm = int((t % 60.0) * 1000.0 + 0.5) % 60000
                     stats._offsets[int(round(((sm - dsec) % 60000) / 1000.0)) % 60] += 1
                     out.append(BsmRecord(t, tx, mc, dsec, lat, lon, elev, spd, hdg % 360.0, ax, yaw, length, width,
-                                         0, NAN, ay, az, rx, fid, txr, pc, roc, conf))
+                                         BRAKES_UNAVAILABLE, NAN, ay, az, rx, fid, txr, pc, roc, conf))
                     stats.origins.append((path, line))
                     stats.per_tx[tx] += 1
             except csv.Error as exc:

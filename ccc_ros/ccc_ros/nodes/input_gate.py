@@ -5,7 +5,7 @@ from pathlib import Path
 
 from ccc_msgs.msg import BasicSafetyMessage, RadarTrack
 
-from ..security.signing import BsmVerifier, bsm_payload
+from ..security.signing import BsmVerifier, bsm_payload, extension_fields
 from ..security.validation import BsmFields, BsmValidator, RadarValidator
 from .common import from_time
 
@@ -31,7 +31,8 @@ class InputGate:
             gen_ns = msg.generation_time.sec * 1_000_000_000 + msg.generation_time.nanosec
             payload = bsm_payload(msg.temporary_id, msg.msg_count, msg.sec_mark, gen_ns, msg.latitude,
                                   msg.longitude, msg.elevation, msg.speed, msg.heading, msg.accel_long,
-                                  msg.yaw_rate, msg.length, msg.width, msg.brake_status, msg.road_position)
+                                  msg.yaw_rate, msg.length, msg.width, msg.brake_status, msg.road_position,
+                                  **extension_fields(msg))
             reason = self.verifier.verify(payload, bytes(msg.signature), bytes(msg.certificate), gen)
             if reason is not None:
                 self.auth_rejected[reason] = self.auth_rejected.get(reason, 0) + 1

@@ -63,8 +63,9 @@ class ObserverInputs:
         self._own.append((t, position, speed))
 
     def add_bsm(self, sender: int, received: float, generation: float, road_position: float, speed: float) -> None:
-        """A BSM that passed the input gate (one without a road position says nothing here: dropped)."""
-        if math.isfinite(road_position):
+        """A BSM that passed the input gate (one without a road position or with J2735's speed "unavailable"
+        says nothing here: dropped)."""
+        if math.isfinite(road_position) and math.isfinite(speed):
             self._received.setdefault(sender, deque()).append(_Bsm(received, generation, road_position, speed))
 
     def add_radar(self, stamp: float, rng: float, range_rate: float, valid: bool) -> None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import datetime
 import hashlib
+import math
 import struct
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,14 +23,49 @@ from cryptography.x509.oid import NameOID
 
 _EPOCH = datetime.datetime(1970, 1, 1, tzinfo=datetime.timezone.utc)
 _PAYLOAD = struct.Struct("<IBHqdddddddddBd")
+# the rest of part I, then part II's scalars; the path history points follow as a count and 6 doubles each
+_EXTENSION = struct.Struct("<dddBddd5BiddBdd")
+_POINT = struct.Struct("<6d")
+#: the fields after road_position, in message order, and their "unavailable" values (ccc_msgs/BasicSafetyMessage)
+EXTENSION_DEFAULTS = {"semi_major_accuracy": math.nan, "semi_minor_accuracy": math.nan,
+                      "semi_major_orientation": math.nan, "transmission_state": 7, "steering_wheel_angle": math.nan,
+                      "accel_lat": math.nan, "accel_vert": math.nan, "traction_control": 0, "abs_status": 0,
+                      "stability_control": 0, "brake_boost": 0, "auxiliary_brakes": 0, "path_history_count": -1,
+                      "radius_of_curvature": math.nan, "path_confidence": math.nan, "vehicle_class": 0,
+                      "mass": math.nan, "height": math.nan}
+_POINT_FIELDS = ("latitude_offset", "longitude_offset", "elevation_offset", "time_offset", "speed", "heading")
+
+
+def extension_fields(m) -> dict:
+    """The keyword arguments of :func:`bsm_payload` beyond the core fields, read from anything with the message's
+    attribute names (a ``ccc_msgs/BasicSafetyMessage``, the sim's ``BsmSample``)."""
+    out = {name: getattr(m, name) for name in EXTENSION_DEFAULTS}
+    out["path_history"] = m.path_history
+    return out
 
 
 def bsm_payload(temporary_id: int, msg_count: int, sec_mark: int, generation_time_ns: int, latitude: float,
                 longitude: float, elevation: float, speed: float, heading: float, accel_long: float,
-                yaw_rate: float, length: float, width: float, brake_status: int, road_position: float) -> bytes:
-    """The signed bytes of a BSM: every core field, little endian, fixed layout."""
-    return _PAYLOAD.pack(temporary_id, msg_count, sec_mark, generation_time_ns, latitude, longitude, elevation,
-                         speed, heading, accel_long, yaw_rate, length, width, brake_status, road_position)
+                yaw_rate: float, length: float, width: float, brake_status: int, road_position: float,
+                path_history=(), **extension) -> bytes:
+    """The signed bytes of a BSM: every field but the certificate and the signature, little endian, fixed layout.
+
+    ``extension``: the part I fields after road_position and part II's scalars by message name
+    (:data:`EXTENSION_DEFAULTS`; one left out is signed as "unavailable"); ``path_history``: its points (objects
+    with the ``ccc_msgs/PathHistoryPoint`` attribute names), newest first. Everything a receiver acts on is
+    signed, so a forged brake status or path is caught like a forged speed.
+
+    Raises:
+        TypeError: an extension field that the message does not have (named).
+    """
+    unknown = set(extension) - set(EXTENSION_DEFAULTS)
+    if unknown:
+        raise TypeError(f"bsm_payload: no BSM field {', '.join(sorted(unknown))}")
+    ext = [extension.get(name, default) for name, default in EXTENSION_DEFAULTS.items()]
+    points = b"".join(_POINT.pack(*(getattr(p, f) for f in _POINT_FIELDS)) for p in path_history)
+    return (_PAYLOAD.pack(temporary_id, msg_count, sec_mark, generation_time_ns, latitude, longitude, elevation,
+                          speed, heading, accel_long, yaw_rate, length, width, brake_status, road_position)
+            + _EXTENSION.pack(*ext) + struct.pack("<I", len(path_history)) + points)
 
 
 def _name(common: str) -> x509.Name:

@@ -7,10 +7,10 @@ length 0..30 m, width 0..4 m, latitude/longitude in range, position consistent w
 sender (jump <= 5 m + 1.5 x the distance the reported speeds explain + 1/2 a_max dt^2). The gate adds what only a
 receiver can check: heading 0..360 deg, msg_count 0..127, sec_mark 0..59999 (65535 = unknown), generation time not
 after reception (+50 ms clock tolerance) and not older than 1 s, the same (id, msg_count, generation time) only
-once, msg_count consistent with the previous message. NaN is allowed only where the field means "unknown"
-(road_position, lat/lon/elevation, yaw), and heading NaN only in a BSM without a GNSS fix (latitude and longitude
-NaN: J2735's "unavailable" goes with the fix, e.g. a road-experiment import that carries the along-road position
-alone); with a fix it is rejected.
+once, msg_count consistent with the previous message. NaN is J2735's "unavailable" and allowed wherever J2735 has
+that code or the field means "unknown" (speed, heading, longitudinal acceleration, road_position, lat/lon/
+elevation, yaw): unavailable is not invalid. Infinity is never allowed; length, width and the times must be known.
+The position-jump rule needs both speeds: with one unavailable it cannot judge the move and lets it pass.
 """
 from __future__ import annotations
 
@@ -75,13 +75,12 @@ class BsmValidator:
 
     def _reason(self, b: BsmFields) -> str | None:
         L = self.limits
-        for name in ("generation_time", "received", "speed", "accel_long", "length", "width"):
+        for name in ("generation_time", "received", "length", "width"):
             if not math.isfinite(getattr(b, name)):
                 return f"non_finite_{name}"
-        no_fix = math.isnan(b.latitude) and math.isnan(b.longitude)
-        if not (math.isfinite(b.heading) or (no_fix and math.isnan(b.heading))):
-            return "non_finite_heading"
-        for name in ("latitude", "longitude", "road_position"):
+        # NaN is J2735's "unavailable" (speed 8191, heading 28800, acceleration 2001): a valid message that says
+        # less, not an invalid one; the planner and perception skip a BSM without the speed they need
+        for name in ("speed", "heading", "accel_long", "latitude", "longitude", "road_position"):
             if math.isinf(getattr(b, name)):
                 return f"non_finite_{name}"
         if not 0 <= b.msg_count <= 127:
@@ -90,7 +89,8 @@ class BsmValidator:
             return "sec_mark_range"
         for quantity, name in (("speed", "speed"), ("accel", "accel_long"), ("length", "length"),
                                ("width", "width")):
-            reason = range_reason(quantity, getattr(b, name), L)
+            value = getattr(b, name)
+            reason = None if math.isnan(value) else range_reason(quantity, value, L)
             if reason is not None:
                 return reason
         if not (math.isnan(b.heading) or 0.0 <= b.heading < 360.0):
