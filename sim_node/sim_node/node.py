@@ -76,7 +76,8 @@ class SimNode(Node):
                       "out_of_order_commands": 0, "episodes": []}
         self._last_command_stamp = -math.inf
         self.stats = TopicStats("sim_node", p("stats_file", "").value)
-        self.stats.extra_fn = lambda: {"sim_time_s_at_exit": self.world.t} if hasattr(self, "world") else {}
+        self.stats.extra_fn = self._progress_stats
+        self._min_gap = math.inf     # the truck's smallest bumper-to-bumper gap so far [m] (ccc run's progress)
         if self.mode not in ("lockstep", "realtime"):
             raise ValueError(f"parameter mode: {self.mode!r} must be 'lockstep' or 'realtime'")
         self.network = load_network(scenario)
@@ -215,6 +216,20 @@ class SimNode(Node):
             return
         self._publish(self.world.advance())
         self._last_progress = time.monotonic()
+        i = self.world.truck_index
+        if i is not None:
+            s = self.world.chain.s
+            self._min_gap = min(self._min_gap, float(s[i - 1] - self.world.lengths[i - 1] - s[i]))
+
+    def _progress_stats(self) -> dict:
+        """What every stats flush carries beside the counts: ``progress`` is what ``ccc run`` shows while the
+        run goes (read from this file by the launcher, so the step loop itself reports nothing)."""
+        if not hasattr(self, "world"):
+            return {}
+        wall = time.monotonic() - self._wall_start if self._wall_start is not None else 0.0
+        return {"sim_time_s_at_exit": self.world.t,
+                "progress": {"sim_time_s": self.world.t, "duration_s": self.duration, "wall_time_s": wall,
+                             "min_gap_m": self._min_gap if math.isfinite(self._min_gap) else None}}
 
     def _finish(self) -> None:
         wall = time.monotonic() - (self._wall_start or time.monotonic())

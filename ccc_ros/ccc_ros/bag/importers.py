@@ -35,7 +35,7 @@ import time
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
@@ -251,10 +251,15 @@ def encode_bsm(r: BsmRecord, frame_id: str = "") -> bytes:
 
 
 # ---- writing ---------------------------------------------------------------------------------------------------
-def write_messages(out: str | Path, items: Iterable[tuple[str, int, object]], source: str) -> ImportResult:
+PROGRESS_EVERY = 2000   # messages between two progress calls of write_messages (the bulk of an import's time)
+
+
+def write_messages(out: str | Path, items: Iterable[tuple[str, int, object]], source: str,
+                   progress: Callable[[int, int], None] | None = None) -> ImportResult:
     """Write ``(topic, log_time_ns, message)`` (any order; sorted here) to a new bag; abort on any error.
 
-    ``message`` is a rosbags message object or a :class:`PendingBsm` (serialised by :func:`encode_bsm`)."""
+    ``message`` is a rosbags message object or a :class:`PendingBsm` (serialised by :func:`encode_bsm`).
+    ``progress(written, total)`` is called every PROGRESS_EVERY messages and at the end."""
     t0 = time.perf_counter()
     store = typestore()
     types = {TOPIC_BSM: BSM_TYPE, TOPIC_STATE: STATE_TYPE, TOPIC_RADAR: RADAR_TYPE}
@@ -266,7 +271,9 @@ def write_messages(out: str | Path, items: Iterable[tuple[str, int, object]], so
         for topic in sorted({r[0] for r in rows}, key=lambda t: _TOPIC_ORDER.get(t, 9)):
             writer.add_topic(topic, types[topic], QOS[topic])
         res = ImportResult(str(out))
-        for topic, ns, msg in rows:
+        for k, (topic, ns, msg) in enumerate(rows):
+            if progress is not None and k % PROGRESS_EVERY == 0:
+                progress(k, len(rows))
             try:
                 if isinstance(msg, PendingBsm):
                     data = encode_bsm(msg.rec, msg.frame_id)
@@ -277,6 +284,8 @@ def write_messages(out: str | Path, items: Iterable[tuple[str, int, object]], so
                     from None
             writer.write(topic, ns, data)
         writer.close()
+        if progress is not None:
+            progress(len(rows), len(rows))
     except BaseException:
         writer.abort()
         raise
@@ -373,8 +382,9 @@ def spmd_without_jumps(records: list[BsmRecord], origins: list[tuple[str, int]],
 
 def import_spmd(paths: Sequence[str | os.PathLike], out: str | Path, rx_device: int | Sequence[int] | None = None,
                 file_id: int | Sequence[int] | None = None, skip_bad: bool = False,
-                ego_tx: int | None = None) -> ImportResult:
-    """SPMD CSV file(s) -> bag at ``out`` (see :func:`spmd_road_positions` for road_position)."""
+                ego_tx: int | None = None, progress: Callable[[int, int], None] | None = None) -> ImportResult:
+    """SPMD CSV file(s) -> bag at ``out`` (see :func:`spmd_road_positions` for road_position); ``progress``:
+    :func:`write_messages`."""
     from ..io.spmd import read_spmd
     t0 = time.perf_counter()
     _guard_out(out)
@@ -394,7 +404,7 @@ def import_spmd(paths: Sequence[str | os.PathLike], out: str | Path, rx_device: 
     except DataError as exc:
         raise _data_error(exc) from None
     items = [(TOPIC_BSM, time_ns(r.t_gen), PendingBsm(r, f"rx{r.rx_device}")) for r in records]
-    res = write_messages(out, items, ", ".join(stats.files))
+    res = write_messages(out, items, ", ".join(stats.files), progress)
     res.rows, res.filtered = len(records), stats.rows_filtered
     res.skipped, res.errors = dict(rejections.counts), rejections.errors
     res.road_position["ego_per_trip"] = egos
@@ -406,16 +416,17 @@ def import_spmd(paths: Sequence[str | os.PathLike], out: str | Path, rx_device: 
 
 # ---- OpenACC and road experiments ------------------------------------------------------------------------------
 def import_openacc(path: str | os.PathLike, out: str | Path, ego: int,
-                   broadcasters: Sequence[int] | None = None, skip_bad: bool = False) -> ImportResult:
+                   broadcasters: Sequence[int] | None = None, skip_bad: bool = False,
+                   progress: Callable[[int, int], None] | None = None) -> ImportResult:
     """OpenACC CSV, observer ``ego`` -> bag. road_position: the ego's odometer along its own GNSS trail (0 at its
     first fix; /vehicle/state position) and, for a BSM, that + the tracker's along-road gap (GNSS antenna to GNSS
     antenna; the same reference as the IVS-based validation in docs/road_coordinate.md)."""
     from ..io.openacc import openacc_case
     return _import_case(path, out, ego, lambda b: openacc_case(path, ego=ego, broadcasters=b, along_road=True,
-                                                               skip_bad=skip_bad), broadcasters)
+                                                               skip_bad=skip_bad), broadcasters, progress)
 
 
-def _import_case(path, out, ego: int, build, broadcasters) -> ImportResult:
+def _import_case(path, out, ego: int, build, broadcasters, progress=None) -> ImportResult:
     """Build an observer case with ``build(broadcasters)`` and write it as a bag (timed, errors named)."""
     t0 = time.perf_counter()
     _guard_out(out)
@@ -423,7 +434,7 @@ def _import_case(path, out, ego: int, build, broadcasters) -> ImportResult:
         case = build(list(broadcasters) if broadcasters is not None else None)
     except DataError as exc:
         raise _data_error(exc) from None
-    res = write_messages(out, case_messages(case, f"vehicle{ego}"), os.fspath(path))
+    res = write_messages(out, case_messages(case, f"vehicle{ego}"), os.fspath(path), progress)
     res.rows = len(case.ego)
     res.skipped, res.errors = case.meta["skipped"], case.meta["errors"]
     res.note_derived()
@@ -432,10 +443,11 @@ def _import_case(path, out, ego: int, build, broadcasters) -> ImportResult:
 
 
 def import_road_experiment(path: str | os.PathLike, out: str | Path, ego: int,
-                           broadcasters: Sequence[int] | None = None, skip_bad: bool = False) -> ImportResult:
+                           broadcasters: Sequence[int] | None = None, skip_bad: bool = False,
+                           progress: Callable[[int, int], None] | None = None) -> ImportResult:
     """Road-experiment .mat, observer ``ego`` (1 = leader) -> bag. road_position = the file's ``arc`` (rebuilt from
     the headways where NaN; see :mod:`ccc_ros.io.road_experiment`); the files have no GNSS, so latitude/longitude/
     heading are NaN and the tracker is not used."""
     from ..io.road_experiment import road_experiment_case
     return _import_case(path, out, ego, lambda b: road_experiment_case(path, ego=ego, broadcasters=b,
-                                                                       skip_bad=skip_bad), broadcasters)
+                                                                       skip_bad=skip_bad), broadcasters, progress)

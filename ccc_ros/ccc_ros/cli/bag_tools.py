@@ -112,17 +112,25 @@ def add_bag_tools(bsub) -> None:
     s.add_argument("--ego-tx", type=int, default=None, metavar="N",
                    help="TxDevice whose own BSMs are the ego's GNSS trail for road_position (default: the "
                         "RxDevice, when its own BSMs are in the file)")
+    _quiet_argument(s)
     s.set_defaults(func=cmd_import_spmd)
 
     o = bsub.add_parser("import-openacc", help="OpenACC platoon CSV, observer K -> state, radar, BSMs")
     o.add_argument("csv", type=Path)
     _case_arguments(o, "every present vehicle ahead of K")
+    _quiet_argument(o)
     o.set_defaults(func=cmd_import_openacc)
 
     m = bsub.add_parser("import-road-experiment", help="ccc road-experiment .mat, observer K -> state, radar, BSMs")
     m.add_argument("mat", type=Path)
     _case_arguments(m, "every vehicle ahead of K")
+    _quiet_argument(m)
     m.set_defaults(func=cmd_import_road_experiment)
+
+
+def _quiet_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--quiet", action="store_true",
+                   help=f"no progress on stderr (shown for imports of {PROGRESS_MIN_MESSAGES} messages or more)")
 
 
 def _case_arguments(p: argparse.ArgumentParser, default_broadcasters: str) -> None:
@@ -229,14 +237,28 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 # ---- importers -------------------------------------------------------------------------------------------------
-def _run_import(name: str, fn, *a, **kw) -> int:
+PROGRESS_MIN_MESSAGES = 20000   # smaller imports take a second or two: no progress for them
+
+
+def _run_import(name: str, fn, *a, quiet: bool = False, **kw) -> int:
     from ..bag.importers import BagImportError
     from ..bag.writer import BagError
     from ..io.records import DataError
+    from .progress import Progress
+    bar: list[Progress] = []       # made at the first call, when the number of messages is known
+
+    def progress(written: int, total: int) -> None:
+        if not bar:
+            bar.append(Progress(f"ccc bag {name}", total, "messages", decimals=0,
+                                quiet=quiet or total < PROGRESS_MIN_MESSAGES))
+        bar[0].update(written)
     try:
-        res = fn(*a, **kw)
+        res = fn(*a, progress=progress, **kw)
     except (BagImportError, BagError, DataError) as exc:
         return _fail(name, exc)
+    finally:
+        for b in bar:
+            b.close()
     d = res.as_dict()
     print(json.dumps(d))
     for note in res.notes:
@@ -254,19 +276,19 @@ def _run_import(name: str, fn, *a, **kw) -> int:
 def cmd_import_spmd(args: argparse.Namespace) -> int:
     from ..bag.importers import import_spmd
     return _run_import("import-spmd", import_spmd, args.csv, args.out, rx_device=args.rx_device,
-                       file_id=args.file_id, skip_bad=args.skip_bad, ego_tx=args.ego_tx)
+                       file_id=args.file_id, skip_bad=args.skip_bad, ego_tx=args.ego_tx, quiet=args.quiet)
 
 
 def cmd_import_openacc(args: argparse.Namespace) -> int:
     from ..bag.importers import import_openacc
     return _run_import("import-openacc", import_openacc, args.csv, args.out, ego=args.ego,
-                       broadcasters=args.broadcasters, skip_bad=args.skip_bad)
+                       broadcasters=args.broadcasters, skip_bad=args.skip_bad, quiet=args.quiet)
 
 
 def cmd_import_road_experiment(args: argparse.Namespace) -> int:
     from ..bag.importers import import_road_experiment
     return _run_import("import-road-experiment", import_road_experiment, args.mat, args.out, ego=args.ego,
-                       broadcasters=args.broadcasters, skip_bad=args.skip_bad)
+                       broadcasters=args.broadcasters, skip_bad=args.skip_bad, quiet=args.quiet)
 
 
 def _register() -> None:

@@ -9,8 +9,10 @@ import time
 from pathlib import Path
 
 from ..perception import METHODS
+from .progress import Progress
 
-RUNS = Path(__file__).resolve().parents[3] / "bags" / "runs"
+# Under the current directory, as ccc run's folders (from a checkout's root: its bags/runs/).
+RUNS = Path("bags") / "runs"
 
 
 def add_parser(sub) -> None:
@@ -29,6 +31,7 @@ def add_parser(sub) -> None:
                         "car: default); --no-own-gap-is-traffic for a recorded CCC truck, whose gap follows its "
                         "own range policy (posterior method)")
     p.add_argument("--domain-id", type=int, default=None)
+    p.add_argument("--quiet", action="store_true", help="no progress (bag time replayed) on stderr")
     p.set_defaults(func=cmd_replay)
 
 
@@ -43,13 +46,22 @@ def cmd_replay(args: argparse.Namespace) -> int:
     if (out / "metadata.yaml").exists():
         print(f"ccc replay: {out} already holds a bag", file=sys.stderr)
         return 2
+    bar: list[Progress] = []     # made at the first call, when the bag's span is known
+
+    def progress(done_s: float, total_s: float) -> None:
+        if not bar:
+            bar.append(Progress("ccc replay", total_s, "bag s", quiet=args.quiet))
+        bar[0].update(done_s)
     try:
         report = run_replay(args.bag, out, args.domain_id if args.domain_id is not None else 1 + os.getpid() % 100,
                             rate=args.rate, calibrate=args.calibrate_h_av, method=args.method,
-                            own_gap_is_traffic=args.own_gap_is_traffic)
+                            own_gap_is_traffic=args.own_gap_is_traffic, progress=progress)
     except (BagError, FileNotFoundError) as exc:
         print(f"ccc replay: {exc}", file=sys.stderr)
         return 2
+    finally:
+        for b in bar:
+            b.close()
     write_report(report, args.report or out / "report.json")
     import json
     print(json.dumps(report, indent=1))

@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 from .live_view import add_foxglove_args, check_foxglove_args, foxglove_banner
+from .progress import Progress
 
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[3] / "scenarios" / "default.yaml"
 RUNS_DIR = Path(__file__).resolve().parents[3] / "bags" / "runs"
@@ -37,6 +38,7 @@ def add_parser(sub) -> None:
                    help="run even if the design check finds the truck's links plant unstable (Theorem 3)")
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: derived from the pid)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr (sim time, real-time factor, min gap)")
     add_foxglove_args(p)
     p.set_defaults(func=run)
 
@@ -83,7 +85,10 @@ def run(args: argparse.Namespace) -> int:
     if args.foxglove is not None:
         banner = foxglove_banner(args.foxglove_host, args.foxglove, run_dir / "logs" / "foxglove_node.log")
         print(f"ccc run: {banner}", file=sys.stderr, flush=True)
-    result = graph.run()
+    bar = Progress("ccc run", args.duration or network.duration, "sim s", quiet=args.quiet)
+    result = graph.run(on_poll=lambda: show_progress(bar, graph.progress()))
+    show_progress(bar, graph.progress())
+    bar.close()
     for message in result.messages:
         print(f"ccc run: {message}", file=sys.stderr)
     summary: dict = {"scenario": str(args.scenario), "bag": str(run_dir), "completed": result.completed,
@@ -112,3 +117,14 @@ def run(args: argparse.Namespace) -> int:
     if result.interrupted:
         return 130
     return 1 if summary.get("collision") else 0   # a collision is a safety failure (README: exit codes)
+
+
+def show_progress(bar: Progress, progress: dict | None) -> None:
+    """Put the sim's latest ``progress`` (its stats file, :meth:`Graph.progress`) on the bar."""
+    if not progress:
+        return
+    t, wall, gap = progress["sim_time_s"], progress["wall_time_s"], progress["min_gap_m"]
+    note = f"x{t / wall:.2f} real time" if wall > 0 else ""
+    if gap is not None:
+        note += f", min gap {gap:.2f} m"
+    bar.update(t, note.lstrip(", "))

@@ -5,6 +5,7 @@ standard ``--ros-args --params-file`` YAML generated from the scenario, kept in 
 """
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -12,6 +13,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import yaml
 
@@ -27,6 +29,7 @@ PERCEPTION_WAIT_S = 0.3    # below execution's 0.5 s wait for the plan
 # lockstep: perception attaches an identifier model this long after the tick that asked for the fit (the fit runs
 # in a worker at low priority; 0.5-1 s of CPU), so its reports do not depend on the worker's pace either
 FIT_ATTACH_AFTER_S = 10.0
+PROGRESS_POLL_S = 0.5  # [s] wall time between two looks at the sim's stats file (flushed every 1 s) for progress
 CONTROL_STEP_S = 0.02  # lockstep control period: /vehicle/state, /planning/desired, /execution/command at 50 Hz
 # Nodes the truck's control path does not need: planning runs on its configured or radar-only links without
 # perception (its reports time out), and the Foxglove live view only listens, so the graph goes on when one of
@@ -292,13 +295,26 @@ class Graph:
                 n.proc.kill()
                 n.proc.wait()
 
-    def run(self) -> GraphResult:
-        """Wait for the sim to finish (or a node to die, or Ctrl-C), then stop the rest in order."""
+    def progress(self) -> dict | None:
+        """The sim's ``progress`` (sim_time_s, duration_s, wall_time_s, min_gap_m) from its latest stats flush
+        (every STATS_FLUSH_S), so that watching a run costs the nodes nothing; None before the first flush."""
+        try:
+            return json.loads((self.opts.run_dir / "stats" / "sim_node.json").read_text()).get("progress")
+        except (OSError, ValueError):
+            return None
+
+    def run(self, on_poll: Callable[[], None] | None = None) -> GraphResult:
+        """Wait for the sim to finish (or a node to die, or Ctrl-C), then stop the rest in order. ``on_poll`` is
+        called about every PROGRESS_POLL_S meanwhile (``ccc run`` shows :meth:`progress` with it)."""
         previous = signal.signal(signal.SIGINT, self._on_sigint)
         previous_term = signal.signal(signal.SIGTERM, self._on_sigint)
         result = GraphResult(completed=False, interrupted=False)
+        polled = time.monotonic()
         try:
             while True:
+                if on_poll is not None and time.monotonic() - polled >= PROGRESS_POLL_S:
+                    polled = time.monotonic()
+                    on_poll()
                 if self._interrupted:
                     result.interrupted = True
                     break

@@ -16,12 +16,13 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Callable
 
 import yaml
 
 from ..bag.reader import open_bag, read_messages, stamp_s
 from ..bag.writer import BagError
-from .graph import find_executable
+from .graph import PROGRESS_POLL_S, find_executable
 
 RADAR_GAINS = (0.3, 0.5, 0.5)                       # alpha, beta, delay of the radar link
 # perception and planning both take these from the first message on: the player waits until both hear it
@@ -54,9 +55,12 @@ def replay_parameters(out: Path, calibrate: bool, method: str = "posterior",
 
 
 def run_replay(bag: Path, out: Path, domain_id: int, rate: float = 1.0, calibrate: bool = False,
-               timeout_s: float | None = None, method: str = "posterior", own_gap_is_traffic: bool = True) -> dict:
+               timeout_s: float | None = None, method: str = "posterior", own_gap_is_traffic: bool = True,
+               progress: Callable[[float, float], None] | None = None) -> dict:
     """Play ``bag`` through perception and planning, record to ``out``; returns the report (with the method
-    and ``own_gap_is_traffic`` it ran with)."""
+    and ``own_gap_is_traffic`` it ran with). ``progress(done_s, total_s)`` is called about every
+    PROGRESS_POLL_S with the bag time perception has reported up to (its newest /perception/links stamp, which
+    the replay watches anyway) out of the bag's /vehicle/state span."""
     reader = open_bag(bag)
     duration = reader.duration / 1e9
     reader.close()
@@ -75,15 +79,27 @@ def run_replay(bag: Path, out: Path, domain_id: int, rate: float = 1.0, calibrat
                 procs.append((node, subprocess.Popen([str(find_executable("ccc_ros", node)), "--ros-args",
                                                        "--params-file", str(path)], stdout=fh,
                                                       stderr=subprocess.STDOUT, env=env, start_new_session=True)))
-        last = last_state_stamp(bag)         # read while the nodes discover each other
+        first, last = state_stamp_span(bag)  # read while the nodes discover each other
         watcher = ReportWatcher(domain_id)
+
+        def report_progress() -> None:
+            if progress is not None and last is not None and last > first:
+                progress(max(0.0, watcher.newest - first), last - first)
         time.sleep(3.0)                      # discovery; the player also waits for its subscribers
         with open(out / "logs" / "player.log", "w") as fh:
-            player = subprocess.run([str(find_executable("ccc_ros", "player_node")), str(bag), "--clock",
-                                     "--rate", str(rate), "--wait-subscribers", "20",
-                                     "--expect", *(f"{t}=2" for t in BOTH_NODES_HEAR)], stdout=fh,
-                                    stderr=subprocess.STDOUT, env=env,
-                                    timeout=timeout_s or (duration / rate + 120.0))
+            player = subprocess.Popen([str(find_executable("ccc_ros", "player_node")), str(bag), "--clock",
+                                       "--rate", str(rate), "--wait-subscribers", "20",
+                                       "--expect", *(f"{t}=2" for t in BOTH_NODES_HEAR)], stdout=fh,
+                                      stderr=subprocess.STDOUT, env=env)
+            limit = timeout_s or (duration / rate + 120.0)
+            deadline = time.monotonic() + limit
+            while player.poll() is None:
+                if time.monotonic() > deadline:
+                    player.kill()
+                    player.wait()
+                    raise subprocess.TimeoutExpired(player.args, limit)
+                report_progress()
+                time.sleep(PROGRESS_POLL_S)
         if player.returncode != 0:
             raise BagError(f"{bag}: the player failed (code {player.returncode}, log {out / 'logs' / 'player.log'})")
         dead = [n for n, p in procs if p.poll() is not None]
@@ -91,9 +107,11 @@ def run_replay(bag: Path, out: Path, domain_id: int, rate: float = 1.0, calibrat
             raise BagError(f"replay: {', '.join(dead)} died (logs in {out / 'logs'})")
         # perception may still be working through held or queued states (an identifier fit takes seconds):
         # stop the nodes only once it has reported the bag's last state
-        if last is not None and not watcher.wait(last, timeout_s=max(60.0, duration / rate)):
+        if last is not None and not watcher.wait(last, timeout_s=max(60.0, duration / rate),
+                                                 on_poll=report_progress):
             print(f"ccc replay: perception did not report the bag's last state ({last:.1f}) in time; "
                   f"its newest report is {watcher.newest:.1f}", file=sys.stderr)
+        report_progress()
         time.sleep(1.0)
     finally:
         if watcher is not None:
@@ -109,12 +127,13 @@ def run_replay(bag: Path, out: Path, domain_id: int, rate: float = 1.0, calibrat
     return {"method": method, "own_gap_is_traffic": bool(own_gap_is_traffic), **perception_report(out)}
 
 
-def last_state_stamp(bag: Path) -> float | None:
-    """Header stamp [s] of the bag's last /vehicle/state (None if it has none)."""
-    last = None
+def state_stamp_span(bag: Path) -> tuple[float | None, float | None]:
+    """Header stamps [s] of the bag's first and last /vehicle/state (None, None if it has none)."""
+    first = last = None
     for _, _, msg in read_messages(bag, ["/vehicle/state"]):
+        first = msg if first is None else first
         last = msg
-    return None if last is None else stamp_s(last.header.stamp)
+    return (None, None) if last is None else (stamp_s(first.header.stamp), stamp_s(last.header.stamp))
 
 
 class ReportWatcher:
@@ -157,12 +176,17 @@ class ReportWatcher:
         while not self._stop and self.ctx.ok():
             self.ex.spin_once(timeout_sec=0.1)
 
-    def wait(self, stamp: float, timeout_s: float) -> bool:
-        """Until a report stamped >= ``stamp`` - one tick has arrived; False after ``timeout_s`` (wall)."""
+    def wait(self, stamp: float, timeout_s: float, on_poll: Callable[[], None] | None = None) -> bool:
+        """Until a report stamped >= ``stamp`` - one tick has arrived; False after ``timeout_s`` (wall).
+        ``on_poll`` is called about every PROGRESS_POLL_S meanwhile."""
         deadline = time.monotonic() + timeout_s
+        polled = time.monotonic()
         while self.newest < stamp - 0.1 - 1e-6:
             if time.monotonic() > deadline:
                 return False
+            if on_poll is not None and time.monotonic() - polled >= PROGRESS_POLL_S:
+                polled = time.monotonic()
+                on_poll()
             time.sleep(0.05)
         return True
 
