@@ -254,17 +254,18 @@ def test_start_time_default_and_plausibility():
         parse_network({**SCENARIO, "start_time": "2025-01-01T00:00:00"})
 
 
-def test_recorder_writes_source_timestamp_and_offered_qos(tmp_path):
-    """In-process: a publisher of the contract's /vehicle/state QoS and one of a foreign topic; the recorder's
-    bag has publish time = the DDS source timestamp (wall clock), log time = receive time + the offset, and the
-    offered QoS with the publisher's history / depth where ccc knows them."""
+def test_recorder_writes_the_senders_stamp_and_offered_qos(tmp_path):
+    """In-process: a publisher of the contract's /vehicle/state QoS and one of a foreign topic without a header;
+    the bag has log time = receive time + the offset, publish time = the header stamp + the offset (the log time
+    for a type without a stamp), and the offered QoS with the publisher's history / depth where ccc knows them."""
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")
     import rclpy
+    from builtin_interfaces.msg import Time
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.parameter import Parameter
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from std_msgs.msg import Header
+    from std_msgs.msg import Header, String
 
     from ccc_ros.nodes.common import QOS_SENSOR
     from ccc_ros.nodes.recorder_node import RecorderNode
@@ -276,22 +277,25 @@ def test_recorder_writes_source_timestamp_and_offered_qos(tmp_path):
         rec = RecorderNode(context=ctx, parameter_overrides=[Parameter("output", value=str(tmp_path / "bag")),
                                                              Parameter("log_time_offset_ns", value=offset)])
         pub_node = Node("pub", context=ctx)
-        pubs = {"/vehicle/state": pub_node.create_publisher(Header, "/vehicle/state", QOS_SENSOR),
-                "/foreign": pub_node.create_publisher(
-                    Header, "/foreign", QoSProfile(depth=7, reliability=ReliabilityPolicy.BEST_EFFORT))}
+        state = pub_node.create_publisher(Header, "/vehicle/state", QOS_SENSOR)
+        foreign = pub_node.create_publisher(String, "/foreign",
+                                            QoSProfile(depth=7, reliability=ReliabilityPolicy.BEST_EFFORT))
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(rec), ex.add_node(pub_node)
-        wall = []
+        wall0 = time.time_ns()
         deadline = time.monotonic() + 30
-        while time.monotonic() < deadline and not all(rec.stats.received.get(t, 0) >= 5 for t in pubs):
-            wall.append(time.time_ns())
-            for p in pubs.values():
-                p.publish(Header(frame_id="x"))
+        k = 0
+        while time.monotonic() < deadline and not all(rec.stats.received.get(t, 0) >= 5
+                                                      for t in ("/vehicle/state", "/foreign")):
+            state.publish(Header(stamp=Time(sec=1000 + k, nanosec=250_000_000), frame_id="x"))
+            foreign.publish(String(data="y"))
+            k += 1
             ex.spin_once(timeout_sec=0.05)
-        wall.append(time.time_ns())
-        assert all(rec.stats.received.get(t, 0) >= 5 for t in pubs), dict(rec.stats.received)
+        assert all(rec.stats.received.get(t, 0) >= 5 for t in ("/vehicle/state", "/foreign")), \
+            dict(rec.stats.received)
         rec.destroy_node()
         pub_node.destroy_node()
+        wall1 = time.time_ns()
     finally:
         rclpy.shutdown(context=ctx)
     meta = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
@@ -304,8 +308,12 @@ def test_recorder_writes_source_timestamp_and_offered_qos(tmp_path):
     assert [(q["history"], q["depth"], q["reliability"]) for q in qos["/foreign"]] == [("unknown", 0, "best_effort")]
     assert meta["custom_data"] == {"ccc.sim_time_offset_ns": str(offset)}
     with open(next((tmp_path / "bag").glob("*.mcap")), "rb") as fh:
-        msgs = [m for _, _, m in make_reader(fh).iter_messages()]
-    assert len(msgs) >= 10
-    for m in msgs:
-        assert wall[0] <= m.publish_time <= m.log_time - offset <= wall[-1] + 50_000_000
-
+        got = [(c.topic, m) for _, c, m in make_reader(fh).iter_messages()]
+    stamps = {offset + (1000 + i) * 1_000_000_000 + 250_000_000 for i in range(k)}
+    for topic, m in got:
+        assert wall0 <= m.log_time - offset <= wall1
+        if topic == "/vehicle/state":
+            assert m.publish_time in stamps
+        else:
+            assert m.publish_time == m.log_time
+    assert sum(t == "/vehicle/state" for t, _ in got) >= 5

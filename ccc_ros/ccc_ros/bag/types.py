@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import re
+import struct
 from functools import lru_cache
 from pathlib import Path
 
@@ -93,3 +94,26 @@ def message_definition(msgtype: str) -> str:
 def type_hash(msgtype: str) -> str:
     """The RIHS01 type-description hash of ``msgtype`` (equal to rosidl's)."""
     return typestore().hash_rihs01(msgtype)
+
+
+_STAMP_TYPES = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")
+
+
+@lru_cache(maxsize=None)
+def has_leading_stamp(msgtype: str) -> bool:
+    """True when ``msgtype``'s first field is a ``std_msgs/Header`` or a ``builtin_interfaces/Time`` (rosgraph's
+    Clock): its CDR then starts with the stamp, right after the 4-byte encapsulation header."""
+    try:
+        fields = typestore().fielddefs[msgtype][1]
+    except KeyError:
+        return False
+    return bool(fields) and fields[0][1][1] in _STAMP_TYPES
+
+
+def leading_stamp_ns(msgtype: str, data: bytes) -> int | None:
+    """The header stamp (or Clock time) of a CDR message in ns, without deserialising it; None when the type has
+    no leading stamp or the bytes are too short."""
+    if len(data) < 12 or not has_leading_stamp(msgtype):
+        return None
+    sec, nsec = struct.unpack_from("<iI" if data[1] & 1 else ">iI", data, 4)
+    return sec * 1_000_000_000 + nsec

@@ -7,9 +7,11 @@ matches the publishers' offered reliability, and writes each message as rosbag2 
   passes the scenario's ``start_time`` there, so a sim bag is dated like a drive, while the nodes keep running
   on sim time from 0; the offset is kept in the metadata's custom_data (``SIM_TIME_OFFSET_KEY``), and
   ``ccc bag play --clock`` subtracts it, so a replayed /clock equals the recorded one and the header stamps.
-* publish time = the DDS source timestamp of the message (the sender's wall clock at ``publish``), from the
-  subscription's message info, exactly rosbag2's ``send_timestamp``; under sim time it is therefore on the
-  wall-clock time base, not the log time's.
+* publish time = the sender's timestamp: the message's header stamp (a Clock's time) plus the same offset, so it
+  is on the log time's time base (sim time in a sim run) and not after it; a type without a leading stamp gets
+  the log time. rosbag2 writes the DDS source timestamp (the message info) instead, but rclpy 7.1.5's
+  EventsExecutor, which every node spins (:func:`~ccc_ros.nodes.common.make_executor`), cannot call a
+  callback that takes the message info, and that timestamp is on the wall clock even under sim time.
 * offered QoS = each publisher's profile: reliability, durability, deadline, lifespan and liveliness as DDS
   discovery reports them; history and depth, which DDS discovery does not carry (it reports ``unknown``, 0), from
   the topic contract (:data:`ccc_ros.nodes.common.PUBLISHER_QOS`) for ccc's topics, else as reported.
@@ -25,6 +27,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from ..bag.types import leading_stamp_ns
 from ..bag.writer import SIM_TIME_OFFSET_KEY, BagWriter, qos_dict
 from .common import PUBLISHER_QOS, TopicStats, run_node
 
@@ -99,10 +102,13 @@ class RecorderNode(Node):
             self._subs[topic] = self.create_subscription(cls, topic, self._callback(topic), qos, raw=True)
 
     def _callback(self, topic: str):
-        def on_message(data: bytes, info: dict) -> None:
+        msgtype = self.bag.topics[topic]["type"]
+
+        def on_message(data: bytes) -> None:
             self.stats.received[topic] += 1
             log_ns = self.get_clock().now().nanoseconds + self.offset_ns
-            self.bag.write(topic, log_ns, data, info.get("source_timestamp") or log_ns)
+            stamp = leading_stamp_ns(msgtype, data)
+            self.bag.write(topic, log_ns, data, log_ns if stamp is None else stamp + self.offset_ns)
         return on_message
 
     def destroy_node(self) -> None:
