@@ -24,7 +24,7 @@ float64 semi_major_orientation  # [deg] of the semi-major axis, clockwise from t
 uint8 transmission_state        # J2735 TransmissionState: 0 neutral, 1 park, 2 forward gears, 3 reverse gears, 7 = unavailable
 float64 steering_wheel_angle    # [deg] + clockwise (to the right) (J2735 SteeringWheelAngle: 1.5 deg, -126..126 (+-189 deg or more); 127 = unavailable -> NaN)
 float64 accel_lat               # [m/s^2] lateral acceleration, + to the right (J2735 Acceleration: 0.01 m/s^2, +-2000; 2001 = unavailable -> NaN)
-float64 accel_vert              # [m/s^2] vertical acceleration along the vehicle's up axis as the sensor reads it (at rest +9.81 when the source includes gravity) (J2735 VerticalAcceleration: 0.02 g, -126..127; -127 = unavailable -> NaN)
+float64 accel_vert              # [m/s^2] vertical acceleration, + up, as an accelerometer reads it: gravity included (+9.81 at rest on level ground, as SPMD's Az logs it) (J2735 VerticalAcceleration: 0.02 g, -126..127; -127 = unavailable -> NaN)
 uint8 traction_control          # J2735 TractionControlStatus: 0 = unavailable, 1 off, 2 on (not engaged), 3 engaged
 uint8 abs_status                # J2735 AntiLockBrakeStatus: 0 = unavailable, 1 off, 2 on (not engaged), 3 engaged
 uint8 stability_control         # J2735 StabilityControlStatus: 0 = unavailable, 1 off, 2 on (not engaged), 3 engaged
