@@ -69,6 +69,7 @@ PUBLISHER = textwrap.dedent("""
 def run_mix(n: int) -> list[tuple[str, str, bytes]]:
     """N messages in the proportions of a ``ccc run`` (50 Hz state/plan/command/truth/clock, 20 Hz radar, BSMs)."""
     from ccc_ros.bag.types import typestore
+    from ccc_ros.security.signing import EXTENSION_DEFAULTS
     st = typestore()
     T = st.types
     Time, Header = T["builtin_interfaces/msg/Time"], T["std_msgs/msg/Header"]
@@ -104,8 +105,8 @@ def run_mix(n: int) -> list[tuple[str, str, bytes]]:
                 items.append(("/v2x/bsm", "ccc_msgs/msg/BasicSafetyMessage", T["ccc_msgs/msg/BasicSafetyMessage"](
                     header=h, generation_time=h.stamp, temporary_id=sid, msg_count=k % 128, sec_mark=0,
                     latitude=42.28, longitude=-83.74, elevation=250.0, speed=18.0, heading=90.0, accel_long=0.0,
-                    yaw_rate=0.0, length=4.8, width=1.9, brake_status=0, road_position=100.0, certificate=empty,
-                    signature=empty)))
+                    yaw_rate=0.0, length=4.8, width=1.9, brake_status=0, road_position=100.0, path_history=[],
+                    **EXTENSION_DEFAULTS, certificate=empty, signature=empty)))
         for topic, typ, msg in items:
             out.append((topic, typ, bytes(st.serialize_cdr(msg, typ))))
         k += 1
