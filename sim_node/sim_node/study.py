@@ -19,7 +19,6 @@ from pathlib import Path
 
 METRICS = (("min_gap_m", "min gap [m]"), ("tracking_rms_gap_m", "tracking RMS [m]"),
            ("speed_amplification", "speed amplification"), ("time_in_fallback_s", "time with links dropped [s]"))
-REPO = Path(__file__).resolve().parents[2]
 
 
 def _point(job):
@@ -44,8 +43,8 @@ def add_parser(sub) -> None:
     p = sub.add_parser("study", help="parameter studies of the truck loop")
     ssub = p.add_subparsers(dest="study", required=True)
     d = ssub.add_parser("degraded-v2v", help="loss x latency sweep, Bernoulli and bursty loss")
-    d.add_argument("scenarios", nargs="*", type=Path,
-                   default=[REPO / "scenarios" / "default.yaml", REPO / "scenarios" / "chain41.yaml"])
+    d.add_argument("scenarios", nargs="*", type=Path, default=None,
+                   help="scenario YAMLs (default: the shipped default.yaml and chain41.yaml)")
     d.add_argument("--loss", type=float, nargs="+", default=[0.0, 0.3, 0.6, 0.9])
     d.add_argument("--latency", type=float, nargs="+", default=[0.0, 0.2, 0.4, 0.6])
     d.add_argument("--burst-length", type=float, default=5.0, help="mean burst length of the bursty model")
@@ -53,7 +52,8 @@ def add_parser(sub) -> None:
     d.add_argument("--links", choices=("configured", "perception"), default=None,
                    help="V2V links as configured, or chosen and sized by perception (default: the scenario's)")
     d.add_argument("--jobs", type=int, default=2)
-    d.add_argument("--out", type=Path, default=REPO / "docs" / "studies" / "degraded_v2v")
+    # Under the current directory: from a checkout's root this is the committed study's folder.
+    d.add_argument("--out", type=Path, default=Path("docs") / "studies" / "degraded_v2v")
     d.set_defaults(func=degraded_v2v)
 
 
@@ -64,6 +64,9 @@ def degraded_v2v(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from ccc_ros.network import NetworkError, load_network
+    from ccc_ros.paths import scenario as shipped_scenario
+    if not args.scenarios:
+        args.scenarios = [shipped_scenario("default"), shipped_scenario("chain41")]
     for s in args.scenarios:
         try:
             load_network(s)

@@ -30,7 +30,8 @@ def add_parser(sub) -> None:
     p.add_argument("--variants", nargs="+", choices=VARIANTS, default=list(VARIANTS))
     p.add_argument("--keep-bags", type=Path, default=None, help="keep the runs' bags under this folder")
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID of the runs (default: from the pid)")
-    p.add_argument("--out", type=Path, default=REPO / "docs" / "figures" / "virtual_truck")
+    # Under the current directory: from a checkout's root this is the committed study's folder.
+    p.add_argument("--out", type=Path, default=Path("docs") / "figures" / "virtual_truck")
     p.set_defaults(func=_virtual_truck)
 
 

@@ -15,6 +15,8 @@ OPTIONAL_MODULES = ["sim_node.study", "sim_node.virtual_truck_cli"]
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every sub-command."""
     parser = argparse.ArgumentParser(prog="ccc", description="Connected Cruise Control for heavy-duty trucks")
+    from ..paths import version
+    parser.add_argument("--version", action="version", version=f"%(prog)s {version()}")
     sub = parser.add_subparsers(dest="command", required=True)
     for name in COMMAND_MODULES:
         importlib.import_module(name).add_parser(sub)

@@ -9,9 +9,11 @@ from pathlib import Path
 
 from .live_view import add_foxglove_args, check_foxglove_args, foxglove_banner
 from .progress import Progress
+from ..paths import scenario as shipped_scenario
 
-DEFAULT_SCENARIO = Path(__file__).resolve().parents[3] / "scenarios" / "default.yaml"
-RUNS_DIR = Path(__file__).resolve().parents[3] / "bags" / "runs"
+# Run folders go under the current directory (from a checkout's root: its bags/runs/, as README says);
+# the default scenario is the shipped one, from the checkout or the install's share/ccc_ros/ (ccc_ros.paths).
+RUNS_DIR = Path("bags") / "runs"
 
 
 def add_parser(sub) -> None:
@@ -20,7 +22,8 @@ def add_parser(sub) -> None:
                        description="Run SCENARIO (default: scenarios/default.yaml, the chapter-4 network) through "
                                    "the node graph as separate processes, record every topic to a rosbag2 MCAP "
                                    "bag and write summary.json next to it.")
-    p.add_argument("scenario", nargs="?", type=Path, default=DEFAULT_SCENARIO, help="scenario YAML")
+    p.add_argument("scenario", nargs="?", type=Path, default=None,
+                   help="scenario YAML (default: the shipped scenarios/default.yaml)")
     p.add_argument("--bag", type=Path, default=None,
                    help="bag folder to write (default: bags/runs/<time>_<scenario>)")
     p.add_argument("--realtime", action="store_true", help="run at wall-clock speed instead of lockstep")
@@ -50,6 +53,8 @@ def run(args: argparse.Namespace) -> int:
     from ..bag.writer import BagError
     from ..launch.graph import Graph, RunOptions, design_check, planner_parameters, planning_mode
     from ..network import NetworkError, load_network
+    if args.scenario is None:
+        args.scenario = shipped_scenario("default")
     try:
         network = load_network(args.scenario)
         planner_parameters(network, slots=planning_mode(network, args.links) == "perception")

@@ -303,10 +303,11 @@ def run_closed_loop(head_speed: Callable[[float], float], duration: float, contr
 
 
 def load_head_speed(scenario: str | Path | None = None) -> tuple[Callable[[float], float], Network, str]:
-    """Head speed, network and description from a scenario YAML (default: the repository's default scenario)."""
+    """Head speed, network and description from a scenario YAML (default: the shipped default scenario)."""
     from ..models.profiles import make_profile
     from ..network import load_network
-    path = Path(scenario) if scenario else Path(__file__).resolve().parents[3] / "scenarios" / "default.yaml"
+    from ..paths import scenario as shipped_scenario
+    path = Path(scenario) if scenario else shipped_scenario("default")
     net = load_network(path)
     prof = make_profile(net.vehicles[0].profile)
     return prof, net, prof.description
