@@ -34,7 +34,7 @@ def test_check_prints_the_verdict_json_and_bode(tmp_path, capsys):
     assert out["plant_stable"] is True and out["string_stable"] is True
     assert out["rightmost_root_real"] < 0 and out["sup_gain"] == 1.0 and out["peak_omega"] == 0.0
     assert bode.stat().st_size > 1000
-    assert main(["design", "check", write(tmp_path, m2(0.0, 0.0))]) == 0
+    assert main(["design", "check", write(tmp_path, m2(0.0, 0.0))]) == 1   # a verdict "unstable": exit 1
     out = json.loads(capsys.readouterr().out)
     assert out["string_stable"] is False and abs(out["sup_gain"] - 3.0009) < 1e-3 and abs(out["peak_omega"] - 1.449) < 0.01
 

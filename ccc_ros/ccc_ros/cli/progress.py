@@ -51,7 +51,7 @@ class Progress:
 
     def _line(self, fraction: float, note: str) -> None:
         d = self.decimals
-        text = f"{self.desc}: {100 * fraction:3.0f} % ({self.done:.{d}f}/{self.total:.{d}f} {self.unit})"
+        text = f"{self.desc}: {math.floor(100 * fraction + 1e-9):3d} % ({self.done:.{d}f}/{self.total:.{d}f} {self.unit})"
         print(text + (f", {note}" if note else ""), file=self.stream, flush=True)
 
     def close(self) -> None:
