@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import yaml
 
-from ccc_ros.bag.reader import read_messages
+from ccc_ros.bag.reader import read_messages, sim_time_offset_ns
 from ccc_ros.launch.graph import find_executable
 
 from .conftest import REPO, ccc, unique_domain_id
@@ -107,8 +107,8 @@ def test_replay_offers_the_recorded_qos_and_keeps_the_timing(original, replayed)
 
     def reliability(bag):
         meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-        return {t["topic_metadata"]["name"]: yaml.safe_load(t["topic_metadata"]["offered_qos_profiles"])[0]
-                ["reliability"] for t in meta["topics_with_message_count"]}
+        return {t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"][0]["reliability"]
+                for t in meta["topics_with_message_count"]}
     ra, rb = reliability(original), reliability(bag2)
     assert ra["/v2x/bsm"] == "best_effort" and ra["/vehicle/state"] == "reliable"
     assert ra == rb
@@ -132,7 +132,11 @@ def test_clock_playback_drives_a_sim_time_recorder(original, tmp_path):
     assert play.returncode == 0 and code == 0, play.stderr[-2000:] + err[-2000:]
     stats = json.loads(play.stdout.strip().splitlines()[-1])
     assert stats["clock_messages"] >= 501 and set(stats["published"]) == {"/vehicle/state"}
-    orig = [ns for _, ns, _ in read_messages(original, ["/vehicle/state"])]
+    # the run's bag is dated from the scenario's start_time (default 2025-01-01T00:00:00Z); --clock plays the
+    # sim time (log time - that offset), which the sim-time recorder (offset 0) writes as its log time
+    offset = sim_time_offset_ns(original)
+    assert offset == 1_735_689_600_000_000_000
+    orig = [ns - offset for _, ns, _ in read_messages(original, ["/vehicle/state"])]
     new = [ns for _, ns, _ in read_messages(out, ["/vehicle/state"])]
     assert len(new) == len(orig)
     # the recorder's sim-time log time is the newest /clock it had taken when it took the message: its two

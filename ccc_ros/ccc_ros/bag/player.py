@@ -25,8 +25,8 @@ from typing import Callable
 
 import yaml
 
-from .reader import open_bag
-from .writer import SIM_TIME_OFFSET_KEY, BagError
+from .reader import open_bag, sim_time_offset_ns
+from .writer import BagError
 
 CLOCK_TOPIC = "/clock"
 
@@ -105,7 +105,7 @@ class BagPlayer:
             self.t_start = reader.start_time
             self.t_end = reader.end_time
             # a ccc sim bag's log time is its scenario's start_time + sim time: /clock gets the sim time back
-            self.clock_offset_ns = int((reader.metadata.custom or {}).get(SIM_TIME_OFFSET_KEY, 0))
+            self.clock_offset_ns = sim_time_offset_ns(self.bag)
             conns = list(reader.connections)
         finally:
             reader.close()

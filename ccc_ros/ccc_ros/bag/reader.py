@@ -7,7 +7,18 @@ from typing import Iterator
 from rosbags.rosbag2 import Reader
 
 from .types import typestore
-from .writer import BagError
+from .writer import SIM_TIME_OFFSET_KEY, BagError
+
+
+def sim_time_offset_ns(path: str | Path) -> int:
+    """How far a ccc sim bag's log time is ahead of the sim time its nodes ran on (its scenario's start_time, from
+    the metadata's custom_data); 0 for any other bag."""
+    import yaml
+    try:
+        meta = yaml.safe_load((Path(path) / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        return int((meta.get("custom_data") or {}).get(SIM_TIME_OFFSET_KEY, 0))
+    except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError) as exc:
+        raise BagError(f"{path}: metadata.yaml: custom_data {SIM_TIME_OFFSET_KEY} unreadable ({exc})") from None
 
 
 def open_bag(path: str | Path) -> Reader:
