@@ -317,3 +317,29 @@ def test_recorder_writes_the_senders_stamp_and_offered_qos(tmp_path):
         else:
             assert m.publish_time == m.log_time
     assert sum(t == "/vehicle/state" for t, _ in got) >= 5
+
+
+def test_reindex_of_a_killed_recorders_bag_keeps_custom_data_and_the_format(tmp_path):
+    """A writer that never closes (a SIGKILLed recorder): its chunks so far, reindexed, give a bag that the strict
+    reader accepts, with the start_time offset still in custom_data and the offered QoS as a sequence."""
+    import shutil
+
+    from ccc_ros.bag.reindex import reindex
+    w = BagWriter(tmp_path / "live", flush_interval_s=0.0, custom_data={"ccc.sim_time_offset_ns": str(T0)})
+    for topic, (msgtype, qos) in TOPICS.items():
+        w.add_topic(topic, msgtype, [qos])
+    for topic, log, pub, data in _messages():
+        w.write(topic, log, data, pub)
+    w._fh.flush()
+    killed = tmp_path / "killed"
+    killed.mkdir()
+    shutil.copy(w.mcap_path, killed / "killed_0.mcap")
+    w.abort()
+    res = reindex(killed)
+    assert sum(res["topics"].values()) == 20
+    meta = strict_read(yaml.safe_load((killed / "metadata.yaml").read_text())["rosbag2_bagfile_information"])
+    assert meta["custom_data"] == {"ccc.sim_time_offset_ns": str(T0)}
+    assert [t["topic_metadata"]["offered_qos_profiles"] for t in meta["topics_with_message_count"]] == \
+        [[q] for _, q in TOPICS.values()]
+    from ccc_ros.bag.reader import sim_time_offset_ns
+    assert sim_time_offset_ns(killed) == T0

@@ -4,14 +4,16 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-from mcap.records import Channel, Message, Schema
+from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
-from .writer import BagError, BagWriter, load_qos
+from .writer import CUSTOM_DATA_RECORD, BagError, BagWriter, load_qos
 
 
-def recover_messages(mcap_path: Path) -> tuple[dict[int, Schema], dict[int, Channel], list[Message], str | None]:
-    """Schemas, channels and messages readable from the start of an MCAP, up to the first damaged record."""
+def recover_messages(mcap_path: Path, custom_data: dict[str, str] | None = None
+                     ) -> tuple[dict[int, Schema], dict[int, Channel], list[Message], str | None]:
+    """Schemas, channels and messages readable from the start of an MCAP, up to the first damaged record; the
+    bag's custom_data record, if any, is copied into ``custom_data``."""
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     messages: list[Message] = []
@@ -25,6 +27,8 @@ def recover_messages(mcap_path: Path) -> tuple[dict[int, Schema], dict[int, Chan
                     channels[record.id] = record
                 elif isinstance(record, Message):
                     messages.append(record)
+                elif isinstance(record, Metadata) and record.name == CUSTOM_DATA_RECORD and custom_data is not None:
+                    custom_data.update(record.metadata)
         except Exception as exc:  # noqa: BLE001 - a truncated tail ends the readable part, whatever the error
             error = f"{type(exc).__name__}: {exc}"
     return schemas, channels, messages, error
@@ -41,13 +45,14 @@ def reindex(bag: str | Path) -> dict:
     if not files:
         raise BagError(f"{bag}: no .mcap file to reindex")
     src = files[0]
-    schemas, channels, messages, error = recover_messages(src)
+    custom: dict[str, str] = {}
+    schemas, channels, messages, error = recover_messages(src, custom)
     if not channels:
         raise BagError(f"{src}: no readable channel ({error or 'empty file'})")
     tmp_dir = bag / ".reindex"
     if tmp_dir.exists():
         shutil.rmtree(tmp_dir)
-    writer = BagWriter(tmp_dir, file_name=src.name)
+    writer = BagWriter(tmp_dir, file_name=src.name, custom_data=custom)
     for ch in channels.values():
         schema = schemas.get(ch.schema_id)
         if schema is None:

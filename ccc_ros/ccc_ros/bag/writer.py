@@ -33,6 +33,7 @@ LIVELINESS = ("system_default", "automatic", "manual_by_topic", "unknown", "best
 # custom_data key of the offset between a bag's log time and the sim time its nodes ran on (ns, as a string:
 # rosbag2 keeps custom_data as string -> string)
 SIM_TIME_OFFSET_KEY = "ccc.sim_time_offset_ns"
+CUSTOM_DATA_RECORD = "ccc_custom_data"     # MCAP metadata record holding custom_data from the start of the file
 
 
 def qos_dict(reliability: str = "reliable", durability: str = "volatile", history: str = "keep_last",
@@ -95,6 +96,11 @@ class BagWriter:
         self._fh = open(self.mcap_path, "wb")
         self._writer = Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._writer.start(profile="ros2", library="ccc_ros")
+        self.custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
+        if self.custom_data:
+            # also at the start, so that ``ccc bag reindex`` of a killed recorder's bag (no rosbag2 record, which
+            # is written at close) keeps it; readers ignore metadata records they do not know
+            self._writer.add_metadata(CUSTOM_DATA_RECORD, dict(self.custom_data))
         self.flush_interval_s = flush_interval_s
         self._last_flush = time.monotonic()
         self.max_chunk_span_ns = int(max_chunk_span_s * 1e9)
@@ -104,7 +110,6 @@ class BagWriter:
         self.closed = False
         self.t_min: int | None = None
         self.t_max: int | None = None
-        self.custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
 
     def add_topic(self, topic: str, msgtype: str, offered_qos: list[dict[str, Any]] | None = None,
                   type_description_hash: str | None = None) -> None:
