@@ -29,3 +29,17 @@ def test_truck_stops_without_collision(runs, scenario, min_gap):
 
 def test_without_the_guard_the_same_truck_collides(runs):
     assert json.loads(runs["no_guard"].stdout)["collision"] is True
+
+
+def test_a_collision_exits_1_and_progress_tracks_the_min_gap(runs):
+    """The exit-code rule (a safety failure is 1) and ``ccc run``'s progress on stderr (not a terminal here: one
+    line per 10 % of the 40 s, at most 11, the last at 100 % with the summary's min gap)."""
+    assert runs["no_guard"].returncode == 1, runs["no_guard"].stderr[-2000:]
+    for key in ("no_guard", "emergency_brake"):
+        summary = json.loads(runs[key].stdout)
+        lines = [line for line in runs[key].stderr.splitlines() if line.startswith("ccc run: ") and " % (" in line]
+        percents = [int(line.split(" % (")[0].split()[-1]) for line in lines]
+        assert 2 <= len(lines) <= 11 and percents == sorted(set(percents)), lines
+        assert lines[-1].startswith("ccc run: 100 % (40.0/40.0 sim s), x"), lines
+        assert lines[-1].endswith(f", min gap {summary['min_gap_m']:.2f} m"), (lines[-1], summary["min_gap_m"])
+    assert json.loads(runs["no_guard"].stdout)["min_gap_m"] < 0 < json.loads(runs["emergency_brake"].stdout)["min_gap_m"]

@@ -216,10 +216,6 @@ class SimNode(Node):
             return
         self._publish(self.world.advance())
         self._last_progress = time.monotonic()
-        i = self.world.truck_index
-        if i is not None:
-            s = self.world.chain.s
-            self._min_gap = min(self._min_gap, float(s[i - 1] - self.world.lengths[i - 1] - s[i]))
 
     def _progress_stats(self) -> dict:
         """What every stats flush carries beside the counts: ``progress`` is what ``ccc run`` shows while the
@@ -264,6 +260,9 @@ class SimNode(Node):
 
     def _publish(self, out: StepOutput) -> None:
         w = self.world
+        if w.truck_index is not None:    # the gap /sim/truth carries, as the summary's min_gap_m takes it
+            i, s = w.truck_index, w.chain.s
+            self._min_gap = min(self._min_gap, float(s[i - 1] - w.lengths[i - 1] - s[i]))
         stamp = to_time(out.time)
         self.pub_clock.publish(Clock(clock=stamp))
         self.stats.published["/clock"] += 1
