@@ -5,6 +5,8 @@ from __future__ import annotations
 import base64
 import json
 import math
+import os
+import re
 import socket
 import struct
 import subprocess
@@ -82,10 +84,18 @@ def _decoder(channel: dict):
 
 
 def _watch(port: int, proc: subprocess.Popen, deadline: float) -> tuple[dict, dict]:
-    """Subscribe to every channel the server advertises and decode messages until each channel has some (or the
-    run ends, or the deadline); returns ({topic: channel}, {topic: [decoded, ...]})."""
+    """Subscribe to every channel the server advertises and decode messages until the graph's and the map's
+    topics are advertised and each channel has a message (or the run ends, or the deadline); returns
+    ({topic: channel}, {topic: [decoded, ...]})."""
     from websockets.exceptions import ConnectionClosed
     channels, decoders, subs, got = {}, {}, {}, {}
+
+    def subscribe(channel_ids: list[int]) -> None:
+        new = []
+        for cid in channel_ids:
+            subs[len(subs) + 1] = cid
+            new.append({"id": len(subs), "channelId": cid})
+        ws.send(json.dumps({"op": "subscribe", "subscriptions": new}))
     with _connect(port, proc, deadline) as ws:
         while time.monotonic() < deadline:
             wanted = GRAPH_TOPICS | MAP_TOPICS
@@ -101,15 +111,16 @@ def _watch(port: int, proc: subprocess.Popen, deadline: float) -> tuple[dict, di
                 break
             if isinstance(frame, str):
                 msg = json.loads(frame)
+                retry = re.fullmatch(r"Unknown channel ID: (\d+)", msg.get("message", ""))
                 if msg.get("op") == "advertise":
-                    new = []
                     for ch in msg["channels"]:
                         channels[ch["topic"]] = ch
                         decoders[ch["id"]] = (ch["topic"], _decoder(ch))
-                        sub_id = len(subs) + 1
-                        subs[sub_id] = ch["id"]
-                        new.append({"id": sub_id, "channelId": ch["id"]})
-                    ws.send(json.dumps({"op": "subscribe", "subscriptions": new}))
+                    subscribe([ch["id"] for ch in msg["channels"]])
+                elif msg.get("op") == "status" and retry:
+                    # foxglove-sdk 0.30.3 answers a subscription sent right after a channel's advertisement
+                    # (before its own table has the channel) with this status: subscribe again
+                    subscribe([int(retry.group(1))])
                 continue
             if frame[0] != OP_MESSAGE_DATA:
                 continue
@@ -119,31 +130,36 @@ def _watch(port: int, proc: subprocess.Popen, deadline: float) -> tuple[dict, di
     return channels, got
 
 
-def test_live_view_serves_every_topic_and_the_platoon_on_the_map(tmp_path):
+def _serve_and_watch(tmp_path, *args: str, env: dict | None = None) -> tuple[dict, dict]:
+    """Run ``ccc ARGS --foxglove PORT`` on a free port, watch it (:func:`_watch`) and check it exited 0, named
+    the port on stderr and gave a decoded message on every channel, the graph's and the map's among them."""
     from ccc_ros.launch.graph import find_executable
-    scenario = tmp_path / "scenario.yaml"
-    scenario.write_text(yaml.safe_dump(SCENARIO))
     port = _free_port()
-    err = open(tmp_path / "stderr.txt", "w+")
-    out = open(tmp_path / "stdout.txt", "w+")
-    proc = subprocess.Popen([sys.executable, str(find_executable("ccc_ros", "ccc")), "run", str(scenario),
-                             "--bag", str(tmp_path / "run"), "--realtime", "--duration", str(DURATION),
-                             "--domain-id", str(unique_domain_id()), "--foxglove", str(port), "--json"],
-                            stdout=out, stderr=err)
-    try:
-        channels, got = _watch(port, proc, time.monotonic() + 120.0)
-        code = proc.wait(timeout=120.0)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    err.seek(0)
-    stderr = err.read()
+    with open(tmp_path / f"stderr_{args[0]}.txt", "w+") as err, open(tmp_path / f"stdout_{args[0]}.txt", "w") as out:
+        proc = subprocess.Popen([sys.executable, str(find_executable("ccc_ros", "ccc")), *args,
+                                 "--foxglove", str(port)], stdout=out, stderr=err, env={**os.environ, **(env or {})})
+        try:
+            channels, got = _watch(port, proc, time.monotonic() + 120.0)
+            code = proc.wait(timeout=120.0)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        err.seek(0)
+        stderr = err.read()
     assert code == 0, stderr[-3000:]
     assert f"ws://127.0.0.1:{port}" in stderr
     assert GRAPH_TOPICS | MAP_TOPICS <= set(channels), sorted(channels)
     missing = sorted(t for t in channels if not got.get(t))
     assert not missing, f"no message decoded on {missing}; counts {({t: len(v) for t, v in got.items()})}"
+    return channels, got
+
+
+def test_live_view_serves_every_topic_and_the_platoon_on_the_map(tmp_path):
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text(yaml.safe_dump(SCENARIO))
+    channels, got = _serve_and_watch(tmp_path, "run", str(scenario), "--bag", str(tmp_path / "run"), "--realtime",
+                                     "--duration", str(DURATION), "--domain-id", str(unique_domain_id()), "--json")
 
     # each ROS channel carries the schema the bag would (type name, ros2msg text) and decodes to real values
     assert channels["/vehicle/state"]["schemaName"] == "ccc_msgs/msg/VehicleState"
@@ -174,3 +190,20 @@ def test_live_view_serves_every_topic_and_the_platoon_on_the_map(tmp_path):
     for h, t in pairs:
         platoon = (h.longitude - t.longitude) * metres_per_deg
         assert 70.0 < platoon < 110.0, platoon
+
+
+def test_bag_play_serves_the_bag_live(tmp_path):
+    """A recorded run played with ``ccc bag play --foxglove``: the same channels, the recorded values."""
+    from .conftest import ccc
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text(yaml.safe_dump(SCENARIO))
+    bag = tmp_path / "run"
+    proc = ccc("run", str(scenario), "--bag", str(bag), "--duration", "5", "--domain-id", str(unique_domain_id()),
+               "--json")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    # the player and the view are two processes: they must discover each other (the suite's default is OFF)
+    channels, got = _serve_and_watch(tmp_path, "bag", "play", str(bag), "--domain-id", str(unique_domain_id()),
+                                     env={"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
+    assert channels["/sim/truth"]["schemaName"] == "ccc_msgs/msg/SimTruth"
+    assert all(abs(m.speed - HEAD_SPEED) < 1.0 for m in got["/vehicle/state"])
+    assert all(m.latitude == pytest.approx(42.2808, abs=1e-9) for t in MAP_TOPICS for m in got[t])

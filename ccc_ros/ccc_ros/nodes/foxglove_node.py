@@ -23,12 +23,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import deserialize_message
 
 from ..io.foxglove_view import FixThrottle, location_fix, ros2msg_schema, vehicle_fixes
-from .common import QOS_BSM, QOS_CLOCK, QOS_SENSOR, TOPIC_BSM, TOPIC_TRUTH, run_node
+from .common import PUBLISHER_QOS, QOS_SENSOR, TOPIC_TRUTH, run_node
 from .recorder_node import message_class
-
-# The topic contract's QoS; a topic outside it (a played bag's) gets QOS_SENSOR's depth with the reliability
-# its publishers offer, since a reliable reader never matches a best-effort writer.
-CONTRACT_QOS = {TOPIC_BSM: QOS_BSM, "/clock": QOS_CLOCK}
 
 
 class FoxgloveNode(Node):
@@ -80,8 +76,11 @@ class FoxgloveNode(Node):
 
     @staticmethod
     def _qos(topic: str, infos) -> QoSProfile:
-        if topic in CONTRACT_QOS:
-            return CONTRACT_QOS[topic]
+        """The topic contract's QoS (the publishers' own); a topic outside it (a played bag's) gets QOS_SENSOR's
+        depth with the reliability its publishers offer, since a reliable reader never matches a best-effort
+        writer."""
+        if topic in PUBLISHER_QOS:
+            return PUBLISHER_QOS[topic]
         if all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos):
             return QOS_SENSOR
         return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=QOS_SENSOR.depth,
