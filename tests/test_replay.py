@@ -19,6 +19,12 @@ def test_openacc_excerpt_replays_through_perception_and_planning(tmp_path):
     proc = ccc("replay", str(imported), "--out", str(out), "--rate", "4", "--report", str(tmp_path / "r.json"),
                "--domain-id", str(unique_domain_id()))
     assert proc.returncode == 0, proc.stderr[-2000:]
+    # progress on stderr (not a terminal: a line per 10 % of the bag's state span, the last at 100 %)
+    lines = [line for line in proc.stderr.splitlines() if line.startswith("ccc replay: ") and " % (" in line]
+    percents = [int(line.split(" % (")[0].split()[-1]) for line in lines]
+    assert 1 <= len(lines) <= 11 and percents == sorted(set(percents)) and percents[-1] == 100, lines
+    done, total = lines[-1].split(" % (")[1].split(" bag s")[0].split("/")
+    assert done == total and 44.0 < float(total) < 45.0, lines[-1]
     report = json.loads((tmp_path / "r.json").read_text())
     # a recorded car: its radar gap is a sample of the traffic's spacing (the default), and the node got it
     assert report["method"] == "posterior" and report["own_gap_is_traffic"] is True

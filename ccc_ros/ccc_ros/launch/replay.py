@@ -82,9 +82,9 @@ def run_replay(bag: Path, out: Path, domain_id: int, rate: float = 1.0, calibrat
         first, last = state_stamp_span(bag)  # read while the nodes discover each other
         watcher = ReportWatcher(domain_id)
 
-        def report_progress() -> None:
+        def report_progress(done: bool = False) -> None:
             if progress is not None and last is not None and last > first:
-                progress(max(0.0, watcher.newest - first), last - first)
+                progress(last - first if done else max(0.0, watcher.newest - first), last - first)
         time.sleep(3.0)                      # discovery; the player also waits for its subscribers
         with open(out / "logs" / "player.log", "w") as fh:
             player = subprocess.Popen([str(find_executable("ccc_ros", "player_node")), str(bag), "--clock",
@@ -107,11 +107,11 @@ def run_replay(bag: Path, out: Path, domain_id: int, rate: float = 1.0, calibrat
             raise BagError(f"replay: {', '.join(dead)} died (logs in {out / 'logs'})")
         # perception may still be working through held or queued states (an identifier fit takes seconds):
         # stop the nodes only once it has reported the bag's last state
-        if last is not None and not watcher.wait(last, timeout_s=max(60.0, duration / rate),
-                                                 on_poll=report_progress):
+        if last is not None and watcher.wait(last, timeout_s=max(60.0, duration / rate), on_poll=report_progress):
+            report_progress(done=True)      # perception has reported the bag's last state (within one tick)
+        elif last is not None:
             print(f"ccc replay: perception did not report the bag's last state ({last:.1f}) in time; "
                   f"its newest report is {watcher.newest:.1f}", file=sys.stderr)
-        report_progress()
         time.sleep(1.0)
     finally:
         if watcher is not None:
