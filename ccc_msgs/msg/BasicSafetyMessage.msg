@@ -36,7 +36,7 @@ int32 path_history_count        # points in the sender's path history: len(path_
 float64 radius_of_curvature     # [m] predicted path radius, + curving right (J2735 RadiusOfCurvature: 0.1 m, +-32767; 3276.7 m (code 32767) = straight); NaN = no path prediction sent
 float64 path_confidence         # [%] 0..100, confidence of the path prediction (J2735 Confidence: 0.5 %, 0..200); NaN = unavailable
 uint8 vehicle_class             # J2735 BasicVehicleClass: 0 = unknown/unavailable, 10 passenger vehicle, 25 truck (type unknown)
-float64 mass                    # [kg] (J2735 VehicleMass: 50 kg steps to 4000 kg, 500 kg steps to 64000 kg; 255 = unavailable -> NaN)
+float64 mass                    # [kg] (J2735 VehicleMass: 50 kg steps to 4000 kg, 500 kg to 64000 kg, 2000 kg to 170000 kg; 255 = unavailable -> NaN)
 float64 height                  # [m] (J2735 VehicleHeight: 0.05 m, 0..127; no unavailable code, NaN here when unknown)
 uint8[] certificate      # sender's X.509 certificate (DER) issued by the trusted CA; empty when unsigned
 uint8[] signature        # ECDSA P-256/SHA-256 signature (DER) over the fields above (ccc_ros/security/signing.py bsm_payload); empty when unsigned
