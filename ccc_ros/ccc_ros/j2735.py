@@ -45,8 +45,9 @@ PATH_COUNT_UNAVAILABLE = -1
 PH_ALLOWABLE_ERROR_M = 1.0     # J2945/1: chord error of the concise path history
 PH_MAX_POINTS = 15             # J2945/1: points sent
 PH_TOTAL_DISTANCE_M = 300.0    # J2945/1: the history covers (at most) this distance behind the vehicle
-#: longest chord between two points; on a straight road the error rule alone would keep one point ever further
-#: back, so points are also set every 300 m / 15 = 20 m of travel: the 15 points then reach the 300 m.
+#: longest chord between two points. J2945/1 allows up to 210 m, so on a straight road two points would span the
+#: history; ccc sets one at least every 300 m / 15 = 20 m of travel, so the 15 points reach the 300 m and a
+#: receiver gets the sender's speed and time along all of it (ccc's choice, within J2945/1's bound).
 PH_MAX_SPACING_M = PH_TOTAL_DISTANCE_M / PH_MAX_POINTS
 PH_MAX_TIME_OFFSET_S = 655.34  # J2735 TimeOffset 65534 x 10 ms: an older point cannot be encoded
 _EARTH_RADIUS_M = 6_378_137.0
