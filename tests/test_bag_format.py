@@ -343,3 +343,12 @@ def test_reindex_of_a_killed_recorders_bag_keeps_custom_data_and_the_format(tmp_
         [[q] for _, q in TOPICS.values()]
     from ccc_ros.bag.reader import sim_time_offset_ns
     assert sim_time_offset_ns(killed) == T0
+
+
+def test_version_8_policy_numbers_become_names_and_bad_ones_are_refused():
+    from ccc_ros.bag.writer import BagError
+    assert qos_dict(2, 2, 1, 5, liveliness=1) == qos_dict("best_effort", "volatile", "keep_last", 5)
+    with pytest.raises(BagError, match=r"offered QoS reliability: 'reliablee' is not one of"):
+        qos_dict("reliablee")
+    with pytest.raises(BagError, match=r"offered QoS depth: -1 must be an integer >= 0"):
+        qos_dict(depth=-1)

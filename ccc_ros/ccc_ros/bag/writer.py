@@ -26,10 +26,12 @@ class BagError(RuntimeError):
 
 # rmw's RMW_DURATION_INFINITE, as rosbag2 writes an unset deadline / lifespan / lease duration
 INFINITE = {"sec": 9223372036, "nsec": 854775807}
+# rmw's policy names in the order of their enum values (version 8 metadata writes the numbers; liveliness 2 is
+# the deprecated manual_by_node)
 HISTORY = ("system_default", "keep_last", "keep_all", "unknown")
 RELIABILITY = ("system_default", "reliable", "best_effort", "unknown", "best_available")
 DURABILITY = ("system_default", "transient_local", "volatile", "unknown", "best_available")
-LIVELINESS = ("system_default", "automatic", "manual_by_topic", "unknown", "best_available")
+LIVELINESS = ("system_default", "automatic", "manual_by_node", "manual_by_topic", "unknown", "best_available")
 # custom_data key of the offset between a bag's log time and the sim time its nodes ran on (ns, as a string:
 # rosbag2 keeps custom_data as string -> string)
 SIM_TIME_OFFSET_KEY = "ccc.sim_time_offset_ns"
@@ -39,16 +41,22 @@ CUSTOM_DATA_RECORD = "ccc_custom_data"     # MCAP metadata record holding custom
 def qos_dict(reliability: str = "reliable", durability: str = "volatile", history: str = "keep_last",
              depth: int = 10, deadline: dict | None = None, lifespan: dict | None = None,
              liveliness: str = "automatic", liveliness_lease_duration: dict | None = None) -> dict[str, Any]:
-    """One offered QoS profile in rosbag2's version 9 form: policies by name (rmw's ``*_to_str``), durations as
-    ``{sec, nsec}`` (infinite unless given).
+    """One offered QoS profile in rosbag2's version 9 form: policies by name (rmw's ``*_to_str``; a version 8
+    number is turned into its name), durations as ``{sec, nsec}`` (infinite unless given).
 
     Raises:
         BagError: a policy name rosbag2 would not parse (the message names the field and the value).
     """
+    names = {}
     for field, value, allowed in (("history", history, HISTORY), ("reliability", reliability, RELIABILITY),
                                   ("durability", durability, DURABILITY), ("liveliness", liveliness, LIVELINESS)):
+        if isinstance(value, int) and not isinstance(value, bool) and 0 <= value < len(allowed):
+            value = allowed[value]
         if value not in allowed:
             raise BagError(f"offered QoS {field}: {value!r} is not one of {', '.join(allowed)}")
+        names[field] = value
+    history, reliability, durability, liveliness = (names[k] for k in ("history", "reliability", "durability",
+                                                                       "liveliness"))
     if not (isinstance(depth, int) and depth >= 0):
         raise BagError(f"offered QoS depth: {depth!r} must be an integer >= 0")
     return {"history": history, "depth": depth, "reliability": reliability, "durability": durability,
