@@ -207,3 +207,21 @@ def test_bag_play_serves_the_bag_live(tmp_path):
     assert channels["/sim/truth"]["schemaName"] == "ccc_msgs/msg/SimTruth"
     assert all(abs(m.speed - HEAD_SPEED) < 1.0 for m in got["/vehicle/state"])
     assert all(m.latitude == pytest.approx(42.2808, abs=1e-9) for t in MAP_TOPICS for m in got[t])
+
+
+def test_a_view_that_cannot_start_does_not_stop_the_run(tmp_path):
+    """The port is taken: foxglove_node dies at start, the truck drives the scenario to its end, the run exits 1
+    naming the node (off the control path, as perception)."""
+    from .conftest import ccc
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text(yaml.safe_dump(SCENARIO))
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        proc = ccc("run", str(scenario), "--bag", str(tmp_path / "run"), "--duration", "3", "--domain-id",
+                   str(unique_domain_id()), "--foxglove", str(taken.getsockname()[1]), "--json")
+    assert proc.returncode == 1, proc.stderr[-3000:]
+    summary = json.loads(proc.stdout)
+    assert summary["completed"] and summary["duration_s"] == pytest.approx(3.0)
+    assert [(d["node"], d["fatal"]) for d in summary["dead_nodes"]] == [("foxglove_node", False)]
+    assert summary["topics"]["/vehicle/state"]["published"] == 151      # 3 s at 50 Hz, the initial state too
