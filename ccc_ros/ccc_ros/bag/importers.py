@@ -15,7 +15,9 @@ Conventions (docs/bags.md):
   temporary id). The QoS offered in the metadata is the topic contract's (``nodes/common.py``): /v2x/bsm best effort
   depth 200, /vehicle/state and /radar/lead reliable depth 100 - so ``ccc bag play`` republishes them the same way.
 * quantities a source does not have are NaN (VehicleState engine_speed/engine_torque/brake_force/grade, gear 0 =
-  unknown), never invented; BSMs are unsigned (empty certificate/signature).
+  unknown), never invented; a BSM field no file carries is J2735's "unavailable" (NaN, or the enumeration's code:
+  brakes 0x10, transmission 7...; docs/bsm.md), and SPMD's Ay/Az/PathCount/RadiusOfCurve/Confidence are kept;
+  BSMs are unsigned (empty certificate/signature).
 * ``road_position``: along-road position from :class:`ccc_ros.road.AlongRoadTracker` where GNSS exists (the
   reference point is documented per source below and in docs/bags.md).
 * every sample is checked against the physical limits and rules of :mod:`ccc_ros.io.validation` (finite, speed
