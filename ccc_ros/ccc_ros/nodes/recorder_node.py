@@ -27,7 +27,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from ..bag.types import leading_stamp_ns
+from ..bag.types import has_leading_stamp, leading_stamp_ns
 from ..bag.writer import SIM_TIME_OFFSET_KEY, BagWriter, qos_dict
 from .common import PUBLISHER_QOS, TopicStats, run_node
 
@@ -99,6 +99,10 @@ class RecorderNode(Node):
                 continue
             rihs = str(infos[0].topic_type_hash) if getattr(infos[0], "topic_type_hash", None) else None
             self.bag.add_topic(topic, msgtype, offered, rihs if rihs and rihs.startswith("RIHS01_") else None)
+            # looked up now, not in the first message's callback: the first lookup builds the type store
+            # (0.3 s), and a callback stalled that long lets the node's sim clock run ahead of the messages
+            # it is taking, so their log times jumped by 0.6-0.9 s of sim time at the start of a run
+            has_leading_stamp(msgtype)
             self._subs[topic] = self.create_subscription(cls, topic, self._callback(topic), qos, raw=True)
 
     def _callback(self, topic: str):
