@@ -39,24 +39,32 @@ def _clean_env(**extra: str) -> dict:
     return env
 
 
+# The interfaces come from an underlay, as on a Jazzy machine where they are built (or installed) once and the
+# packages that use them are built on top: the workspace's own ccc_msgs prefix. Building ccc_msgs again here (a
+# cmake/rosidl package) took 75-85 s of the suite's time under load and is not what this test is about.
+UNDERLAY = REPO / "install" / "ccc_msgs"
+
+
 @pytest.fixture(scope="module")
 def install(tmp_path_factory) -> Path:
-    """``colcon build`` of ccc_msgs, ccc_ros and sim_node into a temporary build/install/log (about a minute:
-    ccc_msgs is an interface package)."""
+    """``colcon build`` of ccc_ros and sim_node, on the ccc_msgs underlay, into a temporary build/install/log."""
+    assert (UNDERLAY / "share" / "ccc_msgs" / "package.bash").exists(), "run 'make' first: no ccc_msgs underlay"
     base = tmp_path_factory.mktemp("colcon")
-    cmd = [str(VENV / "bin" / "colcon"), "--log-base", str(base / "log"), "build", "--base-paths", str(REPO),
+    cmd = [str(VENV / "bin" / "colcon"), "--log-base", str(base / "log"), "build",
+           "--base-paths", str(REPO / "ccc_ros"), str(REPO / "sim_node"),
            "--build-base", str(base / "build"), "--install-base", str(base / "install"),
-           "--metas", str(REPO / "colcon.meta"), "--packages-select", "ccc_msgs", "ccc_ros", "sim_node",
+           "--metas", str(REPO / "colcon.meta"), "--packages-select", "ccc_ros", "sim_node",
            "--event-handlers", "console_cohesion-", "summary-", "status-", "terminal_title-"]
-    proc = subprocess.run(cmd, cwd=base, env=_clean_env(), capture_output=True, text=True, timeout=900)
+    proc = subprocess.run(cmd, cwd=base, env=_clean_env(AMENT_PREFIX_PATH=f"{UNDERLAY}:{VENV}"),
+                          capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
     return base / "install"
 
 
 def _in_install(install: Path, cwd: Path, *argv: str, timeout: float = 300.0) -> subprocess.CompletedProcess:
-    """``argv`` with only ``install``'s setup.bash sourced, run in ``cwd``."""
-    script = 'set +u; . "$0/setup.bash"; exec "$@"'
-    return subprocess.run(["bash", "-c", script, str(install), *argv], cwd=cwd, env=_clean_env(),
+    """``argv`` with only the ccc_msgs underlay and ``install``'s setup.bash sourced, run in ``cwd``."""
+    script = 'set +u; . "$1/share/ccc_msgs/package.bash"; . "$0/setup.bash"; shift; exec "$@"'
+    return subprocess.run(["bash", "-c", script, str(install), str(UNDERLAY), *argv], cwd=cwd, env=_clean_env(),
                           capture_output=True, text=True, timeout=timeout)
 
 

@@ -98,16 +98,17 @@ class Fault:
             os.kill(pid, signal.SIGCONT)
 
 
-def run_with_fault(scenario: Path, run_dir: Path, fault: Fault | None, *args: str,
+def run_with_fault(scenario: Path, run_dir: Path, fault: Fault | list[Fault] | None, *args: str,
                    timeout: float = 600.0) -> tuple[int, dict, str]:
-    """``ccc run SCENARIO --bag RUN_DIR --json ARGS`` with ``fault`` injected; (exit code, summary, stderr)."""
+    """``ccc run SCENARIO --bag RUN_DIR --json ARGS`` with ``fault`` (or each of a list, in the order of their
+    ``at_s``, each after the one before has ended) injected; (exit code, summary, stderr)."""
     from .graph import find_executable
     exe = find_executable("ccc_ros", "ccc")
     proc = subprocess.Popen([sys.executable, str(exe), "run", str(scenario), "--bag", str(run_dir), "--json", *args],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        if fault is not None:
-            fault.inject(run_dir, proc)
+        for f in sorted([fault] if isinstance(fault, Fault) else (fault or []), key=lambda f: f.at_s):
+            f.inject(run_dir, proc)
         out, err = proc.communicate(timeout=timeout)
     except BaseException:
         proc.kill()
