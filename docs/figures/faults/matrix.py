@@ -83,25 +83,31 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "figures" / "faults")
     ap.add_argument("--merge", action="store_true",
                     help="replace the same cells in OUT/results.json and keep the others")
+    ap.add_argument("--resume", action="store_true", help="with --merge: skip the cells OUT/results.json holds")
     a = ap.parse_args(argv)
     work = Path(tempfile.mkdtemp(prefix="ccc_faults_"))
     kinds = a.faults.split(",")
     plan = [(n, k, p, lk, c) for c in a.clock.split(",") for lk in a.links.split(",")
             for n in a.nodes.split(",") for k, p in FAULTS if k in kinds]
+    a.out.mkdir(parents=True, exist_ok=True)
+    key = lambda r: (r["clock"], r["links"], r["fault"])
+    done = {}
+    if a.merge and (a.out / "results.json").exists():
+        done = {key(r): r for r in json.loads((a.out / "results.json").read_text())}
     rows = []
     t0 = time.monotonic()
     for i, args in enumerate(plan):
+        n, k, p, lk, c = args
+        if a.resume and (c, lk, Fault(n, k, 10.0, p).label()) in done:
+            continue
         rows.append(cell(*args, work))
         r = rows[-1]
+        done[key(r)] = r
+        # written after every cell: a long matrix that stops half-way keeps what it measured (--merge --resume)
+        (a.out / "results.json").write_text(json.dumps(list(done.values()), indent=1) + "\n")
         print(f"[{i + 1}/{len(plan)} {time.monotonic() - t0:.0f} s] {r['clock']} {r['links']} {r['fault']}: exit {r['exit']}, "
               f"max decel {r.get('max_decel_mps2', float('nan')):.2f}, no command {r.get('no_command_s')}", flush=True)
-    a.out.mkdir(parents=True, exist_ok=True)
-    if a.merge and (a.out / "results.json").exists():
-        key = lambda r: (r["clock"], r["links"], r["fault"])
-        new = {key(r): r for r in rows}
-        old = json.loads((a.out / "results.json").read_text())
-        rows = [new.pop(key(r), r) for r in old] + list(new.values())
-    (a.out / "results.json").write_text(json.dumps(rows, indent=1) + "\n")
+    rows = list(done.values())
     (a.out / "table.md").write_text(table(rows) + "\n")
     shutil.rmtree(work, ignore_errors=True)
     print(table(rows))
