@@ -23,7 +23,7 @@ from std_msgs.msg import Header
 from ccc_ros.execution.level import FALLBACK_JERK
 from ccc_ros.network import NetworkError, load_network
 from ccc_ros.nodes.common import (QOS_BSM, QOS_CLOCK, QOS_SENSOR, TOPIC_BSM, TOPIC_COMMAND, TOPIC_DIAGNOSTICS,
-                                  TOPIC_RADAR, TOPIC_STATE, TOPIC_TRUTH, TopicStats, diagnostic,
+                                  TOPIC_RADAR, TOPIC_STATE, TOPIC_TRUTH, TopicStats, diagnostic, from_time,
                                   parse_topic_counts, run_node, same_stamp, to_time)
 
 from ccc_ros.security.signing import EXTENSION_DEFAULTS
@@ -156,7 +156,7 @@ class SimNode(Node):
             if not self.started or not same_stamp(msg.header.stamp, to_time(self.world.t)):
                 return
         now = time.monotonic()
-        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        stamp = from_time(msg.header.stamp)
         if self.mode == "realtime" and stamp < self._last_command_stamp:
             # an answer to a state older than the one already applied (a node catching up after a pause):
             # history, not a command
