@@ -191,8 +191,13 @@ class Network:
     extra: Mapping[str, Any] = field(default_factory=dict)
 
     @property
+    def trucks(self) -> list[Vehicle]:
+        """The CCC trucks (kind 'truck'), front to back."""
+        return [v for v in self.vehicles if v.kind == "truck"]
+
+    @property
     def truck(self) -> Vehicle | None:
-        """The CCC truck (kind 'truck'), if the scenario has one."""
+        """The first CCC truck, if the scenario has one."""
         return next((v for v in self.vehicles if v.kind == "truck"), None)
 
     @property
@@ -376,7 +381,8 @@ def _vehicle(index: int, data: Any, default_rp: RangePolicy, base_dir: Path) -> 
         raise NetworkError(f"{where}.kind: {kind!r} — vehicle 0 and only vehicle 0 is the head "
                            "(or a replay vehicle)")
     length = _number(f"{where}.length", data.get("length", 4.5), lo=0, lo_open=True, limit=MAX_LENGTH_M)
-    broadcasts = data.get("broadcasts", False)
+    # a CCC truck is a connected vehicle: it broadcasts unless told not to (the trucks behind it hear it)
+    broadcasts = data.get("broadcasts", kind == "truck")
     if not isinstance(broadcasts, bool):
         raise NetworkError(f"{where}.broadcasts: {broadcasts!r} must be true or false")
     rp = _range_policy(f"{where}.range_policy", data.get("range_policy"), default_rp)
@@ -545,9 +551,6 @@ def parse_network(data: Any, *, base_dir: str | Path = ".", source: str = "<dict
     vehicles = tuple(_vehicle(i, vd, default_rp, base_dir) for i, vd in enumerate(vehicles_data))
     _check_replay(vehicles)
     _check_cut_ins(vehicles)
-    trucks = [v.index for v in vehicles if v.kind == "truck"]
-    if len(trucks) > 1:
-        raise NetworkError(f"vehicles[{trucks[1]}].kind: 'truck' — only one CCC truck per scenario")
     ch = _check_keys("channel", data.get("channel", {}), CHANNEL_KEYS)
     model = ch.get("model", "bernoulli")
     if model not in CHANNEL_MODELS:

@@ -34,7 +34,17 @@ def broken(path, value):
 def test_the_good_file_parses_and_sorts_links_nearest_first():
     net = parse_network(GOOD)
     assert [lk.source for lk in net.truck.links] == [1, 0]
-    assert net.broadcasters == [0]
+    assert net.broadcasters == [0, 2]     # the truck broadcasts unless told not to
+
+
+def test_several_trucks_are_one_scenario_each_a_broadcaster_unless_told_not_to():
+    data = copy.deepcopy(GOOD)
+    data["vehicles"].append({"kind": "truck", "length": 12.0, "broadcasts": False,
+                             "links": [{"from": 2, "alpha": 0.3, "beta": 0.5, "delay": 0.5}]})
+    net = parse_network(data)
+    assert [v.index for v in net.trucks] == [2, 3]
+    assert net.truck.index == 2
+    assert net.broadcasters == [0, 2]
 
 
 @pytest.mark.parametrize("path, value, message", [

@@ -99,12 +99,30 @@ class RadarSample:
 
 
 @dataclass
-class StepOutput:
-    """Everything that happened during one control step."""
+class Sensed:
+    """What one receiving vehicle (a CCC truck) sensed during a control step: its radar samples and the BSMs its
+    radio delivered."""
 
-    time: float
     radar: list[RadarSample] = field(default_factory=list)
     bsm_deliveries: list[Delivery] = field(default_factory=list)
+
+
+@dataclass
+class StepOutput:
+    """Everything that happened during one control step, per receiver (``sensed``, by vehicle index); ``radar``
+    and ``bsm_deliveries`` are the first receiver's (the first truck's, or the last vehicle's without a truck)."""
+
+    time: float
+    sensed: dict[int, Sensed] = field(default_factory=dict)
+    receiver: int = -1
+
+    @property
+    def radar(self) -> list[RadarSample]:
+        return self.sensed[self.receiver].radar
+
+    @property
+    def bsm_deliveries(self) -> list[Delivery]:
+        return self.sensed[self.receiver].bsm_deliveries
 
 
 @dataclass
@@ -114,6 +132,31 @@ class TruckCommand:
     engine_torque: float = 0.0
     gear: int = 0
     brake_force: float = 0.0
+
+
+class TruckSim:
+    """One CCC truck of the world: its plant (4.2), the actuator command it holds, its own disturbances (4.20)
+    and the acceleration the last substep gave it."""
+
+    def __init__(self, index: int, params: TruckParams, headwind, grade) -> None:
+        self.index = index
+        self.params = params
+        self.headwind, self.grade = headwind, grade
+        self.plant: TruckPlant | None = None
+        self.command = TruckCommand()
+        self.accel = 0.0
+        self.fallback_accel: float | None = None   # its own brake hold, while commands are missing
+        self.elevation = 0.0
+
+
+class Radio:
+    """The V2V radio of one receiving vehicle: its own channel draws (range, loss, latency per receiver, as
+    radios are) and the attackers' transmissions it hears."""
+
+    def __init__(self, index: int, channel: V2VChannel, attack_channel: V2VChannel) -> None:
+        self.index = index
+        self.channel = channel
+        self.attack_channel = attack_channel
 
 
 def road_to_wgs84(s: float) -> tuple[float, float]:
@@ -251,24 +294,37 @@ class World:
         if abs(round(BSM_PERIOD_S / step) * step - BSM_PERIOD_S) > 1e-9:
             raise ValueError(f"step {step} must divide the BSM period {BSM_PERIOD_S} s")
         self.step = step
-        self.truck_index = network.truck.index if network.truck else None
         self.params = truck_params or TruckParams()
-        self.command = TruckCommand()  # replaced by the initial gear below when there is a truck
-        self.truck_accel = 0.0
-        rng_channel = np.random.default_rng([self.seed, 1])
+        self.truck_indices = [v.index for v in network.trucks]
+        self.truck_index = self.truck_indices[0] if self.truck_indices else None
         if network.disturbances:
-            # (4.20) headwind and grade, their own seeded stream
-            self.headwind, self.grade = disturbances(network.duration + 60.0, self.seed)
+            # (4.20) headwind and grade per truck, each from its own seeded stream (the first truck's is the
+            # scenario seed's)
+            def signals(k: int):
+                return disturbances(network.duration + 60.0, self.seed if k == 0 else [self.seed, 20 + k])
         else:
-            self.headwind, self.grade = ConstantSignal(0.0, "headwind_mps"), ConstantSignal(0.0, "grade_rad")
-        self.channel = V2VChannel(network.channel, rng_channel)
-        # attackers use their own radio draws, so the genuine traffic is the same with and without them
-        self.attack_channel = V2VChannel(Channel(latency=network.channel.latency, range=network.channel.range),
-                                         np.random.default_rng([self.seed, 9]))
+            def signals(k: int):
+                return ConstantSignal(0.0, "headwind_mps"), ConstantSignal(0.0, "grade_rad")
+        self.trucks = {i: TruckSim(i, self.params, *signals(k)) for k, i in enumerate(self.truck_indices)}
+        first = self.trucks.get(self.truck_index)
+        self.headwind, self.grade = (first.headwind, first.grade) if first else signals(0)
+        # one radio per receiver: every truck (without one, the last vehicle listens, as a roadside logger);
+        # the first receiver draws from the streams a single-receiver world always had
+        receivers = self.truck_indices or [len(network.vehicles) - 1]
+        self.radios = {i: Radio(i, V2VChannel(network.channel, np.random.default_rng([self.seed, 1] if k == 0
+                                                                                     else [self.seed, 1, i])),
+                                # attackers use their own radio draws, so the genuine traffic is the same with
+                                # and without them
+                                V2VChannel(Channel(latency=network.channel.latency, range=network.channel.range),
+                                           np.random.default_rng([self.seed, 9] if k == 0 else [self.seed, 9, i])))
+                       for k, i in enumerate(receivers)}
+        self.receiver = receivers[0]
+        self.channel = self.radios[self.receiver].channel
+        self.attack_channel = self.radios[self.receiver].attack_channel
         self.credentials = credentials or {}
         self.attacker_credentials = attacker_credentials or {}
         self._phantom: dict[int, list[float]] = {}
-        external = {self.truck_index: self._truck_accel} if self.truck_index is not None else {}
+        external = {i: self._truck_accel_fn(i) for i in self.truck_indices}
         self.replay = ReplayTraffic(network) if network.vehicles[0].kind == "replay" else None
         if self.replay is None:
             self.head = make_profile(network.vehicles[0].profile)
@@ -287,14 +343,42 @@ class World:
         self._histories: dict[int, j2735.PathHistory] = {}     # per sender: its part II path history
         self._radar_every = max(1, int(round(1.0 / (network.radar.rate_hz * network.dt))))
         self._bsm_every = int(round(BSM_PERIOD_S / network.dt))
-        self.receiver = self.truck_index if self.truck_index is not None else len(network.vehicles) - 1
-        self.elevation = 0.0
-        if self.truck_index is not None:
-            gear = ShiftMap(self.params).initial_gear(float(self.chain.v[self.truck_index]))
-            self.plant = TruckPlant(self.params, gear=gear)
+        for truck in self.trucks.values():
+            gear = ShiftMap(self.params).initial_gear(float(self.chain.v[truck.index]))
+            truck.plant = TruckPlant(self.params, gear=gear)
             # the truck starts as the uniform flow has it, in equilibrium: the torque that holds its speed
-            self.command = self._command_for(0.0, gear)
-        self.plant_fallback_accel: float | None = None   # the plant's own brake hold, while commands are missing
+            truck.command = self._command_for(0.0, gear, truck.index)
+
+    # ---- the first truck's state, by the names a single-truck world has ---------------------------
+    @property
+    def command(self) -> TruckCommand:
+        """The first truck's held actuator command."""
+        t = self.trucks.get(self.truck_index)
+        return t.command if t else TruckCommand()
+
+    @property
+    def plant(self) -> TruckPlant | None:
+        return self.trucks[self.truck_index].plant if self.truck_index is not None else None
+
+    @property
+    def truck_accel(self) -> float:
+        """The first truck's acceleration over the last substep [m/s^2]."""
+        return self.trucks[self.truck_index].accel if self.truck_index is not None else 0.0
+
+    @property
+    def plant_fallback_accel(self) -> float | None:
+        """The first truck's brake hold deceleration while its commands are missing (None: commanded)."""
+        return self.trucks[self.truck_index].fallback_accel if self.truck_index is not None else None
+
+    @property
+    def elevation(self) -> float:
+        return self.trucks[self.truck_index].elevation if self.truck_index is not None else 0.0
+
+    def _truck(self, index: int | None) -> TruckSim:
+        i = self.truck_index if index is None else index
+        if i not in self.trucks:
+            raise ValueError(f"vehicle {index!r} is not a CCC truck of this world (trucks: {self.truck_indices})")
+        return self.trucks[i]
 
     # ---- replayed traffic ----------------------------------------------------------------------
     def _replay_accel(self, idx: int):
@@ -327,65 +411,77 @@ class World:
         m = len(self.replay.indices)
         ch = self.chain
         ch.s[:m], ch.v[:m], _ = self.replay.state(ch.t)
-        if ch.collision is not None and ch.collision.follower != self.truck_index:
+        if ch.collision is not None and ch.collision.follower < m:
             ch.collision = None
-        i = self.truck_index
-        if ch.collision is None and i is not None:
+        for i in self.truck_indices:
+            if ch.collision is not None:
+                break
             gap = float(ch.s[i - 1] - self.lengths[i - 1] - ch.s[i])
             if gap < 0.0:
                 ch.collision = Collision(time=ch.t, follower=i, gap=gap)
 
     # ---- truck plant ---------------------------------------------------------------------------
-    def _truck_accel(self, t: float, s: np.ndarray, v: np.ndarray) -> float:
-        c = self.command
-        return self.plant.acceleration(t, float(v[self.truck_index]), c.engine_torque, c.gear, c.brake_force,
-                                       float(self.headwind(t)), float(self.grade(t)))
+    def _truck_accel_fn(self, index: int):
+        truck = self.trucks[index]
 
-    def apply_command(self, engine_torque: float, gear: int, brake_force: float) -> None:
-        """Hold this actuator command until the next one (values are clipped by the plant model).
+        def accel(t: float, s: np.ndarray, v: np.ndarray) -> float:
+            c = truck.command
+            return truck.plant.acceleration(t, float(v[index]), c.engine_torque, c.gear, c.brake_force,
+                                            float(truck.headwind(t)), float(truck.grade(t)))
+        return accel
+
+    def apply_command(self, engine_torque: float, gear: int, brake_force: float, truck: int | None = None) -> None:
+        """Hold this actuator command on ``truck`` (vehicle index; default the first truck) until the next one
+        (values are clipped by the plant model).
 
         Raises:
-            ValueError: a non-finite torque or brake force, or a gear outside 1..n (naming the field).
+            ValueError: a non-finite torque or brake force, or a gear outside 1..n (naming the field), or a
+                vehicle that is not a truck.
         """
+        tr = self._truck(truck)
         for name, value in (("engine_torque", engine_torque), ("brake_force", brake_force)):
             if not math.isfinite(value):
                 raise ValueError(f"command {name}: {value!r} is not finite")
         if not 1 <= int(gear) <= self.params.n_gears:
             raise ValueError(f"command gear: {gear!r} must be in 1..{self.params.n_gears}")
-        self.command = TruckCommand(float(engine_torque), int(gear), max(0.0, float(brake_force)))
-        self.plant_fallback_accel = None
+        tr.command = TruckCommand(float(engine_torque), int(gear), max(0.0, float(brake_force)))
+        tr.fallback_accel = None
 
-    def _command_for(self, accel: float, gear: int) -> TruckCommand:
-        """The actuator command that gives the truck ``accel`` now: (4.2) solved for the axle torque with the
+    def _command_for(self, accel: float, gear: int, truck: int | None = None) -> TruckCommand:
+        """The actuator command that gives ``truck`` ``accel`` now: (4.2) solved for the axle torque with the
         truck's own parameters, split into engine torque and service brake."""
-        v, t = float(self.chain.v[self.truck_index]), self.t
-        axle = feedforward_torque(self.params.theta(), accel, v, float(self.grade(t)), float(self.headwind(t)))
+        tr = self._truck(truck)
+        v, t = float(self.chain.v[tr.index]), self.t
+        axle = feedforward_torque(self.params.theta(), accel, v, float(tr.grade(t)), float(tr.headwind(t)))
         engine_torque, brake = allocate_axle_torque(self.params, axle, gear, v)
         return TruckCommand(engine_torque, gear, brake)
 
-    def hold_deceleration(self, decel: float, jerk: float) -> None:
+    def hold_deceleration(self, decel: float, jerk: float, truck: int | None = None) -> None:
         """The truck's own brake controller when no command comes (a real truck's engine and brake ECUs time
         out the same way): from its acceleration now, ramp at ``jerk`` [m/s^3] to ``-decel`` [m/s^2] and hold
         it until the truck stands; call once per step until a command comes again (:meth:`apply_command`)."""
-        a0 = self.truck_accel if self.plant_fallback_accel is None else self.plant_fallback_accel
+        tr = self._truck(truck)
+        a0 = tr.accel if tr.fallback_accel is None else tr.fallback_accel
         a = max(-decel, min(a0, 0.0) - jerk * self.step)
-        self.plant_fallback_accel = a
-        self.command = self._command_for(a, max(1, self.command.gear))
+        tr.fallback_accel = a
+        tr.command = self._command_for(a, max(1, tr.command.gear), tr.index)
 
     @property
     def t(self) -> float:
         """Current sim time [s]."""
         return self.chain.t
 
-    def truck_engine_speed(self) -> float:
-        """Engine speed of the truck [rad/s] for its speed and engaged gear (0 in neutral)."""
-        if self.truck_index is None or self.command.gear < 1:
+    def truck_engine_speed(self, truck: int | None = None) -> float:
+        """Engine speed of ``truck`` (default the first) [rad/s] for its speed and engaged gear (0 in neutral)."""
+        if self.truck_index is None:
             return 0.0
-        return float(engine_speed(self.params, float(self.chain.v[self.truck_index]), self.command.gear))
+        tr = self._truck(truck)
+        if tr.command.gear < 1:
+            return 0.0
+        return float(engine_speed(self.params, float(self.chain.v[tr.index]), tr.command.gear))
 
     # ---- sensors -------------------------------------------------------------------------------
-    def _radar(self) -> RadarSample:
-        i = self.receiver
+    def _radar(self, i: int) -> RadarSample:
         j = self.chain.predecessor(i)       # i - 1 unless a vehicle has not cut in yet
         rng = float(self.chain.s[j] - self.lengths[j] - self.chain.s[i])
         valid = 0.0 <= rng <= self.network.radar.max_range
@@ -406,12 +502,12 @@ class World:
         model), hence an error ellipse of 0 m, whose orientation a circle does not have (unavailable)."""
         fields = dict(semi_major_accuracy=0.0, semi_minor_accuracy=0.0, steering_wheel_angle=0.0, accel_lat=0.0,
                       radius_of_curvature=j2735.RADIUS_STRAIGHT_M, path_confidence=100.0)
-        if index == self.truck_index:
-            c = self.command
+        if index in self.trucks:
+            c = self.trucks[index].command
             fields.update(brake_status=j2735.BRAKES_ALL_WHEELS if c.brake_force > 0.0 else j2735.BRAKES_NONE,
                           auxiliary_brakes=j2735.STATUS_ON if c.engine_torque < 0.0 else j2735.STATUS_OFF,
                           transmission_state=j2735.transmission_state(c.gear),
-                          accel_vert=self.params.g * math.cos(float(self.grade(self.t))),
+                          accel_vert=self.params.g * math.cos(float(self.trucks[index].grade(self.t))),
                           vehicle_class=j2735.VEHICLE_CLASS_TRUCK, mass=float(self.params.mass))
         else:
             fields.update(brake_status=j2735.BRAKES_ALL_WHEELS if a < BRAKE_LIGHT_DECEL else j2735.BRAKES_NONE,
@@ -435,7 +531,7 @@ class World:
         return BsmSample(sender=index, temporary_id=bsm_temporary_id(index), msg_count=count,
                          generation_time=self.t, latitude=lat, longitude=lon, elevation=0.0, speed=v,
                          heading=90.0, accel_long=a, yaw_rate=0.0, length=float(self.lengths[index]),
-                         width=2.5 if index == self.truck_index else 1.8, road_position=s,
+                         width=2.5 if index in self.trucks else 1.8, road_position=s,
                          sec_mark=int(round(self.t * 1000)) % 60000,
                          **self.j2735_fields(index, a),
                          **self._path_history(index, j2735.PathPoint(self.t, lat, lon, 0.0, v, 90.0))
@@ -481,49 +577,56 @@ class World:
                                heading=90.0, accel_long=accel, yaw_rate=0.0, length=float(self.lengths[j]),
                                width=1.8, brake_status=0x0F, road_position=s,
                                sec_mark=int(round(self.t * 1000)) % 60000).signed(self.attacker_credentials.get(n))
-            self.attack_channel.send(self.t, j, sample, float(s - self.chain.s[self.receiver]))
+            for radio in self.radios.values():
+                radio.attack_channel.send(self.t, j, sample, float(s - self.chain.s[radio.index]))
 
     def _sense(self, out: StepOutput, k: int) -> None:
         if len(self.network.vehicles) > 1 and k % self._radar_every == 0:
-            out.radar.append(self._radar())
+            for i in self.radios:
+                out.sensed[i].radar.append(self._radar(i))
         if k % self._bsm_every == 0:
             for index in self._msg_count:
-                if index == self.receiver:
+                heard_by = [r for r in self.radios.values() if r.index != index]
+                if not heard_by:
                     continue
-                distance = float(self.chain.s[index] - self.chain.s[self.receiver])
                 sample = self._bsm(index)
-                if sample is not None:
-                    self.channel.send(self.t, index, sample, distance)
+                if sample is None:
+                    continue
+                for radio in heard_by:       # one broadcast, drawn for by each receiver's radio
+                    radio.channel.send(self.t, index, sample, float(self.chain.s[index] - self.chain.s[radio.index]))
         if self.network.security.attackers and k % self._bsm_every == self._bsm_every // 2:
             self._attack(k)     # attackers transmit half a period after the genuine senders
 
+    def _output(self, time: float) -> StepOutput:
+        return StepOutput(time=time, sensed={i: Sensed() for i in self.radios}, receiver=self.receiver)
+
     def sense_initial(self) -> StepOutput:
         """Sensor outputs at t = 0, before the first step."""
-        out = StepOutput(time=self.t)
+        out = self._output(self.t)
         self._sense(out, self.chain.k)
-        out.bsm_deliveries = self._deliver()
+        self._deliver(out)
         return out
 
-    def _deliver(self) -> list[Delivery]:
-        got = self.channel.deliver(self.t)
-        if self.network.security.attackers:
-            got = sorted(got + self.attack_channel.deliver(self.t), key=lambda d: d.time)
-        return got
+    def _deliver(self, out: StepOutput) -> None:
+        for i, radio in self.radios.items():
+            got = radio.channel.deliver(self.t)
+            if self.network.security.attackers:
+                got = sorted(got + radio.attack_channel.deliver(self.t), key=lambda d: d.time)
+            out.sensed[i].bsm_deliveries = got
 
     def advance(self) -> StepOutput:
         """Advance one control step; return the radar samples and BSM deliveries that happened in it."""
-        out = StepOutput(time=self.t + self.step)
+        out = self._output(self.t + self.step)
         for _ in range(self.substeps):
             v_before = self.chain.v.copy()
             self.chain.step()
             if self.replay is not None:
                 self._replay_apply()
             self.accel = (self.chain.v - v_before) / self.network.dt
-            if self.truck_index is not None:
-                self.truck_accel = float(self.accel[self.truck_index])
-                self.elevation += math.sin(self.grade(self.t)) * float(self.chain.v[self.truck_index]) \
-                    * self.network.dt
+            for tr in self.trucks.values():
+                tr.accel = float(self.accel[tr.index])
+                tr.elevation += math.sin(tr.grade(self.t)) * float(self.chain.v[tr.index]) * self.network.dt
             self._sense(out, self.chain.k)
         out.time = self.t
-        out.bsm_deliveries = self._deliver()
+        self._deliver(out)
         return out
