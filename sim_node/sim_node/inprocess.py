@@ -1,35 +1,41 @@
-"""The whole truck loop in one process, without DDS: World → planner → safety guard + execution → World.
+"""Every truck's software in one process, without DDS: World → each truck's stack → World.
 
-The same algorithm objects the nodes wrap (CCCPlanner, ExecutionLevel, SafetyGuard; in perception mode the
-PerceptionPipeline on perception_node's inputs, its reports applied as planning_node applies them), called in
-the order lockstep imposes, so sweeps of hundreds of scenarios run in seconds each. The graph stays the
-product; tests check that this loop and a ``ccc run`` of the same scenario agree.
+One :class:`ccc_ros.stack.TruckStack` per CCC truck of the scenario (the algorithm objects the nodes wrap),
+stepped in the order lockstep imposes, so sweeps of hundreds of scenarios run in seconds each. The graph stays
+the product; tests check that this loop and a ``ccc run`` of the same scenario agree.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from types import SimpleNamespace
 
 import numpy as np
 
-from ccc_ros.execution.level import Desired, ExecutionLevel
-from ccc_ros.execution.safety_guard import SafetyGuard
-from ccc_ros.launch.graph import (CONTROL_STEP_S, PERCEPTION_REPORT_DELAY_S, perception_parameters, planner_parameters,
-                                  planning_mode)
-from ccc_ros.models.range_policy import RangePolicy
+from ccc_ros.launch.graph import CONTROL_STEP_S
 from ccc_ros.network import Network
-from ccc_ros.perception.observation import (ObserverInputs, TickSchedule, perceive, sender_link_fields,
-                                           truck_pipeline_config)
-from ccc_ros.perception.pipeline import PerceptionPipeline
-from ccc_ros.planning.planner import L_AV_M, PERCEPTION_TIMEOUT_S, CCCPlanner, PlannerLink, perceived_assignment
+from ccc_ros.stack import TruckStack
 
 from .world import World
 
 
 @dataclass
+class TruckRows:
+    """One truck's time series of an in-process run (one row per control step)."""
+
+    index: int
+    desired_position: np.ndarray
+    desired_speed: np.ndarray
+    engine_torque: np.ndarray
+    gear: np.ndarray
+    fallback_links: np.ndarray     # links in use below the configured number
+    guard: np.ndarray
+    perception_assignments: list | None = None
+
+
+@dataclass
 class LoopResult:
-    """Time series of one in-process run (one row per control step)."""
+    """Time series of one in-process run (one row per control step); the truck fields are the first truck's,
+    ``trucks`` holds every truck's by vehicle index."""
 
     t: np.ndarray
     positions: np.ndarray          # all vehicles
@@ -40,53 +46,28 @@ class LoopResult:
     desired_speed: np.ndarray
     engine_torque: np.ndarray
     gear: np.ndarray
-    fallback_links: np.ndarray     # links in use below the configured number
+    fallback_links: np.ndarray
     guard: np.ndarray
     collision: bool
     extra: dict = field(default_factory=dict)
+    trucks: dict = field(default_factory=dict)
 
-    def metrics(self, transient_s: float = 30.0) -> dict:
-        """The run summary's metrics (same definitions as ``ccc run``'s summary.json)."""
-        i = self.truck
+    def metrics(self, transient_s: float = 30.0, truck: int | None = None) -> dict:
+        """The run summary's metrics for ``truck`` (default the first; same definitions as ``ccc run``'s
+        summary.json)."""
+        rows = self.trucks[self.truck if truck is None else truck]
+        i = rows.index
         gaps = self.positions[:, :-1] - self.lengths[None, :-1] - self.positions[:, 1:]
         late = self.t >= min(transient_s, self.t[-1] / 2)
         v_star = float(self.speeds[late, 0].mean())
         head = float(np.abs(self.speeds[late, 0] - v_star).max())
         return {"collision": bool(self.collision or gaps[:, i - 1].min() < 0),
                 "min_gap_m": float(gaps[:, i - 1].min()),
-                "tracking_rms_gap_m": float(np.sqrt(np.mean((self.desired_position - self.positions[:, i]) ** 2))),
+                "tracking_rms_gap_m": float(np.sqrt(np.mean((rows.desired_position - self.positions[:, i]) ** 2))),
                 "speed_amplification": float(np.abs(self.speeds[late, i] - v_star).max() / head) if head > 1e-9
                 else math.nan,
-                "time_in_fallback_s": float(np.count_nonzero(self.fallback_links) * CONTROL_STEP_S),
-                "guard_time_s": float(np.count_nonzero(self.guard) * CONTROL_STEP_S)}
-
-
-class _Perception:
-    """perception_node and planning_node's report handling in one: a tick every 0.1 s of state time on the
-    inputs by stamp, its report's slot assignment held for the step PERCEPTION_REPORT_DELAY_S after it (the
-    identifier fits inside the tick: only its model fields, which planning never reads, differ from the graph's)."""
-
-    def __init__(self, network: Network, planner: CCCPlanner) -> None:
-        self.pipeline = PerceptionPipeline(truck_pipeline_config(**perception_parameters(network)))
-        self.inputs = ObserverInputs()
-        self.planner = planner
-        self.lengths: dict[int, float] = {}
-        self.ticks = TickSchedule()
-        self.events: list[dict] = []
-        planner.empty_slots()
-
-    def tick(self, t: float, s: float, v: float) -> None:
-        self.inputs.add_state(t, s, v)
-        if not self.ticks.due(t):
-            return
-        reports = perceive(self.pipeline, self.inputs, t, t - CONTROL_STEP_S)
-        perceived = [SimpleNamespace(temporary_id=int(sid), **sender_link_fields(r))
-                     for sid, r in sorted(reports.items())]
-        self.planner.hold_assignment(t, perceived_assignment(self.planner.links, perceived, self.lengths, L_AV_M),
-                                     PERCEPTION_REPORT_DELAY_S)
-
-    def take_events(self) -> None:
-        self.events += self.planner.take_slot_changes()
+                "time_in_fallback_s": float(np.count_nonzero(rows.fallback_links) * CONTROL_STEP_S),
+                "guard_time_s": float(np.count_nonzero(rows.guard) * CONTROL_STEP_S)}
 
 
 def run_in_process(network: Network, controller: str = "asmc", duration: float | None = None,
@@ -94,67 +75,44 @@ def run_in_process(network: Network, controller: str = "asmc", duration: float |
     """Run ``network`` (which must have a truck) for ``duration`` s of sim time in lockstep order; ``links``
     as ``ccc run --links`` (default: the scenario's planning.mode)."""
     world = World(network, step=CONTROL_STEP_S, seed=seed)
-    perceive = planning_mode(network, links) == "perception"
-    prm = planner_parameters(network, slots=perceive)
-    links = [PlannerLink(int(s), a, b, d, int(n), ls) for s, a, b, d, n, ls in
-             zip(prm["link_source"], prm["link_alpha"], prm["link_beta"], prm["link_delay_s"],
-                 prm["link_length"], prm["link_length_sum_m"])]
-    planner = CCCPlanner(links, RangePolicy(prm["v_max_mps"], prm["h_st_m"], prm["h_go_m"]),
-                         input_delay=CONTROL_STEP_S, perception_timeout=PERCEPTION_TIMEOUT_S if perceive else None)
-    perception = _Perception(network, planner) if perceive else None
-    level = ExecutionLevel(controller)
-    sg = SafetyGuard()
-    i = world.truck_index
+    if not world.truck_indices:
+        TruckStack(network)          # raises the clear error of a scenario without a truck
+    stacks = {i: TruckStack(network, i, controller, links, guard) for i in world.truck_indices}
     steps = int(round((duration or network.duration) / CONTROL_STEP_S))
-    rows = {k: [] for k in ("t", "s", "v", "sd", "vd", "te", "gear", "fb", "guard")}
+    t_rows, s_rows, v_rows = [], [], []
+    rows = {i: {k: [] for k in ("sd", "vd", "te", "gear", "fb", "guard")} for i in stacks}
     out = world.sense_initial()
-    radar = None
-    guard_queue = []
     for k in range(steps + 1):
         t = out.time
-        for r in out.radar:
-            planner.add_radar(r.time, r.range, r.range_rate, r.valid)
-            if perception is not None:
-                perception.inputs.add_radar(r.time, r.range, r.range_rate, r.valid)
-        guard_queue += out.radar
-        # the guard sees radar one control period after its stamp, as execution_node does in lockstep
-        for r in [r for r in guard_queue if r.time <= t - CONTROL_STEP_S + 1e-9]:
-            if r.valid:
-                radar = r
-                sg.observe_radar(r.time, r.range_rate, world.truck_accel)
-            else:
-                radar = None
-        guard_queue = [r for r in guard_queue if r.time > t - CONTROL_STEP_S + 1e-9]
-        for d in out.bsm_deliveries:
-            b = d.payload
-            planner.add_bsm(b.temporary_id, b.generation_time, b.road_position, b.speed, received=d.time)
-            if perception is not None:
-                perception.inputs.add_bsm(b.temporary_id, d.time, b.generation_time, b.road_position, b.speed)
-                perception.lengths[b.temporary_id] = b.length
-        s, v = float(world.chain.s[i]), float(world.chain.v[i])
-        planner.add_state(t, s, v, world.truck_accel)
-        if perception is not None:
-            perception.tick(t, s, v)
-        plan = planner.step(t)
-        if perception is not None:
-            perception.take_events()
-        limit = math.inf
-        if guard and radar is not None and t - radar.time < 0.5:
-            limit = sg.decide(v, radar.range, radar.range_rate).accel_limit
-        cmd = level.step(t, s, v, float(world.grade(t)),
-                         Desired(t, plan.position, plan.speed, plan.acceleration, plan.accel_law_actual),
-                         accel_limit=limit)
-        for key, val in (("t", t), ("s", world.chain.s.copy()), ("v", world.chain.v.copy()), ("sd", plan.position),
-                         ("vd", plan.speed), ("te", cmd.engine_torque), ("gear", cmd.gear),
-                         ("fb", sum(not st.active for st in plan.links) if k > 0 else 0),
-                         ("guard", cmd.controller == "guard")):
-            rows[key].append(val)
+        t_rows.append(t)
+        s_rows.append(world.chain.s.copy())
+        v_rows.append(world.chain.v.copy())
+        commands = {}
+        for i, stack in stacks.items():
+            sensed = out.sensed[i]
+            stack.sense(sensed.radar, sensed.bsm_deliveries)
+            tr = world.trucks[i]
+            got = stack.step(t, float(world.chain.s[i]), float(world.chain.v[i]), tr.accel, float(tr.grade(t)))
+            plan, cmd = got.plan, got.command
+            r = rows[i]
+            for key, val in (("sd", plan.position), ("vd", plan.speed), ("te", cmd.engine_torque),
+                             ("gear", cmd.gear), ("fb", got.links_down), ("guard", cmd.controller == "guard")):
+                r[key].append(val)
+            commands[i] = cmd
         if k == steps:
             break
-        world.apply_command(cmd.engine_torque, cmd.gear, cmd.brake_force)
+        for i, cmd in commands.items():
+            world.apply_command(cmd.engine_torque, cmd.gear, cmd.brake_force, truck=i)
         out = world.advance()
-    return LoopResult(np.array(rows["t"]), np.array(rows["s"]), np.array(rows["v"]), world.lengths.copy(), i,
-                      np.array(rows["sd"]), np.array(rows["vd"]), np.array(rows["te"]), np.array(rows["gear"]),
-                      np.array(rows["fb"]), np.array(rows["guard"]), world.chain.collision is not None,
+    trucks = {i: TruckRows(i, np.array(r["sd"]), np.array(r["vd"]), np.array(r["te"]), np.array(r["gear"]),
+                           np.array(r["fb"]), np.array(r["guard"]),
+                           stacks[i].perception.events if stacks[i].perception is not None else None)
+              for i, r in rows.items()}
+    first = trucks[world.truck_index]
+    return LoopResult(np.array(t_rows), np.array(s_rows), np.array(v_rows), world.lengths.copy(), first.index,
+                      first.desired_position, first.desired_speed, first.engine_torque, first.gear,
+                      first.fallback_links, first.guard, world.chain.collision is not None,
                       {"channel": vars(world.channel).get("delivered"),
-                       **({"perception_assignments": perception.events} if perception is not None else {})})
+                       **({"perception_assignments": first.perception_assignments}
+                          if first.perception_assignments is not None else {})},
+                      trucks)

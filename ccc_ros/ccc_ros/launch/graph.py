@@ -54,15 +54,21 @@ def find_executable(package: str, executable: str) -> Path:
     return path
 
 
-def planner_parameters(network: Network, slots: bool = False) -> dict:
-    """The planning node's link parameters from the scenario's truck (topology from the scenario).
+def planner_parameters(network: Network, slots: bool = False, truck: int | None = None) -> dict:
+    """The planning node's link parameters from the scenario's truck ``truck`` (vehicle index; default the
+    first truck), topology from the scenario.
 
     ``slots`` (planning in perception mode): a V2V link only gives the link length i - j of a slot that
     perception fills with whichever broadcaster it finds causal at that length, so vehicle j need not
     broadcast itself (in a cut-in scenario the vehicle j of the slot is not even there at first)."""
-    truck = network.truck
     if truck is None:
-        raise NetworkError("vehicles: the scenario has no vehicle of kind 'truck' to plan for")
+        truck = network.truck
+        if truck is None:
+            raise NetworkError("vehicles: the scenario has no vehicle of kind 'truck' to plan for")
+    else:
+        if not 0 <= truck < len(network.vehicles) or network.vehicles[truck].kind != "truck":
+            raise NetworkError(f"vehicles[{truck}]: not a vehicle of kind 'truck' to plan for")
+        truck = network.vehicles[truck]
     i = truck.index
     src, alpha, beta, delay, n, lsum = [], [], [], [], [], []
     for k, lk in enumerate(truck.links):

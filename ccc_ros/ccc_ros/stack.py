@@ -1,0 +1,146 @@
+"""One CCC truck's software as one ROS-free object: perception inputs and pipeline, planner, safety guard and
+execution level, stepped in the order lockstep imposes.
+
+The nodes (perception_node, planning_node, execution_node) are shells around the same parts; the in-process
+harness (:mod:`ccc_studies.inprocess`) and the offline loops step one :class:`TruckStack` per truck of a scenario,
+so every truck of a many-truck world runs exactly the software a single truck runs.
+
+Inputs are duck-typed so that a world, a bag or a test can feed them: a radar sample has ``time``, ``range``,
+``range_rate``, ``valid``; a BSM delivery has ``time`` and ``payload`` (``temporary_id``, ``generation_time``,
+``road_position``, ``speed``, ``length``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from types import SimpleNamespace
+
+from .execution.level import Command, Desired, ExecutionLevel
+from .execution.safety_guard import SafetyGuard
+from .launch.graph import (CONTROL_STEP_S, PERCEPTION_REPORT_DELAY_S, perception_parameters, planner_parameters,
+                           planning_mode)
+from .models.range_policy import RangePolicy
+from .network import Network, NetworkError
+from .perception.observation import ObserverInputs, TickSchedule, perceive, sender_link_fields, truck_pipeline_config
+from .perception.pipeline import PerceptionPipeline
+from .planning.planner import L_AV_M, PERCEPTION_TIMEOUT_S, CCCPlanner, PlannerLink, perceived_assignment
+
+# The guard acts on a radar sample for this long after its stamp (execution_node's rule): an older range says
+# nothing about the gap now.
+GUARD_RADAR_VALID_S = 0.5
+
+
+class TruckPerception:
+    """perception_node and planning_node's report handling in one: a tick every 0.1 s of state time on the
+    inputs by stamp, its report's slot assignment held for the step PERCEPTION_REPORT_DELAY_S after it (the
+    identifier fits inside the tick: only its model fields, which planning never reads, differ from the graph's)."""
+
+    def __init__(self, network: Network, planner: CCCPlanner) -> None:
+        self.pipeline = PerceptionPipeline(truck_pipeline_config(**perception_parameters(network)))
+        self.inputs = ObserverInputs()
+        self.planner = planner
+        self.lengths: dict[int, float] = {}
+        self.ticks = TickSchedule()
+        self.events: list[dict] = []
+        planner.empty_slots()
+
+    def tick(self, t: float, s: float, v: float) -> None:
+        self.inputs.add_state(t, s, v)
+        if not self.ticks.due(t):
+            return
+        reports = perceive(self.pipeline, self.inputs, t, t - CONTROL_STEP_S)
+        perceived = [SimpleNamespace(temporary_id=int(sid), **sender_link_fields(r))
+                     for sid, r in sorted(reports.items())]
+        self.planner.hold_assignment(t, perceived_assignment(self.planner.links, perceived, self.lengths, L_AV_M),
+                                     PERCEPTION_REPORT_DELAY_S)
+
+    def take_events(self) -> None:
+        self.events += self.planner.take_slot_changes()
+
+
+@dataclass
+class StackStep:
+    """What one control step of a truck produced."""
+
+    plan: object            # the planner's step (position, speed, acceleration, links, ...)
+    command: Command
+    links_down: int         # configured links not in use (fallback below the configured law)
+
+
+def planner_from_parameters(prm: dict, perceive: bool, input_delay: float = CONTROL_STEP_S) -> CCCPlanner:
+    """The CCC planner (2.12) of :func:`planner_parameters`' output (the planning node's parameters)."""
+    links = [PlannerLink(int(s), a, b, d, int(n), ls) for s, a, b, d, n, ls in
+             zip(prm["link_source"], prm["link_alpha"], prm["link_beta"], prm["link_delay_s"],
+                 prm["link_length"], prm["link_length_sum_m"])]
+    return CCCPlanner(links, RangePolicy(prm["v_max_mps"], prm["h_st_m"], prm["h_go_m"]), input_delay=input_delay,
+                      perception_timeout=PERCEPTION_TIMEOUT_S if perceive else None)
+
+
+class TruckStack:
+    """The software of CCC truck ``index`` of ``network`` (default: its first truck).
+
+    Args:
+        controller: the execution level's controller (``asmc`` | ``benchmark``).
+        links: ``configured`` | ``perception`` (``ccc run --links``; default the scenario's planning.mode).
+        guard: whether the safety guard may limit the command.
+    """
+
+    def __init__(self, network: Network, index: int | None = None, controller: str = "asmc",
+                 links: str | None = None, guard: bool = True) -> None:
+        if index is None:
+            if network.truck is None:
+                raise NetworkError("vehicles: the scenario has no vehicle of kind 'truck' to plan for")
+            index = network.truck.index
+        self.index = index
+        self.perceives = planning_mode(network, links) == "perception"
+        self.planner = planner_from_parameters(planner_parameters(network, slots=self.perceives, truck=index),
+                                               self.perceives)
+        self.perception = TruckPerception(network, self.planner) if self.perceives else None
+        self.level = ExecutionLevel(controller)
+        self.safety = SafetyGuard()
+        self.use_guard = guard
+        self._radar = None                 # the newest radar sample the guard has seen
+        self._guard_queue: list = []       # radar samples not yet one control period old
+        self._steps = 0
+
+    def sense(self, radar: list, deliveries: list) -> None:
+        """This step's radar samples and BSM deliveries, to planning and perception as they arrive."""
+        for r in radar:
+            self.planner.add_radar(r.time, r.range, r.range_rate, r.valid)
+            if self.perception is not None:
+                self.perception.inputs.add_radar(r.time, r.range, r.range_rate, r.valid)
+        self._guard_queue += radar
+        for d in deliveries:
+            b = d.payload
+            self.planner.add_bsm(b.temporary_id, b.generation_time, b.road_position, b.speed, received=d.time)
+            if self.perception is not None:
+                self.perception.inputs.add_bsm(b.temporary_id, d.time, b.generation_time, b.road_position, b.speed)
+                self.perception.lengths[b.temporary_id] = b.length
+
+    def step(self, t: float, s: float, v: float, accel: float, grade: float) -> StackStep:
+        """Plan and command for the truck's own state at ``t`` (position ``s``, speed ``v``, acceleration
+        ``accel``, road grade ``grade``), after :meth:`sense` of what arrived by ``t``."""
+        # the guard sees radar one control period after its stamp, as execution_node does in lockstep
+        due = [r for r in self._guard_queue if r.time <= t - CONTROL_STEP_S + 1e-9]
+        for r in due:
+            if r.valid:
+                self._radar = r
+                self.safety.observe_radar(r.time, r.range_rate, accel)
+            else:
+                self._radar = None
+        self._guard_queue = [r for r in self._guard_queue if r.time > t - CONTROL_STEP_S + 1e-9]
+        self.planner.add_state(t, s, v, accel)
+        if self.perception is not None:
+            self.perception.tick(t, s, v)
+        plan = self.planner.step(t)
+        if self.perception is not None:
+            self.perception.take_events()
+        limit = math.inf
+        radar = self._radar
+        if self.use_guard and radar is not None and t - radar.time < GUARD_RADAR_VALID_S:
+            limit = self.safety.decide(v, radar.range, radar.range_rate).accel_limit
+        cmd = self.level.step(t, s, v, grade, Desired(t, plan.position, plan.speed, plan.acceleration,
+                                                      plan.accel_law_actual), accel_limit=limit)
+        down = sum(not st.active for st in plan.links) if self._steps > 0 else 0
+        self._steps += 1
+        return StackStep(plan, cmd, down)
