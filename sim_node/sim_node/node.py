@@ -31,6 +31,11 @@ from ccc_ros.security.signing import EXTENSION_DEFAULTS
 from .world import BsmSample, StepOutput, World
 
 
+def truck_topic(namespace: str, topic: str) -> str:
+    """``topic`` (absolute, as in the single-truck contract) in a truck's namespace ('' = the root)."""
+    return f"/{namespace}{topic}" if namespace else topic
+
+
 def bsm_message(b: BsmSample, received: float) -> BasicSafetyMessage:
     """The BasicSafetyMessage of a sample delivered to the truck's radio at ``received`` [s]: every field of the
     sample, by name (the sample and the message share the J2735 field names)."""
@@ -68,13 +73,11 @@ class SimNode(Node):
         for name, value in (("command_timeout_s", self.command_timeout), ("fallback_decel_mps2", self.fallback_decel)):
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"parameter {name}: {value!r} must be > 0")
-        self._last_command_wall: float | None = None
         self._last_tick_wall: float | None = None
         # late_command_steps: steps the world advanced before the command for its current state had come (the
         # plant held an older one: a deadline missed somewhere in the graph)
         self._gaps = {"max_wall_gap_s": 0.0, "plant_fallback_steps": 0, "late_command_steps": 0,
                       "out_of_order_commands": 0, "episodes": []}
-        self._last_command_stamp = -math.inf
         self.stats = TopicStats("sim_node", p("stats_file", "").value)
         self.stats.extra_fn = self._progress_stats
         self._min_gap = math.inf     # the truck's smallest bumper-to-bumper gap so far [m] (ccc run's progress)
@@ -84,6 +87,19 @@ class SimNode(Node):
         creds, attackers = load_pki(p("pki_dir", "").value, self.network)
         self.world = World(self.network, step=step, seed=None if seed < 0 else seed, credentials=creds,
                            attacker_credentials=attackers)
+        # each truck's topics in its namespace ("truck_<index>", given by the launcher; '' = the root)
+        spaces = list(p("truck_namespaces", [""]).value)
+        trucks = self.world.truck_indices
+        if trucks and len(spaces) != len(trucks):
+            if spaces == [""] and len(trucks) == 1:
+                pass
+            else:
+                raise ValueError(f"parameter truck_namespaces: {spaces!r} must name one namespace per truck "
+                                 f"({len(trucks)}: vehicles {trucks})")
+        self.namespaces = dict(zip(trucks, spaces if trucks else []))
+        self._last_command_wall: dict[int, float | None] = {i: None for i in trucks}
+        self._last_command_stamp = {i: -math.inf for i in trucks}
+        self._commanded: set[int] = set()       # lockstep: trucks whose command for the current step came
         self.duration = self.network.duration if duration <= 0 else duration
         self.done = False
         self.exit_code = 0
@@ -91,12 +107,19 @@ class SimNode(Node):
         self._wall_start = None
         self._last_progress = time.monotonic()
         self.pub_clock = self.create_publisher(Clock, "/clock", QOS_CLOCK)
-        self.pub_bsm = self.create_publisher(BasicSafetyMessage, TOPIC_BSM, QOS_BSM)
-        self.pub_radar = self.create_publisher(RadarTrack, TOPIC_RADAR, QOS_SENSOR)
-        self.pub_state = self.create_publisher(VehicleState, TOPIC_STATE, QOS_SENSOR)
+        # without a truck the last vehicle's radio and radar are published at the root, as a roadside logger's
+        listeners = self.namespaces or {self.world.receiver: ""}
+        self.pub_bsm = {i: self.create_publisher(BasicSafetyMessage, truck_topic(ns, TOPIC_BSM), QOS_BSM)
+                        for i, ns in listeners.items()}
+        self.pub_radar = {i: self.create_publisher(RadarTrack, truck_topic(ns, TOPIC_RADAR), QOS_SENSOR)
+                          for i, ns in listeners.items()}
+        self.pub_state = {i: self.create_publisher(VehicleState, truck_topic(ns, TOPIC_STATE), QOS_SENSOR)
+                          for i, ns in self.namespaces.items()}
         self.pub_truth = self.create_publisher(SimTruth, TOPIC_TRUTH, QOS_SENSOR)
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_SENSOR)
-        self.create_subscription(ActuatorCommand, TOPIC_COMMAND, self.on_command, QOS_SENSOR)
+        for i, ns in self.namespaces.items():
+            self.create_subscription(ActuatorCommand, truck_topic(ns, TOPIC_COMMAND),
+                                     lambda msg, i=i: self.on_command(msg, i), QOS_SENSOR)
         self._last_diag = -math.inf
         self._ready_since = None
         self._waiting_log = time.monotonic()
@@ -112,8 +135,9 @@ class SimNode(Node):
         """All expected subscribers matched (and the truck's command publisher), then 0.5 s to settle."""
         missing = [f"{topic} has {self.count_subscribers(topic)}/{n} subscribers"
                    for topic, n in self.wait_subscribers.items() if self.count_subscribers(topic) < n]
-        if self.world.truck_index is not None and self.count_publishers(TOPIC_COMMAND) < 1:
-            missing.append(f"{TOPIC_COMMAND} has no publisher")
+        for ns in self.namespaces.values():
+            if self.count_publishers(truck_topic(ns, TOPIC_COMMAND)) < 1:
+                missing.append(f"{truck_topic(ns, TOPIC_COMMAND)} has no publisher")
         ok = not missing
         if missing and time.monotonic() - self._waiting_log > 5.0:
             self._waiting_log = time.monotonic()
@@ -139,38 +163,49 @@ class SimNode(Node):
             return
         waited = time.monotonic() - self._last_progress
         if waited > self.timeout:
-            self.get_logger().error(f"no /execution/command for t = {self.world.t:.2f} s within "
+            silent = [truck_topic(self.namespaces[i], TOPIC_COMMAND) for i in self.namespaces
+                      if i not in self._commanded]
+            self.get_logger().error(f"no {', '.join(silent)} for t = {self.world.t:.2f} s within "
                                     f"{self.timeout:.0f} s of wall time: is execution_node running?")
             self.exit_code = 3
             self.done = True
         elif waited > self.resend_after and time.monotonic() - self._last_resend > self.resend_after:
             # a restarted node missed this step's state: send it again (lockstep does not advance meanwhile)
             self._last_resend = time.monotonic()
-            self._publish_state(to_time(self.world.t))
+            for i in self.namespaces:
+                if i not in self._commanded:
+                    self._publish_state(to_time(self.world.t), i)
             self.stats.extra["resent_states"] = self.stats.extra.get("resent_states", 0) + 1
 
-    def on_command(self, msg: ActuatorCommand) -> None:
-        """Apply the truck's command; in lockstep, the command for the current step advances the world."""
-        self.stats.received[TOPIC_COMMAND] += 1
+    def on_command(self, msg: ActuatorCommand, truck: int) -> None:
+        """Apply a truck's command; in lockstep, once every truck's command for the current step has come, the
+        world advances."""
+        self.stats.received[truck_topic(self.namespaces[truck], TOPIC_COMMAND)] += 1
         if self.mode == "lockstep":
-            if not self.started or not same_stamp(msg.header.stamp, to_time(self.world.t)):
+            if not self.started or truck in self._commanded or \
+                    not same_stamp(msg.header.stamp, to_time(self.world.t)):
                 return
         now = time.monotonic()
         stamp = from_time(msg.header.stamp)
-        if self.mode == "realtime" and stamp < self._last_command_stamp:
+        if self.mode == "realtime" and stamp < self._last_command_stamp[truck]:
             # an answer to a state older than the one already applied (a node catching up after a pause):
             # history, not a command
             self._gaps["out_of_order_commands"] += 1
             return
-        self._last_command_stamp = stamp
-        if self._last_command_wall is not None:
-            self._gaps["max_wall_gap_s"] = max(self._gaps["max_wall_gap_s"], now - self._last_command_wall)
-        self._last_command_wall = now
-        if self.world.plant_fallback_accel is not None:
-            self.get_logger().warning(f"t = {self.world.t:.2f} s: commands again, the plant's brake hold ends")
-        self.world.apply_command(msg.engine_torque, msg.gear, msg.brake_force)
+        self._last_command_stamp[truck] = stamp
+        last = self._last_command_wall[truck]
+        if last is not None:
+            self._gaps["max_wall_gap_s"] = max(self._gaps["max_wall_gap_s"], now - last)
+        self._last_command_wall[truck] = now
+        if self.world.trucks[truck].fallback_accel is not None:
+            self.get_logger().warning(f"t = {self.world.t:.2f} s: commands again for vehicle {truck}, the plant's "
+                                      "brake hold ends")
+        self.world.apply_command(msg.engine_torque, msg.gear, msg.brake_force, truck=truck)
         if self.mode == "lockstep":
-            self._advance()
+            self._commanded.add(truck)
+            if len(self._commanded) == len(self.namespaces):
+                self._commanded.clear()
+                self._advance()
 
     def on_realtime_tick(self) -> None:
         """Real-time mode: advance one step per wall period with the latest command held."""
@@ -180,33 +215,37 @@ class SimNode(Node):
             self.started = True
             self._wall_start = time.monotonic()
             self._publish(self.world.sense_initial())
-            self._last_command_wall = time.monotonic()
+            self._last_command_wall = {i: time.monotonic() for i in self.namespaces}
             return
         self._plant_timeout()
-        if self.world.truck_index is not None and self._last_command_stamp < self.world.t - 1e-6:
-            self._gaps["late_command_steps"] += 1
+        self._gaps["late_command_steps"] += sum(stamp < self.world.t - 1e-6
+                                                for stamp in self._last_command_stamp.values())
         self._advance()
 
     def _plant_timeout(self) -> None:
         """Real time: no command for command_timeout_s → the plant brakes on its own (see the module docstring)."""
         now = time.monotonic()
         last_tick, self._last_tick_wall = self._last_tick_wall, now
-        if self.world.truck_index is None or self._last_command_wall is None:
-            return
-        if last_tick is not None and now - last_tick > self.command_timeout:
+        stalled = last_tick is not None and now - last_tick > self.command_timeout
+        if stalled and self.namespaces:
             # the sim itself was not running (paused, starved): the world stood still as long, so the graph gets
             # a fresh window to answer instead of a brake hold for our own silence
             self.get_logger().warning(f"t = {self.world.t:.2f} s: the sim did not tick for {now - last_tick:.2f} s")
-            self._last_command_wall = max(self._last_command_wall, now - self.world.step)
-        silent = now - self._last_command_wall
-        if silent <= self.command_timeout:
-            return
-        if self.world.plant_fallback_accel is None:
-            self._gaps["episodes"].append({"t": self.world.t, "silent_s": silent})
-            self.get_logger().warning(f"t = {self.world.t:.2f} s: no /execution/command for {silent:.2f} s: "
-                                      f"the plant's own brake hold ({self.fallback_decel} m/s^2)")
-        self._gaps["plant_fallback_steps"] += 1
-        self.world.hold_deceleration(self.fallback_decel, FALLBACK_JERK)
+        for i, ns in self.namespaces.items():
+            last = self._last_command_wall[i]
+            if last is None:
+                continue
+            if stalled:
+                last = self._last_command_wall[i] = max(last, now - self.world.step)
+            silent = now - last
+            if silent <= self.command_timeout:
+                continue
+            if self.world.trucks[i].fallback_accel is None:
+                self._gaps["episodes"].append({"t": self.world.t, "truck": i, "silent_s": silent})
+                self.get_logger().warning(f"t = {self.world.t:.2f} s: no {truck_topic(ns, TOPIC_COMMAND)} for "
+                                          f"{silent:.2f} s: the plant's own brake hold ({self.fallback_decel} m/s^2)")
+            self._gaps["plant_fallback_steps"] += 1
+            self.world.hold_deceleration(self.fallback_decel, FALLBACK_JERK, truck=i)
 
     def _advance(self) -> None:
         if self.done:
@@ -239,8 +278,9 @@ class SimNode(Node):
                              "resent_states": self.stats.extra.get("resent_states", 0)}
         if self.mode == "realtime":
             gaps = dict(self._gaps)
-            if self._last_command_wall is not None:     # a silence that lasted to the end counts too
-                gaps["max_wall_gap_s"] = max(gaps["max_wall_gap_s"], time.monotonic() - self._last_command_wall)
+            for last in self._last_command_wall.values():     # a silence that lasted to the end counts too
+                if last is not None:
+                    gaps["max_wall_gap_s"] = max(gaps["max_wall_gap_s"], time.monotonic() - last)
             gaps["n_episodes"] = len(gaps["episodes"])
             gaps["episodes"] = gaps["episodes"][:100]
             self.stats.extra["command_gaps"] = gaps
@@ -248,31 +288,34 @@ class SimNode(Node):
         self.done = True
 
     # ---- publishing ----------------------------------------------------------------------------
-    def _publish_state(self, stamp) -> None:
+    def _publish_state(self, stamp, i: int) -> None:
         w = self.world
-        i, c = w.truck_index, w.command
-        self.pub_state.publish(VehicleState(
+        tr = w.trucks[i]
+        c = tr.command
+        self.pub_state[i].publish(VehicleState(
             header=Header(stamp=stamp, frame_id="road"), position=float(w.chain.s[i]),
-            speed=float(w.chain.v[i]), acceleration=w.truck_accel, gear=max(0, c.gear),
-            engine_speed=w.truck_engine_speed(), engine_torque=c.engine_torque, brake_force=c.brake_force,
-            grade=float(w.grade(w.t))))
-        self.stats.published[TOPIC_STATE] += 1
+            speed=float(w.chain.v[i]), acceleration=tr.accel, gear=max(0, c.gear),
+            engine_speed=w.truck_engine_speed(i), engine_torque=c.engine_torque, brake_force=c.brake_force,
+            grade=float(tr.grade(w.t))))
+        self.stats.published[truck_topic(self.namespaces[i], TOPIC_STATE)] += 1
 
     def _publish(self, out: StepOutput) -> None:
         w = self.world
-        if w.truck_index is not None:    # the gap /sim/truth carries, as the summary's min_gap_m takes it
-            i, s = w.truck_index, w.chain.s
+        s = w.chain.s
+        for i in w.truck_indices:    # the gaps /sim/truth carries, as the summary's min_gap_m takes them
             self._min_gap = min(self._min_gap, float(s[i - 1] - w.lengths[i - 1] - s[i]))
         stamp = to_time(out.time)
         self.pub_clock.publish(Clock(clock=stamp))
         self.stats.published["/clock"] += 1
-        for r in out.radar:
-            self.pub_radar.publish(RadarTrack(header=Header(stamp=to_time(r.time), frame_id="radar"),
-                                              range=r.range, range_rate=r.range_rate, valid=r.valid))
-            self.stats.published[TOPIC_RADAR] += 1
-        for d in out.bsm_deliveries:
-            self.pub_bsm.publish(bsm_message(d.payload, d.time))
-            self.stats.published[TOPIC_BSM] += 1
+        for i, pub in self.pub_radar.items():
+            ns = self.namespaces.get(i, "")
+            for r in out.sensed[i].radar:
+                pub.publish(RadarTrack(header=Header(stamp=to_time(r.time), frame_id="radar"),
+                                       range=r.range, range_rate=r.range_rate, valid=r.valid))
+                self.stats.published[truck_topic(ns, TOPIC_RADAR)] += 1
+            for d in out.sensed[i].bsm_deliveries:
+                self.pub_bsm[i].publish(bsm_message(d.payload, d.time))
+                self.stats.published[truck_topic(ns, TOPIC_BSM)] += 1
         chain = w.chain
         self.pub_truth.publish(SimTruth(
             header=Header(stamp=stamp, frame_id="road"), position=chain.s.tolist(), speed=chain.v.tolist(),
@@ -280,8 +323,8 @@ class SimNode(Node):
             truck_index=-1 if w.truck_index is None else w.truck_index, headwind=w.headwind(out.time),
             grade=w.grade(out.time), collision=chain.collision is not None))
         self.stats.published[TOPIC_TRUTH] += 1
-        if w.truck_index is not None:
-            self._publish_state(stamp)
+        for i in self.namespaces:
+            self._publish_state(stamp, i)
         if out.time - self._last_diag >= 1.0 - 1e-9:
             self._last_diag = out.time
             ch = w.channel

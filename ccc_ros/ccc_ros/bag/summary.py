@@ -3,44 +3,102 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
 
-from .reader import read_messages, stamp_s
+from .reader import open_bag, read_messages, stamp_s
 
 SUMMARY_TOPICS = ["/sim/truth", "/vehicle/state", "/planning/desired", "/execution/command"]
+TRUCK_TOPICS = ["/vehicle/state", "/planning/desired", "/execution/command"]
+_TRUCK_TOPIC = re.compile(r"^/truck_(\d+)(/.*)$")
 
 
 def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(x)))) if len(x) else math.nan
 
 
-def summarize_bag(bag: str | Path, transient_s: float = 30.0) -> dict:
-    """Metrics of the truck in a recorded run.
+def bag_truck_namespaces(bag: str | Path) -> dict[int, str]:
+    """The trucks a bag holds, vehicle index -> namespace: ``/truck_<i>/...`` topics (a many-truck graph), else
+    {} (a single truck's topics at the root)."""
+    found = {}
+    reader = open_bag(bag)
+    try:
+        topics = list(reader.topics)
+    finally:
+        reader.close()
+    for topic in topics:
+        m = _TRUCK_TOPIC.match(topic)
+        if m and m.group(2) in TRUCK_TOPICS:
+            found[int(m.group(1))] = f"truck_{m.group(1)}"
+    return dict(sorted(found.items()))
 
+
+def _truck_metrics(t: np.ndarray, spd: np.ndarray, gaps: np.ndarray, truck: int, state: dict, desired: dict,
+                   cmd: list, transient_s: float) -> dict:
+    out: dict = {"min_gap_m": float(gaps[:, truck - 1].min())}
+    keys = sorted(set(state) & set(desired))
+    err = np.array([[desired[k][0] - state[k][0], state[k][1] - desired[k][1]] for k in keys]).reshape(-1, 2)
+    out["tracking_rms_gap_m"] = _rms(err[:, 0])
+    out["tracking_rms_speed_mps"] = _rms(err[:, 1])
+    out["tracking_max_gap_m"] = float(np.abs(err[:, 0]).max()) if len(err) else math.nan
+    late = t >= min(transient_s, t[-1] / 2)
+    v_star = float(spd[late, 0].mean())
+    head_dev = float(np.abs(spd[late, 0] - v_star).max())
+    truck_dev = float(np.abs(spd[late, truck] - v_star).max())
+    out["speed_amplification"] = truck_dev / head_dev if head_dev > 1e-9 else math.nan
+    out["v_star_mps"] = v_star
+    if cmd:
+        c = np.asarray([row[:4] for row in cmd])
+        gears = c[:, 2].astype(int)
+        out["torque_min_nm"] = float(c[:, 1].min())
+        out["torque_max_nm"] = float(c[:, 1].max())
+        out["brake_max_n"] = float(c[:, 3].max())
+        out["gear_shifts"] = int(np.count_nonzero(np.diff(gears)))
+        out["fallback_steps"] = int(sum(row[4] for row in cmd))
+    return out
+
+
+def summarize_bag(bag: str | Path, transient_s: float = 30.0, trucks: dict[int, str] | None = None) -> dict:
+    """Metrics of the trucks in a recorded run: the first truck's at the top level, every truck's in
+    ``trucks`` (by vehicle index, as a string key).
+
+    ``trucks``: vehicle index -> namespace ('' = the root); default what the bag holds
+    (:func:`bag_truck_namespaces`, else the one truck /sim/truth names at the root).
     tracking_rms_gap_m: RMS of (truck gap - desired gap) = s_d - s, on matching stamps; tracking_rms_speed_mps
     likewise v - v_d. speed_amplification: max |v_truck - v*| / max |v_head - v*| for t >= transient_s,
     v* the head's mean speed there. min_gap_m: the truck's smallest bumper-to-bumper gap; collision: any
     vehicle reached the one ahead.
     """
-    truth_t, pos, spd, lengths, coll, truck = [], [], [], None, False, -1
-    state, desired, cmd = {}, {}, []
-    for topic, _, msg in read_messages(bag, SUMMARY_TOPICS):
+    if trucks is None:
+        trucks = bag_truck_namespaces(bag)
+    truth_t, pos, spd, lengths, coll, first = [], [], [], None, False, -1
+    by_topic = {}
+    for ns in (trucks.values() if trucks else [""]):
+        for topic in TRUCK_TOPICS:
+            by_topic[f"/{ns}{topic}" if ns else topic] = (ns, topic)
+    state, desired, cmd = {}, {}, {}
+    for ns in (trucks.values() if trucks else [""]):
+        state[ns], desired[ns], cmd[ns] = {}, {}, []
+    for topic, _, msg in read_messages(bag, ["/sim/truth", *by_topic]):
         if topic == "/sim/truth":
             truth_t.append(stamp_s(msg.header.stamp))
             pos.append(np.asarray(msg.position))
             spd.append(np.asarray(msg.speed))
             lengths = np.asarray(msg.length)
             coll |= bool(msg.collision)
-            truck = int(msg.truck_index)
-        elif topic == "/vehicle/state":
-            state[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = (msg.position, msg.speed)
-        elif topic == "/planning/desired":
-            desired[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = (msg.position, msg.speed)
-        elif topic == "/execution/command":
-            cmd.append((stamp_s(msg.header.stamp), msg.engine_torque, int(msg.gear), msg.brake_force,
-                        bool(msg.fallback)))
+            first = int(msg.truck_index)
+            continue
+        ns, kind = by_topic[topic]
+        key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        if kind == "/vehicle/state":
+            state[ns][key] = (msg.position, msg.speed)
+        elif kind == "/planning/desired":
+            desired[ns][key] = (msg.position, msg.speed)
+        else:
+            cmd[ns].append((stamp_s(msg.header.stamp), msg.engine_torque, int(msg.gear), msg.brake_force,
+                            bool(msg.fallback)))
     out: dict = {"duration_s": 0.0, "collision": coll}
     if not truth_t:
         return out
@@ -51,27 +109,13 @@ def summarize_bag(bag: str | Path, transient_s: float = 30.0) -> dict:
     out["duration_s"] = float(t[-1] - t[0])
     out["collision"] = bool(coll or (gaps.size and gaps.min() < 0))
     out["min_gap_all_m"] = float(gaps.min()) if gaps.size else math.nan
-    if truck > 0:
-        out["min_gap_m"] = float(gaps[:, truck - 1].min())
-        keys = sorted(set(state) & set(desired))
-        err = np.array([[desired[k][0] - state[k][0], state[k][1] - desired[k][1]] for k in keys]).reshape(-1, 2)
-        out["tracking_rms_gap_m"] = _rms(err[:, 0])
-        out["tracking_rms_speed_mps"] = _rms(err[:, 1])
-        out["tracking_max_gap_m"] = float(np.abs(err[:, 0]).max()) if len(err) else math.nan
-        late = t >= min(transient_s, t[-1] / 2)
-        v_star = float(spd[late, 0].mean())
-        head_dev = float(np.abs(spd[late, 0] - v_star).max())
-        truck_dev = float(np.abs(spd[late, truck] - v_star).max())
-        out["speed_amplification"] = truck_dev / head_dev if head_dev > 1e-9 else math.nan
-        out["v_star_mps"] = v_star
-    if cmd:
-        c = np.asarray([row[:4] for row in cmd])
-        gears = c[:, 2].astype(int)
-        out["torque_min_nm"] = float(c[:, 1].min())
-        out["torque_max_nm"] = float(c[:, 1].max())
-        out["brake_max_n"] = float(c[:, 3].max())
-        out["gear_shifts"] = int(np.count_nonzero(np.diff(gears)))
-        out["fallback_steps"] = int(sum(row[4] for row in cmd))
+    if not trucks and first > 0:
+        trucks = {first: ""}
+    per_truck = {i: _truck_metrics(t, spd, gaps, i, state[ns], desired[ns], cmd[ns], transient_s)
+                 for i, ns in trucks.items() if i > 0}
+    if per_truck:
+        out |= per_truck[min(per_truck)]
+        out["trucks"] = {str(i): m for i, m in per_truck.items()}
     return out
 
 

@@ -39,6 +39,20 @@ NODES = (("recorder", "ccc_ros", "recorder_node"), ("foxglove", "ccc_ros", "foxg
          ("perception", "ccc_ros", "perception_node"),
          ("planning", "ccc_ros", "planning_node"),
          ("execution", "ccc_ros", "execution_node"), ("sim", "sim_node", "sim_node"))
+TRUCK_NODES = ("perception_node", "planning_node", "execution_node")   # one trio per truck
+
+
+def truck_namespaces(network: Network) -> dict[int, str]:
+    """Each CCC truck's ROS namespace by vehicle index: ``truck_<index>`` when the scenario has several trucks;
+    a single truck keeps the root namespace, so its topics (and bags, and the tools that read them) are the
+    single-truck contract's."""
+    trucks = [v.index for v in network.trucks]
+    return {i: (f"truck_{i}" if len(trucks) > 1 else "") for i in trucks}
+
+
+def node_key(namespace: str, node: str) -> str:
+    """The name a node of a truck goes by in the run folder (params, stats, logs): ``truck_4.planning_node``."""
+    return f"{namespace}.{node}" if namespace else node
 
 
 def find_executable(package: str, executable: str) -> Path:
@@ -194,38 +208,51 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
     anchor = create_run_pki(network, opts.run_dir / "pki", valid_until_s=duration + 3600.0)
     pki = str(opts.run_dir / "pki") if (opts.run_dir / "pki").exists() else ""
     mode = planning_mode(network, opts.links)
-    # subscribers the sim waits for before its first step (so nothing of the run goes unheard)
-    subs = {"/vehicle/state": 3, "/v2x/bsm": 2, "/radar/lead": 3, "/planning/desired": 1,
-            "/execution/command": 1, "/perception/links": 1 if mode == "perception" else 0, "/sim/truth": 0}
+    spaces = truck_namespaces(network)
+    # subscribers the sim waits for before its first step (so nothing of the run goes unheard), per truck
+    per_truck = {"/vehicle/state": 3, "/v2x/bsm": 2, "/radar/lead": 3, "/planning/desired": 1,
+                 "/execution/command": 1, "/perception/links": 1 if mode == "perception" else 0}
+    subs = {"/sim/truth": 0}
+    for ns in spaces.values() or [""]:
+        subs |= {(f"/{ns}{k}" if ns else k): v for k, v in per_truck.items()}
     if opts.record:
         subs = {k: v + 1 for k, v in subs.items()}
     subs = {k: v for k, v in subs.items() if v > 0}
+
+    def truck_params(i: int, ns: str) -> dict:
+        def at(topic: str) -> str:
+            return f"/{ns}{topic}" if ns else topic
+        return {
+            "planning_node": {**planner_parameters(network, slots=mode == "perception", truck=i),
+                              "stats_file": str(sdir / f"{node_key(ns, 'planning_node')}.json"),
+                              "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
+                              "perception_delay_s": PERCEPTION_REPORT_DELAY_S if lockstep else 0.0,
+                              "perception_wait_s": PERCEPTION_WAIT_S if lockstep else 0.0,
+                              "trust_anchor": str(anchor) if anchor else "",
+                              "use_perception": mode == "perception",
+                              "min_subscribers": subs.get(at("/planning/desired"), 0),
+                              "use_sim_time": True},
+            "perception_node": {"trust_anchor": str(anchor) if anchor else "",
+                                **perception_parameters(network),
+                                "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
+                                "fit_attach_after_s": FIT_ATTACH_AFTER_S if lockstep else 0.0,
+                                "min_subscribers": subs.get(at("/perception/links"), 0),
+                                "stats_file": str(sdir / f"{node_key(ns, 'perception_node')}.json"),
+                                "use_sim_time": True},
+            "execution_node": {"controller": opts.controller, "lockstep": lockstep, "guard": opts.guard,
+                               "step_s": CONTROL_STEP_S,
+                               "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
+                               "min_subscribers": subs.get(at("/execution/command"), 0),
+                               "stats_file": str(sdir / f"{node_key(ns, 'execution_node')}.json"),
+                               "use_sim_time": True}}
     params = {
         "sim_node": {"scenario": str(opts.scenario.resolve()), "mode": "lockstep" if lockstep else "realtime",
                      "seed": -1 if opts.seed is None else int(opts.seed),
                      "duration_s": -1.0 if opts.duration is None else float(opts.duration),
                      "wait_subscribers": [f"{k}={v}" for k, v in subs.items()], "step_s": CONTROL_STEP_S,
+                     "truck_namespaces": list(spaces.values()) or [""],
                      "stats_file": str(sdir / "sim_node.json"), "use_sim_time": False, "pki_dir": pki},
-        "planning_node": {**planner_parameters(network, slots=mode == "perception"),
-                          "stats_file": str(sdir / "planning_node.json"),
-                          "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
-                          "perception_delay_s": PERCEPTION_REPORT_DELAY_S if lockstep else 0.0,
-                          "perception_wait_s": PERCEPTION_WAIT_S if lockstep else 0.0,
-                          "trust_anchor": str(anchor) if anchor else "",
-                          "use_perception": mode == "perception",
-                          "min_subscribers": subs.get("/planning/desired", 0),
-                          "use_sim_time": True},
-        "perception_node": {"trust_anchor": str(anchor) if anchor else "",
-                            **perception_parameters(network),
-                            "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
-                            "fit_attach_after_s": FIT_ATTACH_AFTER_S if lockstep else 0.0,
-                            "min_subscribers": subs.get("/perception/links", 0),
-                            "stats_file": str(sdir / "perception_node.json"), "use_sim_time": True},
-        "execution_node": {"controller": opts.controller, "lockstep": lockstep, "guard": opts.guard,
-                           "step_s": CONTROL_STEP_S,
-                           "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
-                           "min_subscribers": subs.get("/execution/command", 0),
-                           "stats_file": str(sdir / "execution_node.json"), "use_sim_time": True},
+        **{node_key(ns, node): values for i, ns in spaces.items() for node, values in truck_params(i, ns).items()},
         "recorder_node": {"output": str(opts.run_dir), "stats_file": str(sdir / "recorder_node.json"),
                           "use_sim_time": True, "log_time_offset_ns": network.start_time_ns},
     }
@@ -233,10 +260,14 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
         params["foxglove_node"] = {"host": opts.foxglove_host, "port": int(opts.foxglove_port),
                                    "use_sim_time": True}
     files = {}
-    for node, values in params.items():
-        path = pdir / f"{node}.yaml"
-        path.write_text(yaml.safe_dump({node: {"ros__parameters": values}}, sort_keys=False))
-        files[node] = path
+    for key, values in params.items():
+        path = pdir / f"{key}.yaml"
+        ns, _, node = key.rpartition(".")
+        # a truck's node is named by its fully qualified name, so one file per node also works when several
+        # nodes share a process
+        name = f"/{ns}/{node}" if ns else node
+        path.write_text(yaml.safe_dump({name: {"ros__parameters": values}}, sort_keys=False))
+        files[key] = path
     return files
 
 
@@ -262,15 +293,19 @@ class Graph:
         files = node_parameter_files(self.network, self.opts)
         logs = self.opts.run_dir / "logs"
         logs.mkdir(parents=True, exist_ok=True)
+        spaces = truck_namespaces(self.network)
         for name, package, exe in NODES:
             if (name == "recorder" and not self.opts.record) or (name == "foxglove" and
                                                                   self.opts.foxglove_port is None):
                 continue
             node = f"{exe}" if exe.endswith("_node") else f"{exe}_node"
-            cmd = [str(find_executable(package, exe)), "--ros-args", "--params-file", str(files[node]),
-                   "--log-level", "warn" if name != "sim" else "info"]
-            log = logs / f"{node}.log"
-            self.procs.append(NodeProcess(node, self._spawn(cmd, log, "w"), log, cmd, expected_exit=(name == "sim")))
+            for ns in (spaces.values() if node in TRUCK_NODES else [""]):
+                key = node_key(ns, node)
+                cmd = [str(find_executable(package, exe)), "--ros-args", "--params-file", str(files[key]),
+                       "--log-level", "warn" if name != "sim" else "info"] + (["-r", f"__ns:=/{ns}"] if ns else [])
+                log = logs / f"{key}.log"
+                self.procs.append(NodeProcess(key, self._spawn(cmd, log, "w"), log, cmd,
+                                              expected_exit=(name == "sim")))
 
     def _spawn(self, cmd: list[str], log: Path, mode: str) -> subprocess.Popen:
         with open(log, mode) as fh:
@@ -335,7 +370,7 @@ class Graph:
                                                  "wall_time": time.time()})
                         self._respawn(n)
                     continue
-                fatal = [n for n in dead if n.name not in OFF_CONTROL_PATH]
+                fatal = [n for n in dead if n.name.rpartition(".")[2] not in OFF_CONTROL_PATH]
                 for n in dead:
                     if n.name in result.failed:
                         continue
