@@ -144,7 +144,7 @@ def test_update_matches_the_equations_and_adapts_by_4_18():
     w = regressor(19.5, 20.0, 0.4, 0.01, g.lambda1, 2.0)
     assert S == pytest.approx(-0.5 + 2.0 * 0.3)
     assert t_a == pytest.approx(asmc_torque(th0, w, S, UncertaintyBounds().disturbance_bound(19.5), g.lambda2, 0.1))
-    np.testing.assert_allclose(c.theta_hat, th0 + 0.02 * adaptation_rate(S, np.array(g.gamma), w))
+    np.testing.assert_allclose(c.theta_hat, th0 + 0.02 * np.asarray(adaptation_rate(S, g.gamma, w)))
 
 
 def test_anti_windup_freezes_adaptation_only_against_the_limit():

@@ -74,21 +74,30 @@ def sliding_variable(s: float, v: float, s_d: float, v_d: float, lambda1: float)
     return (v - v_d) + lambda1 * (s - s_d)
 
 
-def regressor(v: float, v_d: float, a_d: float, grade: float, lambda1: float, headwind_hat: float) -> np.ndarray:
-    """w of (4.17)."""
-    return np.array([a_d - lambda1 * (v - v_d), math.sin(grade), math.cos(grade), (v + headwind_hat) ** 2])
+def regressor(v: float, v_d: float, a_d: float, grade: float, lambda1: float,
+              headwind_hat: float) -> tuple[float, float, float, float]:
+    """w of (4.17). Plain floats: :meth:`AdaptiveSlidingModeController.update` calls it every control period,
+    where numpy on four elements costs more than the arithmetic."""
+    vw = v + headwind_hat
+    return (a_d - lambda1 * (v - v_d), math.sin(grade), math.cos(grade), vw * vw)
 
 
-def asmc_torque(theta_hat: np.ndarray, w: np.ndarray, S: float, delta_bar: float, lambda2: float,
-                boundary_layer: float) -> float:
-    """T_a of (4.16); sat(S/Phi) of (4.19) for Phi > 0, sgn(S) for Phi = 0."""
-    switch = sat(S / boundary_layer) if boundary_layer > 0 else float(np.sign(S))
-    return float(theta_hat @ w - delta_bar * switch - lambda2 * S)
+def switching(S: float, boundary_layer: float) -> float:
+    """The switching term of (4.16): sat(S/Phi) of (4.19) for Phi > 0, sgn(S) for Phi = 0."""
+    if boundary_layer > 0:
+        return sat(S / boundary_layer)
+    return math.copysign(1.0, S) if S else 0.0
 
 
-def adaptation_rate(S: float, gamma: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """theta_hat' of (4.18): -S Gamma w (Gamma diagonal, given by its diagonal)."""
-    return -S * gamma * w
+def asmc_torque(theta_hat, w, S: float, delta_bar: float, lambda2: float, boundary_layer: float) -> float:
+    """T_a of (4.16) with the switching term of (4.19); ``theta_hat`` and ``w`` are 4 numbers each."""
+    return (theta_hat[0] * w[0] + theta_hat[1] * w[1] + theta_hat[2] * w[2] + theta_hat[3] * w[3]
+            - delta_bar * switching(S, boundary_layer) - lambda2 * S)
+
+
+def adaptation_rate(S: float, gamma, w) -> tuple[float, float, float, float]:
+    """theta_hat' of (4.18): -S Gamma w (Gamma diagonal, given by its 4 diagonal entries)."""
+    return (-S * gamma[0] * w[0], -S * gamma[1] * w[1], -S * gamma[2] * w[2], -S * gamma[3] * w[3])
 
 
 def lyapunov(theta1: float, S: float, theta_tilde: np.ndarray, gamma: np.ndarray) -> float:
@@ -172,7 +181,6 @@ class AdaptiveSlidingModeController:
                 raise ValueError(f"initial_estimate: {initial_estimate!r} must be 4 finite numbers")
         self._theta0 = [float(x) for x in th0]
         self._theta = list(self._theta0)
-        self._gamma = np.array(gains.gamma)
         self._gamma_t = tuple(gains.gamma)
         self.last = AsmcStep()
 
@@ -230,17 +238,11 @@ class AdaptiveSlidingModeController:
         """
         g = self.gains
         s, v, s_d, v_d, a_d, grade, dt = float(s), float(v), float(s_d), float(v_d), float(a_d), float(grade), float(dt)
-        lam1 = g.lambda1
-        ev = v - v_d
-        S = ev + lam1 * (s - s_d)                                   # (4.15)
-        vw = v + self.bounds.headwind_hat
-        w = (a_d - lam1 * ev, math.sin(grade), math.cos(grade), vw * vw)   # (4.17)
+        S = sliding_variable(s, v, s_d, v_d, g.lambda1)                              # (4.15)
+        w = regressor(v, v_d, a_d, grade, g.lambda1, self.bounds.headwind_hat)    # (4.17)
         th = self._theta
-        dbar = self.bounds.disturbance_bound(v)                     # (4.14)
-        phi = g.boundary_layer
-        switch = min(max(S / phi, -1.0), 1.0) if phi > 0 else math.copysign(1.0, S) if S else 0.0   # (4.19)
-        demand = (th[0] * w[0] + th[1] * w[1] + th[2] * w[2] + th[3] * w[3]
-                  - dbar * switch - g.lambda2 * S)                  # (4.16)
+        dbar = self.bounds.disturbance_bound(v)                                    # (4.14)
+        demand = asmc_torque(th, w, S, dbar, g.lambda2, g.boundary_layer)          # (4.16), (4.19)
         command = demand
         sat_dir = 0
         if axle_torque_limits is not None:
@@ -253,8 +255,7 @@ class AdaptiveSlidingModeController:
             sat_dir = 2 if saturated else 0
         else:
             sat_dir = 1 if saturated > 0 else (-1 if saturated < 0 else 0)
-        gm = self._gamma_t
-        rate = (-S * gm[0] * w[0], -S * gm[1] * w[1], -S * gm[2] * w[2], -S * gm[3] * w[3])   # (4.18)
+        rate = adaptation_rate(S, self._gamma_t, w)                                # (4.18)
         adapt = True
         if not math.isfinite(demand):
             raise ValueError(f"asmc: non-finite torque demand {demand!r} from s={s!r}, v={v!r}, s_d={s_d!r}, "
