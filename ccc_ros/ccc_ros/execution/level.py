@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ..models.kinematics import desired_state_step
 from ..models.truck import ShiftMap, TruckParams, allocate_axle_torque, axle_torque_range, demand_ratio
 from .asmc import TUNED_GAINS, AdaptiveSlidingModeController
 from .benchmark import BenchmarkController, feedforward_torque
@@ -172,9 +173,7 @@ class ExecutionLevel:
             else:
                 s_d, v_d, a_d = self._fallback_from
                 a_d = max(-self.fallback_decel, a_d - FALLBACK_JERK * dt) if v_d > 0 else 0.0
-                v_new = max(0.0, v_d + a_d * dt)
-                s_d += 0.5 * (v_d + v_new) * dt
-                v_d = v_new
+                s_d, v_d = desired_state_step(s_d, v_d, a_d, dt)
             self._fallback_from = (s_d, v_d, a_d)
             self._last_plan_accel = a_d
             self.asmc.update(s, v, s_d, v_d, a_d, grade, dt, axle_torque_limits=(lo, hi))
@@ -190,15 +189,7 @@ class ExecutionLevel:
             self._fallback_from = None
             demand = self.benchmark.axle_torque(desired.accel_law_actual, v, grade)
             name = "benchmark"
-        if demand > guard_torque:
-            demand, name = guard_torque, "guard"
-        axle = min(max(demand, lo), hi)
-        engine_torque, brake = allocate_axle_torque(p, axle, gear, v)
-        if stale and v <= 0.05:
-            brake = max(brake, 0.3 * p.max_brake_force)
-        self._last_fraction = demand_ratio(p, demand, gear)   # > 1: the shift map kicks down
-        self.gear = gear
-        return Command(engine_torque, gear, brake, demand, name, stale)
+        return self._command(demand, name, gear, v, lo, hi, guard_torque, stale)
 
     def _guard_torque(self, accel_limit: float, v: float, grade: float, stale: bool) -> float:
         """The guard's ceiling in axle torque through the model of the controller that runs: the ASMC's adapted
@@ -219,11 +210,20 @@ class ExecutionLevel:
         gear = held.gear if 1 <= held.gear <= p.n_gears else self.gear
         lo, hi = axle_torque_range(p, gear, v)
         demand, name = held_axle_torque(p, Actuator(held.engine_torque, gear, held.brake_force)), "hold"
-        guard_torque = self._guard_torque(accel_limit, v, grade, True)
+        return self._command(demand, name, gear, v, lo, hi, self._guard_torque(accel_limit, v, grade, True), False)
+
+    def _command(self, demand: float, name: str, gear: int, v: float, lo: float, hi: float, guard_torque: float,
+                 fallback: bool) -> Command:
+        """What every command does last: the guard's ceiling over the demand, the demand clipped to [lo, hi], the
+        split into engine torque and brake (brakes held at rest in the fallback), and the demand ratio the shift
+        map reads next step (> 1: it kicks down)."""
+        p = self.params
         if demand > guard_torque:
             demand, name = guard_torque, "guard"
         axle = min(max(demand, lo), hi)
         engine_torque, brake = allocate_axle_torque(p, axle, gear, v)
-        self.gear = gear
+        if fallback and v <= 0.05:
+            brake = max(brake, 0.3 * p.max_brake_force)
         self._last_fraction = demand_ratio(p, demand, gear)
-        return Command(engine_torque, gear, brake, demand, name, False)
+        self.gear = gear
+        return Command(engine_torque, gear, brake, demand, name, fallback)

@@ -11,6 +11,7 @@ import numpy as np
 from ..models.ccc_law import link_terms
 from ..execution.safety_guard import SafetyGuard
 from ..models.disturbances import GRADE_DEG
+from ..models.kinematics import desired_state_step
 from ..models.range_policy import RangePolicy
 from ..models.truck import ShiftMap, TruckParams, acceleration_envelope
 from .history import SampleHistory
@@ -496,9 +497,7 @@ class CCCPlanner:
         if t > self._t:
             # (2.2): s_d' = v_d, v_d' = u_d, with the u_d published at the previous step (explicit)
             dt = t - self._t
-            v_new = max(0.0, self._vd + dt * self._u)
-            self._sd += 0.5 * dt * (self._vd + v_new)
-            self._vd = v_new
+            self._sd, self._vd = desired_state_step(self._sd, self._vd, self._u, dt)
             self._t = t
             self.desired.add(t, self._sd, self._vd)
             s_now, v_now = self.own.at(t).values
