@@ -80,3 +80,25 @@ def test_non_grid_delay_is_interpolated_not_rounded():
         sim.run(15.0)
         return sim.v[1]
     assert abs(run(0.01) - run(0.005)) < 2e-4
+
+
+def _stop_and_go_chain(dt, n_vehicles=21, duration=80.0):
+    """The peer benchmark's workload (benchmarks/bench_peers.py) shortened: OVM drivers (0.3, 0.5, 0.5 s),
+    head 22.5 + 6 cos(0.18 t); string unstable, so the tail reaches stop-and-go."""
+    from ccc_ros.analysis.nonlinear_diagram import section34_network_dict
+    net = parse_network(section34_network_dict(None, n_vehicles=n_vehicles, length=5.0, initial_gap=25.0,
+                                               initial_speed=22.5))
+    head = lambda t: 22.5 + 6.0 * np.cos(0.18 * t)  # noqa: E731
+    s0, v0 = ChainSimulator.initial_state(net, head(0.0))
+    sim = ChainSimulator(net, head, dt=dt, s0=s0, v0=v0, stop_on_collision=False)
+    return sim.run(duration, record_every=int(round(0.1 / dt)))["v"]
+
+
+def test_delayed_history_convention_converges_to_the_fine_step_solution():
+    """The ring-buffer convention (stored steps, linear interpolation, the predictor at the corrector stage,
+    constant-speed history) is second order: at dt = 0.01 every speed of a stop-and-go chain is within 2e-3 m/s
+    of dt = 0.0025 (whose own error is 16x smaller). Reading the step-k delayed state at both Heun stages
+    (first order in the delayed terms) misses by about 1 m/s here."""
+    coarse, fine = _stop_and_go_chain(0.01), _stop_and_go_chain(0.0025)
+    assert np.ptp(coarse[:, -1]) > 25.0          # the tail goes from near 0 to near v_max: a hard case
+    assert np.max(np.abs(coarse - fine)) < 2e-3

@@ -23,10 +23,12 @@ def link_terms(alpha, beta, s_i, v_i, s_j, v_j, n, length_sum, v_max, h_st, h_go
     the bumper-to-bumper distance s_j - s_i - sum l is within it — a driver does not react to the speed of a
     car a kilometre ahead; the distance term saturates at v_max there anyway (2.9).
     """
-    h = average_distance(s_j, s_i, length_sum, n)
-    in_range = (np.asarray(s_j) - s_i - length_sum) <= sensing_range
-    return (np.asarray(alpha) * (range_policy_speed(h, v_max, h_st, h_go, linear) - v_i)
-            + np.where(in_range, np.asarray(beta) * (np.asarray(v_j) - v_i), 0.0))
+    distance = np.asarray(s_j, dtype=float) - s_i - length_sum
+    h = distance / n                                    # (2.15), as average_distance
+    relative = np.asarray(beta) * (np.asarray(v_j) - v_i)
+    if not (np.ndim(sensing_range) == 0 and sensing_range == np.inf):
+        relative = np.where(distance <= sensing_range, relative, 0.0)
+    return np.asarray(alpha) * (range_policy_speed(h, v_max, h_st, h_go, linear) - v_i) + relative
 
 
 def law_acceleration(follower, n_vehicles, terms):

@@ -69,13 +69,14 @@ class ChainSimulator:
         self._law_mask[[veh.index for veh in law]] = True
         max_delay = max((lk.delay for _, lk in self._links), default=0.0)
         self._size = int(np.ceil(max_delay / self.dt)) + 3
+        # one ring buffer row per step, [s_0..s_(n-1), v_0..v_(n-1)]; slot of step k is k % size. Steps
+        # 0, -1, ..., -(size-1) hold the constant-speed history.
         back = np.arange(self._size)[:, None] * self.dt
-        # slot of step k is k % size; fill steps 0, -1, ..., -(size-1) with the constant-speed history
         steps = -np.arange(self._size)
-        self._S = np.empty((self._size, n))
-        self._V = np.empty((self._size, n))
-        self._S[steps % self._size] = self.s[None, :] - back * self.v[None, :]
-        self._V[steps % self._size] = self.v[None, :]
+        self._hist = np.empty((self._size, 2 * n))
+        self._hist[steps % self._size, :n] = self.s[None, :] - back * self.v[None, :]
+        self._hist[steps % self._size, n:] = self.v[None, :]
+        self._flat = self._hist.reshape(-1)
         self.k = 0
         self.collision: Collision | None = None
 
@@ -106,6 +107,7 @@ class ChainSimulator:
         n = len(self.in_lane)
         last_in = np.maximum.accumulate(np.where(self.in_lane, np.arange(n), 0))    # in the lane, at or ahead
         self._ahead = np.r_[0, last_in[:-1]]
+        self._all_in_lane = bool(self.in_lane.all())
         self._behind = {int(i): next(k for k in range(int(i) + 1, n) if self.in_lane[k])
                         for i in np.flatnonzero(~self.in_lane)}
         rows, seen = [], set()
@@ -129,7 +131,11 @@ class ChainSimulator:
         self._hst = np.array([rp.h_st for rp in rps])
         self._hgo = np.array([rp.h_go for rp in rps])
         self._linear = np.array([rp.shape == "linear" for rp in rps], dtype=bool)
-        self._sensing = np.array([veh.sensing_range for veh, _, _ in rows])
+        sensing = np.array([veh.sensing_range for veh, _, _ in rows])
+        # scalar stand-ins when no link needs the per-link arrays (the common case: fewer array operations)
+        self._sensing = sensing if np.isfinite(sensing).any() else np.inf
+        self._linear_arg = self._linear if self._linear.any() else False
+        self._history_taps()
 
     def predecessor(self, i: int) -> int:
         """The vehicle in the lane right ahead of vehicle i (the one its radar sees)."""
@@ -167,23 +173,68 @@ class ChainSimulator:
         j = self._ahead[1:]
         return np.where(self.in_lane[1:], self.s[j] - self.lengths[j] - self.s[1:], np.nan)
 
+    def _history_taps(self) -> None:
+        """Where each link reads the ring buffer (the delayed-history convention of :meth:`link_history`).
+
+        The state of stage K (step k or the predictor of step k+1) delayed by xi is read at the fractional
+        step K - xi/dt: below it at step K + back (back = floor(-xi/dt), an integer <= 0) and above it at
+        K + back + 1, weight ``frac`` in [0, 1) on the one above. Both depend only on xi and dt, so they are
+        computed once per link set; a delay on the grid (frac 0) reads one stored step exactly."""
+        n = len(self.lengths)
+        pos = -self._delay / self.dt
+        back = np.floor(pos + 1e-9)
+        self._frac = np.clip(pos - back, 0.0, 1.0)
+        self._back = back.astype(int)
+        self._interpolate = bool(np.any(self._frac > 0.0))
+        # columns of the buffer row per link: s_i, s_j, v_i, v_j (i the follower, j the source)
+        self._cols = np.concatenate([self._follower, self._source, self._follower + n, self._source + n])
+        self._back4 = np.tile(self._back, 4)
+        self._frac4 = np.tile(self._frac, 4)
+        self._one_back = int(self._back[0]) if len(self._back) and np.all(self._back == self._back[0]) else None
+
+    def link_history(self, stage: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Delayed states of every link of the law at t_(k+stage) - xi: (s_i, v_i, s_j, v_j), one entry per link.
+
+        Convention (the history the Heun stages see): the ring buffer holds the accepted state of every step
+        (and, while a step is in progress, the predictor at slot k+1); a delayed state between two stored
+        steps is their linear interpolation; a delay shorter than dt at the corrector stage reads the
+        predictor; before t = 0 the history is the constant-speed motion through the initial state. Cost:
+        four gathers of one element per link, O(links), independent of the chain's length."""
+        size, width, m = self._size, self._hist.shape[1], len(self._follower)
+        base = self.k + stage
+        if self._one_back is not None:
+            lo_slot = (base + self._one_back) % size
+            lo = self._hist[lo_slot].take(self._cols)
+            if self._interpolate:
+                hi = self._hist[(lo_slot + 1) % size].take(self._cols)
+                lo = (1 - self._frac4) * lo + self._frac4 * hi
+        else:
+            slots = (base + self._back4) % size
+            lo = self._flat.take(slots * width + self._cols)
+            if self._interpolate:
+                hi = self._flat.take(((slots + 1) % size) * width + self._cols)
+                lo = (1 - self._frac4) * lo + self._frac4 * hi
+        return lo[:m], lo[2 * m:3 * m], lo[m:2 * m], lo[3 * m:]
+
     def delayed(self, delays: np.ndarray, stage: int) -> tuple[np.ndarray, np.ndarray]:
-        """Positions and speeds of all vehicles at t_(k+stage) - delay (rows: one per delay)."""
-        pos = (self.k + stage) - np.asarray(delays) / self.dt
+        """Positions and speeds of all vehicles at t_(k+stage) - delay (rows: one per delay), by the convention
+        of :meth:`link_history`; O(len(delays) * n), for callers that need a few delays of whole rows."""
+        n = len(self.lengths)
+        pos = (self.k + stage) - np.asarray(delays, dtype=float) / self.dt
         lo = np.floor(pos + 1e-9)
         frac = np.clip(pos - lo, 0.0, 1.0)[:, None]
         lo = lo.astype(int)
-        a, b = lo % self._size, (lo + 1) % self._size
-        return ((1 - frac) * self._S[a] + frac * self._S[b], (1 - frac) * self._V[a] + frac * self._V[b])
+        a, b = self._hist[lo % self._size], self._hist[(lo + 1) % self._size]
+        row = (1 - frac) * a + frac * b
+        return row[:, :n], row[:, n:]
 
     def _accel(self, stage: int, s_now: np.ndarray, v_now: np.ndarray) -> np.ndarray:
-        acc = np.zeros(len(self.s))
-        if len(self._follower):
-            S, V = self.delayed(self._delay, stage)
-            rows = np.arange(len(self._follower))
-            terms = link_terms(self._alpha, self._beta, S[rows, self._follower], V[rows, self._follower],
-                               S[rows, self._source], V[rows, self._source], self._n, self._lsum,
-                               self._vmax, self._hst, self._hgo, self._linear, self._sensing)
+        if not len(self._follower):
+            acc = np.zeros(len(self.s))
+        else:
+            s_i, v_i, s_j, v_j = self.link_history(stage)
+            terms = link_terms(self._alpha, self._beta, s_i, v_i, s_j, v_j, self._n, self._lsum,
+                               self._vmax, self._hst, self._hgo, self._linear_arg, self._sensing)
             acc = law_acceleration(self._follower, len(self.s), terms)
         t = (self.k + stage) * self.dt
         for idx, m in self._maneuvers:
@@ -206,10 +257,12 @@ class ChainSimulator:
         s_pred = self.s + dt * self.v
         v_pred[0] = self.head_speed(t1)
         s_pred[0] = self.s[0] + 0.5 * dt * (self.v[0] + v_pred[0])
-        outside = not self.in_lane.all()
+        outside = not self._all_in_lane
         if outside:
             self._place_out_of_lane(s_pred, v_pred)
-        self._S[k1], self._V[k1] = s_pred, v_pred
+        n = len(self.s)
+        row = self._hist[k1]
+        row[:n], row[n:] = s_pred, v_pred
         a1 = self._accel(1, s_pred, v_pred)
         v_new = np.maximum(self.v + 0.5 * dt * (a0 + a1), 0.0)
         v_new[0] = v_pred[0]
@@ -217,10 +270,12 @@ class ChainSimulator:
         if outside:
             self._place_out_of_lane(s_new, v_new)
         self.s, self.v = s_new, v_new
-        self._S[k1], self._V[k1] = s_new, v_new
+        row[:n], row[n:] = s_new, v_new
         self.k += 1
+        if self.collision is not None or n < 2:
+            return
         gaps = self.gaps()
-        if self.collision is None and len(gaps) and np.nanmin(gaps, initial=np.inf) < 0.0:
+        if (np.nanmin(gaps, initial=np.inf) if outside else gaps.min()) < 0.0:
             i = int(np.nanargmin(gaps)) + 1
             self.collision = Collision(time=t1, follower=i, gap=float(gaps[i - 1]))
 
