@@ -4,11 +4,11 @@
 Prints, per leader profile, the RMS gap-tracking error (truck gap minus desired gap) of both controllers
 and their ratio, plus the cost of one ASMC update in microseconds. Usage:
 
-    PYTHONPATH=ccc_ros python benchmarks/bench_execution.py                 # default scenario, paper + tuned
-    PYTHONPATH=ccc_ros python benchmarks/bench_execution.py --profile stopgo --profile csv:FILE:COLUMN
-    PYTHONPATH=ccc_ros python benchmarks/bench_execution.py --ablation       # what each change buys
-    PYTHONPATH=ccc_ros python benchmarks/bench_execution.py --benchmark-mass 30000,40000,50000   # Fig. 4.3?
-    PYTHONPATH=ccc_ros python benchmarks/bench_execution.py --plot /tmp/exec_figs   # PNG panels
+    python benchmarks/bench_execution.py                 # default scenario, paper + tuned
+    python benchmarks/bench_execution.py --profile stopgo --profile csv:FILE:COLUMN
+    python benchmarks/bench_execution.py --ablation       # what each change buys
+    python benchmarks/bench_execution.py --benchmark-mass 30000,40000,50000   # Fig. 4.3?
+    python benchmarks/bench_execution.py --plot /tmp/exec_figs   # PNG panels
 
 Profiles: ``scenario`` (the leader of scenarios/default.yaml), ``stopgo`` (synthetic 0-20 m/s ramps with
 stops), ``csv:PATH:COLUMN[:TIME_COLUMN]``, ``mat:PATH:VAR`` (a plain vector at 0.1 s, e.g. truck_1.mat:v1).
@@ -23,10 +23,10 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "ccc_ros"))
+sys.path[:0] = [str(ROOT / "ccc_ros"), str(ROOT / "ccc_studies")]
 
 from ccc_ros.execution.asmc import TUNED_GAINS, AsmcGains  # noqa: E402
-from ccc_ros.execution.offline import fig41_network, load_head_speed, run_closed_loop  # noqa: E402
+from ccc_studies.offline_execution import fig41_network, load_head_speed, run_closed_loop  # noqa: E402
 from ccc_ros.models.profiles import SpeedProfile, read_csv_speed  # noqa: E402
 from ccc_ros.models.truck import ShiftMap, TruckParams  # noqa: E402
 

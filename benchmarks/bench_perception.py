@@ -22,7 +22,7 @@ from ccc_msgs.msg import BasicSafetyMessage, RadarTrack, VehicleState  # noqa: E
 from ccc_ros.nodes.common import (QOS_BSM, QOS_BSM_BACKLOG, QOS_SENSOR, QOS_SENSOR_BACKLOG,  # noqa: E402
                                   TOPIC_BSM, TOPIC_LINKS, TOPIC_RADAR, TOPIC_STATE, make_node, to_time)
 from ccc_ros.perception.pipeline import PerceptionPipeline, PipelineConfig  # noqa: E402
-from ccc_ros.perception.study import benchmark  # noqa: E402
+from ccc_studies.perception_study import benchmark  # noqa: E402
 
 DURATION_S, STATE_HZ, RADAR_HZ, BSM_HZ, SENDERS = 120.0, 50, 25, 10, 10
 

@@ -29,8 +29,8 @@ def main() -> int:
     ap.add_argument("--variants", nargs="+", default=["predecessor_only", "ccc_configured", "ccc_perceived"])
     args = ap.parse_args()
     from ccc_ros.network import load_network
-    from sim_node import virtual_truck as vt
-    from sim_node.inprocess import run_in_process
+    from ccc_studies import virtual_truck as vt
+    from ccc_studies.inprocess import run_in_process
     from sim_node.world import ReplayTraffic
     rows = []
     with tempfile.TemporaryDirectory() as tmp:

@@ -15,9 +15,7 @@
   <exec_depend>ament_index_python</exec_depend>
   <!-- Python libraries it imports (rosdep keys of the Debian/Ubuntu packages) -->
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-tqdm</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

@@ -177,9 +177,9 @@ def test_dot_ccc_says_to_build_first(tmp_path):
 
 
 def test_the_in_process_loop_reproduces_the_graph(runs, tmp_path):
-    """sim_node.inprocess (used by the sweeps) calls the same objects in the same order as the graph."""
+    """ccc_studies.inprocess (used by the sweeps) calls the same objects in the same order as the graph."""
     from ccc_ros.network import parse_network
-    from sim_node.inprocess import run_in_process
+    from ccc_studies.inprocess import run_in_process
     bag, _ = runs[0]
     truth = {round(stamp_s(m.header.stamp), 6): m.position[3] for _, _, m in read_messages(bag, ["/sim/truth"])}
     res = run_in_process(parse_network(SCENARIO, base_dir=REPO))

@@ -1,6 +1,6 @@
 """A standard ``colcon build`` (no ``--symlink-install``) runs from its install space alone.
 
-One build of the three packages per module, into a temporary folder, with the environment tools/bootstrap.sh
+One build of the four packages per module, into a temporary folder, with the environment tools/bootstrap.sh
 uses; every command then runs from a folder outside the source tree with only that install's ``setup.bash``
 sourced, so nothing is read from the checkout: scenarios and profiles come from ``share/ccc_ros`` through the
 ament index and outputs go under the current directory.
@@ -47,13 +47,14 @@ UNDERLAY = REPO / "install" / "ccc_msgs"
 
 @pytest.fixture(scope="module")
 def install(tmp_path_factory) -> Path:
-    """``colcon build`` of ccc_ros and sim_node, on the ccc_msgs underlay, into a temporary build/install/log."""
+    """``colcon build`` of ccc_ros, sim_node and ccc_studies, on the ccc_msgs underlay, into a temporary
+    build/install/log."""
     assert (UNDERLAY / "share" / "ccc_msgs" / "package.bash").exists(), "run 'make' first: no ccc_msgs underlay"
     base = tmp_path_factory.mktemp("colcon")
     cmd = [str(VENV / "bin" / "colcon"), "--log-base", str(base / "log"), "build",
-           "--base-paths", str(REPO / "ccc_ros"), str(REPO / "sim_node"),
+           "--base-paths", str(REPO / "ccc_ros"), str(REPO / "sim_node"), str(REPO / "ccc_studies"),
            "--build-base", str(base / "build"), "--install-base", str(base / "install"),
-           "--metas", str(REPO / "colcon.meta"), "--packages-select", "ccc_ros", "sim_node",
+           "--metas", str(REPO / "colcon.meta"), "--packages-select", "ccc_ros", "sim_node", "ccc_studies",
            "--event-handlers", "console_cohesion-", "summary-", "status-", "terminal_title-"]
     proc = subprocess.run(cmd, cwd=base, env=_clean_env(AMENT_PREFIX_PATH=f"{UNDERLAY}:{VENV}"),
                           capture_output=True, text=True, timeout=900)
@@ -84,15 +85,17 @@ def test_install_holds_the_data_and_reads_none_of_the_sources(install, tmp_path)
         assert sorted(p.relative_to(share) for p in share.glob(pattern)) == shipped
         for rel in shipped:
             assert not (share / rel).is_symlink() and (share / rel).read_bytes() == (REPO / rel).read_bytes()
-    code = ("import json, ccc_ros, ccc_ros.paths as p, sim_node; from ccc_ros.network import load_network\n"
+    code = ("import json, ccc_ros, ccc_ros.paths as p, sim_node, ccc_studies\n"
+            "from ccc_ros.network import load_network\n"
             "nets = {s.name: len(load_network(s).vehicles) for s in sorted((p.data_root() / 'scenarios').glob('*'))}\n"
-            "print(json.dumps({'ccc_ros': ccc_ros.__file__, 'sim_node': sim_node.__file__, 'root': str(p.data_root()),"
+            "print(json.dumps({'ccc_ros': ccc_ros.__file__, 'sim_node': sim_node.__file__,"
+            " 'ccc_studies': ccc_studies.__file__, 'root': str(p.data_root()),"
             " 'checkout': p.source_checkout(), 'nets': nets}))")
     proc = _in_install(install, _outside(tmp_path), "python", "-c", code)
     assert proc.returncode == 0, proc.stderr[-3000:]
     got = json.loads(proc.stdout)
     assert got["checkout"] is None and Path(got["root"]) == share
-    for module in ("ccc_ros", "sim_node"):
+    for module in ("ccc_ros", "sim_node", "ccc_studies"):
         assert Path(got[module]).is_relative_to(install), got[module]
     # every shipped scenario loads from the install, its ../bags/profiles/... CSV included
     assert sorted(got["nets"]) == sorted(p.name for p in REPO.glob("scenarios/*.yaml"))

@@ -49,11 +49,11 @@ def test_perception_follows_the_head_through_a_cut_in(cut_in_run):
 
 
 def test_the_in_process_loop_reproduces_the_perception_graph(cut_in_run):
-    """sim_node.inprocess in perception mode (the sweeps' loop) ticks the same pipeline on the same inputs and
+    """ccc_studies.inprocess in perception mode (the sweeps' loop) ticks the same pipeline on the same inputs and
     applies its reports at the same steps as perception_node and planning_node: the same slot changes, and the
     truck where the graph's is."""
     from ccc_ros.network import load_network
-    from sim_node.inprocess import run_in_process
+    from ccc_studies.inprocess import run_in_process
     bag, _ = cut_in_run
     res = run_in_process(load_network(SCENARIO), duration=DURATION)
     plan = json.loads((bag / "stats" / "planning_node.json").read_text())

@@ -22,7 +22,8 @@ fi
 
 # Rebuild when a package's build inputs changed (python sources are symlinked and need no rebuild).
 inputs=$(find ccc_msgs ccc_ros/setup.py ccc_ros/setup.cfg ccc_ros/package.xml sim_node/setup.py \
-  sim_node/setup.cfg sim_node/package.xml colcon.meta -type f -newer install/.built 2>/dev/null | head -1 || true)
+  sim_node/setup.cfg sim_node/package.xml ccc_studies/setup.py ccc_studies/setup.cfg ccc_studies/package.xml \
+  colcon.meta -type f -newer install/.built 2>/dev/null | head -1 || true)
 if [ ! -f install/.built ] || [ -n "$inputs" ]; then
   echo "[bootstrap] colcon build"
   mkdir -p log

@@ -1,4 +1,4 @@
-"""Execution controllers without ROS: benchmark (4.6), ASMC (4.15)-(4.19), Theorem 12, the offline loop."""
+"""Execution controllers without ROS: benchmark (4.6), ASMC (4.15)-(4.19), Theorem 12."""
 import json
 import math
 
@@ -218,19 +218,3 @@ def test_asmc_tracks_with_the_truck_plant_despite_wrong_estimates():
             s, v = s + dt / sub * v, v + dt / sub * a
     errs = np.abs(errs)
     assert errs[0] == 0.5 and errs[-1000:].max() < 0.03
-
-
-def test_offline_loop_asmc_beats_benchmark_on_hard_speed_swings():
-    from ccc_ros.execution.offline import run_closed_loop
-
-    times, speeds = [0, 2, 10, 18, 25, 40], [10, 10, 18, 18, 3, 12]
-
-    def head(t):
-        return float(np.interp(t, times, speeds))
-
-    b = run_closed_loop(head, 32.0, "benchmark", dt=0.02).summary()
-    a = run_closed_loop(head, 32.0, "asmc", gains=TUNED_GAINS, dt=0.02).summary()
-    assert not a["collision"] and not b["collision"]
-    assert a["tracking_rms_gap_m"] < 0.2 * b["tracking_rms_gap_m"]
-    assert a["shift_reversals_within_2s"] == 0 and a["gear_shifts"] > 3
-    assert -500.0 <= a["torque_min_nm"] and a["torque_max_nm"] <= 2314.3

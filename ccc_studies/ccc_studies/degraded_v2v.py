@@ -1,6 +1,6 @@
 """``ccc study degraded-v2v``: loss (Bernoulli and bursty) x latency sweeps of the truck loop (issue 4).
 
-Each grid point runs the in-process loop (:mod:`sim_node.inprocess`: the same planner, guard and execution
+Each grid point runs the in-process loop (:mod:`ccc_studies.inprocess`: the same planner, guard and execution
 objects as the nodes, without DDS; with ``--links perception`` the perception pipeline fills the V2V links,
 as in the graph's perception mode) and reports the truck's min gap, tracking error, speed amplification,
 time with V2V links dropped (perception mode: also while no perceived sender fills a link) and guard time; a

@@ -24,7 +24,7 @@ from ccc_ros.perception.observation import (ObserverInputs, TickSchedule, percei
 from ccc_ros.perception.pipeline import PerceptionPipeline
 from ccc_ros.planning.planner import L_AV_M, PERCEPTION_TIMEOUT_S, CCCPlanner, PlannerLink, perceived_assignment
 
-from .world import World
+from sim_node.world import World
 
 
 @dataclass

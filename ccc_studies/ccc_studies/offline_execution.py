@@ -18,14 +18,14 @@ from typing import Callable
 
 import numpy as np
 
-from ..models.ccc_law import link_terms
-from ..models.chain import ChainSimulator
-from ..models.disturbances import ConstantSignal, disturbances as make_disturbances
-from ..models.truck import (ShiftMap, TruckParams, TruckPlant, allocate_axle_torque, axle_torque_range,
+from ccc_ros.models.ccc_law import link_terms
+from ccc_ros.models.chain import ChainSimulator
+from ccc_ros.models.disturbances import ConstantSignal, disturbances as make_disturbances
+from ccc_ros.models.truck import (ShiftMap, TruckParams, TruckPlant, allocate_axle_torque, axle_torque_range,
                             demand_ratio)
-from ..network import Network, parse_network
-from .asmc import AdaptiveSlidingModeController, AsmcGains, UncertaintyBounds
-from .benchmark import PAPER_ESTIMATE, BenchmarkController, ParameterEstimate
+from ccc_ros.network import Network, parse_network
+from ccc_ros.execution.asmc import AdaptiveSlidingModeController, AsmcGains, UncertaintyBounds
+from ccc_ros.execution.benchmark import PAPER_ESTIMATE, BenchmarkController, ParameterEstimate
 
 
 def fig41_network(truck_length: float = 12.0, profile: dict | None = None) -> Network:
@@ -304,9 +304,9 @@ def run_closed_loop(head_speed: Callable[[float], float], duration: float, contr
 
 def load_head_speed(scenario: str | Path | None = None) -> tuple[Callable[[float], float], Network, str]:
     """Head speed, network and description from a scenario YAML (default: the shipped default scenario)."""
-    from ..models.profiles import make_profile
-    from ..network import load_network
-    from ..paths import scenario as shipped_scenario
+    from ccc_ros.models.profiles import make_profile
+    from ccc_ros.network import load_network
+    from ccc_ros.paths import scenario as shipped_scenario
     path = Path(scenario) if scenario else shipped_scenario("default")
     net = load_network(path)
     prof = make_profile(net.vehicles[0].profile)

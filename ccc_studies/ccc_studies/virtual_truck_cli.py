@@ -1,4 +1,4 @@
-"""The ``ccc study virtual-truck`` parser, apart from :mod:`sim_node.virtual_truck` so that ``ccc --help`` does
+"""The ``ccc study virtual-truck`` parser, apart from :mod:`ccc_studies.virtual_truck` so that ``ccc --help`` does
 not import numpy and the study's modules; the command itself imports them when it runs."""
 from __future__ import annotations
 

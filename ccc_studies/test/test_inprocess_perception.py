@@ -4,7 +4,7 @@ import dataclasses
 from pathlib import Path
 
 from ccc_ros.network import load_network
-from sim_node.inprocess import run_in_process
+from ccc_studies.inprocess import run_in_process
 
 SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "default.yaml"
 

@@ -6,10 +6,10 @@ import importlib
 import sys
 
 # Each module named here defines ``add_parser(subparsers)`` which adds its sub-command(s) and sets
-# ``func`` (called with the parsed args, returns the exit code). Studies that need the simulated world live
-# in the sim_node package (which depends on this one), so they are loaded only when it is installed.
+# ``func`` (called with the parsed args, returns the exit code). The studies live in the ccc_studies package
+# (which depends on this one and on sim_node), so they are loaded only when it is installed.
 COMMAND_MODULES = ["ccc_ros.cli.run", "ccc_ros.cli.bag", "ccc_ros.cli.design", "ccc_ros.cli.replay"]
-OPTIONAL_MODULES = ["sim_node.study", "sim_node.virtual_truck_cli"]
+OPTIONAL_MODULES = ["ccc_studies.degraded_v2v", "ccc_studies.virtual_truck_cli"]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -15,7 +15,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ccc_ros.bag.reader import read_messages, stamp_s  # noqa: E402
-from ccc_ros.perception.study import switches  # noqa: E402
+from ccc_studies.perception_study import switches  # noqa: E402
 
 PAPER = {"t1_causal_s": 96.4, "t2_converged_s": 100.9}
 

@@ -10,7 +10,7 @@ spread of (D − v T)/n, and the per-car intercept of a regression of D on v.
 """
 import numpy as np
 
-from ccc_ros.perception import real_traffic as rt
+from ccc_studies import real_traffic as rt
 from ccc_ros.perception.link_length import population_spacing
 from ccc_ros.perception.link_posterior import LinkPosteriorConfig
 from ccc_ros.perception.significance import hold_previous, normalised_acceleration

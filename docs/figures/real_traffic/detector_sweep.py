@@ -20,7 +20,7 @@ import sys
 import numpy as np
 from multiprocessing import Pool
 
-from ccc_ros.perception import real_traffic as rt
+from ccc_studies import real_traffic as rt
 from ccc_ros.perception.significance import SignificanceDetector, SignificanceConfig
 CASES = rt.all_cases()
 CUT_OUT_AFTER_S = 30.0
