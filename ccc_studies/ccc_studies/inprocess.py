@@ -15,7 +15,7 @@ from ccc_ros.launch.graph import CONTROL_STEP_S
 from ccc_ros.network import Network
 from ccc_ros.stack import TruckStack
 
-from .world import World
+from sim_node.world import World
 
 
 @dataclass
