@@ -72,11 +72,10 @@ class LoopResult:
 
 def run_in_process(network: Network, controller: str = "asmc", duration: float | None = None,
                    seed: int | None = None, guard: bool = True, links: str | None = None) -> LoopResult:
-    """Run ``network`` (which must have a truck) for ``duration`` s of sim time in lockstep order; ``links``
-    as ``ccc run --links`` (default: the scenario's planning.mode)."""
+    """Run ``network`` for ``duration`` s of sim time in lockstep order, one stack per truck; ``links`` as
+    ``ccc run --links`` (default: the scenario's planning.mode). A chain without a truck is the world alone
+    (``truck`` -1, no truck rows)."""
     world = World(network, step=CONTROL_STEP_S, seed=seed)
-    if not world.truck_indices:
-        TruckStack(network)          # raises the clear error of a scenario without a truck
     stacks = {i: TruckStack(network, i, controller, links, guard) for i in world.truck_indices}
     steps = int(round((duration or network.duration) / CONTROL_STEP_S))
     t_rows, s_rows, v_rows = [], [], []
@@ -108,7 +107,7 @@ def run_in_process(network: Network, controller: str = "asmc", duration: float |
                            np.array(r["fb"]), np.array(r["guard"]),
                            stacks[i].perception.events if stacks[i].perception is not None else None)
               for i, r in rows.items()}
-    first = trucks[world.truck_index]
+    first = trucks.get(world.truck_index) or TruckRows(-1, *(np.zeros(0) for _ in range(6)))
     return LoopResult(np.array(t_rows), np.array(s_rows), np.array(v_rows), world.lengths.copy(), first.index,
                       first.desired_position, first.desired_speed, first.engine_torque, first.gear,
                       first.fallback_links, first.guard, world.chain.collision is not None,

@@ -12,12 +12,8 @@ DESCRIPTION = '``ccc study virtual-truck CSV…``: a virtual CCC truck behind a 
 
 def add_parser(sub) -> None:
     """Add ``study virtual-truck`` (next to the other studies under ``study``)."""
-    study = sub.choices.get("study") if hasattr(sub, "choices") else None
-    if study is None:
-        study = sub.add_parser("study", help="parameter studies of the truck loop")
-        ssub = study.add_subparsers(dest="study", required=True)
-    else:
-        ssub = next(a for a in study._actions if isinstance(a, argparse._SubParsersAction))
+    from . import study_subparsers
+    ssub = study_subparsers(sub)
     p = ssub.add_parser("virtual-truck", help="a virtual CCC truck behind replayed OpenACC platoons (graph)",
                         description=DESCRIPTION)
     p.add_argument("csv", nargs="+", type=Path, help="OpenACC CSV file(s)")

@@ -9,7 +9,7 @@ import sys
 # ``func`` (called with the parsed args, returns the exit code). The studies live in the ccc_studies package
 # (which depends on this one and on sim_node), so they are loaded only when it is installed.
 COMMAND_MODULES = ["ccc_ros.cli.run", "ccc_ros.cli.bag", "ccc_ros.cli.design", "ccc_ros.cli.replay"]
-OPTIONAL_MODULES = ["ccc_studies.degraded_v2v", "ccc_studies.virtual_truck_cli"]
+OPTIONAL_MODULES = ["ccc_studies.degraded_v2v", "ccc_studies.virtual_truck_cli", "ccc_studies.penetration"]
 
 
 def build_parser() -> argparse.ArgumentParser:
