@@ -36,17 +36,9 @@ __all__ = [
 def policy_derivatives(rp: RangePolicy, h) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """V'(h), eps_2 = V''(h)/2 and eps_3 = V'''(h)/6 of the range policy (2.9)-(2.11), as used in (A.29).
 
-    Inside (h_st, h_go) only; the cosine policy V = (v_max/2)(1 - cos(c (h - h_st))), c = pi/(h_go - h_st),
-    has V' = (v_max/2) c sin, V'' = (v_max/2) c^2 cos, V''' = -(v_max/2) c^3 sin.
+    Inside (h_st, h_go) only (:meth:`~ccc_ros.models.range_policy.RangePolicy.middle_derivative`).
     """
-    h = np.asarray(h, dtype=float)
-    width = rp.h_go - rp.h_st
-    if rp.shape == "linear":
-        return np.full_like(h, rp.v_max / width), np.zeros_like(h), np.zeros_like(h)
-    c = np.pi / width
-    x = c * (h - rp.h_st)
-    amp = 0.5 * rp.v_max
-    return amp * c * np.sin(x), amp * c ** 2 * np.cos(x) / 2.0, -amp * c ** 3 * np.sin(x) / 6.0
+    return rp.middle_derivative(h, 1), rp.middle_derivative(h, 2) / 2.0, rp.middle_derivative(h, 3) / 6.0
 
 
 def _equilibrium(network: Network, h_star: float | None) -> tuple[float, float]:
@@ -277,12 +269,7 @@ def policy_condition(rp: RangePolicy, orders: int = 8, samples: int = 2001) -> d
     (3.22) read pointwise fails wherever V^(k)(h) = 0 (e.g. V'' at the inflection point of (2.11)), so it is
     checked as sup|V^(k+1)| < sup|V^(k)| < 1 for k = 2..orders, and sup|V^(k)| -> 0 (geometric decay).
     """
-    width = rp.h_go - rp.h_st
-    if rp.shape == "linear":
-        sups = [rp.v_max / width] + [0.0] * orders
-    else:
-        c = np.pi / width
-        sups = [0.5 * rp.v_max * c ** k for k in range(1, orders + 2)]
+    sups = [rp.derivative_sup(k) for k in range(1, orders + 2)]
     ok = all(sups[k] < sups[k - 1] < 1.0 for k in range(2, orders + 1))
     return {"sup_derivatives": sups[:orders + 1], "holds": bool(ok and sups[-1] < sups[1])}
 

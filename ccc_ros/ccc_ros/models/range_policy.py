@@ -13,6 +13,18 @@ def range_policy_speed(h, v_max, h_st, h_go, linear=False):
     return np.asarray(v_max) * np.where(linear, x, cosine)
 
 
+def range_policy_gap(v, v_max, h_st, h_go, linear=False):
+    """V^-1(v) of (2.9) with (2.11) (or (2.10) where ``linear``): the gap whose policy speed is v, the equilibrium
+    gap h* of Theorem 1; vectorised over v and per-element parameters. v is clipped to [0, v_max]: v >= v_max
+    maps to h_go and v <= 0 to h_st, the ends of the interval where V is invertible.
+
+    Cosine: h_st + (h_go - h_st) arccos(1 - 2 v/v_max)/pi; linear: h_st + (h_go - h_st) v/v_max.
+    """
+    y = np.clip(np.asarray(v, dtype=float) / np.asarray(v_max, dtype=float), 0.0, 1.0)
+    width = np.asarray(h_go) - np.asarray(h_st)
+    return np.asarray(h_st) + np.where(linear, width * y, width * np.arccos(1.0 - 2.0 * y) / np.pi)
+
+
 class RangePolicyError(ValueError):
     """An impossible range-policy parameter."""
 
@@ -47,9 +59,6 @@ class RangePolicy:
         if self.shape not in ("cosine", "linear"):
             raise RangePolicyError(f"range_policy.shape: {self.shape!r} must be 'cosine' or 'linear'")
 
-    def _phase(self, h):
-        return np.clip((np.asarray(h, dtype=float) - self.h_st) / (self.h_go - self.h_st), 0.0, 1.0)
-
     def speed(self, h):
         """V(h) of (2.9): 0 below h_st, v_max above h_go, (2.11) or (2.10) between."""
         out = range_policy_speed(h, self.v_max, self.h_st, self.h_go, self.shape == "linear")
@@ -57,23 +66,51 @@ class RangePolicy:
 
     __call__ = speed
 
+    def middle_derivative(self, h, order: int = 1):
+        """d^k V/dh^k (k = ``order`` >= 1) of the middle part of (2.9), (2.11) or (2.10), for h inside
+        (h_st, h_go); outside it the formula is continued, not zeroed (:meth:`slope` is the piecewise V').
+
+        Cosine V = (v_max/2)(1 - cos(c (h - h_st))), c = pi/(h_go - h_st): V' = (v_max/2) c sin, V'' =
+        (v_max/2) c^2 cos, V^(3) = -(v_max/2) c^3 sin, V^(4) = -(v_max/2) c^4 cos, then again with period 4.
+        Linear: V' = v_max/(h_go - h_st), the higher derivatives 0.
+        """
+        _check_order(order)
+        h = np.asarray(h, dtype=float)
+        width = self.h_go - self.h_st
+        if self.shape == "linear":
+            return np.full_like(h, self.v_max / width) if order == 1 else np.zeros_like(h)
+        c = np.pi / width
+        x = c * (h - self.h_st)
+        amp = 0.5 * self.v_max
+        lead = amp if order % 4 in (1, 2) else -amp
+        return lead * c ** order * (np.sin(x) if order % 2 else np.cos(x))
+
+    def derivative_sup(self, order: int = 1) -> float:
+        """sup over (h_st, h_go) of |d^k V/dh^k| (k = ``order`` >= 1): (v_max/2) (pi/(h_go - h_st))^k for the
+        cosine (2.11); v_max/(h_go - h_st) for k = 1 and 0 above for the linear (2.10)."""
+        _check_order(order)
+        width = self.h_go - self.h_st
+        if self.shape == "linear":
+            return self.v_max / width if order == 1 else 0.0
+        return 0.5 * self.v_max * (np.pi / width) ** order
+
     def slope(self, h):
         """V'(h) = dV/dh of (2.9); zero outside (h_st, h_go)."""
         h = np.asarray(h, dtype=float)
         inside = (h > self.h_st) & (h < self.h_go)
-        width = self.h_go - self.h_st
-        if self.shape == "linear":
-            out = np.where(inside, self.v_max / width, 0.0)
-        else:
-            out = np.where(inside, 0.5 * self.v_max * np.pi / width * np.sin(np.pi * self._phase(h)), 0.0)
+        out = np.where(inside, self.middle_derivative(h, 1), 0.0)
         return out if np.ndim(out) else float(out)
 
     def gap(self, v):
-        """Inverse V^-1(v) on [0, v_max]: the equilibrium gap h* for speed v (Theorem 1)."""
+        """Inverse V^-1(v) on [0, v_max] (:func:`range_policy_gap`): the equilibrium gap h* for speed v
+        (Theorem 1)."""
         v = np.asarray(v, dtype=float)
         if np.any((v < 0) | (v > self.v_max)) or not np.all(np.isfinite(v)):
             raise RangePolicyError(f"speed {v} outside [0, v_max={self.v_max}] has no equilibrium gap")
-        y = v / self.v_max
-        x = y if self.shape == "linear" else np.arccos(1.0 - 2.0 * y) / np.pi
-        out = self.h_st + x * (self.h_go - self.h_st)
+        out = range_policy_gap(v, self.v_max, self.h_st, self.h_go, self.shape == "linear")
         return out if np.ndim(out) else float(out)
+
+
+def _check_order(order) -> None:
+    if isinstance(order, bool) or not isinstance(order, int) or order < 1:
+        raise RangePolicyError(f"order: {order!r} must be an integer >= 1")

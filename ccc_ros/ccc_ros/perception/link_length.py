@@ -20,15 +20,17 @@ from typing import Callable
 
 import numpy as np
 
+from ..models.range_policy import range_policy_gap
+
 
 class LinkLengthError(ValueError):
     """An impossible estimator setting."""
 
 
 def inverse_range_policy(v, v_max, h_st, h_go):
-    """V⁻¹(v) of (2.9) with (2.11): h_st + (h_go − h_st) arccos(1 − 2 v/v_max)/π; v ≥ v_max maps to h_go."""
-    y = np.clip(np.asarray(v, dtype=float) / np.asarray(v_max, dtype=float), 0.0, 1.0)
-    return np.asarray(h_st) + (np.asarray(h_go) - np.asarray(h_st)) * np.arccos(1.0 - 2.0 * y) / np.pi
+    """V⁻¹(v) of (2.9) with (2.11) per sampled policy (:func:`ccc_ros.models.range_policy.range_policy_gap`);
+    v ≥ v_max maps to h_go."""
+    return range_policy_gap(v, v_max, h_st, h_go)
 
 
 @lru_cache(maxsize=8)

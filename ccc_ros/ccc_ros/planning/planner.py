@@ -208,6 +208,8 @@ class CCCPlanner:
             raise ValueError("links: the planner needs at least the link to the vehicle right ahead")
         self.links = list(links)
         self.rp = range_policy
+        # V (2.9) of a gap beyond radar range: the open road's distance term, from V itself
+        self._open_road_speed = float(range_policy.speed(math.inf))
         horizon = max(history_s, max(lk.delay for lk in links) + 2.0)
         self.own = SampleHistory(horizon)
         self.desired = SampleHistory(horizon)
@@ -441,9 +443,9 @@ class CCCPlanner:
         for lk in self.links:
             td = t - lk.delay
             if lk.source == RADAR and self._open_road() and self._in_use.get(RADAR, True):
-                # nothing ahead within radar range: the distance term asks for v_max (2.9), no speed term
+                # nothing ahead within radar range: the distance term of an unbounded gap (2.9), no speed term
                 v_i = self._motion_at(self.desired if use_desired else self.own, td)[1]
-                total += lk.alpha * (self.rp.v_max - v_i)
+                total += lk.alpha * (self._open_road_speed - v_i)
                 if statuses is not None:
                     statuses.append(LinkStatus(lk, True, t - self._radar_none_t, 0.0))
                 continue
