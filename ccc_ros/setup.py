@@ -43,6 +43,7 @@ setup(
             "perception_node = ccc_ros.nodes.perception_node:main",
             "foxglove_node = ccc_ros.nodes.foxglove_node:main",
             "player_node = ccc_ros.bag.player:main",
+            "graph_process = ccc_ros.nodes.composition:main",
             "ccc = ccc_ros.cli.main:main",
         ],
     },

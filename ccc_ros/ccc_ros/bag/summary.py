@@ -147,7 +147,7 @@ def node_stats_file(stats_dir: str | Path, node: str) -> Path:
     return max(restarts, key=lambda p: int(p.stem.rsplit("_", 1)[1])) if restarts else stats / f"{node}.json"
 
 
-def lockstep_exactness(stats_dir: str | Path, perception_links: bool = False) -> dict:
+def lockstep_exactness(stats_dir: str | Path, perception_links: bool = False, namespace: str = "") -> dict:
     """Whether a lockstep run was exact, from the planning and execution nodes' stats files.
 
     Exact means no step depended on delivery timing: planning used every radar sample and BSM in the step
@@ -165,10 +165,11 @@ def lockstep_exactness(stats_dir: str | Path, perception_links: bool = False) ->
     worker) says whether /perception/links is exact too: every identifier model attached at its fixed tick
     (``late_fits`` zero).
     """
+    from ..launch.graph import node_key
     stats = Path(stats_dir)
     try:
-        plan = json.loads(node_stats_file(stats, "planning_node").read_text())
-        exe = json.loads(node_stats_file(stats, "execution_node").read_text())
+        plan = json.loads(node_stats_file(stats, node_key(namespace, "planning_node")).read_text())
+        exe = json.loads(node_stats_file(stats, node_key(namespace, "execution_node")).read_text())
     except (OSError, ValueError):
         return {"exact": None, "reason": f"no planning/execution stats in {stats}"}
     late = plan.get("late_inputs", {})
@@ -192,7 +193,7 @@ def lockstep_exactness(stats_dir: str | Path, perception_links: bool = False) ->
     else:
         out["exact"] = not any(counts)
     try:
-        fits = json.loads(node_stats_file(stats, "perception_node").read_text()).get("fits")
+        fits = json.loads(node_stats_file(stats, node_key(namespace, "perception_node")).read_text()).get("fits")
     except (OSError, ValueError):
         fits = None
     if fits is not None:
@@ -223,13 +224,14 @@ def format_table(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def realtime_deadlines(stats_dir: str | Path) -> dict:
+def realtime_deadlines(stats_dir: str | Path, namespace: str = "") -> dict:
     """The realtime run's deadline accounting from the nodes' stats files: execution's plan age at use
     (p50 / p99 / max), commands from a plan older than one step, states answered more than one step after they
     arrived, states that went by unanswered and wall-time pauses; the sim's longest wall-time gap between
     commands, the steps it advanced before the command for its current state had come, answers to older states
     it ignored, and the steps its plant braked on its own (no command for ``command_timeout_s``). A node whose
     stats file is missing (it died) gives None for its part."""
+    from ..launch.graph import node_key
     stats = Path(stats_dir)
 
     def load(node: str) -> dict | None:
@@ -237,7 +239,7 @@ def realtime_deadlines(stats_dir: str | Path) -> dict:
             return json.loads(node_stats_file(stats, node).read_text())
         except (OSError, ValueError):
             return None
-    exe, sim = load("execution_node"), load("sim_node")
+    exe, sim = load(node_key(namespace, "execution_node")), load("sim_node")
     out: dict = {"execution": None, "plant": None}
     if exe is not None and "deadlines" in exe:
         d = exe["deadlines"]

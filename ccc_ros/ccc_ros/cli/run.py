@@ -42,6 +42,9 @@ def add_parser(sub) -> None:
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: derived from the pid)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr (sim time, real-time factor, min gap)")
+    p.add_argument("--processes", choices=("node", "truck", "one"), default="node",
+                   help="one OS process per node (default, as on a truck), one per truck (its nodes in one "
+                        "executor), or the whole graph in one process")
     add_foxglove_args(p)
     p.set_defaults(func=run)
 
@@ -51,13 +54,15 @@ def run(args: argparse.Namespace) -> int:
     # imported here, not at the top: `ccc --help` must not pay for numpy/scipy (README, Commands)
     from ..bag.summary import format_table, lockstep_exactness, merge_topic_stats, realtime_deadlines, summarize_bag
     from ..bag.writer import BagError
-    from ..launch.graph import Graph, RunOptions, design_check, planner_parameters, planning_mode
+    from ..launch.graph import Graph, RunOptions, design_check, planner_parameters, planning_mode, truck_namespaces
     from ..network import NetworkError, load_network
     if args.scenario is None:
         args.scenario = shipped_scenario("default")
     try:
         network = load_network(args.scenario)
-        planner_parameters(network, slots=planning_mode(network, args.links) == "perception")
+        for truck in network.trucks or [None]:
+            planner_parameters(network, slots=planning_mode(network, args.links) == "perception",
+                               truck=None if truck is None else truck.index)
         if args.duration is not None and not args.duration > 0:
             raise NetworkError(f"--duration: {args.duration} must be > 0")
         if args.seed is not None and args.seed < 0:
@@ -78,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
                       duration=args.duration, seed=args.seed, controller=args.controller,
                       domain_id=args.domain_id, guard=not args.no_guard, respawn=args.respawn, links=args.links,
                       allow_unstable=args.allow_unstable, foxglove_port=args.foxglove,
-                      foxglove_host=args.foxglove_host)
+                      foxglove_host=args.foxglove_host, processes=args.processes)
     graph = Graph(network, opts, design)
     print(f"ccc run: {args.scenario} → {run_dir} (ROS_DOMAIN_ID={graph.domain_id}, "
           f"{'real time' if args.realtime else 'lockstep'})", file=sys.stderr)
@@ -109,11 +114,14 @@ def run(args: argparse.Namespace) -> int:
     summary["realtime_factor"] = sim.get("realtime_factor")
     summary["wall_time_s"] = sim.get("wall_time_s")
     summary["channel"] = sim.get("channel")
-    if not args.realtime:
-        summary["lockstep"] = lockstep_exactness(run_dir / "stats",
-                                                 perception_links=planning_mode(network, args.links) == "perception")
-    else:
-        summary["realtime"] = realtime_deadlines(run_dir / "stats")
+    perceived = planning_mode(network, args.links) == "perception"
+    for k, (i, ns) in enumerate(truck_namespaces(network).items()):
+        block = lockstep_exactness(run_dir / "stats", perceived, ns) if not args.realtime else \
+            realtime_deadlines(run_dir / "stats", ns)
+        key = "realtime" if args.realtime else "lockstep"
+        if k == 0:
+            summary[key] = block
+        summary.setdefault("trucks", {}).setdefault(str(i), {})[key] = block
     summary["topics"] = topics
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(json.dumps(summary, indent=2) if args.json else format_table(summary))

@@ -40,6 +40,7 @@ NODES = (("recorder", "ccc_ros", "recorder_node"), ("foxglove", "ccc_ros", "foxg
          ("planning", "ccc_ros", "planning_node"),
          ("execution", "ccc_ros", "execution_node"), ("sim", "sim_node", "sim_node"))
 TRUCK_NODES = ("perception_node", "planning_node", "execution_node")   # one trio per truck
+PROCESSES = ("node", "truck", "one")   # one OS process per node (as on a truck), per truck, or the whole graph
 
 
 def truck_namespaces(network: Network) -> dict[int, str]:
@@ -131,6 +132,7 @@ class RunOptions:
     allow_unstable: bool = False  # run a truck whose links the design check finds plant unstable
     foxglove_port: int | None = None   # serve the live Foxglove view on this port (None: no view)
     foxglove_host: str = "127.0.0.1"
+    processes: str = "node"       # node | truck | one: how the graph's nodes are placed in OS processes
 
 
 def design_check(network: Network, scenario: Path, links: str | None = None, allow_unstable: bool = False):
@@ -165,6 +167,11 @@ class NodeProcess:
     cmd: list[str] = field(default_factory=list)
     expected_exit: bool = False
     restarts: int = 0
+    nodes: list[str] = field(default_factory=list)     # the node keys it runs (one, or a composed group)
+
+    def runs(self, node: str) -> bool:
+        """Whether ``node`` (a key such as ``sim_node`` or ``truck_4.planning_node``) is in this process."""
+        return node in self.nodes
 
 
 @dataclass
@@ -293,33 +300,72 @@ class Graph:
         files = node_parameter_files(self.network, self.opts)
         logs = self.opts.run_dir / "logs"
         logs.mkdir(parents=True, exist_ok=True)
+        if self.opts.processes not in PROCESSES:
+            raise ValueError(f"--processes: {self.opts.processes!r} must be one of {', '.join(PROCESSES)}")
+        for name, nodes in self.process_groups():
+            if len(nodes) == 1 and self.opts.processes == "node":
+                key, package, exe, ns = nodes[0]
+                cmd = [str(find_executable(package, exe)), "--ros-args", "--params-file", str(files[key]),
+                       "--log-level", "info" if exe == "sim_node" else "warn"] + \
+                    (["-r", f"__ns:=/{ns}"] if ns else [])
+            else:
+                cmd = [str(find_executable("ccc_ros", "graph_process")),
+                       *[f"{exe}@{ns}" if ns else exe for _, _, exe, ns in nodes], "--ros-args",
+                       *[a for key, *_ in nodes for a in ("--params-file", str(files[key]))],
+                       "--log-level", "info" if any(exe == "sim_node" for _, _, exe, _ in nodes) else "warn"]
+            log = logs / f"{name}.log"
+            keys = [key for key, *_ in nodes]
+            self.procs.append(NodeProcess(name, self._spawn(cmd, log, "w"), log, cmd,
+                                          expected_exit="sim_node" in keys, nodes=keys))
+
+    def process_groups(self) -> list[tuple[str, list[tuple[str, str, str, str]]]]:
+        """The OS processes to start, in start order (the recorder first so it hears everything): (process
+        name, [(node key, package, executable, namespace), ...]) per :attr:`RunOptions.processes`."""
         spaces = truck_namespaces(self.network)
+        singles, trucks = [], {ns: [] for ns in spaces.values()}
         for name, package, exe in NODES:
             if (name == "recorder" and not self.opts.record) or (name == "foxglove" and
                                                                   self.opts.foxglove_port is None):
                 continue
-            node = f"{exe}" if exe.endswith("_node") else f"{exe}_node"
-            for ns in (spaces.values() if node in TRUCK_NODES else [""]):
-                key = node_key(ns, node)
-                cmd = [str(find_executable(package, exe)), "--ros-args", "--params-file", str(files[key]),
-                       "--log-level", "warn" if name != "sim" else "info"] + (["-r", f"__ns:=/{ns}"] if ns else [])
-                log = logs / f"{key}.log"
-                self.procs.append(NodeProcess(key, self._spawn(cmd, log, "w"), log, cmd,
-                                              expected_exit=(name == "sim")))
+            if exe in TRUCK_NODES:
+                for ns in spaces.values():
+                    trucks[ns].append((node_key(ns, exe), package, exe, ns))
+            else:
+                singles.append((exe, package, exe, ""))
+        mode = self.opts.processes
+        if mode == "one":
+            nodes = [n for n in singles if n[2] != "sim_node"] + [n for g in trucks.values() for n in g] + \
+                [n for n in singles if n[2] == "sim_node"]
+            return [("graph", nodes)]
+        sim = [n for n in singles if n[2] == "sim_node"]
+        head = [(key, [n]) for n in singles if n[2] != "sim_node" for key in [n[0]]]
+        if mode == "truck":
+            body = [(ns or "truck", group) for ns, group in trucks.items()]
+        else:
+            body = [(n[0], [n]) for group in trucks.values() for n in group]
+        return head + body + [(sim[0][0], sim)]
 
     def _spawn(self, cmd: list[str], log: Path, mode: str) -> subprocess.Popen:
         with open(log, mode) as fh:
             return subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, env=self.env, start_new_session=True)
 
     def _respawn(self, n: NodeProcess) -> None:
-        """Start a dead node again (a restarted recorder writes a new bag in run_dir/respawn_<k>)."""
+        """Start a dead process again (a restarted recorder writes a new bag in run_dir/respawn_<k>)."""
         n.restarts += 1
         cmd = list(n.cmd)
         # each instance counts in its own stats file: the dead one's last flush stays, so the run's topic counts
-        # add up across the restart
-        cmd += ["-p", f"stats_file:={self.opts.run_dir / 'stats' / f'{n.name}_{n.restarts}.json'}"]
-        if n.name == "recorder_node":
-            cmd += ["-p", f"output:={self.opts.run_dir / f'respawn_{n.restarts}'}"]
+        # add up across the restart. A params file given after the node's own overrides it, node by node (a
+        # global -p would reach every node of a composed process).
+        overlay = {}
+        for key in n.nodes:
+            ns, _, node = key.rpartition(".")
+            values = {"stats_file": str(self.opts.run_dir / "stats" / f"{key}_{n.restarts}.json")}
+            if node == "recorder_node":
+                values["output"] = str(self.opts.run_dir / f"respawn_{n.restarts}")
+            overlay[f"/{ns}/{node}" if ns else node] = {"ros__parameters": values}
+        path = self.opts.run_dir / "params" / f"{n.name}.respawn_{n.restarts}.yaml"
+        path.write_text(yaml.safe_dump(overlay, sort_keys=False))
+        cmd += ["--params-file", str(path)]
         with open(n.log, "a") as fh:
             fh.write(f"\n==== ccc run: restart {n.restarts} after exit code {n.proc.returncode} ====\n")
         n.proc = self._spawn(cmd, n.log, "a")
@@ -360,7 +406,7 @@ class Graph:
                     result.interrupted = True
                     break
                 dead = [n for n in self.procs if n.proc.poll() is not None]
-                sim = next(n for n in self.procs if n.name == "sim_node")
+                sim = next(n for n in self.procs if n.runs("sim_node"))
                 if sim in dead and sim.proc.returncode == 0:
                     result.completed = True
                     break
@@ -370,7 +416,7 @@ class Graph:
                                                  "wall_time": time.time()})
                         self._respawn(n)
                     continue
-                fatal = [n for n in dead if n.name.rpartition(".")[2] not in OFF_CONTROL_PATH]
+                fatal = [n for n in dead if any(k.rpartition(".")[2] not in OFF_CONTROL_PATH for k in n.nodes)]
                 for n in dead:
                     if n.name in result.failed:
                         continue
@@ -386,16 +432,16 @@ class Graph:
                     break
                 time.sleep(0.05)
         finally:
-            others = [n for n in self.procs if n.name not in ("recorder_node",)]
-            self._stop([n for n in others if n.name != "sim_node"] + [n for n in others if n.name == "sim_node"])
+            others = [n for n in self.procs if not n.runs("recorder_node")]
+            self._stop([n for n in others if not n.runs("sim_node")] + [n for n in others if n.runs("sim_node")])
             time.sleep(1.0)        # let the recorder take what is still in flight before it closes the bag
-            self._stop([n for n in self.procs if n.name == "recorder_node"])
+            self._stop([n for n in self.procs if n.runs("recorder_node")])
             signal.signal(signal.SIGINT, previous)
             signal.signal(signal.SIGTERM, previous_term)
-        rec = next((n for n in self.procs if n.name == "recorder_node"), None)
-        if rec is not None and rec.proc.returncode not in (0, None) and "recorder_node" not in result.failed:
-            result.failed.append("recorder_node")
-            result.messages.append(f"recorder_node exited with code {rec.proc.returncode}:\n{_tail(rec.log)}")
+        rec = next((n for n in self.procs if n.runs("recorder_node")), None)
+        if rec is not None and rec.proc.returncode not in (0, None) and rec.name not in result.failed:
+            result.failed.append(rec.name)
+            result.messages.append(f"{rec.name} exited with code {rec.proc.returncode}:\n{_tail(rec.log)}")
         return result
 
     def _on_sigint(self, signum, frame) -> None:

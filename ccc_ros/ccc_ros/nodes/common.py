@@ -214,9 +214,17 @@ def make_executor(context=None):
 
 
 def run_node(factory: Callable[[], Node], args=None) -> int:
-    """init → create the node → spin until done, Ctrl-C / SIGTERM or external shutdown → write stats → 0.
+    """One node in its own process: :func:`run_nodes` of one factory."""
+    return run_nodes([factory], args)
 
-    A node may set ``node.done = True`` to end the spin and ``node.exit_code`` for the process result.
+
+def run_nodes(factories: list[Callable[[], Node]], args=None, drain_s: float = 0.0) -> int:
+    """init → create the nodes → spin them in one executor until one of them is done, Ctrl-C / SIGTERM or
+    external shutdown → write stats → the first non-zero exit code (else 0).
+
+    A node may set ``node.done = True`` to end the spin and ``node.exit_code`` for the process result. When
+    several nodes share the process (``ccc run --processes truck|one``), the others spin on for ``drain_s``
+    after one is done, so that what it published last reaches them (the recorder among them).
 
     In the main thread SIGINT and SIGTERM only ask the loop to stop after the callback that runs: rclpy's own
     handlers shut the context down at once, so a callback caught mid-way died on "publisher's context is
@@ -230,31 +238,40 @@ def run_node(factory: Callable[[], Node], args=None) -> int:
     if own_signals:
         for sig in (signal.SIGINT, signal.SIGTERM):
             previous[sig] = signal.signal(sig, lambda signum, frame: stop.append(signum))
-    node = None
+    nodes: list[Node] = []
     code = 0
     try:
-        node = factory()
+        for factory in factories:
+            nodes.append(factory())
         executor = make_executor()
-        executor.add_node(node)
-        stats = getattr(node, "stats", None)
+        for node in nodes:
+            executor.add_node(node)
         flushed = time.monotonic()
-        while rclpy.ok() and not stop and not getattr(node, "done", False):
+        done_at = None
+        while rclpy.ok() and not stop:
+            if done_at is None and any(getattr(n, "done", False) for n in nodes):
+                done_at = time.monotonic()
+            if done_at is not None and time.monotonic() - done_at >= drain_s:
+                break
             executor.spin_once(timeout_sec=0.1)
-            if stats is not None and time.monotonic() - flushed >= STATS_FLUSH_S:
+            if time.monotonic() - flushed >= STATS_FLUSH_S:
                 # a node that is SIGKILLed never reaches the write below: its counts up to the last second stay
-                stats.write()
+                for node in nodes:
+                    if getattr(node, "stats", None) is not None:
+                        node.stats.write()
                 flushed = time.monotonic()
-        code = int(getattr(node, "exit_code", 0))
+        code = next((c for c in (int(getattr(n, "exit_code", 0)) for n in nodes) if c), 0)
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-        if node is not None:
-            stats = getattr(node, "stats", None)
-            if stats is not None:
-                stats.write()
+        for node in nodes:
+            if getattr(node, "stats", None) is not None:
+                node.stats.write()
+        for node in nodes:
             _deliver_what_was_published(node)
+        for node in nodes:
             node.destroy_node()
         if rclpy.ok():
             rclpy.try_shutdown()
