@@ -65,11 +65,11 @@ def drive(trail: int, silent_after: float = float("inf"), slow: float | None = N
                                                road_position=s + 60.0, speed=v + 1.0, length=4.5),
                             {"received_timestamp": 0, "source_timestamp": 0})
             planning.on_state(VehicleState(header=Header(stamp=_time(t)), position=s, speed=v, gear=8))
-            while planning._waiting is not None:
+            while planning.wait.stamp is not None:
                 nxt = on_way[0][1] if on_way else None
                 if nxt is None or (slow is not None and abs(nxt.header.stamp.sec + nxt.header.stamp.nanosec * 1e-9
                                                             - slow) < 1e-6 and on_way[0][0] > k):
-                    planning._waiting_since -= 1.0           # nothing comes within the wait
+                    planning.wait.since -= 1.0          # nothing comes within the wait
                     planning._release_held_plan()
                 else:
                     planning.on_perception(on_way.pop(0)[1])
@@ -129,7 +129,7 @@ def test_a_newer_state_ends_the_wait_of_the_one_before_it():
         assert planning._latency_stats()["perception_wait"]["timeouts"] == 1
         planning.on_perception(_report(60.0, True))     # reports again: the next step waits as before
         planning.on_state(VehicleState(header=Header(stamp=_time(60.2)), position=1204.0, speed=20.0, gear=8))
-        assert planning._waiting is not None and stamps[-1] == 60.04
+        assert planning.wait.stamp is not None and stamps[-1] == 60.04
     finally:
         planning.destroy_node()
         rclpy.shutdown(context=ctx)

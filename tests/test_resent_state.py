@@ -56,7 +56,7 @@ def drive(resend: bool) -> tuple[list, dict, int]:
             gap += 0.02 * (ahead_v - v)
             s += 0.02 * v
             v -= 0.02 * 1.0
-        dup = {"planning": planning.stats.extra.get("duplicate_states", 0), "execution": execution._duplicates}
+        dup = {"planning": planning.resent.duplicates, "execution": execution.resent.duplicates}
     finally:
         planning.destroy_node()
         execution.destroy_node()
@@ -89,10 +89,10 @@ def test_a_plan_held_until_execution_matches_is_sent_when_it_does():
         planning.on_radar(RadarTrack(header=Header(stamp=_time(0.0)), range=30.0, range_rate=0.0, valid=True))
         planning.on_state(VehicleState(header=Header(stamp=_time(0.0)), position=0.0, speed=20.0, gear=8))
         planning._release_held_plan()
-        assert sent == [] and planning.stats.extra["held_before_matched"] == 1      # nobody hears it yet
+        assert sent == [] and planning.hold.held == 1      # nobody hears it yet
         listener.create_subscription(DesiredState, "/planning/desired", lambda m: None, 10)
         planning._release_held_plan()
-        assert sent == [0] and planning.stats.extra["released_after_matched"] == 1
+        assert sent == [0] and planning.hold.released == 1
         steps = planning.planner.own.__len__()
         planning.on_state(VehicleState(header=Header(stamp=_time(0.0)), position=0.0, speed=20.0, gear=8))
         assert sent == [0, 0] and len(planning.planner.own) == steps                  # resent: no second step

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 import sys
-import time
 
 import numpy as np
 
@@ -24,9 +23,9 @@ from ..planning.planner import (L_AV_M, PERCEPTION_TIMEOUT_S, RADAR, CCCPlanner,
                                 perceived_assignment)
 from ..planning.supervision import LinkSupervisor
 from .input_gate import InputGate
+from ..lockstep import NEW, REPEAT, PerceptionWait, PlanHold, ResentStateFilter
 from .common import (QOS_BSM, QOS_NEWEST, QOS_SENSOR, TOPIC_BSM, TOPIC_DESIRED, TOPIC_DIAGNOSTICS, TOPIC_LINKS,
-                     TOPIC_RADAR, TOPIC_STATE, MatchedGate, TopicStats, diagnostic, drain, from_time, not_newer,
-                     run_node, same_stamp)
+                     TOPIC_RADAR, TOPIC_STATE, MatchedGate, TopicStats, diagnostic, drain, from_time, run_node)
 
 
 class PlanningNode(Node):
@@ -72,19 +71,16 @@ class PlanningNode(Node):
         # lockstep: a step waits (up to this long, wall time; 0 = never) until the reports it needs are there,
         # so the run does not depend on perception's pace; the first step up to perception_first_wait_s (the
         # node may still be starting). Both stay below execution's waits for the plan (0.5 s, 5 s).
-        self.perception_wait = p("perception_wait_s", 0.0).value
-        self.perception_first_wait = p("perception_first_wait_s", 4.0).value
+        perception_wait = p("perception_wait_s", 0.0).value
+        perception_first_wait = p("perception_first_wait_s", 4.0).value
         self.perception_period = p("perception_period_s", 0.1).value
-        for name, value in (("perception_delay_s", self.perception_delay), ("perception_wait_s", self.perception_wait),
-                            ("perception_first_wait_s", self.perception_first_wait)):
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"parameter {name}: {value!r} must be >= 0 s")
+        if not (math.isfinite(self.perception_delay) and self.perception_delay >= 0):
+            raise ValueError(f"parameter perception_delay_s: {self.perception_delay!r} must be >= 0 s")
         if not (math.isfinite(self.perception_period) and self.perception_period > 0):
             raise ValueError(f"parameter perception_period_s: {self.perception_period!r} must be > 0 s")
-        self._waiting: VehicleState | None = None     # the state whose step waits for perception's reports
-        self._waiting_since = 0.0
-        self._perception_silent = False               # a wait timed out: no waiting until the next report
-        self._wait = {"steps": 0, "timeouts": 0, "max_ms": 0.0, "total_s": 0.0}
+        self.wait = PerceptionWait(perception_wait if self.use_perception else 0.0, perception_first_wait)
+        self.resent = ResentStateFilter()
+        self.hold = PlanHold()
         if self.use_perception:
             self.planner.late_inputs["perception"] = 0
             # the configured V2V links are slots keyed by link length, filled by the senders perception
@@ -100,8 +96,6 @@ class PlanningNode(Node):
         self._sub_radar = self.create_subscription(RadarTrack, TOPIC_RADAR, self.on_radar, QOS_SENSOR)
         self.create_subscription(VehicleState, TOPIC_STATE, self.on_state, QOS_NEWEST)
         self._last_diag = -math.inf
-        self._last_plan: DesiredState | None = None      # the newest plan (a resent state gets it again)
-        self._plan_published = False                     # False: held until the gate opens (then sent)
         # a plan held at start-up (execution or the recorder not matched yet) goes out as soon as they are:
         # execution in lockstep waits for exactly that plan, so the run does not depend on discovery timing
         self.create_timer(0.01, self._release_held_plan, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -136,26 +130,19 @@ class PlanningNode(Node):
         self.stats.received[TOPIC_LINKS] += 1
         assignment = perceived_assignment(self.planner.links, msg.senders, self._lengths, self.l_av)
         self.planner.hold_assignment(from_time(msg.header.stamp), assignment, self.perception_delay)
-        self._perception_silent = False
-        if self._waiting is not None and self._reports_complete(self._waiting):
+        self.wait.report_arrived()
+        if self.wait.stamp is not None and self._reports_complete(self.wait.stamp):
             self._end_wait(timed_out=False)
 
-    def _reports_complete(self, msg: VehicleState) -> bool:
-        return self.planner.reports_complete(from_time(msg.header.stamp), self.perception_delay,
-                                             self.perception_period)
+    def _reports_complete(self, t: float) -> bool:
+        return self.planner.reports_complete(t, self.perception_delay, self.perception_period)
 
     def _end_wait(self, timed_out: bool, why: str = "") -> None:
         """Step the waiting state: its reports are there, or perception was silent for the whole wait or a newer
         state came first (then the step goes on without them, they count as late when they come, and no step
         waits until one arrives)."""
-        msg, self._waiting = self._waiting, None
-        waited = time.monotonic() - self._waiting_since
-        self._wait["steps"] += 1
-        self._wait["total_s"] += waited
-        self._wait["max_ms"] = max(self._wait["max_ms"], waited * 1e3)
+        msg, waited = self.wait.end(timed_out)
         if timed_out:
-            self._wait["timeouts"] += 1
-            self._perception_silent = True
             self.get_logger().warning(f"t = {from_time(msg.header.stamp):.2f} s: "
                                       + (why or f"no perception report for {waited:.2f} s")
                                       + "; planning goes on without waiting until one arrives")
@@ -176,46 +163,37 @@ class PlanningNode(Node):
             return
         self.planner.add_radar(from_time(msg.header.stamp), msg.range, msg.range_rate, msg.valid)
 
-    def _send_plan(self) -> None:
-        self._plan_published = True
-        self.pub.publish(self._last_plan)
-        self.stats.published[TOPIC_DESIRED] += 1
+    def _send_plan(self, plan: DesiredState | None) -> None:
+        if plan is not None:
+            self.pub.publish(plan)
+            self.stats.published[TOPIC_DESIRED] += 1
 
     def _release_held_plan(self) -> None:
         """Send the newest plan once the gate opens if it was held (its state may be waiting at execution); end
         a wait for perception that ran out."""
-        if self._waiting is not None:
-            limit = self.perception_wait if self.planner.newest_report_stamp > -math.inf \
-                else self.perception_first_wait
-            if time.monotonic() - self._waiting_since > limit:
-                self._end_wait(timed_out=True)
-        if self._last_plan is not None and not self._plan_published and self.matched.ready():
-            self._send_plan()
-            self.stats.extra["released_after_matched"] = self.stats.extra.get("released_after_matched", 0) + 1
+        if self.wait.expired(any_report=self.planner.newest_report_stamp > -math.inf):
+            self._end_wait(timed_out=True)
+        self._send_plan(self.hold.release(self.matched.ready()))
 
     def on_state(self, msg: VehicleState) -> None:
         """One planning step at the state's time (lockstep perception mode: once the reports it needs are there)."""
         self.stats.received[TOPIC_STATE] += 1
-        last = self._last_plan
-        if last is not None and not_newer(msg.header.stamp, last.header.stamp):
+        t = from_time(msg.header.stamp)
+        kind = self.resent.classify(t, self.wait.stamp)
+        if kind == REPEAT:
             # the sim resent a state (it waited > lockstep_resend_s): the one just planned gets the same plan
-            # again (or for the first time, if it was held), an older one nothing — never a second step at one
-            # time, never a step backwards
-            self.stats.extra["duplicate_states"] = self.stats.extra.get("duplicate_states", 0) + 1
-            if same_stamp(last.header.stamp, msg.header.stamp) and self.matched.ready():
-                self._send_plan()
+            # again (or for the first time, if it was held)
+            self._send_plan(self.hold.resend(self.matched.ready()))
+        if kind != NEW:
+            # an older state gets nothing, the one waiting for perception is stepped once, when it may be:
+            # never a second step at one time, never a step backwards
             return
-        if self._waiting is not None:
-            if not_newer(msg.header.stamp, self._waiting.header.stamp):
-                # the state waiting for perception, resent (or an older one): it is stepped once, when it may be
-                self.stats.extra["duplicate_states"] = self.stats.extra.get("duplicate_states", 0) + 1
-                return
+        if self.wait.stamp is not None:
             # a newer state: the sim went on without this step's plan (execution answered it, e.g. while this
             # node restarted), so the waiting one cannot wait longer
             self._end_wait(timed_out=True, why="a newer state came before the perception report")
-        if (self.use_perception and self.perception_wait > 0 and not self._perception_silent
-                and not self._reports_complete(msg)):
-            self._waiting, self._waiting_since = msg, time.monotonic()
+        if self.wait.should_wait(self._reports_complete(t)):
+            self.wait.start(t, msg)
             return
         self._step(msg)
 
@@ -235,18 +213,15 @@ class PlanningNode(Node):
                                  data_age=st.data_age if math.isfinite(st.data_age) else -1.0,
                                  delay_excess=st.delay_excess, active=st.active))
             self._max_excess[lk.source] = max(self._max_excess.get(lk.source, 0.0), st.delay_excess)
+        self.resent.answer(t)
         # a (re)started planner publishes once execution and the recorder both hear it (until then the
         # truck is on the fallback, and the bag shows that instead of plans only execution saw)
-        self._last_plan = DesiredState(header=Header(stamp=msg.header.stamp, frame_id="road"),
-                                       position=plan.position, speed=plan.speed,
-                                       acceleration=plan.acceleration, accel_law_actual=plan.accel_law_actual,
-                                       desired_gap=plan.desired_gap if math.isfinite(plan.desired_gap) else -1.0,
-                                       links=links)
-        self._plan_published = False
-        if self.matched.ready():
-            self._send_plan()
-        else:
-            self.stats.extra["held_before_matched"] = self.stats.extra.get("held_before_matched", 0) + 1
+        out = DesiredState(header=Header(stamp=msg.header.stamp, frame_id="road"),
+                           position=plan.position, speed=plan.speed,
+                           acceleration=plan.acceleration, accel_law_actual=plan.accel_law_actual,
+                           desired_gap=plan.desired_gap if math.isfinite(plan.desired_gap) else -1.0,
+                           links=links)
+        self._send_plan(self.hold.new(out, self.matched.ready()))
         events = self.planner.supervisor.take_events()
         for ev in events:
             name = "radar" if ev.source == RADAR else f"bsm_{ev.source}"
@@ -280,8 +255,12 @@ class PlanningNode(Node):
                "late_reports_without_effect": self.planner.late_reports_without_effect}
         if self.use_perception:
             out["perception_timeouts"] = self.planner.perception_timeouts
-        if self.use_perception and self.perception_wait > 0:
-            out["perception_wait"] = dict(self._wait)
+        if self.wait.enabled:
+            out["perception_wait"] = self.wait.stats.as_dict()
+        for key, n in (("duplicate_states", self.resent.duplicates), ("held_before_matched", self.hold.held),
+                       ("released_after_matched", self.hold.released)):
+            if n:
+                out[key] = n
         if not self._transport_ns:
             return out
         ms = np.asarray(self._transport_ns) * 1e-6
