@@ -25,7 +25,7 @@ REPO = Path(__file__).resolve().parents[1]
 PUBLISHER = textwrap.dedent("""
     import sys, time, rclpy
     from ccc_msgs.msg import BasicSafetyMessage
-    from ccc_ros.nodes.common import QOS_BSM
+    from ccc_ros.nodes.qos import QOS_BSM
     rclpy.init()
     node = rclpy.create_node("baseline_pub")
     pub = node.create_publisher(BasicSafetyMessage, "/bench/bsm", QOS_BSM)
@@ -43,7 +43,7 @@ def baseline(n: int, domain: int) -> dict:
     """Raw rclpy: a publisher process at 100 Hz, this process subscribes and reads the DDS timestamps."""
     import rclpy
     from ccc_msgs.msg import BasicSafetyMessage
-    from ccc_ros.nodes.common import QOS_BSM
+    from ccc_ros.nodes.qos import QOS_BSM
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     ctx = rclpy.Context()

@@ -19,8 +19,9 @@ from rclpy.node import Node  # noqa: E402
 from std_msgs.msg import Header  # noqa: E402
 
 from ccc_msgs.msg import BasicSafetyMessage, RadarTrack, VehicleState  # noqa: E402
-from ccc_ros.nodes.common import (QOS_BSM, QOS_BSM_BACKLOG, QOS_SENSOR, QOS_SENSOR_BACKLOG,  # noqa: E402
-                                  TOPIC_BSM, TOPIC_LINKS, TOPIC_RADAR, TOPIC_STATE, make_node, to_time)
+from ccc_ros.nodes.common import to_time  # noqa: E402
+from ccc_ros.nodes.qos import QOS_BSM, QOS_BSM_BACKLOG, QOS_SENSOR, QOS_SENSOR_BACKLOG  # noqa: E402
+from ccc_ros.topics import TOPIC_BSM, TOPIC_LINKS, TOPIC_RADAR, TOPIC_STATE  # noqa: E402
 from ccc_ros.perception.pipeline import PerceptionPipeline, PipelineConfig  # noqa: E402
 from ccc_ros.perception.study import benchmark  # noqa: E402
 
@@ -94,7 +95,7 @@ def node_cpu(kind: str) -> tuple[float, int]:
         target = Counter(ctx)
     else:
         from ccc_ros.nodes.perception_node import PerceptionNode
-        target = make_node(PerceptionNode, ctx)
+        target = PerceptionNode(context=ctx)
     feeder = Node("feeder", context=ctx)
     pubs = (feeder.create_publisher(VehicleState, TOPIC_STATE, QOS_SENSOR),
             feeder.create_publisher(RadarTrack, TOPIC_RADAR, QOS_SENSOR),

@@ -267,7 +267,7 @@ def test_recorder_writes_the_senders_stamp_and_offered_qos(tmp_path):
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Header, String
 
-    from ccc_ros.nodes.common import QOS_SENSOR
+    from ccc_ros.nodes.qos import QOS_SENSOR
     from ccc_ros.nodes.recorder_node import RecorderNode
 
     offset = 1_000_000_000_000_000_000

@@ -19,7 +19,6 @@ from builtin_interfaces.msg import Time
 from ccc_msgs.msg import BasicSafetyMessage, RadarTrack, VehicleState
 from std_msgs.msg import Header
 
-from ccc_ros.nodes.common import make_node
 from ccc_ros.nodes.execution_node import ExecutionNode
 from ccc_ros.nodes.planning_node import PlanningNode
 
@@ -74,8 +73,8 @@ def nodes():
                                   "-p", "link_alpha:=[0.3, 0.0, 0.2]", "-p", "link_beta:=[0.5, 1.0, 0.2]",
                                   "-p", "link_delay_s:=[0.5, 0.2, 0.2]", "-p", "link_length:=[1, 2, 3]",
                                   "-p", "link_length_sum_m:=[0.0, 8.5, 13.3]"])
-    planning = make_node(PlanningNode, ctx)
-    execution = make_node(ExecutionNode, ctx)
+    planning = PlanningNode(context=ctx)
+    execution = ExecutionNode(context=ctx)
     published = []
     planning.pub.publish = published.append
     execution.pub.publish = published.append

@@ -11,8 +11,9 @@ from rclpy.node import Node
 from std_msgs.msg import Header
 
 from ccc_msgs.msg import BasicSafetyMessage, PerceptionReport, RadarTrack, VehicleState
-from ccc_ros.nodes.common import (QOS_BSM, QOS_SENSOR, TOPIC_BSM, TOPIC_LINKS, TOPIC_RADAR, TOPIC_STATE,
-                                  from_time, make_node, to_time)
+from ccc_ros.nodes.common import from_time, to_time
+from ccc_ros.nodes.qos import QOS_BSM, QOS_SENSOR
+from ccc_ros.topics import TOPIC_BSM, TOPIC_LINKS, TOPIC_RADAR, TOPIC_STATE
 from ccc_ros.nodes.perception_node import PerceptionNode
 
 
@@ -22,7 +23,7 @@ DURATION_S, STATE_HZ, BSM_HZ = 30.0, 50, 10      # 1500 states, 1500 radar, 300 
 def test_a_busy_perception_node_loses_no_input_and_ticks_every_0_1_s():
     ctx = rclpy.Context()
     rclpy.init(context=ctx, args=["backlog", "--ros-args", "-p", "input_delay_s:=0.02", "-p", "method:=paper"])
-    perception = make_node(PerceptionNode, ctx)
+    perception = PerceptionNode(context=ctx)
     sim = Node("sim", context=ctx)
     pub_state = sim.create_publisher(VehicleState, TOPIC_STATE, QOS_SENSOR)
     pub_radar = sim.create_publisher(RadarTrack, TOPIC_RADAR, QOS_SENSOR)
@@ -88,7 +89,7 @@ def test_the_node_run_by_hand_with_only_a_fixed_penetration_uses_it():
         ctx = rclpy.Context()
         rclpy.init(context=ctx, args=["by_hand", "--ros-args", *args])
         try:
-            node = make_node(PerceptionNode, ctx)
+            node = PerceptionNode(context=ctx)
             post = node.pipeline.config.posterior
             assert (post.penetration, post.prior_mean) == expect
             node.destroy_node()
@@ -99,6 +100,6 @@ def test_the_node_run_by_hand_with_only_a_fixed_penetration_uses_it():
                                   "penetration_prior_mean:=0.1"])
     try:
         with pytest.raises(LinkPosteriorError, match=r"penetration_prior_mean: 0\.1 .* penetration: 0\.35"):
-            make_node(PerceptionNode, ctx)
+            PerceptionNode(context=ctx)
     finally:
         rclpy.shutdown(context=ctx)

@@ -8,7 +8,6 @@ from builtin_interfaces.msg import Time
 from ccc_msgs.msg import BasicSafetyMessage, PerceptionReport, RadarTrack, SenderLink, VehicleState
 from std_msgs.msg import Header
 
-from ccc_ros.nodes.common import make_node
 from ccc_ros.nodes.planning_node import PlanningNode
 
 DT = 0.02
@@ -34,7 +33,7 @@ def _planning():
                                   "-p", "link_source:=[-1, 7]", "-p", "link_alpha:=[0.3, 0.0]",
                                   "-p", "link_beta:=[0.5, 0.5]", "-p", "link_delay_s:=[0.5, 0.3]",
                                   "-p", "link_length:=[1, 3]", "-p", "link_length_sum_m:=[0.0, 13.5]"])
-    return ctx, make_node(PlanningNode, ctx)
+    return ctx, PlanningNode(context=ctx)
 
 
 def drive(trail: int, silent_after: float = float("inf"), slow: float | None = None):

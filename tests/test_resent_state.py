@@ -7,7 +7,6 @@ from builtin_interfaces.msg import Time
 from ccc_msgs.msg import ActuatorCommand, DesiredState, RadarTrack, VehicleState
 from std_msgs.msg import Header
 
-from ccc_ros.nodes.common import make_node
 from ccc_ros.nodes.execution_node import ExecutionNode
 from ccc_ros.nodes.planning_node import PlanningNode
 
@@ -22,7 +21,7 @@ def drive(resend: bool) -> tuple[list, dict, int]:
     duplicate counts and how often the controller stepped."""
     ctx = rclpy.Context()
     rclpy.init(context=ctx, args=["resend", "--ros-args", "-p", "lockstep:=true", "-p", "input_delay_s:=0.02"])
-    planning, execution = make_node(PlanningNode, ctx), make_node(ExecutionNode, ctx)
+    planning, execution = PlanningNode(context=ctx), ExecutionNode(context=ctx)
     out = []
 
     def on_plan(msg: DesiredState) -> None:
@@ -80,7 +79,7 @@ def test_a_plan_held_until_execution_matches_is_sent_when_it_does():
     belongs to waits at execution in lockstep), and a resend of that state sends it, not a second step."""
     ctx = rclpy.Context()
     rclpy.init(context=ctx, args=["held", "--ros-args", "-p", "min_subscribers:=1", "-p", "input_delay_s:=0.02"])
-    planning = make_node(PlanningNode, ctx)
+    planning = PlanningNode(context=ctx)
     sent = []
     publish = planning.pub.publish
     planning.pub.publish = lambda m: (sent.append(m.header.stamp.nanosec), publish(m))

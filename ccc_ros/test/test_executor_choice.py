@@ -7,7 +7,8 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import Float64
 
-from ccc_ros.nodes.common import QOS_SENSOR, drain, make_executor
+from ccc_ros.nodes.common import drain, make_executor
+from ccc_ros.nodes.qos import QOS_SENSOR
 
 
 @pytest.fixture

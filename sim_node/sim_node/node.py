@@ -22,9 +22,9 @@ from std_msgs.msg import Header
 
 from ccc_ros.execution.level import FALLBACK_JERK
 from ccc_ros.network import NetworkError, load_network
-from ccc_ros.nodes.common import (QOS_BSM, QOS_CLOCK, QOS_SENSOR, TOPIC_BSM, TOPIC_COMMAND, TOPIC_DIAGNOSTICS,
-                                  TOPIC_RADAR, TOPIC_STATE, TOPIC_TRUTH, TopicStats, diagnostic, from_time,
-                                  parse_topic_counts, run_node, same_stamp, to_time)
+from ccc_ros.nodes.common import TopicStats, diagnostic, from_time, parse_topic_counts, run_node, same_stamp, to_time
+from ccc_ros.nodes.qos import QOS_BSM, QOS_CLOCK, QOS_SENSOR
+from ccc_ros.topics import TOPIC_BSM, TOPIC_COMMAND, TOPIC_DIAGNOSTICS, TOPIC_RADAR, TOPIC_STATE, TOPIC_TRUTH
 
 from ccc_ros.security.signing import EXTENSION_DEFAULTS
 

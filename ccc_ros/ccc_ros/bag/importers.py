@@ -12,8 +12,8 @@ Conventions (docs/bags.md):
   message's ``generation_time`` equals its ``header.stamp``. Times are rounded to the microsecond (SPMD's Gentime
   resolution; float seconds since 1970 carry no finer digits).
 * messages are written in log-time order; for equal times /vehicle/state, then /radar/lead, then /v2x/bsm (by
-  temporary id). The QoS offered in the metadata is the topic contract's (``nodes/common.py``): /v2x/bsm best effort
-  depth 200, /vehicle/state and /radar/lead reliable depth 100 - so ``ccc bag play`` republishes them the same way.
+  temporary id). The QoS offered in the metadata is the topic contract's (:mod:`ccc_ros.topics`): /v2x/bsm best effort
+  depth 200, /vehicle/state and /radar/lead reliable depth 1000 - so ``ccc bag play`` republishes them the same way.
 * quantities a source does not have are NaN (VehicleState engine_speed/engine_torque/brake_force/grade, gear 0 =
   unknown), never invented; a BSM field no file carries is J2735's "unavailable" (NaN, or the enumeration's code:
   brakes 0x10, transmission 7...; docs/bsm.md), and SPMD's Ay/Az/PathCount/RadiusOfCurve/Confidence are kept;
@@ -41,20 +41,20 @@ from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
+from .. import topics
 from ..io.records import BsmRecord, Case, DataError, EgoRecord, RadarRecord
 from ..io.validation import Rejections, reject_jumps
 from .types import typestore
+from ..topics import TOPIC_BSM, TOPIC_RADAR, TOPIC_STATE
 from .writer import BagError, BagWriter, qos_dict
 
-TOPIC_BSM = "/v2x/bsm"
-TOPIC_STATE = "/vehicle/state"
-TOPIC_RADAR = "/radar/lead"
-BSM_TYPE = "ccc_msgs/msg/BasicSafetyMessage"
-STATE_TYPE = "ccc_msgs/msg/VehicleState"
-RADAR_TYPE = "ccc_msgs/msg/RadarTrack"
-# the topic contract's QoS (ccc_ros/nodes/common.py), written as the offered QoS of each imported topic
-QOS = {TOPIC_BSM: [qos_dict("best_effort", depth=200)], TOPIC_STATE: [qos_dict("reliable", depth=1000)],
-       TOPIC_RADAR: [qos_dict("reliable", depth=1000)]}
+# a recording is one truck's: the single (un-namespaced) truck's topics of the contract
+BSM_TYPE = topics.TYPES[topics.BSM]
+STATE_TYPE = topics.TYPES[topics.STATE]
+RADAR_TYPE = topics.TYPES[topics.RADAR]
+# the topic contract's QoS, written as the offered QoS of each imported topic
+QOS = {t: [qos_dict(spec.reliability, spec.durability, spec.history, spec.depth)]
+       for t, spec in ((t, topics.publisher_qos(t)) for t in (TOPIC_BSM, TOPIC_STATE, TOPIC_RADAR))}
 _TOPIC_ORDER = {TOPIC_STATE: 0, TOPIC_RADAR: 1, TOPIC_BSM: 2}
 NAN = float("nan")
 

@@ -136,7 +136,7 @@ class BagPlayer:
         self.clock_pub = None
         if clock:
             from rosgraph_msgs.msg import Clock
-            from ..nodes.common import QOS_CLOCK
+            from ..nodes.qos import QOS_CLOCK
             self.clock_pub = node.create_publisher(Clock, CLOCK_TOPIC, QOS_CLOCK)
         self.stats = PlayStats(published={t: 0 for t in self.topics})
 

@@ -148,7 +148,8 @@ class ReportWatcher:
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
 
-        from ..nodes.common import QOS_SENSOR, TOPIC_LINKS
+        from ..nodes.qos import QOS_SENSOR
+        from ..topics import TOPIC_LINKS
         self._rclpy = rclpy
         self.ctx = rclpy.Context()
         before = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE")

@@ -1,4 +1,5 @@
-"""Small shared pieces of the node shells: the topic contract's QoS, time stamps, diagnostics, main()."""
+"""Small shared pieces of the node shells: time stamps, diagnostics, stats, executors, main() (the topic contract:
+:mod:`ccc_ros.topics`, its rclpy QoS profiles: :mod:`ccc_ros.nodes.qos`)."""
 from __future__ import annotations
 
 import json
@@ -18,44 +19,7 @@ from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-# QoS of the topic contract (DESIGN.md): BSMs are best effort like a radio; the rest is reliable. A reliable
-# KEEP_LAST writer drops its oldest sample when its history is full, acknowledged or not: the depth is what a
-# stalled reader (a recorder paused for seconds) can catch up on, 20 s at 50 Hz.
-QOS_BSM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.BEST_EFFORT,
-                     durability=DurabilityPolicy.VOLATILE)
-QOS_SENSOR = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.VOLATILE)
-# The control path reads only the newest state and plan: after a pause (a stalled process, a loaded machine)
-# the reader holds just the last sample, so a node never answers states that are already history. Lockstep has
-# one state outstanding at a time, so nothing it needs is dropped.
-QOS_NEWEST = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.VOLATILE)
-# A node outside the lockstep loop (perception: its identifier fit takes 0.2-2 s of wall time while the sim
-# runs on) must not lose inputs while it computes: a backlog of a minute of states, radar and BSMs.
-QOS_SENSOR_BACKLOG = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=3000, reliability=ReliabilityPolicy.RELIABLE,
-                                durability=DurabilityPolicy.VOLATILE)
-QOS_BSM_BACKLOG = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=6000, reliability=ReliabilityPolicy.BEST_EFFORT,
-                             durability=DurabilityPolicy.VOLATILE)
-QOS_CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
-
-TOPIC_BSM = "/v2x/bsm"
-TOPIC_RADAR = "/radar/lead"
-TOPIC_STATE = "/vehicle/state"
-TOPIC_LINKS = "/perception/links"
-TOPIC_DESIRED = "/planning/desired"
-TOPIC_COMMAND = "/execution/command"
-TOPIC_TRUTH = "/sim/truth"
-TOPIC_DIAGNOSTICS = "/diagnostics"
-TOPIC_CLOCK = "/clock"
-# The QoS each topic's publishers offer (sim_node, planning, execution, perception). DDS discovery does not carry
-# history and depth, so the recorder writes them into a bag's offered QoS from here.
-PUBLISHER_QOS = {TOPIC_BSM: QOS_BSM, TOPIC_RADAR: QOS_SENSOR, TOPIC_STATE: QOS_SENSOR, TOPIC_LINKS: QOS_SENSOR,
-                 TOPIC_DESIRED: QOS_SENSOR, TOPIC_COMMAND: QOS_SENSOR, TOPIC_TRUTH: QOS_SENSOR,
-                 TOPIC_DIAGNOSTICS: QOS_SENSOR, TOPIC_CLOCK: QOS_CLOCK}
-
+from rclpy.qos import ReliabilityPolicy
 
 def to_time(t: float) -> Time:
     """builtin_interfaces/Time of ``t`` seconds (rounded to the nanosecond)."""
@@ -71,11 +35,6 @@ def from_time(stamp: Time) -> float:
 def same_stamp(a: Time, b: Time) -> bool:
     """True when two stamps name the same instant."""
     return a.sec == b.sec and a.nanosec == b.nanosec
-
-
-def not_newer(a: Time, b: Time) -> bool:
-    """True when stamp ``a`` is at or before ``b`` (a repeat, or an older message)."""
-    return (a.sec, a.nanosec) <= (b.sec, b.nanosec)
 
 
 def diagnostic(node: Node, stamp: Time, level: int, message: str, values: dict) -> DiagnosticArray:
@@ -174,21 +133,6 @@ def parse_topic_counts(where: str, items: list[str]) -> dict[str, int]:
             raise ValueError(f"{where}: {item!r} must look like '/topic=N'")
         out[topic] = int(count)
     return out
-
-
-def make_node(cls, ctx):
-    """Create one of our node classes inside a given rclpy context (in-process tests and benchmarks; their
-    __init__ takes no arguments, so rclpy's Node.__init__ is given the context while it runs)."""
-    original = Node.__init__
-
-    def init(self, name, **kw):
-        kw.setdefault("context", ctx)          # a node the class creates itself (a reader node) names its own
-        original(self, name, **kw)
-    Node.__init__ = init
-    try:
-        return cls()
-    finally:
-        Node.__init__ = original
 
 
 EXECUTORS = ("events", "single")

@@ -24,15 +24,19 @@ from std_msgs.msg import Header
 from ..execution.level import Actuator, Desired, ExecutionLevel
 from ..execution.safety_guard import SafetyGuard
 from ..lockstep import NEW, REPEAT, DeadlineAccount, GuardGate, PlanWait, RadarDelayQueue, ResentStateFilter
-from .common import (QOS_NEWEST, QOS_SENSOR, TOPIC_COMMAND, TOPIC_DESIRED, TOPIC_DIAGNOSTICS, TOPIC_RADAR, TOPIC_STATE,
-                     MatchedGate, TopicStats, diagnostic, from_time, run_node)
+from .. import topics
+from .common import MatchedGate, TopicStats, diagnostic, from_time, run_node
+from .qos import QOS_NEWEST, QOS_SENSOR
 
 
 class ExecutionNode(Node):
-    """Thin shell around :class:`ExecutionLevel`."""
+    """Thin shell around :class:`ExecutionLevel`; ``node_kwargs`` go to rclpy's Node (``namespace="truck_3"``,
+    ``context``): its truck's topics are relative names, resolved in the namespace."""
 
-    def __init__(self) -> None:
-        super().__init__("execution_node")
+    def __init__(self, **node_kwargs) -> None:
+        super().__init__("execution_node", **node_kwargs)
+        self.topic_names = {name: self.resolve_topic_name(name) for name in
+                            (topics.RADAR, topics.STATE, topics.DESIRED, topics.COMMAND, topics.DIAGNOSTICS)}
         p = self.declare_parameter
         self.level = ExecutionLevel(controller=p("controller", "asmc").value,
                                     stale_after=p("stale_after_s", 0.3).value,
@@ -53,12 +57,12 @@ class ExecutionNode(Node):
         self.resent = ResentStateFilter()
         self.stats = TopicStats("execution_node", p("stats_file", "").value)
         self.stats.extra_fn = self._timing_stats
-        self.pub = self.create_publisher(ActuatorCommand, TOPIC_COMMAND, QOS_SENSOR)
+        self.pub = self.create_publisher(ActuatorCommand, topics.COMMAND, QOS_SENSOR)
         self.matched = MatchedGate(self.pub, p("min_subscribers", 0).value)
-        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_SENSOR)
-        self.create_subscription(RadarTrack, TOPIC_RADAR, self.on_radar, QOS_SENSOR)
-        self.create_subscription(DesiredState, TOPIC_DESIRED, self.on_desired, QOS_NEWEST)
-        self.create_subscription(VehicleState, TOPIC_STATE, self.on_state, QOS_NEWEST)
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, QOS_SENSOR)
+        self.create_subscription(RadarTrack, topics.RADAR, self.on_radar, QOS_SENSOR)
+        self.create_subscription(DesiredState, topics.DESIRED, self.on_desired, QOS_NEWEST)
+        self.create_subscription(VehicleState, topics.STATE, self.on_state, QOS_NEWEST)
         self.step_s = p("step_s", 0.02).value
         # a wall-time gap between states this long is logged as a pause of the graph (or of this node)
         self.deadlines = DeadlineAccount(self.step_s, p("pause_log_s", 0.25).value)
@@ -71,19 +75,19 @@ class ExecutionNode(Node):
 
     def on_radar(self, msg: RadarTrack) -> None:
         """The guard's own view of the vehicle ahead (used from ``input_delay_s`` after its stamp)."""
-        self.stats.received[TOPIC_RADAR] += 1
+        self.stats.received[self.topic_names[topics.RADAR]] += 1
         self.radar.push(from_time(msg.header.stamp), msg)
 
     def on_desired(self, msg: DesiredState) -> None:
         """Keep the newest plan; answer a state that waits for exactly this plan."""
-        self.stats.received[TOPIC_DESIRED] += 1
+        self.stats.received[self.topic_names[topics.DESIRED]] += 1
         self.desired = msg
         if self.wait.plan_arrived(from_time(msg.header.stamp)):
             self._answer()
 
     def on_state(self, msg: VehicleState) -> None:
         """Answer at once, or (lockstep) when the plan for this stamp is there."""
-        self.stats.received[TOPIC_STATE] += 1
+        self.stats.received[self.topic_names[topics.STATE]] += 1
         t = from_time(msg.header.stamp)
         kind = self.resent.classify(t)
         if kind == REPEAT and self._last_cmd is not None:
@@ -91,7 +95,7 @@ class ExecutionNode(Node):
             # command again, an older one nothing; the controller never steps twice at one time or backwards,
             # and a state waiting for its plan is not displaced (the run stays exact)
             self.pub.publish(self._last_cmd)
-            self.stats.published[TOPIC_COMMAND] += 1
+            self.stats.published[self.topic_names[topics.COMMAND]] += 1
         if kind != NEW:
             return
         pause = self.deadlines.state_read(t, time.monotonic())
@@ -132,7 +136,7 @@ class ExecutionNode(Node):
                                          brake_force=cmd.brake_force, axle_torque_demand=cmd.axle_torque_demand,
                                          controller=cmd.controller, fallback=cmd.fallback)
         self.pub.publish(self._last_cmd)
-        self.stats.published[TOPIC_COMMAND] += 1
+        self.stats.published[self.topic_names[topics.COMMAND]] += 1
         self.deadlines.command(t, None if desired is None else desired.time, cost, since, time.monotonic())
         self._fallback_steps += cmd.fallback
         changed = cmd.fallback != self._was_fallback
@@ -153,7 +157,7 @@ class ExecutionNode(Node):
                                                  "ttc_s": decision.ttc if decision else math.inf,
                                                  "theta_hat_1": theta[0], "theta_hat_2": theta[1],
                                                  "theta_hat_3": theta[2], "theta_hat_4": theta[3]}))
-            self.stats.published[TOPIC_DIAGNOSTICS] += 1
+            self.stats.published[self.topic_names[topics.DIAGNOSTICS]] += 1
 
 
     def _timing_stats(self) -> dict:

@@ -23,7 +23,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import deserialize_message
 
 from ..io.foxglove_view import FixThrottle, location_fix, ros2msg_schema, vehicle_fixes
-from .common import PUBLISHER_QOS, QOS_SENSOR, TOPIC_TRUTH, run_node
+from ..topics import TRUTH as TOPIC_TRUTH
+from .common import run_node
+from .qos import QOS_SENSOR, publisher_profile
 from .recorder_node import message_class
 
 
@@ -79,8 +81,9 @@ class FoxgloveNode(Node):
         """The topic contract's QoS (the publishers' own); a topic outside it (a played bag's) gets QOS_SENSOR's
         depth with the reliability its publishers offer, since a reliable reader never matches a best-effort
         writer."""
-        if topic in PUBLISHER_QOS:
-            return PUBLISHER_QOS[topic]
+        known = publisher_profile(topic)
+        if known is not None:
+            return known
         if all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos):
             return QOS_SENSOR
         return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=QOS_SENSOR.depth,

@@ -31,8 +31,9 @@ from ..perception.identifier import worker_identifier
 from ..perception.observation import (SAMPLE_DELAY_S, ObserverInputs, TickSchedule, perceive, sender_link_fields,
                                       truck_pipeline_config)
 from ..perception.pipeline import PerceptionPipeline
-from .common import (QOS_BSM_BACKLOG, QOS_SENSOR, QOS_SENSOR_BACKLOG, TOPIC_BSM, TOPIC_DIAGNOSTICS, TOPIC_LINKS,
-                     TOPIC_RADAR, TOPIC_STATE, MatchedGate, TopicStats, diagnostic, drain, from_time, run_node)
+from .. import topics
+from .common import MatchedGate, TopicStats, diagnostic, drain, from_time, run_node
+from .qos import QOS_BSM_BACKLOG, QOS_SENSOR, QOS_SENSOR_BACKLOG
 from .input_gate import InputGate
 
 
@@ -51,10 +52,13 @@ def _fit_worker_init(node: int, config, orders) -> None:
 
 
 class PerceptionNode(Node):
-    """Thin shell around :class:`PerceptionPipeline`."""
+    """Thin shell around :class:`PerceptionPipeline`; ``node_kwargs`` go to rclpy's Node (``namespace="truck_3"``,
+    ``context``): its truck's topics are relative names, resolved in the namespace."""
 
-    def __init__(self) -> None:
-        super().__init__("perception_node")
+    def __init__(self, **node_kwargs) -> None:
+        super().__init__("perception_node", **node_kwargs)
+        self.topic_names = {name: self.resolve_topic_name(name) for name in
+                            (topics.BSM, topics.RADAR, topics.STATE, topics.LINKS, topics.DIAGNOSTICS)}
         p = self.declare_parameter
         config = truck_pipeline_config(
             method=p("method", "posterior").value, own_gap_is_traffic=p("own_gap_is_traffic", True).value,
@@ -89,37 +93,37 @@ class PerceptionNode(Node):
         self.stats = TopicStats("perception_node", p("stats_file", "").value)
         self._tick_cost: list[tuple[float, float]] = []     # (wall seconds, state time) per tick
         self.stats.extra_fn = self._tick_stats
-        self.pub = self.create_publisher(PerceptionReport, TOPIC_LINKS, QOS_SENSOR)
+        self.pub = self.create_publisher(PerceptionReport, topics.LINKS, QOS_SENSOR)
         # no report before planning and the recorder hear this publisher: states are held until then and
         # ticked in order afterwards (the inputs are used by stamp, so the reports are the same)
         self.matched = MatchedGate(self.pub, p("min_subscribers", 0).value)
         self._held: deque = deque()
-        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_SENSOR)
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, QOS_SENSOR)
         # deep queues: while the identifier fits, the sim runs on; every state is then ticked late, with the
         # BSMs and radar received by its time (not newer ones), so no tick and no input is lost
-        self._sub_bsm = self.create_subscription(BasicSafetyMessage, TOPIC_BSM, self.on_bsm, QOS_BSM_BACKLOG)
-        self._sub_radar = self.create_subscription(RadarTrack, TOPIC_RADAR, self.on_radar, QOS_SENSOR_BACKLOG)
-        self.create_subscription(VehicleState, TOPIC_STATE, self.on_state, QOS_SENSOR_BACKLOG)
+        self._sub_bsm = self.create_subscription(BasicSafetyMessage, topics.BSM, self.on_bsm, QOS_BSM_BACKLOG)
+        self._sub_radar = self.create_subscription(RadarTrack, topics.RADAR, self.on_radar, QOS_SENSOR_BACKLOG)
+        self.create_subscription(VehicleState, topics.STATE, self.on_state, QOS_SENSOR_BACKLOG)
         self.state: VehicleState | None = None
         self._ticks = TickSchedule()
         self._last_diag = -math.inf
 
     def on_bsm(self, msg: BasicSafetyMessage) -> None:
         """Queue an accepted BSM (used from the first tick at or after its reception stamp)."""
-        self.stats.received[TOPIC_BSM] += 1
+        self.stats.received[self.topic_names[topics.BSM]] += 1
         if self.gate.check(msg) is None:
             self.inputs.add_bsm(msg.temporary_id, from_time(msg.header.stamp), from_time(msg.generation_time),
                                 msg.road_position, msg.speed)
 
     def on_radar(self, msg: RadarTrack) -> None:
         """Queue an accepted radar measurement (used from the first tick at or after its stamp)."""
-        self.stats.received[TOPIC_RADAR] += 1
+        self.stats.received[self.topic_names[topics.RADAR]] += 1
         if self.gate.check_radar(msg) is None:
             self.inputs.add_radar(from_time(msg.header.stamp), msg.range, msg.range_rate, msg.valid)
 
     def on_state(self, msg: VehicleState) -> None:
         """Tick the pipeline every 0.1 s of state time (deterministic in lockstep)."""
-        self.stats.received[TOPIC_STATE] += 1
+        self.stats.received[self.topic_names[topics.STATE]] += 1
         drain(self._sub_bsm, lambda m, info: self.on_bsm(m))
         drain(self._sub_radar, lambda m, info: self.on_radar(m))
         self.state = msg
@@ -155,7 +159,7 @@ class PerceptionNode(Node):
         for sid, r in sorted(reports.items()):
             out.senders.append(SenderLink(temporary_id=int(sid), **sender_link_fields(r)))
         self.pub.publish(out)
-        self.stats.published[TOPIC_LINKS] += 1
+        self.stats.published[self.topic_names[topics.LINKS]] += 1
         if t - self._last_diag >= 1.0 - 1e-9:
             self._last_diag = t
             values = {"senders": len(out.senders),
@@ -165,7 +169,7 @@ class PerceptionNode(Node):
                 values[f"{s.temporary_id}.link_length"] = s.link_length
                 values[f"{s.temporary_id}.converged"] = s.converged
             self.pub_diag.publish(diagnostic(self, st.header.stamp, 0, "ok", values))
-            self.stats.published[TOPIC_DIAGNOSTICS] += 1
+            self.stats.published[self.topic_names[topics.DIAGNOSTICS]] += 1
 
     def destroy_node(self) -> None:
         if self._fits is not None:

@@ -24,15 +24,19 @@ from ..planning.planner import (L_AV_M, PERCEPTION_TIMEOUT_S, RADAR, CCCPlanner,
 from ..planning.supervision import LinkSupervisor
 from .input_gate import InputGate
 from ..lockstep import NEW, REPEAT, PerceptionWait, PlanHold, ResentStateFilter
-from .common import (QOS_BSM, QOS_NEWEST, QOS_SENSOR, TOPIC_BSM, TOPIC_DESIRED, TOPIC_DIAGNOSTICS, TOPIC_LINKS,
-                     TOPIC_RADAR, TOPIC_STATE, MatchedGate, TopicStats, diagnostic, drain, from_time, run_node)
+from .. import topics
+from .common import MatchedGate, TopicStats, diagnostic, drain, from_time, run_node
+from .qos import QOS_BSM, QOS_NEWEST, QOS_SENSOR
 
 
 class PlanningNode(Node):
-    """Thin shell around :class:`CCCPlanner`."""
+    """Thin shell around :class:`CCCPlanner`; ``node_kwargs`` go to rclpy's Node (``namespace="truck_3"``,
+    ``context``): its truck's topics are relative names, resolved in the namespace."""
 
-    def __init__(self) -> None:
-        super().__init__("planning_node")
+    def __init__(self, **node_kwargs) -> None:
+        super().__init__("planning_node", **node_kwargs)
+        self.topic_names = {name: self.resolve_topic_name(name) for name in
+                      (topics.BSM, topics.RADAR, topics.STATE, topics.LINKS, topics.DESIRED, topics.DIAGNOSTICS)}
         p = self.declare_parameter
         sources = list(p("link_source", [RADAR]).value)
         n = len(sources)
@@ -60,9 +64,9 @@ class PlanningNode(Node):
                                   perception_timeout=timeout if self.use_perception and timeout > 0 else None)
         self.stats = TopicStats("planning_node", p("stats_file", "").value)
         self.gate = InputGate(p("trust_anchor", "").value)
-        self.pub = self.create_publisher(DesiredState, TOPIC_DESIRED, QOS_SENSOR)
+        self.pub = self.create_publisher(DesiredState, topics.DESIRED, QOS_SENSOR)
         self.matched = MatchedGate(self.pub, p("min_subscribers", 0).value)
-        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_SENSOR)
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, QOS_SENSOR)
         self.l_av = p("l_av_m", L_AV_M).value
         self._lengths: dict[int, float] = {}
         # perception mode: a report applies from the step this long after its stamp (in lockstep one perception
@@ -86,15 +90,15 @@ class PlanningNode(Node):
             # the configured V2V links are slots keyed by link length, filled by the senders perception
             # marks causal with a converged link length of that value
             self.planner.empty_slots()
-            self.create_subscription(PerceptionReport, TOPIC_LINKS, self.on_perception, QOS_SENSOR)
+            self.create_subscription(PerceptionReport, topics.LINKS, self.on_perception, QOS_SENSOR)
         # BSMs are only ever taken by the planning step's drain, with their DDS message info (the transport
         # latency statistic): their subscription lives on a reader node that no executor spins (the
         # EventsExecutor would take them first and cannot hand over the info)
-        self._bsm_reader = Node(f"{self.get_name()}_bsm_reader", context=self.context)
-        self._sub_bsm = self._bsm_reader.create_subscription(BasicSafetyMessage, TOPIC_BSM, self.on_bsm, QOS_BSM)
+        self._bsm_reader = Node(f"{self.get_name()}_bsm_reader", namespace=self.get_namespace(), context=self.context)
+        self._sub_bsm = self._bsm_reader.create_subscription(BasicSafetyMessage, topics.BSM, self.on_bsm, QOS_BSM)
         # data subscriptions first: when several are ready together, the executor serves them before the state
-        self._sub_radar = self.create_subscription(RadarTrack, TOPIC_RADAR, self.on_radar, QOS_SENSOR)
-        self.create_subscription(VehicleState, TOPIC_STATE, self.on_state, QOS_NEWEST)
+        self._sub_radar = self.create_subscription(RadarTrack, topics.RADAR, self.on_radar, QOS_SENSOR)
+        self.create_subscription(VehicleState, topics.STATE, self.on_state, QOS_NEWEST)
         self._last_diag = -math.inf
         # a plan held at start-up (execution or the recorder not matched yet) goes out as soon as they are:
         # execution in lockstep waits for exactly that plan, so the run does not depend on discovery timing
@@ -113,7 +117,7 @@ class PlanningNode(Node):
     def on_bsm(self, msg: BasicSafetyMessage, info: dict) -> None:
         """Authenticate and validate, then keep the sender's along-road position and speed (``info``: the DDS
         message info that :func:`drain` takes with it)."""
-        self.stats.received[TOPIC_BSM] += 1
+        self.stats.received[self.topic_names[topics.BSM]] += 1
         if len(self._transport_ns) < 1_000_000:
             # DDS source → reception (both system clock): the transport latency of the BSM path
             self._transport_ns.append(info["received_timestamp"] - info["source_timestamp"])
@@ -127,7 +131,7 @@ class PlanningNode(Node):
     def on_perception(self, msg: PerceptionReport) -> None:
         """Fill each V2V link slot with the causal, converged sender of its link length (or empty it), from the
         step ``perception_delay_s`` after the report's stamp on (the planner holds it until then)."""
-        self.stats.received[TOPIC_LINKS] += 1
+        self.stats.received[self.topic_names[topics.LINKS]] += 1
         assignment = perceived_assignment(self.planner.links, msg.senders, self._lengths, self.l_av)
         self.planner.hold_assignment(from_time(msg.header.stamp), assignment, self.perception_delay)
         self.wait.report_arrived()
@@ -158,7 +162,7 @@ class PlanningNode(Node):
 
     def on_radar(self, msg: RadarTrack) -> None:
         """Validate, then keep the radar range and range rate at the measurement time."""
-        self.stats.received[TOPIC_RADAR] += 1
+        self.stats.received[self.topic_names[topics.RADAR]] += 1
         if self.gate.check_radar(msg) is not None:
             return
         self.planner.add_radar(from_time(msg.header.stamp), msg.range, msg.range_rate, msg.valid)
@@ -166,7 +170,7 @@ class PlanningNode(Node):
     def _send_plan(self, plan: DesiredState | None) -> None:
         if plan is not None:
             self.pub.publish(plan)
-            self.stats.published[TOPIC_DESIRED] += 1
+            self.stats.published[self.topic_names[topics.DESIRED]] += 1
 
     def _release_held_plan(self) -> None:
         """Send the newest plan once the gate opens if it was held (its state may be waiting at execution); end
@@ -177,7 +181,7 @@ class PlanningNode(Node):
 
     def on_state(self, msg: VehicleState) -> None:
         """One planning step at the state's time (lockstep perception mode: once the reports it needs are there)."""
-        self.stats.received[TOPIC_STATE] += 1
+        self.stats.received[self.topic_names[topics.STATE]] += 1
         t = from_time(msg.header.stamp)
         kind = self.resent.classify(t, self.wait.stamp)
         if kind == REPEAT:
@@ -246,7 +250,7 @@ class PlanningNode(Node):
                     level = 1
             self.pub_diag.publish(diagnostic(self, msg.header.stamp, level,
                                              "ok" if level == 0 else "link data missing or late", values))
-            self.stats.published[TOPIC_DIAGNOSTICS] += 1
+            self.stats.published[self.topic_names[topics.DIAGNOSTICS]] += 1
 
 
     def _latency_stats(self) -> dict:

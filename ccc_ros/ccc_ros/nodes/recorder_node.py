@@ -14,7 +14,8 @@ matches the publishers' offered reliability, and writes each message as rosbag2 
   callback that takes the message info, and that timestamp is on the wall clock even under sim time.
 * offered QoS = each publisher's profile: reliability, durability, deadline, lifespan and liveliness as DDS
   discovery reports them; history and depth, which DDS discovery does not carry (it reports ``unknown``, 0), from
-  the topic contract (:data:`ccc_ros.nodes.common.PUBLISHER_QOS`) for ccc's topics, else as reported.
+  the topic contract (:func:`ccc_ros.topics.publisher_qos`) for ccc's topics (in any truck's namespace), else as
+  reported.
 
 On Ctrl-C / SIGTERM / the end of the run the bag is closed with its metadata.
 """
@@ -29,7 +30,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from ..bag.types import has_leading_stamp, leading_stamp_ns
 from ..bag.writer import SIM_TIME_OFFSET_KEY, BagWriter, qos_dict
-from .common import PUBLISHER_QOS, TopicStats, run_node
+from ..topics import publisher_qos
+from .common import TopicStats, run_node
 
 
 def _duration(d) -> dict[str, int]:
@@ -41,9 +43,9 @@ def _duration(d) -> dict[str, int]:
 def offered_qos(topic: str, profile: QoSProfile) -> dict:
     """The rosbag2 form of one publisher's offered ``profile`` as discovery reports it (see the module doc)."""
     history, depth = profile.history.name.lower(), int(profile.depth)
-    known = PUBLISHER_QOS.get(topic)
+    known = publisher_qos(topic)
     if known is not None and history == "unknown":
-        history, depth = known.history.name.lower(), int(known.depth)
+        history, depth = known.history, known.depth
     return qos_dict(profile.reliability.name.lower(), profile.durability.name.lower(), history, depth,
                     _duration(profile.deadline), _duration(profile.lifespan), profile.liveliness.name.lower(),
                     _duration(profile.liveliness_lease_duration))
