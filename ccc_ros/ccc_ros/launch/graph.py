@@ -26,6 +26,12 @@ from ..planning.planner import RADAR
 # (on 2 cores its reports had trailed the state by up to 0.48 s of sim time, 2.7 s while it started up)
 PERCEPTION_REPORT_DELAY_S = 0.1
 PERCEPTION_WAIT_S = 0.3    # below execution's 0.5 s wait for the plan
+# A node's lockstep waits (execution for the plan, planning for perception) detect a peer process that stalled
+# or died, and then go on without it. A peer composed into the same process and executor cannot stall on its
+# own; it is only queued behind a long callback of another node there (perception's tick takes 0.1-0.4 s), so
+# there the waits last up to this, below the sim's 30 s lockstep timeout, and the results stay those of one
+# process per node.
+COMPOSED_WAIT_S = 20.0
 # lockstep: perception attaches an identifier model this long after the tick that asked for the fit (the fit runs
 # in a worker at low priority; 0.5-1 s of CPU), so its reports do not depend on the worker's pace either
 FIT_ATTACH_AFTER_S = 10.0
@@ -226,15 +232,18 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
         subs = {k: v + 1 for k, v in subs.items()}
     subs = {k: v for k, v in subs.items() if v > 0}
 
+    composed = opts.processes in ("truck", "one")
+
     def truck_params(i: int, ns: str) -> dict:
         def at(topic: str) -> str:
             return f"/{ns}{topic}" if ns else topic
+        waits = {"perception_wait_s": (COMPOSED_WAIT_S if composed else PERCEPTION_WAIT_S) if lockstep else 0.0}
         return {
             "planning_node": {**planner_parameters(network, slots=mode == "perception", truck=i),
                               "stats_file": str(sdir / f"{node_key(ns, 'planning_node')}.json"),
                               "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
                               "perception_delay_s": PERCEPTION_REPORT_DELAY_S if lockstep else 0.0,
-                              "perception_wait_s": PERCEPTION_WAIT_S if lockstep else 0.0,
+                              **waits,
                               "trust_anchor": str(anchor) if anchor else "",
                               "use_perception": mode == "perception",
                               "min_subscribers": subs.get(at("/planning/desired"), 0),
@@ -248,6 +257,7 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
                                 "use_sim_time": True},
             "execution_node": {"controller": opts.controller, "lockstep": lockstep, "guard": opts.guard,
                                "step_s": CONTROL_STEP_S,
+                               **({"lockstep_wait_s": COMPOSED_WAIT_S} if composed and lockstep else {}),
                                "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
                                "min_subscribers": subs.get(at("/execution/command"), 0),
                                "stats_file": str(sdir / f"{node_key(ns, 'execution_node')}.json"),
