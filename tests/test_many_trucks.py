@@ -1,0 +1,164 @@
+"""Three CCC trucks in one graph (scenarios/three_trucks.yaml): namespaced node trios, composition, a fault in one
+truck. Lockstep makes every run of the same scenario and seed the same numbers, whatever the placement of the
+nodes in processes; the in-process loop steps the same truck stacks."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from ccc_ros.bag.reader import read_messages, stamp_s
+from ccc_ros.launch.faults import Fault, run_with_fault
+from ccc_ros.launch.graph import find_executable
+from ccc_ros.network import load_network
+
+from .conftest import REPO, unique_domain_id
+
+pytestmark = pytest.mark.graph
+
+SCENARIO = REPO / "scenarios" / "three_trucks.yaml"
+TRUCKS = (2, 4, 6)
+DURATION = 6.0
+STEP = 0.02
+TRUCK_TOPICS = ("v2x/bsm", "radar/lead", "vehicle/state", "planning/desired", "execution/command",
+                "perception/links")
+
+
+def _values(bag) -> dict:
+    """(topic, step) -> the numbers of every stamped message the runs must agree on."""
+    out = {}
+    for topic, _, m in read_messages(bag):
+        if topic == "/sim/truth":
+            out[topic, round(stamp_s(m.header.stamp) / STEP)] = np.concatenate([m.position, m.speed])
+        elif topic.endswith("/execution/command"):
+            out[topic, round(stamp_s(m.header.stamp) / STEP)] = np.array([m.engine_torque, m.brake_force, m.gear])
+        elif topic.endswith("/planning/desired"):
+            out[topic, round(stamp_s(m.header.stamp) / STEP)] = np.array([m.position, m.speed, m.acceleration])
+    return out
+
+
+def _graph_seen(domain: int, proc: subprocess.Popen, timeout: float = 120.0) -> tuple[set, set]:
+    """The topics and nodes rclpy's graph API shows on ``domain`` once every truck's trio is up."""
+    import rclpy
+    from rclpy.node import Node
+    want = {f"/truck_{i}/{t}" for i in TRUCKS for t in TRUCK_TOPICS}
+    previous = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE")
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"      # the graph's processes, on this host
+    ctx = rclpy.Context()
+    try:
+        rclpy.init(context=ctx, domain_id=domain)
+        node = Node("graph_probe", context=ctx)
+        deadline = time.monotonic() + timeout
+        topics, nodes = set(), set()
+        while time.monotonic() < deadline and proc.poll() is None:
+            topics = {name for name, _ in node.get_topic_names_and_types()}
+            nodes = {f"{ns.rstrip('/')}/{name}" for name, ns in node.get_node_names_and_namespaces()}
+            if want <= topics:
+                break
+            time.sleep(0.2)
+        node.destroy_node()
+        return topics, nodes
+    finally:
+        rclpy.try_shutdown(context=ctx)
+        if previous is None:
+            os.environ.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
+        else:
+            os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = previous
+
+
+@pytest.fixture(scope="module")
+def node_run(tmp_path_factory):
+    """One process per node: the bag, the summary and what the graph API showed while it ran."""
+    bag = tmp_path_factory.mktemp("trucks") / "node"
+    domain = unique_domain_id()
+    proc = subprocess.Popen([sys.executable, str(find_executable("ccc_ros", "ccc")), "run", str(SCENARIO),
+                             "--bag", str(bag), "--duration", str(DURATION), "--domain-id", str(domain), "--json",
+                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        seen = _graph_seen(domain, proc)
+        out, err = proc.communicate(timeout=600)
+    except BaseException:
+        proc.kill()
+        proc.communicate()
+        raise
+    assert proc.returncode == 0, err[-3000:]
+    return bag, json.loads(out), seen
+
+
+def test_three_trucks_through_the_graph_are_the_in_process_run(node_run):
+    from ccc_studies.inprocess import run_in_process
+    bag, summary, _ = node_run
+    r = run_in_process(load_network(SCENARIO), duration=DURATION)
+    values = _values(bag)
+    truth = {k: v for (topic, k), v in values.items() if topic == "/sim/truth"}
+    assert len(truth) == round(DURATION / STEP) + 1
+    n = len(r.lengths)
+    # every vehicle, trucks included, to 1e-6 m at every step
+    assert max(np.abs(v[:n] - r.positions[k]).max() for k, v in truth.items()) < 1e-6
+    for i in TRUCKS:
+        torque = {k: v[0] for (topic, k), v in values.items() if topic == f"/truck_{i}/execution/command"}
+        assert len(torque) == len(truth)
+        assert max(abs(t - r.trucks[i].engine_torque[k]) for k, t in torque.items()) < 1e-6 * 2314.3
+        assert summary["trucks"][str(i)]["lockstep"]["exact"] is True
+        assert summary["trucks"][str(i)]["min_gap_m"] == pytest.approx(r.metrics(truck=i)["min_gap_m"], abs=1e-6)
+    # the top level keeps the single-truck keys, for the first truck
+    assert summary["min_gap_m"] == summary["trucks"]["2"]["min_gap_m"]
+
+
+def test_the_graph_api_shows_each_trucks_namespaced_nodes_and_topics(node_run):
+    _, _, (topics, nodes) = node_run
+    for i in TRUCKS:
+        assert {f"/truck_{i}/{t}" for t in TRUCK_TOPICS} <= topics, sorted(topics)
+        assert {f"/truck_{i}/{n}" for n in ("perception_node", "planning_node", "execution_node")} <= nodes, nodes
+    assert {"/clock", "/sim/truth", "/diagnostics"} <= topics
+    assert not {"/vehicle/state", "/execution/command"} & topics      # no truck at the root
+
+
+@pytest.mark.parametrize("processes", ["truck", "one"])
+def test_composed_processes_give_the_same_bag(node_run, tmp_path, processes):
+    bag, _, _ = node_run
+    code, summary, err = run_with_fault(SCENARIO, tmp_path / processes, None, "--duration", str(DURATION),
+                                        "--processes", processes, "--domain-id", str(unique_domain_id()))
+    assert code == 0, err[-3000:]
+    logs = sorted(p.name for p in (tmp_path / processes / "logs").iterdir())
+    assert logs == (["graph.log"] if processes == "one" else
+                    ["recorder_node.log", "sim_node.log", "truck_2.log", "truck_4.log", "truck_6.log"])
+    a, b = _values(bag), _values(tmp_path / processes)
+    assert a.keys() == b.keys()
+    assert max(np.abs(a[k] - b[k]).max() for k in a) == 0.0
+
+
+def test_a_killed_planning_node_of_one_truck_leaves_the_other_trucks_commanded(node_run, tmp_path):
+    bag, _, _ = node_run
+    run_dir = tmp_path / "kill"
+    code, summary, err = run_with_fault(SCENARIO, run_dir, Fault("truck_4.planning_node", "kill", 2.0),
+                                        "--duration", str(DURATION), "--respawn",
+                                        "--domain-id", str(unique_domain_id()))
+    assert code == 0, err[-3000:]
+    assert [r["node"] for r in summary["respawned"]] == ["truck_4.planning_node"]
+    a, b = _values(bag), _values(run_dir)
+    steps = round(DURATION / STEP) + 1
+    # The truck ahead of the fault does not see it: its commands are those of the undisturbed run, to the bit,
+    # as long as each step had its own plan. A step answered without it (its planner starved past execution's
+    # 0.5 s wait while the respawned node starts, on a loaded machine) uses the plan one step older carried to
+    # the state: that plan is off by at most |du/dt| dt^3 / 6 = 4 m/s^3 (0.02 s)^3 / 6 = 5e-6 m of x_d
+    # per such step, which the ASMC tracks back; 1 mm of truck position bounds it.
+    ahead = sorted(k for k in a if k[0] == "/truck_2/execution/command")
+    assert len(ahead) == steps and len([k for k in b if k[0] == "/truck_2/execution/command"]) == steps
+    if summary["trucks"]["2"]["lockstep"]["unmatched_states"] == 0:
+        assert all(np.array_equal(a[k], b[k]) for k in ahead)
+    truth_a = {k: v for (topic, k), v in a.items() if topic == "/sim/truth"}
+    truth_b = {k: v for (topic, k), v in b.items() if topic == "/sim/truth"}
+    assert max(abs(truth_a[k][2] - truth_b[k][2]) for k in truth_a) < 1e-3
+    # the truck behind drives after a truck whose planner died, so its numbers differ; but its own software
+    # commanded every state without falling back
+    assert len([k for k in b if k[0] == "/truck_6/execution/command"]) == steps
+    assert summary["trucks"]["6"]["fallback_steps"] == 0 and summary["trucks"]["2"]["fallback_steps"] == 0
+    # the truck whose planner died was commanded at every step too (execution's fallback, then the new planner)
+    assert len([k for k in b if k[0] == "/truck_4/execution/command"]) == steps
+    assert summary["trucks"]["4"]["fallback_steps"] > 0 and not summary["collision"]
