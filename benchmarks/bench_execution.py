@@ -2,7 +2,7 @@
 """Execution level offline (no ROS): benchmark (4.6) vs ASMC (4.15)-(4.19) on the Fig. 4.1 network.
 
 Prints, per leader profile, the RMS gap-tracking error (truck gap minus desired gap) of both controllers
-and their ratio, plus the cost of one ASMC update in microseconds. Usage:
+and their ratio, plus the cost of one execution-level step (ASMC, shift map, torque split) in microseconds. Usage:
 
     python benchmarks/bench_execution.py                 # default scenario, paper + tuned
     python benchmarks/bench_execution.py --profile stopgo --profile csv:FILE:COLUMN
@@ -73,7 +73,7 @@ def compare(prof, net, duration, label, seed=1, **kw):
           f"  torque [{a['torque_min_nm']:.0f}, {a['torque_max_nm']:.0f}]  brake max {a['brake_max_n'] / 1e3:.0f} kN"
           f"  shifts {b['gear_shifts']}/{a['gear_shifts']} reversals<2s {b['shift_reversals_within_2s']}/"
           f"{a['shift_reversals_within_2s']}  collision {b['collision']}/{a['collision']}  "
-          f"update {a['update_us']:.1f} us  ({wall:.1f} s wall)", flush=True)
+          f"exec step {a['update_us']:.1f} us  ({wall:.1f} s wall)", flush=True)
     return b, a
 
 

@@ -1,12 +1,14 @@
-"""Offline closed loop of chapter 4, no ROS: chain (2.8) + planning (2.12) + execution (4.6 / 4.15-4.19) + truck (4.2).
+"""Offline closed loop of chapter 4, no ROS: chain (2.8) + planning (2.12)/(2.2) + execution (4.6 / 4.15-4.19) +
+truck (4.2).
 
 The chain is :class:`ccc_ros.models.chain.ChainSimulator` with the truck as an ``external`` vehicle whose
-acceleration comes from the powertrain (4.2) under the disturbances (4.20). The planning level integrates
-the desired state x_d (2.2) with the law (2.12) evaluated on the *desired* state (its own delayed desired
-position and speed, the other vehicles' delayed real states), by Heun's method on the simulator's grid.
-The execution level runs once per step (zero-order hold): the benchmark (4.6) with u from (2.12) on the
-*real* state (§4.1), or the ASMC (4.15)-(4.19) on x_d. Gear from :class:`ShiftMap`, torque split by
-:func:`allocate_axle_torque`. This is the tuning ground for the ROS execution node.
+acceleration comes from the powertrain (4.2) under the disturbances (4.20). The planning level is the truck's
+own :class:`ccc_ros.planning.planner.CCCPlanner` fed the true states on the simulator's grid (radar range to the
+vehicle ahead, a BSM of every broadcaster the truck links to, no channel) and stepped every dt; by default set
+up as the paper's x_d (:data:`PAPER_PLANNER`: no acceleration bound, no guard cap, no re-anchoring). The
+execution level is :class:`ccc_ros.execution.level.ExecutionLevel` (the benchmark (4.6) on the law evaluated
+on the *real* state, or the ASMC (4.15)-(4.19) on x_d; shift map and torque split inside), stepped every
+``control_period`` with its command held in between. The same objects the nodes run, so tuning here tunes them.
 """
 from __future__ import annotations
 
@@ -18,14 +20,20 @@ from typing import Callable
 
 import numpy as np
 
-from ccc_ros.models.ccc_law import link_terms
-from ccc_ros.models.chain import ChainSimulator
-from ccc_ros.models.disturbances import ConstantSignal, disturbances as make_disturbances
-from ccc_ros.models.truck import (ShiftMap, TruckParams, TruckPlant, allocate_axle_torque, axle_torque_range,
-                            demand_ratio)
-from ccc_ros.network import Network, parse_network
 from ccc_ros.execution.asmc import AdaptiveSlidingModeController, AsmcGains, UncertaintyBounds
 from ccc_ros.execution.benchmark import PAPER_ESTIMATE, BenchmarkController, ParameterEstimate
+from ccc_ros.execution.level import Desired, ExecutionLevel
+from ccc_ros.launch.graph import planner_parameters
+from ccc_ros.models.chain import ChainSimulator
+from ccc_ros.models.disturbances import ConstantSignal, disturbances as make_disturbances
+from ccc_ros.models.range_policy import RangePolicy
+from ccc_ros.models.truck import ShiftMap, TruckParams, TruckPlant
+from ccc_ros.network import Network, bsm_temporary_id, parse_network
+from ccc_ros.planning.planner import CCCPlanner, PlannerLink
+
+# The paper's x_d (2.2): the law's u_d unbounded (the limits must be finite: far beyond any truck), no cap by
+# the planner's own safety guard, x_d never re-anchored onto the truck (the offline loop has no guard).
+PAPER_PLANNER = {"accel_limits": (-1e3, 1e3), "accel_bound": None, "guard_cap": None, "reanchor_m": 0.0}
 
 
 def fig41_network(truck_length: float = 12.0, profile: dict | None = None) -> Network:
@@ -50,93 +58,10 @@ def fig41_network(truck_length: float = 12.0, profile: dict | None = None) -> Ne
     return parse_network(data)
 
 
-class _History:
-    """Ring buffer of one vehicle's (s, v) on the simulator's grid, read at t_k - xi by interpolation."""
-
-    def __init__(self, s0: float, v0: float, dt: float, max_delay: float) -> None:
-        self.dt = dt
-        self.size = int(math.ceil(max_delay / dt)) + 3
-        back = np.arange(self.size) * dt
-        steps = -np.arange(self.size)
-        self.S = np.empty(self.size)
-        self.V = np.empty(self.size)
-        self.S[steps % self.size] = s0 - back * v0
-        self.V[steps % self.size] = v0
-
-    def put(self, k: int, s: float, v: float) -> None:
-        self.S[k % self.size], self.V[k % self.size] = s, v
-
-    def at(self, k: int, delays: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        pos = k - delays / self.dt
-        lo = np.floor(pos + 1e-9)
-        frac = np.clip(pos - lo, 0.0, 1.0)
-        lo = lo.astype(int)
-        a, b = lo % self.size, (lo + 1) % self.size
-        return (1 - frac) * self.S[a] + frac * self.S[b], (1 - frac) * self.V[a] + frac * self.V[b]
-
-
-class TruckLaw:
-    """The planning law (2.12) of the truck's links, evaluated on given delayed own states."""
-
-    def __init__(self, network: Network, index: int) -> None:
-        veh = network.vehicles[index]
-        lengths = np.array([x.length for x in network.vehicles])
-        cum = np.concatenate([[0.0], np.cumsum(lengths)])
-        rp = veh.range_policy
-        self.index = index
-        self.source = np.array([lk.source for lk in veh.links], dtype=int)
-        self.alpha = np.array([lk.alpha for lk in veh.links])
-        self.beta = np.array([lk.beta for lk in veh.links])
-        self.delay = np.array([lk.delay for lk in veh.links])
-        self.n = (index - self.source).astype(float)
-        self.lsum = cum[index] - cum[self.source]
-        self.rp = (rp.v_max, rp.h_st, rp.h_go, rp.shape == "linear")
-        self.sensing = veh.sensing_range
-        self.rows = np.arange(len(self.source))
-
-    def u(self, sim: ChainSimulator, s_own: np.ndarray, v_own: np.ndarray) -> float:
-        """u_i(t_k) of (2.12): the others at t_k - xi from the simulator, the own state as given (per link)."""
-        S, V = sim.delayed(self.delay, 0)
-        terms = link_terms(self.alpha, self.beta, s_own, v_own, S[self.rows, self.source], V[self.rows, self.source],
-                           self.n, self.lsum, *self.rp, self.sensing)
-        return float(np.sum(terms))
-
-
-class DesiredStatePlanner:
-    """x_d (2.2) integrated with (2.12) on the desired state, Heun on the simulator's grid (all xi >= dt)."""
-
-    def __init__(self, sim: ChainSimulator, law: TruckLaw) -> None:
-        self.sim, self.law = sim, law
-        i = law.index
-        self.s_d, self.v_d = float(sim.s[i]), float(sim.v[i])
-        if np.any(law.delay < sim.dt):
-            raise ValueError(f"planner: link delays {law.delay} must be >= dt = {sim.dt}")
-        self.hist = _History(self.s_d, self.v_d, sim.dt, float(law.delay.max()))
-        self.a_d = self._u()
-
-    def _u(self) -> float:
-        s_own, v_own = self.hist.at(self.sim.k, self.law.delay)
-        return self.law.u(self.sim, s_own, v_own)
-
-    def advance(self) -> None:
-        """Call right after sim.step(): moves x_d from t_k to t_k+1 by Heun's method.
-
-        u at t_k+1 reads the own desired state at t_k+1 - xi <= t_k (xi >= dt), already in the buffer, so
-        the corrector needs no predictor of x_d itself.
-        """
-        dt = self.sim.dt
-        a0 = self.a_d
-        a1 = self._u()
-        v_new = max(self.v_d + 0.5 * dt * (a0 + a1), 0.0)
-        self.s_d += 0.5 * dt * (self.v_d + v_new)
-        self.v_d = v_new
-        self.hist.put(self.sim.k, self.s_d, self.v_d)
-        self.a_d = a1
-
-
 @dataclass
 class ClosedLoopResult:
-    """Recorded signals (one row per step) and the headline numbers."""
+    """Recorded signals (one row per step) and the headline numbers (``update_us``: the mean cost of one
+    execution-level step)."""
 
     controller: str
     t: np.ndarray
@@ -191,19 +116,32 @@ class ClosedLoopResult:
         }
 
 
+def truck_planner(network: Network, **options) -> CCCPlanner:
+    """The truck's planner for ``network`` (its links as the planning node configures them), inputs used as they
+    are stamped (no lockstep input delay); ``options`` go to :class:`CCCPlanner` (default :data:`PAPER_PLANNER`)."""
+    prm = planner_parameters(network)
+    links = [PlannerLink(int(src), a, b, d, int(n), ls) for src, a, b, d, n, ls in
+             zip(prm["link_source"], prm["link_alpha"], prm["link_beta"], prm["link_delay_s"],
+                 prm["link_length"], prm["link_length_sum_m"])]
+    return CCCPlanner(links, RangePolicy(prm["v_max_mps"], prm["h_st_m"], prm["h_go_m"]), input_delay=0.0,
+                      **(PAPER_PLANNER | options))
+
+
 def run_closed_loop(head_speed: Callable[[float], float], duration: float, controller: str = "asmc",
                     network: Network | None = None, dt: float = 0.01, seed: int = 1,
                     params: TruckParams = TruckParams(), estimate: ParameterEstimate = PAPER_ESTIMATE,
                     gains: AsmcGains = AsmcGains(), bounds: UncertaintyBounds = UncertaintyBounds(),
                     anti_windup: bool = True, with_disturbances: bool = True,
                     shift_map: ShiftMap | None = None, record_every: int = 1,
-                    control_period: float = 0.02, actuation_delay: float = 0.0) -> ClosedLoopResult:
+                    control_period: float = 0.02, actuation_delay: float = 0.0,
+                    planner_options: dict | None = None) -> ClosedLoopResult:
     """Run the chapter-4 loop for ``duration`` s with ``controller`` in {"asmc", "benchmark"}.
 
     The execution level runs every ``control_period`` s (a multiple of dt; 0.02 s = the node's 50 Hz) and
     its command is held in between; the planner and the chain run every dt. ``actuation_delay`` [s] (a
     multiple of dt) delays every command before the plant sees it, as a measurement -> command -> plant
-    round trip through the ROS graph would.
+    round trip through the ROS graph would. ``planner_options`` override :data:`PAPER_PLANNER` (``{}`` with
+    the node's defaults instead: ``dict(accel_limits=(-6.0, 1.5), accel_bound=TruckAccelBound(), ...)``).
 
     The headwind and grade come from (4.20) seeded with ``seed`` (both controllers see the same ones);
     with_disturbances=False gives no wind and a flat road.
@@ -211,7 +149,9 @@ def run_closed_loop(head_speed: Callable[[float], float], duration: float, contr
     if controller not in ("asmc", "benchmark"):
         raise ValueError(f"controller: {controller!r} must be 'asmc' or 'benchmark'")
     network = network or fig41_network()
-    truck = network.truck.index if network.truck is not None else len(network.vehicles) - 1
+    if network.truck is None:
+        raise ValueError("network: the offline loop needs a vehicle of kind 'truck'")
+    truck = network.truck.index
     if with_disturbances:
         wind, grade = make_disturbances(duration + 1.0, seed)
     else:
@@ -225,15 +165,12 @@ def run_closed_loop(head_speed: Callable[[float], float], duration: float, contr
         return plant.acceleration(t, v[truck], cmd["T_e"], cmd["gear"], cmd["brake"], wind(t), grade(t))
 
     sim = ChainSimulator(network, head_speed, dt=dt, external={truck: truck_accel}, stop_on_collision=True)
-    law = TruckLaw(network, truck)
-    planner = DesiredStatePlanner(sim, law)
-    asmc = AdaptiveSlidingModeController(gains, bounds, estimate, anti_windup=anti_windup)
-    bench = BenchmarkController(estimate)
-    gear = shift.initial_gear(float(sim.v[truck]))
-    plant.gear = gear
-    cmd["gear"] = gear
-    last_demand = 0.3
-    shift_end = -math.inf
+    planner = truck_planner(network, **(planner_options or {}))
+    heard = sorted({lk.source for lk in network.truck.links if lk.via == "v2v"})   # scenario indices
+    level = ExecutionLevel(controller, params=params, shift_map=shift,
+                           asmc=AdaptiveSlidingModeController(gains, bounds, estimate, anti_windup=anti_windup),
+                           benchmark=BenchmarkController(estimate))
+    plant.gear = cmd["gear"] = shift.initial_gear(float(sim.v[truck]))
     steps = int(round(duration / dt))
     every = max(int(round(control_period / dt)), 1)
     if abs(every * dt - control_period) > 1e-9 and control_period > dt:
@@ -253,53 +190,40 @@ def run_closed_loop(head_speed: Callable[[float], float], duration: float, contr
     for k in range(steps + 1):
         t = sim.t
         s, v = float(sim.s[truck]), float(sim.v[truck])
+        ahead = float(sim.s[truck - 1]) - lead_len
         phi = float(grade(t))
+        planner.add_state(t, s, v)
+        planner.add_radar(t, ahead - s, float(sim.v[truck - 1]) - v, True)
+        for src in heard:
+            planner.add_bsm(bsm_temporary_id(src), t, float(sim.s[src]), float(sim.v[src]))
+        plan = planner.step(t)
         if k % every == 0:
-            new_gear = shift.select(gear, v, last_demand, t)
-            if new_gear != gear:
-                shift_end = t + params.shift_time
-            gear = new_gear
-            if controller == "asmc":
-                limits = axle_torque_range(params, gear, v)
-                if t < shift_end:       # clutch open: only the brakes act, so the ASMC knows it is saturated
-                    limits = (-params.max_brake_force * params.wheel_radius, 0.0)
-                c0 = time.perf_counter()
-                axle = asmc.update(s, v, planner.s_d, planner.v_d, planner.a_d, phi, every * dt,
-                                   axle_torque_limits=limits)
-                cost += time.perf_counter() - c0
-                n_updates += 1
-                demand = asmc.last.demand
-                theta = asmc.theta_hat
-            else:
-                s_own, v_own = sim.delayed(law.delay, 0)
-                u = law.u(sim, s_own[:, truck], v_own[:, truck])
-                axle = demand = bench.axle_torque(u, v, phi)
-                theta = bench.theta_hat
-            last_demand = demand_ratio(params, demand, gear)
-            t_e, brake = allocate_axle_torque(params, axle, gear, v)
-            pending.append((k + lag, t_e, gear, brake))
+            c0 = time.perf_counter()
+            command = level.step(t, s, v, phi, Desired(t, plan.position, plan.speed, plan.acceleration,
+                                                       plan.accel_law_actual))
+            cost += time.perf_counter() - c0
+            n_updates += 1
+            pending.append((k + lag, command.engine_torque, command.gear, command.brake_force))
         while pending and pending[0][0] <= k:
             _, t_e_now, gear_now, brake_now = pending.pop(0)
             cmd.update(T_e=t_e_now, gear=gear_now, brake=brake_now)
         if k % record_every == 0:
-            ahead = float(sim.s[truck - 1]) - lead_len
-            for key, val in (("t", t), ("s", s), ("v", v), ("s_d", planner.s_d), ("v_d", planner.v_d),
-                             ("a_d", planner.a_d), ("gap", ahead - s), ("gap_d", ahead - planner.s_d),
-                             ("v_head", sim.v[0]), ("axle_demand", demand), ("engine_torque", cmd["T_e"]),
-                             ("brake", cmd["brake"]), ("gear", gear), ("headwind", wind(t)), ("grade", phi)):
+            for key, val in (("t", t), ("s", s), ("v", v), ("s_d", plan.position), ("v_d", plan.speed),
+                             ("a_d", plan.acceleration), ("gap", ahead - s), ("gap_d", ahead - plan.position),
+                             ("v_head", sim.v[0]), ("axle_demand", command.axle_torque_demand),
+                             ("engine_torque", cmd["T_e"]), ("brake", cmd["brake"]), ("gear", command.gear),
+                             ("headwind", wind(t)), ("grade", phi)):
                 rec[key][j] = val
-            rec_theta[j] = theta
+            rec_theta[j] = level.theta_hat
             j += 1
         if k == steps:
             break
         sim.step()
         if sim.collision is not None:
             break
-        planner.advance()
     rec = {key: val[:j] for key, val in rec.items()}
     return ClosedLoopResult(controller=controller, theta_hat=rec_theta[:j], theta_true=params.theta(),
-                            collision=sim.collision, update_us=cost / max(n_updates, 1) * 1e6 if controller == "asmc"
-                            else float("nan"), **rec)
+                            collision=sim.collision, update_us=cost / max(n_updates, 1) * 1e6, **rec)
 
 
 def load_head_speed(scenario: str | Path | None = None) -> tuple[Callable[[float], float], Network, str]:
