@@ -133,7 +133,7 @@ class AsmcGains:
 
 
 TUNED_GAINS = AsmcGains(lambda1=2.0, lambda2=1.0e5, gamma=(3.0e4, 1.0, 500.0, 0.1))
-"""Gains tuned on the offline loop (:mod:`ccc_ros.execution.offline`) and the graph, inside the paper's feasible
+"""Gains tuned on the offline loop (:mod:`ccc_studies.offline_execution`) and the graph, inside the paper's feasible
 ranges (§4.2: lambda1 0.1-10, lambda2 1e4-1e5): the remaining tracking error is parameter error
 theta_tilde' w / lambda2, so the error falls with lambda2; a larger lambda1 turns a given S into a smaller
 position error. Default scenario (offline): RMS gap error 0.126 m (paper gains) -> 0.051 m (lambdas).
