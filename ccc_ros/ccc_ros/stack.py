@@ -11,12 +11,12 @@ Inputs are duck-typed so that a world, a bag or a test can feed them: a radar sa
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from types import SimpleNamespace
 
 from .execution.level import Command, Desired, ExecutionLevel
 from .execution.safety_guard import SafetyGuard
+from .lockstep import GuardGate, RadarDelayQueue
 from .launch.graph import (CONTROL_STEP_S, PERCEPTION_REPORT_DELAY_S, perception_parameters, planner_parameters,
                            planning_mode)
 from .models.range_policy import RangePolicy
@@ -24,11 +24,6 @@ from .network import Network, NetworkError
 from .perception.observation import ObserverInputs, TickSchedule, perceive, sender_link_fields, truck_pipeline_config
 from .perception.pipeline import PerceptionPipeline
 from .planning.planner import L_AV_M, PERCEPTION_TIMEOUT_S, CCCPlanner, PlannerLink, perceived_assignment
-
-# The guard acts on a radar sample for this long after its stamp (execution_node's rule): an older range says
-# nothing about the gap now.
-GUARD_RADAR_VALID_S = 0.5
-
 
 class TruckPerception:
     """perception_node and planning_node's report handling in one: a tick every 0.1 s of state time on the
@@ -97,10 +92,9 @@ class TruckStack:
                                                self.perceives)
         self.perception = TruckPerception(network, self.planner) if self.perceives else None
         self.level = ExecutionLevel(controller)
-        self.safety = SafetyGuard()
-        self.use_guard = guard
-        self._radar = None                 # the newest radar sample the guard has seen
-        self._guard_queue: list = []       # radar samples not yet one control period old
+        # the guard sees radar one control period after its stamp, as execution_node does in lockstep
+        self.radar_queue = RadarDelayQueue(CONTROL_STEP_S)
+        self.guard = GuardGate(SafetyGuard(), enabled=guard)
         self._steps = 0
 
     def sense(self, radar: list, deliveries: list) -> None:
@@ -109,7 +103,8 @@ class TruckStack:
             self.planner.add_radar(r.time, r.range, r.range_rate, r.valid)
             if self.perception is not None:
                 self.perception.inputs.add_radar(r.time, r.range, r.range_rate, r.valid)
-        self._guard_queue += radar
+        for r in radar:
+            self.radar_queue.push(r.time, r)
         for d in deliveries:
             b = d.payload
             self.planner.add_bsm(b.temporary_id, b.generation_time, b.road_position, b.speed, received=d.time)
@@ -120,25 +115,15 @@ class TruckStack:
     def step(self, t: float, s: float, v: float, accel: float, grade: float) -> StackStep:
         """Plan and command for the truck's own state at ``t`` (position ``s``, speed ``v``, acceleration
         ``accel``, road grade ``grade``), after :meth:`sense` of what arrived by ``t``."""
-        # the guard sees radar one control period after its stamp, as execution_node does in lockstep
-        due = [r for r in self._guard_queue if r.time <= t - CONTROL_STEP_S + 1e-9]
-        for r in due:
-            if r.valid:
-                self._radar = r
-                self.safety.observe_radar(r.time, r.range_rate, accel)
-            else:
-                self._radar = None
-        self._guard_queue = [r for r in self._guard_queue if r.time > t - CONTROL_STEP_S + 1e-9]
+        for r in self.radar_queue.release(t):
+            self.guard.observe(r.time, r.range, r.range_rate, r.valid, accel)
         self.planner.add_state(t, s, v, accel)
         if self.perception is not None:
             self.perception.tick(t, s, v)
         plan = self.planner.step(t)
         if self.perception is not None:
             self.perception.take_events()
-        limit = math.inf
-        radar = self._radar
-        if self.use_guard and radar is not None and t - radar.time < GUARD_RADAR_VALID_S:
-            limit = self.safety.decide(v, radar.range, radar.range_rate).accel_limit
+        limit = self.guard.accel_limit(t, v)
         cmd = self.level.step(t, s, v, grade, Desired(t, plan.position, plan.speed, plan.acceleration,
                                                       plan.accel_law_actual), accel_limit=limit)
         down = sum(not st.active for st in plan.links) if self._steps > 0 else 0
