@@ -25,8 +25,24 @@ from .writer import BagError
 TOPICS = ["/vehicle/state", "/v2x/bsm", "/radar/lead", "/planning/desired", "/sim/truth", "/perception/links"]
 
 
-def collect(bag: str | Path) -> dict:
-    """The plotted series, as numpy arrays keyed by name (time in s since the bag's start)."""
+def truck_choice(bag: str | Path, truck: int | None) -> tuple[int | None, str]:
+    """(vehicle index, namespace) of the truck to show: ``truck`` (a vehicle index), else the bag's first truck;
+    a single-truck bag's truck is at the root (index None: the one /sim/truth names)."""
+    from .summary import bag_truck_namespaces
+    spaces = bag_truck_namespaces(bag)
+    if truck is None:
+        return next(iter(spaces.items()), (None, ""))
+    if truck not in spaces:
+        raise BagError(f"{bag}: --truck {truck}: the bag has no truck {truck} "
+                       f"(its trucks: {', '.join(map(str, spaces)) or 'one, at the root'})")
+    return truck, spaces[truck]
+
+
+def collect(bag: str | Path, truck: int | None = None) -> dict:
+    """The plotted series of one truck (:func:`truck_choice`), as numpy arrays keyed by name (time in s since
+    the bag's start)."""
+    index, ns = truck_choice(bag, truck)
+    prefix = f"/{ns}" if ns else ""
     reader = open_bag(bag)
     t0 = reader.start_time
     reader.close()
@@ -36,8 +52,10 @@ def collect(bag: str | Path) -> dict:
     truth_t, truth_v, truth_gap = [], [], []
     bsm = defaultdict(lambda: {"t": [], "v": [], "a": [], "rp": []})
     links = defaultdict(lambda: {"t": [], "n": [], "causal": [], "conc": [], "converged": []})
-    for topic, ns, m in read_messages(bag, TOPICS):
+    names = {(t if t == "/sim/truth" else prefix + t): t for t in TOPICS}
+    for topic, ns, m in read_messages(bag, list(names)):
         t = (ns - t0) / 1e9
+        topic = names[topic]
         if topic == "/vehicle/state":
             ego_t.append(t); ego_v.append(m.speed); ego_a.append(m.acceleration); ego_p.append(m.position)
         elif topic == "/v2x/bsm":
@@ -50,7 +68,7 @@ def collect(bag: str | Path) -> dict:
             des_g.append(m.desired_gap if m.desired_gap >= 0 else math.nan)
         elif topic == "/sim/truth":
             truth_t.append(t); truth_v.append(np.asarray(m.speed, float))
-            k = int(m.truck_index)
+            k = int(m.truck_index) if index is None else index
             pos, length = np.asarray(m.position, float), np.asarray(m.length, float)
             truth_gap.append(pos[k - 1] - length[k - 1] - pos[k] if k > 0 else math.nan)
         elif topic == "/perception/links":
@@ -77,13 +95,14 @@ def collect(bag: str | Path) -> dict:
     return out
 
 
-def plot_bag(bag: str | Path, png: str | Path) -> dict:
-    """Write the figure; returns what was drawn (series per panel). Raises BagError for unreadable bags."""
+def plot_bag(bag: str | Path, png: str | Path, truck: int | None = None) -> dict:
+    """Write the figure of one truck (default the bag's first); returns what was drawn (series per panel).
+    Raises BagError for unreadable bags and a truck the bag does not hold."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    data = collect(bag)
+    data = collect(bag, truck)
     drawn: dict[str, list[str]] = {"speed": [], "gap": [], "acceleration": [], "perception": []}
     fig, axes = plt.subplots(4, 1, figsize=(10, 11), sharex=True)
     ax_v, ax_g, ax_a, ax_p = axes

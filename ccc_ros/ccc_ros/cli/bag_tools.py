@@ -100,6 +100,8 @@ def add_bag_tools(bsub) -> None:
     pl = bsub.add_parser("plot", help="speeds, gaps, accelerations and perception outputs over time (PNG)")
     pl.add_argument("bag", type=Path)
     pl.add_argument("--out", type=Path, required=True, metavar="FILE.png")
+    pl.add_argument("--truck", type=int, default=None, metavar="INDEX",
+                    help="the truck to show in a many-truck bag (vehicle index; default the first)")
     pl.set_defaults(func=cmd_plot)
 
     s = bsub.add_parser("import-spmd", help="UMTRI Safety Pilot BSM CSV files -> /v2x/bsm")
@@ -229,7 +231,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     from ..bag.plot import plot_bag
     from ..bag.writer import BagError
     try:
-        info = plot_bag(args.bag, args.out)
+        info = plot_bag(args.bag, args.out, args.truck)
     except BagError as exc:
         return _fail("plot", exc)
     print(json.dumps(info))
