@@ -127,16 +127,21 @@ def truck_plant_stability(lin: LinearNetwork, network: Network, vehicle: int,
     return worst, worst_fill
 
 
-def scenario_design_check(network: Network, slots: bool = False) -> DesignCheck:
-    """The check of ``network``'s truck (plant) and of the whole configured network (string); ``slots``: the
-    truck plans in perception mode (see the module docstring).
+def scenario_design_check(network: Network, slots: bool = False, truck: int | None = None) -> DesignCheck:
+    """The check of ``network``'s truck ``truck`` (vehicle index; default the first) (plant) and of the whole
+    configured network (string); ``slots``: the truck plans in perception mode (see the module docstring).
 
     Raises:
         NetworkError: no truck, no equilibrium, or the truck's links outside Theorem 1 (link named with value).
     """
-    truck = network.truck
     if truck is None:
-        raise NetworkError("vehicles: the scenario has no vehicle of kind 'truck' to check")
+        truck = network.truck
+        if truck is None:
+            raise NetworkError("vehicles: the scenario has no vehicle of kind 'truck' to check")
+    else:
+        if not 0 <= truck < len(network.vehicles) or network.vehicles[truck].kind != "truck":
+            raise NetworkError(f"vehicles[{truck}]: not a vehicle of kind 'truck' to check")
+        truck = network.vehicles[truck]
     v_star = None if network.h_star is not None else equilibrium_speed(network)
     gaps = equilibrium_gaps(network, v_star)
     check_vehicle_theory(truck, gaps[truck.index])

@@ -105,6 +105,9 @@ def run(args: argparse.Namespace) -> int:
                      "interrupted": result.interrupted, "failed_nodes": result.failed,
                      "respawned": result.respawned, "dead_nodes": result.dead}
     summary["design_check"] = design.as_dict()
+    if len(network.trucks) > 1:
+        for i, check in design.per_truck.items():
+            summary.setdefault("trucks", {}).setdefault(str(i), {})["design_check"] = check.as_dict()
     try:
         summary |= summarize_bag(run_dir)
     except BagError as exc:

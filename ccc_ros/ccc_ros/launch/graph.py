@@ -142,25 +142,33 @@ class RunOptions:
 
 
 def design_check(network: Network, scenario: Path, links: str | None = None, allow_unstable: bool = False):
-    """The chapter-2 design check before any node starts (:mod:`ccc_ros.analysis.scenario_check`): a truck whose
-    links are not plant stable is refused (UnstableDesignError, a NetworkError) unless ``allow_unstable``; what
-    is only reported (head-to-tail string stability) is printed to stderr as a warning.
+    """The chapter-2 design check before any node starts (:mod:`ccc_ros.analysis.scenario_check`), of every
+    truck: one whose links are not plant stable is refused (UnstableDesignError, a NetworkError) unless
+    ``allow_unstable``; what is only reported (head-to-tail string stability) is printed to stderr as a warning.
 
     Returns:
-        the :class:`~ccc_ros.analysis.scenario_check.DesignCheck` (summary.json's ``design_check``).
+        the first truck's :class:`~ccc_ros.analysis.scenario_check.DesignCheck` (summary.json's
+        ``design_check``), with every truck's in its ``per_truck`` ({vehicle index: DesignCheck}).
     """
     from ..analysis.scenario_check import UnstableDesignError, scenario_design_check
-    try:
-        check = scenario_design_check(network, slots=planning_mode(network, links) == "perception")
-    except NetworkError as exc:
-        raise NetworkError(f"{scenario}: {exc}") from None
-    if not check.plant_stable and not allow_unstable:
-        raise UnstableDesignError(f"{scenario}: {check.refusal()} (--allow-unstable runs it anyway)")
-    notes = check.warnings() + ([f"running anyway (--allow-unstable): {check.refusal()}"]
-                                if not check.plant_stable else [])
-    for note in notes:
-        print(f"design check: warning: {scenario}: {note}", file=sys.stderr)
-    return check
+    checks = {}
+    for truck in network.trucks or [None]:
+        try:
+            check = scenario_design_check(network, slots=planning_mode(network, links) == "perception",
+                                          truck=None if truck is None else truck.index)
+        except NetworkError as exc:
+            raise NetworkError(f"{scenario}: {exc}") from None
+        if not check.plant_stable and not allow_unstable:
+            raise UnstableDesignError(f"{scenario}: {check.refusal()} (--allow-unstable runs it anyway)")
+        # string stability is the whole network's: said once
+        notes = (check.warnings() if not checks else []) + \
+            ([f"running anyway (--allow-unstable): {check.refusal()}"] if not check.plant_stable else [])
+        for note in notes:
+            print(f"design check: warning: {scenario}: {note}", file=sys.stderr)
+        checks[check.vehicle] = check
+    first = next(iter(checks.values()))
+    first.per_truck = checks
+    return first
 
 
 @dataclass
