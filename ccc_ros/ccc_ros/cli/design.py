@@ -3,6 +3,7 @@
     ccc design diagram NETWORK.yaml --vary K --out DIR     stability diagram of the CCC links of length K
     ccc design check NETWORK.yaml [--bode FILE.png]       plant / string stability verdict as JSON
     ccc design critical-delay NETWORK.yaml [--xi XI]      anchor points (2.63) and xi_cr (2.64) of M1
+    ccc design vanishing-delay NETWORK.yaml --vary K      V2V delay at which the string-stable domain vanishes
 """
 from __future__ import annotations
 
@@ -55,6 +56,23 @@ def add_parser(subparsers) -> None:
     k.add_argument("network", help="network YAML (V'(h*) of the tail vehicle; xi of its predecessor link)")
     k.add_argument("--xi", type=float, default=None, help="delay xi [s] (default: the tail's predecessor link)")
     k.set_defaults(func=run_critical_delay)
+
+    v = sub.add_parser("vanishing-delay", help="V2V delay sigma at which the string-stable domain of the links of "
+                                               "length K vanishes (Fig. 2.9 / 2.11 table)")
+    v.add_argument("--h-star", type=float, default=None, metavar="H",
+                   help="equilibrium gap h* [m] (overrides the file's h_star)")
+    v.add_argument("network", help="network YAML (a motif such as docs/figures/analysis/networks/m2.yaml)")
+    v.add_argument("--vary", type=int, required=True, metavar="K",
+                   help="search the gains of the links of length K of the CCC vehicles (kind ccc/truck)")
+    v.add_argument("--delay-range", type=float, nargs=2, default=(0.2, 0.8), metavar=("LO", "HI"),
+                   help="bisection bracket [s]: the domain must exist at LO and not at HI (default 0.2 0.8)")
+    v.add_argument("--beta-range", type=float, nargs=2, default=(-1.0, 4.0), metavar=("LO", "HI"),
+                   help="beta box [1/s] of the gain search (default -1 4)")
+    v.add_argument("--alpha-range", type=float, nargs=2, default=(0.0, 8.0), metavar=("LO", "HI"),
+                   help="alpha box [1/s] of the gain search (default 0 8: alpha >= 0)")
+    v.add_argument("--points", type=int, default=41, help="grid points per axis of the gain search (default 41)")
+    v.add_argument("--tol", type=float, default=2e-3, help="bisection tolerance [s] (default 0.002)")
+    v.set_defaults(func=run_vanishing_delay)
 
     try:  # chapter-3 sub-command, maintained in its own module
         from .design_nonlinear import add_nonlinear_parser
@@ -162,4 +180,61 @@ def run_critical_delay(args) -> int:
     except (NetworkError, ValueError) as exc:
         return _fail(exc)
     print(json.dumps({"network": args.network, "h_star": net.h_star, **rep.as_dict()}, indent=2))
+    return 0
+
+
+def v2v_delay_rows(lin) -> "np.ndarray":
+    """Rows of the links whose delay is the V2V delay sigma: every link of a CCC vehicle (kind ccc/truck) longer
+    than one vehicle (the predecessor link carries the sensor's / driver's delay, the longer ones the BSMs')."""
+    import numpy as np
+    return np.concatenate([lin.ccc_links(k) for k in range(2, lin.n_vehicles)]).astype(int)
+
+
+def motif_delay_builder(lin, rows):
+    """``build(sigma)`` for :func:`~ccc_ros.analysis.robustness.vanishing_delay`: the network with every V2V link
+    (:func:`v2v_delay_rows`) delayed by sigma, and the varied rows."""
+    from dataclasses import replace
+    sweep = v2v_delay_rows(lin)
+
+    def build(sigma: float):
+        delay = lin.delay.copy()
+        delay[sweep] = sigma
+        return replace(lin, delay=delay), rows
+    return build
+
+
+def run_vanishing_delay(args) -> int:
+    """``ccc design vanishing-delay``: JSON with sigma_vanish and the most string-stable gains just below it."""
+    from ..network import NetworkError
+    from ..analysis.linear_network import LinearNetwork, load_design_network
+    from ..analysis.robustness import best_gains, vanishing_delay
+
+    try:
+        net = load_design_network(args.network, args.h_star)
+        lin = LinearNetwork.from_network(net)
+        if args.vary < 1:
+            raise NetworkError(f"--vary: {args.vary} must be a link length >= 1")
+        rows = lin.ccc_links(args.vary)
+        if rows.size == 0:
+            raise NetworkError(f"{args.network}: vehicles: no CCC vehicle (kind 'ccc' or 'truck') has a link of "
+                               f"length {args.vary} (from vehicle i-{args.vary})")
+        if v2v_delay_rows(lin).size == 0:
+            raise NetworkError(f"{args.network}: vehicles: no CCC vehicle has a V2V link (length >= 2) whose "
+                               "delay could be swept")
+        lo, hi = args.delay_range
+        if not 0 <= lo < hi:
+            raise NetworkError(f"--delay-range: {lo} {hi} must satisfy 0 <= LO < HI")
+        if args.points < 5 or not args.tol > 0:
+            raise NetworkError(f"--points {args.points} must be >= 5 and --tol {args.tol} > 0")
+        build = motif_delay_builder(lin, rows)
+        sigma = vanishing_delay(build, lo, hi, tuple(args.beta_range), tuple(args.alpha_range), tol=args.tol,
+                                points=args.points)
+    except (NetworkError, ValueError) as exc:
+        return _fail(exc)
+    below, _ = build(max(lo, sigma - 2.5 * args.tol))
+    bg = best_gains(below, rows, tuple(args.beta_range), tuple(args.alpha_range), points=args.points)
+    print(json.dumps({"network": args.network, "h_star": net.h_star, "vary": args.vary,
+                      "sigma_vanish_s": round(sigma, 4), "tolerance_s": args.tol,
+                      "last_gains": {"beta": bg.beta, "alpha": bg.alpha, "at_sigma_s": round(max(lo, sigma - 2.5 * args.tol), 4)},
+                      "box": {"beta": list(args.beta_range), "alpha": list(args.alpha_range)}}, indent=2))
     return 0
