@@ -62,3 +62,38 @@ def version() -> str:
     if match is None:
         raise ValueError(f"{package_xml()}: no <version> element")
     return match.group(1)
+
+
+def _shared_data_candidates(sub: str) -> list[Path]:
+    """``shared/data/<sub>`` beside every folder from the checkout (or this module) and the current directory up
+    to the file-system root: the shared data sit next to the checkout (``../shared/data``) or next to the folder
+    holding worktrees (``../../shared/data``)."""
+    starts = [source_checkout() or Path(__file__).resolve().parent, Path.cwd().resolve()]
+    seen, out = set(), []
+    for start in starts:
+        for folder in (start, *start.parents):
+            cand = folder / "shared" / "data" / sub
+            if cand not in seen:
+                seen.add(cand)
+                out.append(cand)
+    return out
+
+
+def shared_data(sub: str, files: tuple[str, ...] = ()) -> Path:
+    """The folder ``shared/data/<sub>`` (e.g. ``openacc``) holding every one of ``files``, found without
+    environment variables by :func:`_shared_data_candidates`.
+
+    Raises:
+        FileNotFoundError: naming the files that are missing and every folder looked at.
+    """
+    cands = _shared_data_candidates(sub)
+    for cand in cands:
+        if cand.is_dir() and all((cand / f).is_file() for f in files):
+            return cand
+    present = [c for c in cands if c.is_dir()]
+    if present:
+        missing = [f for f in files if not (present[0] / f).is_file()]
+        raise FileNotFoundError(f"{present[0]}: missing {', '.join(missing)} (the shared data set '{sub}' is "
+                                "incomplete)")
+    raise FileNotFoundError(f"shared data '{sub}' not found: no shared/data/{sub} beside the checkout or the current "
+                            f"directory (looked in {', '.join(str(c) for c in cands[:4])}, ... up to /)")

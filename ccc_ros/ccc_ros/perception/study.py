@@ -6,7 +6,8 @@
 
 writes the figures, ``report.json`` (the issue's output contract per OpenACC run under "runs", every §5.4
 number) and ``report.md`` (tables) into the output folder. Everything is deterministic (fixed seeds, fixed
-data files). The OpenACC folder is ../shared/data/openacc next to the checkout, or $CCC_OPENACC_DIR.
+data files). The OpenACC folder is shared/data/openacc beside the checkout or one of its parent folders
+(:func:`ccc_ros.paths.shared_data`), or $CCC_OPENACC_DIR when set.
 
 The §5.4 chain: vehicle 0 (l = 4.8 m) on a recorded leader profile (no UMTRI Safety Pilot trace is in the
 repository: the leader of the OpenACC handling file, which starts from rest, stands in for it); vehicles 1-3
@@ -35,9 +36,19 @@ from .causality import CausalityConfig, CausalityDetector
 from .link_length import EmpiricalRangePolicy, LinkLengthConfig, LinkLengthEstimator
 from .pipeline import PerceptionPipeline, PipelineConfig
 
-DATA = Path(os.environ.get("CCC_OPENACC_DIR",
-                           Path(__file__).resolve().parents[3].parent / "shared" / "data" / "openacc"))
 LEADER_FILE = "no_ACC_handling_part22.csv"
+
+
+def openacc_file(name: str) -> Path:
+    """The OpenACC recording ``name``: in $CCC_OPENACC_DIR when set, else found by :func:`ccc_ros.paths.shared_data`
+    (FileNotFoundError naming the file and where it was looked for)."""
+    if os.environ.get("CCC_OPENACC_DIR"):
+        path = Path(os.environ["CCC_OPENACC_DIR"]) / name
+        if not path.is_file():
+            raise FileNotFoundError(f"{path}: no such OpenACC file (CCC_OPENACC_DIR is set)")
+        return path
+    from ..paths import shared_data
+    return shared_data("openacc", (name,)) / name
 LEADER_COLUMN = "Speed2"
 
 # §5.4 vehicles 1-3 (α [1/s], β [1/s], h_st [m], h_go [m], v_max [m/s], σ [s], l [m])
@@ -65,7 +76,7 @@ def _human(p: dict, source: int, gap: float, speed: float, sensing: float) -> di
 
 def leader_profile(start_s: float = 0.0) -> dict:
     """The recorded leader profile (OpenACC handling file, vehicle 2 = its leader), from rest."""
-    return {"kind": "csv", "path": str(DATA / LEADER_FILE), "column": LEADER_COLUMN, "dt": 0.1,
+    return {"kind": "csv", "path": str(openacc_file(LEADER_FILE)), "column": LEADER_COLUMN, "dt": 0.1,
             "start": start_s}
 
 
@@ -287,13 +298,13 @@ def openacc_config(calibrate: bool, gamma: float | None = None) -> PipelineConfi
 
 def _openacc_job(args):
     fname, k, j, n, kind, calibrate, shift_s, other = args
-    rec = read_openacc(DATA / fname)
+    rec = read_openacc(openacc_file(fname))
     ser = openacc_series(rec, k, j)
     if kind in ("shifted", "shifted_lap"):
         steps = int(round(shift_s / 0.1))
         ser["vj"] = np.roll(ser["vj"], steps)
     elif kind == "other_file":
-        orec = read_openacc(DATA / other)
+        orec = read_openacc(openacc_file(other))
         src = orec["speed"][j] if j in orec["speed"] else orec["speed"][min(orec["speed"])]
         ser["vj"] = tiled(src, len(ser["t"]))
     res = run_series(ser, openacc_config(calibrate))
@@ -311,9 +322,9 @@ def openacc_study(processes: int = 2, shift_s: float = 120.0, limit: int | None 
     and the sender's speed taken from another file."""
     jobs = []
     for f_idx, fname in enumerate(OPENACC_FILES):
-        rec = read_openacc(DATA / fname)
+        rec = read_openacc(openacc_file(fname))
         other = OPENACC_FILES[(f_idx + 1) % len(OPENACC_FILES)]
-        lap = lap_period_s(DATA / fname)
+        lap = lap_period_s(openacc_file(fname))
         for (k, j, n) in openacc_cases(rec)[:limit]:
             jobs.append((fname, k, j, n, "true", False, shift_s, other))
             jobs.append((fname, k, j, n, "true", True, shift_s, other))
