@@ -4,7 +4,8 @@ The bag is played with /clock (``player_node``); perception_node and planning_no
 BSMs, radar and own state exactly as on the truck; a recorder writes their outputs to a new bag. Planning
 runs in perception mode: radar on the vehicle ahead plus V2V link slots for link lengths 2..5 that
 perception fills. The report follows the perception contract (per sender: first causal time, final link
-length, convergence time, prediction RMS).
+length, convergence time, prediction RMS) and adds each sender's link events on the bag's clock (every drop of
+the indicator, when it came back and when the link converged again: :mod:`ccc_ros.bag.link_events`).
 """
 from __future__ import annotations
 
@@ -226,6 +227,9 @@ def perception_report(bag: Path) -> dict:
                 rec["link_length"] = s.link_length - 1
             if s.prediction_rms >= 0 and math.isfinite(s.prediction_rms):
                 rec["prediction_rms_mps"] = round(s.prediction_rms, 4)
+    from ..bag.link_events import senders_link_events
+    for sid, events in senders_link_events(bag).items():
+        senders.setdefault(sid, {})["link_events"] = events
     return {"senders": senders, "used_by_planning": sorted({int(x) for x in assigned})}
 
 

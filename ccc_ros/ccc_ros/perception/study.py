@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..bag.link_events import switches
 from ..models.chain import ChainSimulator
 from ..models.profiles import make_profile
 from ..network import parse_network
@@ -429,14 +430,6 @@ def catch_up_time(run: dict, gap_m: float = 50.0) -> float:
     g = run["s"][:, 0] - 4.8 - run["s"][:, 1]
     idx = np.flatnonzero(g < gap_m)
     return float(run["t"][idx[0]]) if len(idx) else math.nan
-
-
-def switches(t, x):
-    """Times where the 0/1 series x (NaN = 0) turns on and where it turns off."""
-    x = np.nan_to_num(x)
-    on = np.flatnonzero(np.diff(np.r_[0.0, x]) > 0)
-    off = np.flatnonzero(np.diff(np.r_[0.0, x]) < 0)
-    return [float(t[k]) for k in on], [float(t[k]) for k in off]
 
 
 def summarise(run: dict, out: dict, cut_in_s: float | None = None) -> dict:

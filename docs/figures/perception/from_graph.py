@@ -1,6 +1,7 @@
 """Fig. 5.5 / 5.6-style panels from a graph run of scenarios/perception_5_4.yaml or perception_5_6_cut_in.yaml
 (what the truck's perception_node published on /perception/links, and the sim's truth), with the times the
-dissertation compares (first causal t1, converged t2; for the cut-in: drop, recovery, re-sizing).
+dissertation compares (first causal t1, converged t2; for the cut-in: drop, recovery, re-sizing), computed by
+ccc_ros.bag.link_events (the code behind ``ccc replay --report``; ``ccc reproduce --chapters 5`` runs this).
 
 Usage: ./ccc run scenarios/perception_5_6_cut_in.yaml --bag DIR && . tools/env.sh &&
        python docs/figures/perception/from_graph.py DIR --cut-in 70 [--out fig5_6_graph.png]
@@ -14,48 +15,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ccc_ros.bag.reader import read_messages, stamp_s  # noqa: E402
-from ccc_ros.perception.study import switches  # noqa: E402
+from ccc_ros.bag.link_events import link_events, read_links  # noqa: E402
 
 PAPER = {"t1_causal_s": 96.4, "t2_converged_s": 100.9}
-
-
-def read_run(bag: Path, sender: int) -> dict:
-    """Truth speeds and the sender's perception verdicts (NaN rows while perception does not list it)."""
-    tt, speeds, rt, rep = [], [], [], []
-    for topic, _, m in read_messages(bag, ["/sim/truth", "/perception/links"]):
-        t = stamp_s(m.header.stamp)
-        if topic == "/sim/truth":
-            tt.append(t)
-            speeds.append(list(m.speed))
-        else:
-            s = next((s for s in m.senders if s.temporary_id == sender), None)
-            rt.append(t)
-            rep.append((np.nan,) * 7 if s is None else
-                       (s.causal, s.concentration, s.lag_phase, s.link_length, s.converged, s.discrepancy,
-                        s.prediction_rms if s.prediction_rms >= 0 else np.nan))
-    return {"t": np.array(tt), "v": np.array(speeds), "rt": np.array(rt), "rep": np.array(rep, dtype=float)}
-
-
-def summary(run: dict, cut_in_s: float | None) -> dict:
-    """First causal / converged times; with a cut-in, the link length before it, the drop, recovery and the
-    first time the link is converged at the new length."""
-    rt, rep = run["rt"], run["rep"]
-    on, off = switches(rt, rep[:, 0])
-    conv_on, _ = switches(rt, rep[:, 4])
-    res = {"t1_causal_s": on[0] if on else None, "t2_converged_s": conv_on[0] if conv_on else None,
-           "indicator_on_s": on, "indicator_off_s": off}
-    n = rep[:, 3]
-    conv = rep[:, 4] > 0
-    res["n_final"] = int(n[conv][-1]) if conv.any() else None
-    if cut_in_s is not None:
-        before = conv & (rt < cut_in_s)
-        res["n_before_cut_in"] = int(n[before][-1]) if before.any() else None
-        res["drop_after_cut_in_s"] = next((x for x in off if x >= cut_in_s), None)
-        res["recover_after_cut_in_s"] = next((x for x in on if x > cut_in_s), None)
-        new = conv & (rt > cut_in_s) & (n != res["n_before_cut_in"])
-        res["converged_new_length_s"] = float(rt[new][0]) if new.any() else None
-    return res
 
 
 def plot(run: dict, res: dict, path: Path, title: str, cut_in_s: float | None) -> None:
@@ -114,8 +76,8 @@ def main() -> None:
     args = ap.parse_args()
     out = args.out or Path(__file__).with_name("fig5_6_graph.png" if args.cut_in is not None
                                                else "fig5_5_graph.png")
-    run = read_run(args.bag, args.sender)
-    res = summary(run, args.cut_in)
+    run = read_links(args.bag, args.sender)
+    res = link_events(run["rt"], run["rep"], args.cut_in)
     fmt = lambda x: "never" if x is None else f"{x:.1f} s"  # noqa: E731
     if args.cut_in is None:
         title = (f"Section 5.4 (Fig. 5.5) through the graph, sender {args.sender}: first causal "
