@@ -15,8 +15,8 @@ import numpy as np
 
 from ccc_ros.execution.level import Desired, ExecutionLevel
 from ccc_ros.execution.safety_guard import SafetyGuard
-from ccc_ros.launch.graph import (CONTROL_STEP_S, PERCEPTION_REPORT_DELAY_S, perception_parameters, planner_parameters,
-                                  planning_mode)
+from ccc_ros.launch.graph import (CONTROL_STEP_S, PERCEPTION_REPORT_DELAY_S, execution_options, perception_parameters,
+                                  planner_parameters, planning_mode)
 from ccc_ros.models.range_policy import RangePolicy
 from ccc_ros.network import Network
 from ccc_ros.perception.observation import (ObserverInputs, TickSchedule, perceive, sender_link_fields,
@@ -90,9 +90,11 @@ class _Perception:
 
 
 def run_in_process(network: Network, controller: str = "asmc", duration: float | None = None,
-                   seed: int | None = None, guard: bool = True, links: str | None = None) -> LoopResult:
+                   seed: int | None = None, guard: bool = True, links: str | None = None,
+                   gains: str | None = None, engine_braking: bool | None = None) -> LoopResult:
     """Run ``network`` (which must have a truck) for ``duration`` s of sim time in lockstep order; ``links``
-    as ``ccc run --links`` (default: the scenario's planning.mode)."""
+    as ``ccc run --links`` (default: the scenario's planning.mode); ``gains`` and ``engine_braking`` as
+    ``ccc run --gains`` / ``--no-engine-braking`` (default: the scenario's execution section)."""
     world = World(network, step=CONTROL_STEP_S, seed=seed)
     perceive = planning_mode(network, links) == "perception"
     prm = planner_parameters(network, slots=perceive)
@@ -102,7 +104,7 @@ def run_in_process(network: Network, controller: str = "asmc", duration: float |
     planner = CCCPlanner(links, RangePolicy(prm["v_max_mps"], prm["h_st_m"], prm["h_go_m"]),
                          input_delay=CONTROL_STEP_S, perception_timeout=PERCEPTION_TIMEOUT_S if perceive else None)
     perception = _Perception(network, planner) if perceive else None
-    level = ExecutionLevel(controller)
+    level = ExecutionLevel(controller, **execution_options(network, gains, engine_braking))
     sg = SafetyGuard()
     i = world.truck_index
     steps = int(round((duration or network.duration) / CONTROL_STEP_S))

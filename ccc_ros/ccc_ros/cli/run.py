@@ -37,6 +37,12 @@ def add_parser(sub) -> None:
                    help="V2V links of the truck: as configured in the scenario, or chosen and sized by perception "
                         "(default: the scenario's planning.mode, else configured)")
     p.add_argument("--no-guard", action="store_true", help="disable the execution level's safety guard")
+    p.add_argument("--gains", choices=("tuned", "paper"), default=None,
+                   help="ASMC gains: tuned (Gamma_1 = 3e4) or the paper's section 4.2 values (Gamma_1 = 100); "
+                        "default: the scenario's execution.gains, else tuned")
+    p.add_argument("--engine-braking", action=argparse.BooleanOptionalAction, default=None,
+                   help="--no-engine-braking: an engine that cannot brake (engine torque >= 0); default: the "
+                        "scenario's execution.engine_braking, else on")
     p.add_argument("--allow-unstable", action="store_true",
                    help="run even if the design check finds the truck's links plant unstable (Theorem 3)")
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: derived from the pid)")
@@ -51,13 +57,14 @@ def run(args: argparse.Namespace) -> int:
     # imported here, not at the top: `ccc --help` must not pay for numpy/scipy (README, Commands)
     from ..bag.summary import format_table, lockstep_exactness, merge_topic_stats, realtime_deadlines, summarize_bag
     from ..bag.writer import BagError
-    from ..launch.graph import Graph, RunOptions, design_check, planner_parameters, planning_mode
+    from ..launch.graph import Graph, RunOptions, design_check, execution_options, planner_parameters, planning_mode
     from ..network import NetworkError, load_network
     if args.scenario is None:
         args.scenario = shipped_scenario("default")
     try:
         network = load_network(args.scenario)
         planner_parameters(network, slots=planning_mode(network, args.links) == "perception")
+        execution_options(network, args.gains, args.engine_braking)
         if args.duration is not None and not args.duration > 0:
             raise NetworkError(f"--duration: {args.duration} must be > 0")
         if args.seed is not None and args.seed < 0:
@@ -76,6 +83,7 @@ def run(args: argparse.Namespace) -> int:
     run_dir.mkdir(parents=True, exist_ok=True)
     opts = RunOptions(scenario=Path(args.scenario), run_dir=run_dir, realtime=args.realtime,
                       duration=args.duration, seed=args.seed, controller=args.controller,
+                      gains=args.gains, engine_braking=args.engine_braking,
                       domain_id=args.domain_id, guard=not args.no_guard, respawn=args.respawn, links=args.links,
                       allow_unstable=args.allow_unstable, foxglove_port=args.foxglove,
                       foxglove_host=args.foxglove_host)

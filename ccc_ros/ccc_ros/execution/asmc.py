@@ -133,6 +133,10 @@ only 16987 kg m in 300 s (truth 8011; w_1 = a_d - lambda1 (v - v_d) is small); w
 the truth after 100 s, and the gap error outside the hard-braking episode of the default scenario falls from
 0.025 m to 0.006 m in the graph loop (docs/execution.md)."""
 
+# The gain sets a scenario (``execution.gains``) or ``ccc run --gains`` selects: the paper's §4.2 values
+# (Gamma_1 = 100) and the tuned ones above (Gamma_1 = 3e4).
+GAIN_SETS = {"tuned": TUNED_GAINS, "paper": AsmcGains()}
+
 
 @dataclass
 class AsmcStep:

@@ -16,10 +16,10 @@ the plan of the state's own time (not in the paper, which assumes it always is):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from ..models.truck import ShiftMap, TruckParams, allocate_axle_torque, axle_torque_range, demand_ratio
-from .asmc import TUNED_GAINS, AdaptiveSlidingModeController
+from .asmc import GAIN_SETS, AdaptiveSlidingModeController
 from .benchmark import BenchmarkController, feedforward_torque
 
 CONTROLLERS = ("asmc", "benchmark")
@@ -95,23 +95,30 @@ class ExecutionLevel:
         stale_after: [s] a desired state older than this triggers the fallback.
         fallback_decel: [m/s^2] > 0, the constant deceleration of the fallback, and the hardest a command
             asks (the guard aside) while its plan is late.
+        gains: the ASMC's gain set, a key of :data:`~ccc_ros.execution.asmc.GAIN_SETS` ("tuned", "paper").
+        engine_braking: False for an engine that cannot brake (engine torque >= 0; the service brakes do it all).
     """
 
     def __init__(self, controller: str = "asmc", params: TruckParams | None = None,
                  stale_after: float = 0.3, fallback_decel: float = 2.0,
                  asmc: AdaptiveSlidingModeController | None = None,
-                 benchmark: BenchmarkController | None = None, shift_map: ShiftMap | None = None) -> None:
+                 benchmark: BenchmarkController | None = None, shift_map: ShiftMap | None = None,
+                 gains: str = "tuned", engine_braking: bool = True) -> None:
         if controller not in CONTROLLERS:
             raise ValueError(f"controller: {controller!r} must be one of {', '.join(CONTROLLERS)}")
         if not (math.isfinite(stale_after) and stale_after > 0):
             raise ValueError(f"stale_after: {stale_after!r} must be > 0 s")
         if not (math.isfinite(fallback_decel) and 0 < fallback_decel <= 8.0):
             raise ValueError(f"fallback_decel: {fallback_decel!r} must be in (0, 8] m/s^2")
+        if gains not in GAIN_SETS:
+            raise ValueError(f"gains: {gains!r} must be one of {', '.join(GAIN_SETS)}")
         self.controller = controller
         self.params = params or TruckParams()
+        if not engine_braking:      # an engine that cannot brake: commands never ask for torque < 0
+            self.params = replace(self.params, min_engine_torque=0.0)
         self.stale_after = stale_after
         self.fallback_decel = fallback_decel
-        self.asmc = asmc or AdaptiveSlidingModeController(TUNED_GAINS)
+        self.asmc = asmc or AdaptiveSlidingModeController(GAIN_SETS[gains])
         self.benchmark = benchmark or BenchmarkController()
         self.shift = shift_map or ShiftMap(self.params)
         self.gear: int | None = None

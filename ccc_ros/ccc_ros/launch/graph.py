@@ -85,6 +85,22 @@ def planner_parameters(network: Network, slots: bool = False) -> dict:
             "v_max_mps": float(rp.v_max), "h_st_m": float(rp.h_st), "h_go_m": float(rp.h_go)}
 
 
+def execution_options(network: Network, gains: str | None = None, engine_braking: bool | None = None) -> dict:
+    """The execution level's ``gains`` and ``engine_braking``: the given ones, else the scenario's
+    ``execution: {gains: tuned|paper, engine_braking: true|false}``, else tuned gains with engine braking."""
+    from ..execution.asmc import GAIN_SETS
+    ex = network.extra.get("execution") or {}
+    if not isinstance(ex, dict) or set(ex) - {"gains", "engine_braking"}:
+        raise NetworkError(f"execution: {ex!r} may only hold gains and engine_braking")
+    gains = gains if gains is not None else ex.get("gains", "tuned")
+    braking = engine_braking if engine_braking is not None else ex.get("engine_braking", True)
+    if gains not in GAIN_SETS:
+        raise NetworkError(f"execution.gains: {gains!r} must be one of {', '.join(GAIN_SETS)}")
+    if not isinstance(braking, bool):
+        raise NetworkError(f"execution.engine_braking: {braking!r} must be true or false")
+    return {"gains": gains, "engine_braking": braking}
+
+
 def planning_mode(network: Network, links: str | None = None) -> str:
     """How the truck's V2V links are filled: ``links`` (``ccc run --links``) or the scenario's planning.mode."""
     mode = links or (network.extra.get("planning") or {}).get("mode", "configured")
@@ -103,6 +119,8 @@ class RunOptions:
     duration: float | None = None
     seed: int | None = None
     controller: str = "asmc"
+    gains: str | None = None            # ASMC gain set (default: the scenario's execution.gains, else tuned)
+    engine_braking: bool | None = None  # False: engine torque >= 0 (default: the scenario's, else True)
     domain_id: int | None = None
     record: bool = True
     guard: bool = True
@@ -216,6 +234,7 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
                             "min_subscribers": subs.get("/perception/links", 0),
                             "stats_file": str(sdir / "perception_node.json"), "use_sim_time": True},
         "execution_node": {"controller": opts.controller, "lockstep": lockstep, "guard": opts.guard,
+                           **execution_options(network, opts.gains, opts.engine_braking),
                            "step_s": CONTROL_STEP_S,
                            "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
                            "min_subscribers": subs.get("/execution/command", 0),

@@ -36,7 +36,9 @@ class ExecutionNode(Node):
         p = self.declare_parameter
         self.level = ExecutionLevel(controller=p("controller", "asmc").value,
                                     stale_after=p("stale_after_s", 0.3).value,
-                                    fallback_decel=p("fallback_decel_mps2", 2.0).value)
+                                    fallback_decel=p("fallback_decel_mps2", 2.0).value,
+                                    gains=p("gains", "tuned").value,
+                                    engine_braking=p("engine_braking", True).value)
         self.guard = SafetyGuard(min_gap_m=p("guard_min_gap_m", 3.0).value, ttc_min_s=p("guard_ttc_min_s", 3.0).value,
                                  engage_decel_mps2=p("guard_engage_decel_mps2", 3.0).value,
                                  max_decel_mps2=p("guard_max_decel_mps2", 5.5).value)
