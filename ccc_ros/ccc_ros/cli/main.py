@@ -8,7 +8,8 @@ import sys
 # Each module named here defines ``add_parser(subparsers)`` which adds its sub-command(s) and sets
 # ``func`` (called with the parsed args, returns the exit code). Studies that need the simulated world live
 # in the sim_node package (which depends on this one), so they are loaded only when it is installed.
-COMMAND_MODULES = ["ccc_ros.cli.run", "ccc_ros.cli.bag", "ccc_ros.cli.design", "ccc_ros.cli.replay"]
+COMMAND_MODULES = ["ccc_ros.cli.run", "ccc_ros.cli.bag", "ccc_ros.cli.design", "ccc_ros.cli.replay",
+                   "ccc_ros.cli.reproduce"]
 OPTIONAL_MODULES = ["sim_node.study", "sim_node.virtual_truck_cli"]
 
 
