@@ -10,13 +10,11 @@ report shows). Verdicts:
 - ``differs, explained``: it does not, and the reason (documented in docs/) is given;
 - ``differs, unexplained``: it does not and no reason is known.
 
-The figure scripts under docs/figures are run with their output folder pointed at ``out`` (their ``OUT`` /
-``HERE``), never copied.
+The figures come from the modules the docs/figures scripts call (:data:`STUDY_MODULES`), written into ``out``.
 """
 from __future__ import annotations
 
 import importlib
-import importlib.util
 import json
 import math
 import subprocess
@@ -27,17 +25,14 @@ from typing import Callable
 
 import numpy as np
 
-# Every study module this report imports, in one table (they are moving into the ccc_studies package): the key
-# is how this module calls it, the value the module path on this branch.
+# Every study and figure module this report imports, in one table (the study modules are moving into the
+# ccc_studies package): the key is how this module calls it, the value the module path on this branch.
 STUDY_MODULES = {
-    "inprocess": "sim_node.inprocess",
-    "perception_study": "ccc_ros.perception.study",
-}
-# The docs/figures scripts whose figure functions are run with their output folder pointed elsewhere.
-FIGURE_SCRIPTS = {
-    "analysis": "docs/figures/analysis/generate.py",
-    "nonlinear": "docs/figures/nonlinear/reproduce.py",
-    "perception_graph": "docs/figures/perception/from_graph.py",
+    "inprocess": "sim_node.inprocess",                       # the truck loop without DDS (chapter 4)
+    "perception_study": "ccc_ros.perception.study",          # §5.4 offline (chapter 5)
+    "figures_analysis": "ccc_ros.figures.analysis",          # Fig. 2.6-2.13 (docs/figures/analysis/generate.py)
+    "figures_nonlinear": "ccc_ros.figures.nonlinear",        # Fig. 3.2-3.5 (docs/figures/nonlinear/reproduce.py)
+    "figures_perception_graph": "ccc_ros.figures.perception_graph",   # docs/figures/perception/from_graph.py
 }
 
 REPRODUCED, EXPLAINED, UNEXPLAINED = "reproduced", "differs, explained", "differs, unexplained"
@@ -55,19 +50,6 @@ def repo_root() -> Path:
     if root is None:
         raise FileNotFoundError("ccc reproduce runs the figure scripts of docs/figures: run it from a source checkout")
     return root
-
-
-def figure_script(name: str, out: Path):
-    """The docs/figures script ``name`` (:data:`FIGURE_SCRIPTS`) as a module whose output folder is ``out``."""
-    path = repo_root() / FIGURE_SCRIPTS[name]
-    spec = importlib.util.spec_from_file_location(f"ccc_figures_{name}", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    out.mkdir(parents=True, exist_ok=True)
-    for attr in ("OUT", "HERE"):
-        if hasattr(mod, attr):
-            setattr(mod, attr, out)
-    return mod
 
 
 @dataclass
@@ -221,14 +203,8 @@ def ch2_vanishing(ctx: Context) -> list[Result]:
 @claim("ch2.figures", 2, 120.0)
 def ch2_figures(ctx: Context) -> list[Result]:
     out = ctx.out / "ch2"
-    gen = figure_script("analysis", out)
-    pts = 60 if ctx.quick else 200
-    numbers: dict = {}
-    names = {"fig26": "Fig. 2.6", "fig27": "Fig. 2.7", "fig28": "Fig. 2.8", "fig29": "Fig. 2.9",
-             "fig211": "Fig. 2.11", "fig213": "Fig. 2.13"}
-    for fn in ("fig26", "fig27", "fig28", "fig29", "fig211", "fig213"):
-        getattr(gen, fn)(pts if fn != "fig213" else pts // 2, numbers)
-        ctx.progress(fn)
+    numbers = study("figures_analysis").generate(out, 60 if ctx.quick else 200, {}, sigma=False,
+                                                 on_step=ctx.progress)
     (out / "numbers.json").write_text(json.dumps(numbers, indent=1, default=float))
     figs = sorted(str(p.relative_to(ctx.out)) for p in out.glob("*.png"))
     amps = numbers["fig28"]["H"]["simulated_vs_linear_amplitude"]["v2"]["1.45"]
@@ -247,9 +223,8 @@ def ch2_figures(ctx: Context) -> list[Result]:
 # --------------------------------------------------------------------------------------------- chapter 3
 @claim("ch3.lmi_and_points", 3, 20.0)
 def ch3_lmi(ctx: Context) -> list[Result]:
-    nl = figure_script("nonlinear", ctx.out / "ch3")
     res: dict = {}
-    nl.stage_lmi(res, ctx.quick)
+    study("figures_nonlinear").stage_lmi(res, ctx.quick, ctx.out / "ch3")
     lmi = res["lmi"]
     ok = bool(lmi["B"]["plant_stable"]) and not lmi["A"]["plant_stable"]
     return [Result("ch3.lmi_points", 3, "§3.4, Theorem 8, Fig. 3.2(a,b)", "gain point B lies in the LMI (Theorem 8) "
@@ -258,11 +233,36 @@ def ch3_lmi(ctx: Context) -> list[Result]:
                    f"benchmark {lmi['benchmark']['plant_stable']}", *judged(ok, ""), data=lmi)]
 
 
+@claim("ch3.regions", 3, 120.0)
+def ch3_regions(ctx: Context) -> list[Result]:
+    res: dict = {}
+    out = ctx.out / "ch3"
+    out.mkdir(parents=True, exist_ok=True)
+    nl = study("figures_nonlinear")
+    nl.stage_diagram(res, ctx.quick, out)
+    ctx.progress("Fig. 3.2(a,b) diagram")
+    nl.stage_feasible(res, ctx.quick, out)
+    area, feas = res["diagram"]["area_fraction"], res["feasible"]
+    grid = "x".join(map(str, res["diagram"]["grid"]))
+    return [Result("ch3.lmi_region", 3, "§3.4, Theorem 8, Fig. 3.2(a,b)", "the LMI (Theorem 8) plant-stable region "
+                   "is a part of the linear plant-stable region", "Thm 8 region inside the linear one (no numbers)",
+                   f"area fractions ({grid} grid): linear plant {area['linear_plant']:.3f}, Thm 8 "
+                   f"{area['lmi_plant']:.3f}, linear string {area['linear_string']:.3f}",
+                   *judged(0 < area["lmi_plant"] < area["linear_plant"], ""),
+                   figures=["ch3/nonlinear_diagram.png", "ch3/fig3_2b_zoom.png"], data=res["diagram"]),
+            Result("ch3.feasible_start", 3, "§3.4, Definition 6, Fig. 3.2(c,d)", "the §3.4 start (h = 21 m, v = 25 m/s) "
+                   "lies in the feasible regions of cases A and B", "feasible",
+                   f"A: {feas['A']['initial_21_25_feasible']} ({feas['A']['fraction_feasible']:.0%} of the grid), B: "
+                   f"{feas['B']['initial_21_25_feasible']} ({feas['B']['fraction_feasible']:.0%})",
+                   *judged(feas["A"]["initial_21_25_feasible"] and feas["B"]["initial_21_25_feasible"], ""),
+                   figures=["ch3/fig3_2cd_feasible.png"], data=feas)]
+
+
 @claim("ch3.sims", 3, 150.0)
 def ch3_sims(ctx: Context) -> list[Result]:
-    nl = figure_script("nonlinear", ctx.out / "ch3")
     res: dict = {}
-    nl.stage_sims(res, ctx.quick)
+    (ctx.out / "ch3").mkdir(parents=True, exist_ok=True)
+    study("figures_nonlinear").stage_sims(res, ctx.quick, ctx.out / "ch3")
     ctx.progress("Fig. 3.3/3.4 runs")
     f3, f4 = res["fig3_3"], res["fig3_4"]
     figs = ["ch3/fig3_3_constant_head.png", "ch3/fig3_4_sinusoid.png"]
@@ -286,9 +286,9 @@ def ch3_sims(ctx: Context) -> list[Result]:
 
 @claim("ch3.frequency", 3, 60.0, full_only=True)
 def ch3_freq(ctx: Context) -> list[Result]:
-    nl = figure_script("nonlinear", ctx.out / "ch3")
     res: dict = {}
-    nl.stage_freq(res, ctx.quick)
+    (ctx.out / "ch3").mkdir(parents=True, exist_ok=True)
+    study("figures_nonlinear").stage_freq(res, ctx.quick, ctx.out / "ch3")
     f = res["fig3_5"]
     k = f["omega_sim"].index(0.18) if 0.18 in f["omega_sim"] else 0
     return [Result("ch3.fig35", 3, "§3.4, Fig. 3.5", "the Taylor approximation (A.4) predicts the simulated "
@@ -386,7 +386,8 @@ def _graph_run(scenario: str, bag: Path) -> None:
 def ch5_graph(ctx: Context) -> list[Result]:
     from ccc_ros.bag.link_events import link_events, read_links
     out = ctx.out / "ch5"
-    fg = figure_script("perception_graph", out)
+    out.mkdir(parents=True, exist_ok=True)
+    plot = study("figures_perception_graph").plot
     results = []
     for scen, cut_in, name in (("perception_5_4.yaml", None, "fig5_5_graph"),
                                ("perception_5_6_cut_in.yaml", 70.0, "fig5_6_graph")):
@@ -395,7 +396,7 @@ def ch5_graph(ctx: Context) -> list[Result]:
             _graph_run(scen, bag)
         run = read_links(bag, 1)
         res = link_events(run["rt"], run["rep"], cut_in)
-        fg.plot(run, res, out / f"{name}.png", f"{scen} through the graph (ccc reproduce)", cut_in)
+        plot(run, res, out / f"{name}.png", f"{scen} through the graph (ccc reproduce)", cut_in)
         (out / f"{name}.json").write_text(json.dumps(res, indent=1) + "\n")
         ctx.progress(name)
         results.append(res)
