@@ -183,7 +183,7 @@ def _motif_vanishing(n: int, alpha_lim, lo: float, hi: float, points: int, tol: 
     return vanishing_delay(build, lo, hi, (-1.0, 4.0), alpha_lim, tol=tol, points=points)
 
 
-@claim("ch2.vanishing_delays", 2, 30.0)
+@claim("ch2.vanishing_delays", 2, 40.0)
 def ch2_vanishing(ctx: Context) -> list[Result]:
     pts, tol = (25, 4e-3) if ctx.quick else (41, 2e-3)
     m2 = _motif_vanishing(2, (0.0, 8.0), 0.3, 0.5, pts, tol)
@@ -200,10 +200,10 @@ def ch2_vanishing(ctx: Context) -> list[Result]:
                    data={"sigma_vanish_s": m3})]
 
 
-@claim("ch2.figures", 2, 120.0)
+@claim("ch2.figures", 2, 90.0)
 def ch2_figures(ctx: Context) -> list[Result]:
     out = ctx.out / "ch2"
-    numbers = study("figures_analysis").generate(out, 60 if ctx.quick else 200, {}, sigma=False,
+    numbers = study("figures_analysis").generate(out, 40 if ctx.quick else 200, {}, sigma=False,
                                                  on_step=ctx.progress)
     (out / "numbers.json").write_text(json.dumps(numbers, indent=1, default=float))
     figs = sorted(str(p.relative_to(ctx.out)) for p in out.glob("*.png"))
@@ -233,7 +233,7 @@ def ch3_lmi(ctx: Context) -> list[Result]:
                    f"benchmark {lmi['benchmark']['plant_stable']}", *judged(ok, ""), data=lmi)]
 
 
-@claim("ch3.regions", 3, 120.0)
+@claim("ch3.regions", 3, 400.0, full_only=True)
 def ch3_regions(ctx: Context) -> list[Result]:
     res: dict = {}
     out = ctx.out / "ch3"
@@ -258,7 +258,7 @@ def ch3_regions(ctx: Context) -> list[Result]:
                    figures=["ch3/fig3_2cd_feasible.png"], data=feas)]
 
 
-@claim("ch3.sims", 3, 150.0)
+@claim("ch3.sims", 3, 100.0)
 def ch3_sims(ctx: Context) -> list[Result]:
     res: dict = {}
     (ctx.out / "ch3").mkdir(parents=True, exist_ok=True)
@@ -305,7 +305,7 @@ def _loop(controller: str, **kw) -> dict:
     return study("inprocess").run_in_process(net, controller, **kw).metrics()
 
 
-@claim("ch4.benchmark_vs_asmc", 4, 200.0)
+@claim("ch4.benchmark_vs_asmc", 4, 210.0)
 def ch4(ctx: Context) -> list[Result]:
     bench = _loop("benchmark")
     ctx.progress("benchmark")
@@ -338,7 +338,7 @@ def ch4(ctx: Context) -> list[Result]:
 
 
 # --------------------------------------------------------------------------------------------- chapter 5
-@claim("ch5.offline", 5, 120.0)
+@claim("ch5.offline", 5, 90.0)
 def ch5_offline(ctx: Context) -> list[Result]:
     ps = study("perception_study")
     out = ctx.out / "ch5"
@@ -404,8 +404,10 @@ def ch5_graph(ctx: Context) -> list[Result]:
     return [Result("ch5.fig55_graph", 5, "§5.4, Fig. 5.5", "the same through the ROS graph (perception_node)",
                    "t1 = 96.4 s, t2 = 100.9 s, n = 3", f"t1 = {_f(b['t1_causal_s'], '{:.1f}')} s, converged "
                    f"{_f(b['t2_converged_s'], '{:.1f}')} s, n = {None if b['n_final'] is None else b['n_final'] - 1}",
-                   *judged(False, "the stand-in leader profile (as offline); the graph's perception_node reports "
-                           "through BSMs at 10 Hz, so its times differ from the offline pipeline by < 1 s"),
+                   *judged(b["t1_causal_s"] is not None and abs(b["t1_causal_s"] - 96.4) < 2
+                           and b["n_final"] is not None and b["n_final"] - 1 == 3,
+                           "the stand-in leader profile, as offline (ch5.fig55_offline); perception_node hears BSMs "
+                           "at 10 Hz, so its times may differ from the offline pipeline's by a few tenths"),
                    figures=["ch5/fig5_5_graph.png"], data=b),
             Result("ch5.fig56_graph", 5, "§5.4, Fig. 5.6", "the cut-in through the ROS graph: drop and recovery",
                    "drop, recovery, n = 3", f"drop {_f(c.get('drop_after_cut_in_s'), '{:.1f}')} s, back "

@@ -58,6 +58,9 @@ def markdown(report: dict) -> str:
                  + (f" — {r['reason']}" if r["reason"] else "") + ".")
         for f in r["figures"]:
             L.append(f"  ![{f}]({f})")
+    if report.get("wall_s_per_group"):
+        L += ["", "## Wall time per claim group", "", "| group | s |", "|---|---|"]
+        L += [f"| `{k}` | {v:.0f} |" for k, v in report["wall_s_per_group"].items()]
     if report.get("errors"):
         L += ["", "## Claims that failed to run", ""] + [f"- `{k}`: {v}" for k, v in report["errors"].items()]
     return "\n".join(L) + "\n"
@@ -85,13 +88,15 @@ def cmd_reproduce(args) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     bar = Progress("ccc reproduce", sum(c.cost for c in todo), "units", quiet=args.quiet, decimals=0)
     t0 = time.time()
-    done, results, errors = 0.0, [], {}
+    done, results, errors, timings = 0.0, [], {}, {}
     for c in todo:
+        started = time.time()
         ctx = fidelity.Context(out=args.out, quick=args.quick, progress=lambda note, c=c: bar.update(done, f"{c.id}: {note}"))
         try:
             results += [r.as_dict() for r in c.fn(ctx)]
         except Exception as exc:   # a claim that cannot run is reported, the others still run
             errors[c.id] = f"{type(exc).__name__}: {exc}"
+        timings[c.id] = round(time.time() - started, 1)
         done += c.cost
         bar.update(done, c.id)
     bar.close()
@@ -101,6 +106,7 @@ def cmd_reproduce(args) -> int:
     report = {"command": cmd, "quick": args.quick, "chapters": sorted(chapters),
               "finished": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "wall_s": time.time() - t0,
               "counts": ", ".join(f"{n} {v}" for v, n in counts.items()), "claims": results, "errors": errors,
+              "wall_s_per_group": timings,
               "study_modules": fidelity.STUDY_MODULES}
     (args.out / "report.json").write_text(json.dumps(report, indent=1, default=float) + "\n")
     (args.out / "report.md").write_text(markdown(report))
