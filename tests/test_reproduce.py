@@ -92,3 +92,28 @@ def test_gain_set_and_engine_braking_options():
     assert ExecutionLevel("benchmark").params.min_engine_torque < 0
     with pytest.raises(ValueError, match="gains"):
         ExecutionLevel("asmc", gains="fast")
+
+
+def test_replay_report_gives_each_senders_drop_and_reconvergence(tmp_path):
+    """ccc replay --report: the link events of a sender whose link drops at 13 s and comes back converged, one
+    vehicle longer, at 15 s (a cut-in, Fig. 5.6), on the bag's clock."""
+    from builtin_interfaces.msg import Time
+    from ccc_msgs.msg import PerceptionReport, SenderLink
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Header
+    from ccc_ros.bag.writer import BagWriter
+    from ccc_ros.launch.replay import perception_report
+    bag = tmp_path / "links"
+    w = BagWriter(bag)
+    w.add_topic("/perception/links", "ccc_msgs/msg/PerceptionReport")
+    rows = [(False, 0, False), (True, 4, True), (True, 4, True), (False, 0, False), (False, 0, False),
+            (True, 5, True), (True, 5, True)]
+    for k, (causal, length, conv) in enumerate(rows):
+        msg = PerceptionReport(header=Header(stamp=Time(sec=10 + k)),
+                               senders=[SenderLink(temporary_id=7, causal=causal, link_length=length, converged=conv)])
+        w.write("/perception/links", (10 + k) * 1_000_000_000, serialize_message(msg))
+    w.close()
+    ev = perception_report(bag)["senders"]["7"]["link_events"]
+    assert ev["t1_causal_s"] == 11.0 and ev["t2_converged_s"] == 11.0
+    assert ev["drops"] == [{"drop_s": 13.0, "recovered_s": 15.0, "reconverged_s": 15.0, "link_length_before": 4,
+                            "link_length_after": 5}]
