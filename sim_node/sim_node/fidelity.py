@@ -233,15 +233,17 @@ def ch3_lmi(ctx: Context) -> list[Result]:
                    f"benchmark {lmi['benchmark']['plant_stable']}", *judged(ok, ""), data=lmi)]
 
 
-@claim("ch3.regions", 3, 400.0, full_only=True)
+@claim("ch3.regions", 3, 300.0, full_only=True)
 def ch3_regions(ctx: Context) -> list[Result]:
+    # on the coarse grids of the figure script's --quick (13 x 17 points, 9 x 11 LMI solves; 6 x 7 starts):
+    # the docs' 31 x 41 grid takes over half an hour on two shared cores, beyond the full run's budget
     res: dict = {}
     out = ctx.out / "ch3"
     out.mkdir(parents=True, exist_ok=True)
     nl = study("figures_nonlinear")
-    nl.stage_diagram(res, ctx.quick, out)
+    nl.stage_diagram(res, True, out, progress=False)
     ctx.progress("Fig. 3.2(a,b) diagram")
-    nl.stage_feasible(res, ctx.quick, out)
+    nl.stage_feasible(res, True, out, progress=False)
     area, feas = res["diagram"]["area_fraction"], res["feasible"]
     grid = "x".join(map(str, res["diagram"]["grid"]))
     return [Result("ch3.lmi_region", 3, "§3.4, Theorem 8, Fig. 3.2(a,b)", "the LMI (Theorem 8) plant-stable region "

@@ -35,13 +35,13 @@ def network(key, **kw):
     return parse_network(section34_network_dict(*(p if p else (None, None)), **kw))
 
 
-def stage_diagram(res, quick, out: Path):
+def stage_diagram(res, quick, out: Path, progress: bool = True):
     net = network("B")
     nb, na, lb, la = (13, 17, 9, 11) if quick else (31, 41, 25, 33)
     t0 = time.perf_counter()
     d = nonlinear_diagram(net, 3, np.linspace(-1, 2, nb), np.linspace(-1, 3, na), d_h=D_H, h_star=H_STAR,
                           v_amp=V_AMP, lmi_betas=np.linspace(-1, 2, lb), lmi_alphas=np.linspace(-1, 3, la),
-                          progress=True)
+                          progress=progress)
     pts = {k: v for k, v in POINTS.items() if v}
     write_outputs(d, out, pts, {"network": "section34_network_dict (41 vehicles)", "vary": 3})
     plot_diagram(d, out / "fig3_2b_zoom.png", pts, title="zoom (cf. Fig. 3.2b)", zoom=(-1.0, 1.2, -0.6, 2.0))
@@ -73,13 +73,13 @@ def stage_replot(res, quick, out: Path):
                                         "eventual_string")}
 
 
-def stage_feasible(res, quick, out: Path):
+def stage_feasible(res, quick, out: Path, progress: bool = True):
     regions, out = {}, {}
     for key in ("A", "B"):
         net = network(key)
         t0 = time.perf_counter()
         r = feasible_region(net, D_H, D_V, n_h=6 if quick else 11, n_v=7 if quick else 13, h_star=H_STAR,
-                            vehicle=4, duration=60.0, progress=True)
+                            vehicle=4, duration=60.0, progress=progress)
         regions[f"case {key} {POINTS[key]}"] = r
         out[key] = {"fraction_feasible": float(r.feasible.mean()), "wall_s": time.perf_counter() - t0,
                     "initial_21_25_feasible": bool(r.feasible[np.abs(r.v - 25).argmin(), np.abs(r.h - 21).argmin()])}
