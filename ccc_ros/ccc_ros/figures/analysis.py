@@ -4,6 +4,7 @@ written into a given folder: ``docs/figures/analysis/generate.py`` (into docs/) 
 """
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 
@@ -25,7 +26,7 @@ from ..models.chain import ChainSimulator  # noqa: E402
 
 
 def log(msg: str) -> None:
-    print(f"[{time.strftime('%H:%M:%S')}] {msg}", flush=True)
+    print(f"[{time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
 
 
 VP = np.pi / 2
@@ -44,7 +45,7 @@ def motif(n, sigma):
     return lin, lin.ccc_links(n)
 
 
-def fig26(pts, numbers, out: Path):
+def fig26(pts, numbers, folder: Path):
     xi = 0.2
     lin = motif_network(1, A1, B1, xi)
     d = compute_diagram(lin, [0], (-1, 4), (-0.5, 6), (pts, pts))
@@ -67,14 +68,14 @@ def fig26(pts, numbers, out: Path):
         rows.append({"point": key, "beta": b, "alpha": a, "rightmost": [r[0].real, r[0].imag]})
     axes[1].set_ylabel("Im lambda")
     fig.tight_layout()
-    fig.savefig(out / "fig26_m1_xi02.png", dpi=110)
+    fig.savefig(folder / "fig26_m1_xi02.png", dpi=110)
     plt.close(fig)
     numbers["fig26_hopf"] = rows
     numbers["fig26_anchor_points"] = {"minus": [bm, am], "plus": [bp, ap]}
     numbers["fig26_string_stable_fraction"] = float(d.string_stable.mean())
 
 
-def fig27(pts, numbers, out: Path):
+def fig27(pts, numbers, folder: Path):
     fig, axes = plt.subplots(1, 4, figsize=(15, 3.6))
     xis = (0.1, 0.2, 0.3, 0.33)
     areas = {}
@@ -85,7 +86,7 @@ def fig27(pts, numbers, out: Path):
         draw_diagram(ax, d, f"M1, xi = {xi} s (xi_cr = {critical_delay(VP):.3f})", True, marks)
         areas[str(xi)] = float(d.string_stable.mean())
     fig.tight_layout()
-    fig.savefig(out / "fig27_m1_delays.png", dpi=110)
+    fig.savefig(folder / "fig27_m1_delays.png", dpi=110)
     plt.close(fig)
     numbers["fig27_string_stable_fraction"] = areas
 
@@ -98,7 +99,7 @@ def m2_scenario(alpha2, beta2):
                                   {"from": 0, "alpha": alpha2, "beta": beta2, "delay": 0.2}]}]})
 
 
-def fig28(pts, numbers, out: Path):
+def fig28(pts, numbers, folder: Path):
     lin = motif_network(2, A1, B1, TAU, 0.0, 0.0, 0.2)
     d = compute_diagram(lin, [2], (-1, 2.5), (-1.5, 4), (pts, pts))
     fig = plt.figure(figsize=(15, 7.5))
@@ -143,12 +144,12 @@ def fig28(pts, numbers, out: Path):
                              for m, o in enumerate(omegas)}
         res[name]["simulated_vs_linear_amplitude"] = amps
     fig.tight_layout()
-    fig.savefig(out / "fig28_m2.png", dpi=110)
+    fig.savefig(folder / "fig28_m2.png", dpi=110)
     plt.close(fig)
     numbers["fig28"] = res
 
 
-def fig29(pts, numbers, out: Path):
+def fig29(pts, numbers, folder: Path):
     sigmas = (0.1, 0.2, 0.3, 0.4)
     fig, axes = plt.subplots(2, 4, figsize=(15, 7))
     areas = {}
@@ -159,7 +160,7 @@ def fig29(pts, numbers, out: Path):
             draw_diagram(ax, d, f"M{n}, sigma = {sigma} s", True)
             areas[f"M{n} sigma={sigma}"] = float(d.string_stable.mean())
     fig.tight_layout()
-    fig.savefig(out / "fig29_m2_m3_sigma.png", dpi=110)
+    fig.savefig(folder / "fig29_m2_m3_sigma.png", dpi=110)
     plt.close(fig)
     numbers["fig29_string_stable_fraction"] = areas
 
@@ -181,7 +182,7 @@ def intersection(sigma):
     return lin, lin.ccc_links(2)
 
 
-def fig211(pts, numbers, out: Path):
+def fig211(pts, numbers, folder: Path):
     sigmas = (0.1, 0.2, 0.3, 0.4)
     rows_ = (("M1 + M2", cascade, 2), ("M2 U M3", union, 3), ("M2 in M3", embedment, 3),
              ("M2 n M2", intersection, 2), ("M3", lambda s: motif(3, s), 3))
@@ -199,12 +200,12 @@ def fig211(pts, numbers, out: Path):
                            colors="k" if ref_n == 2 else "m", linestyles="-.", linewidths=1.0)
             areas[f"{name} sigma={sigma}"] = float(d.string_stable.mean())
     fig.tight_layout()
-    fig.savefig(out / "fig211_combinations.png", dpi=100)
+    fig.savefig(folder / "fig211_combinations.png", dpi=100)
     plt.close(fig)
     numbers["fig211_string_stable_fraction"] = areas
 
 
-def fig213(pts, numbers, out: Path):
+def fig213(pts, numbers, folder: Path):
     sizes = (3, 10, 20)
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.9))
     mism = {}
@@ -215,7 +216,7 @@ def fig213(pts, numbers, out: Path):
         mism[str(n)] = {"string_stable": int(d.string_stable.sum()), "theorem6": int(d.theorem6_stable.sum()),
                         "mismatch": int((d.string_stable != d.theorem6_stable).sum()), "grid": pts * pts}
     fig.tight_layout()
-    fig.savefig(out / "fig213_intersections.png", dpi=110)
+    fig.savefig(folder / "fig213_intersections.png", dpi=110)
     plt.close(fig)
     numbers["fig213_convergence"] = mism
 
