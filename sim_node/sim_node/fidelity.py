@@ -212,7 +212,7 @@ def ch2_figures(ctx: Context) -> list[Result]:
     return [Result("ch2.fig26_hopf", 2, "§2.3.1, Fig. 2.6(b-d)", "crossing the red boundary (2.50) at Omega = 7 "
                    "moves a complex pair across the imaginary axis (Hopf)", "A stable, B on the axis, C unstable",
                    f"Re max A {hopf['A']:+.3f}, B {hopf['B']:+.1e}, C {hopf['C']:+.3f}",
-                   *judged(hopf["A"] < 0 < hopf["C"] and abs(hopf["B"]) < 1e-6, ""), figures=figs[:1]),
+                   *judged(hopf["A"] < 0 < hopf["C"] and abs(hopf["B"]) < 1e-6, ""), figures=["ch2/fig26_m1_xi02.png"]),
             Result("ch2.fig28_nonlinear", 2, "§2.3.2, Fig. 2.8(f)", "the nonlinear model (2.43) shows case H's "
                    "amplification as the linear |G_2,0| predicts", "v2 amplified (Fig. 2.8f)",
                    f"v2 amplitude simulated {amps[0]:.3f} vs linear {amps[1]:.3f}",
