@@ -1,7 +1,7 @@
 """The §3.4 study of the dissertation (41 vehicles, Fig. 3.2-3.5) with the chapter-3 tools, written into a given
 folder: ``docs/figures/nonlinear/reproduce.py`` (into docs/) and ``ccc reproduce --chapters 3`` (into its
-``--out``) run these stages. Each ``stage_<name>(res, quick, out)`` fills ``res`` (every number quoted in
-docs/nonlinear.md) and writes its PNGs into ``out``.
+``--out``) run these stages. Each ``stage_<name>(res, quick, folder)`` fills ``res`` (every number quoted in
+docs/nonlinear.md) and writes its PNGs into ``folder``.
 """
 from __future__ import annotations
 
@@ -35,7 +35,7 @@ def network(key, **kw):
     return parse_network(section34_network_dict(*(p if p else (None, None)), **kw))
 
 
-def stage_diagram(res, quick, out: Path, progress: bool = True):
+def stage_diagram(res, quick, folder: Path, progress: bool = True):
     net = network("B")
     nb, na, lb, la = (13, 17, 9, 11) if quick else (31, 41, 25, 33)
     t0 = time.perf_counter()
@@ -43,8 +43,8 @@ def stage_diagram(res, quick, out: Path, progress: bool = True):
                           v_amp=V_AMP, lmi_betas=np.linspace(-1, 2, lb), lmi_alphas=np.linspace(-1, 3, la),
                           progress=progress)
     pts = {k: v for k, v in POINTS.items() if v}
-    write_outputs(d, out, pts, {"network": "section34_network_dict (41 vehicles)", "vary": 3})
-    plot_diagram(d, out / "fig3_2b_zoom.png", pts, title="zoom (cf. Fig. 3.2b)", zoom=(-1.0, 1.2, -0.6, 2.0))
+    write_outputs(d, folder, pts, {"network": "section34_network_dict (41 vehicles)", "vary": 3})
+    plot_diagram(d, folder / "fig3_2b_zoom.png", pts, title="zoom (cf. Fig. 3.2b)", zoom=(-1.0, 1.2, -0.6, 2.0))
     res["diagram"] = {"grid": [nb, na], "lmi_grid": [lb, la], "timings_s": d.timings,
                       "wall_s": time.perf_counter() - t0, "points": {k: d.point(*v) for k, v in pts.items()},
                       "area_fraction": {k: float(np.mean(getattr(d, k))) for k in
@@ -57,23 +57,23 @@ def stage_diagram(res, quick, out: Path, progress: bool = True):
         res["diagram"]["A_inside_lmi"] = d.point(d.betas[kb], d.alphas[ka])
 
 
-def stage_replot(res, quick, out: Path):
+def stage_replot(res, quick, folder: Path):
     """Re-plot the stored nonlinear_diagram.json and evaluate the marked points exactly (no grid snapping)."""
     from ccc_ros.analysis.nonlinear_diagram import NonlinearDiagram, point_verdicts
-    data = json.loads((out / "nonlinear_diagram.json").read_text())
+    data = json.loads((folder / "nonlinear_diagram.json").read_text())
     d = NonlinearDiagram.from_dict(data)
     pts = {k: v for k, v in POINTS.items() if v}
     pdata = {k: point_verdicts(network("B"), 3, b, a, d_h=D_H, h_star=H_STAR, v_amp=V_AMP)
              for k, (b, a) in pts.items()}
-    write_outputs(d, out, pts, {k: data[k] for k in ("network", "vary") if k in data}, pdata)
-    plot_diagram(d, out / "fig3_2b_zoom.png", pts, title="zoom (cf. Fig. 3.2b)", zoom=(-1.0, 1.2, -0.6, 2.0))
+    write_outputs(d, folder, pts, {k: data[k] for k in ("network", "vary") if k in data}, pdata)
+    plot_diagram(d, folder / "fig3_2b_zoom.png", pts, title="zoom (cf. Fig. 3.2b)", zoom=(-1.0, 1.2, -0.6, 2.0))
     res.setdefault("diagram", {})["points"] = pdata
     res["diagram"]["area_fraction"] = {k: float(np.mean(getattr(d, k))) for k in
                                        ("linear_plant", "lmi_plant", "linear_string", "linf_string",
                                         "eventual_string")}
 
 
-def stage_feasible(res, quick, out: Path, progress: bool = True):
+def stage_feasible(res, quick, folder: Path, progress: bool = True):
     regions, out = {}, {}
     for key in ("A", "B"):
         net = network(key)
@@ -83,7 +83,7 @@ def stage_feasible(res, quick, out: Path, progress: bool = True):
         regions[f"case {key} {POINTS[key]}"] = r
         out[key] = {"fraction_feasible": float(r.feasible.mean()), "wall_s": time.perf_counter() - t0,
                     "initial_21_25_feasible": bool(r.feasible[np.abs(r.v - 25).argmin(), np.abs(r.h - 21).argmin()])}
-    plot_feasible(regions, out / "fig3_2cd_feasible.png")
+    plot_feasible(regions, folder / "fig3_2cd_feasible.png")
     res["feasible"] = out
 
 
@@ -100,7 +100,7 @@ def _simulate(net, head, duration, dt=0.02):
     return run
 
 
-def stage_sims(res, quick, out: Path):
+def stage_sims(res, quick, folder: Path):
     keys = list(POINTS)
     out3, out4 = {}, {}
     runs3, runs4 = {}, {}
@@ -153,7 +153,7 @@ def stage_sims(res, quick, out: Path):
             ax[0, c].set_title(f"{key}: COLLISION t={r['collision'].time:.1f}s veh {r['collision'].follower}",
                                fontsize=8, color="r")
     fig.tight_layout()
-    fig.savefig(out / "fig3_3_constant_head.png", dpi=120)
+    fig.savefig(folder / "fig3_3_constant_head.png", dpi=120)
     plt.close(fig)
     # Fig. 3.4
     fig, ax = plt.subplots(2, len(keys), figsize=(3.6 * len(keys), 5.2))
@@ -179,11 +179,11 @@ def stage_sims(res, quick, out: Path):
         ax[1, c].set_xlabel("t [s]")
         ax[1, c].set_ylabel("v [m/s]")
     fig.tight_layout()
-    fig.savefig(out / "fig3_4_sinusoid.png", dpi=120)
+    fig.savefig(folder / "fig3_4_sinusoid.png", dpi=120)
     plt.close(fig)
 
 
-def stage_freq(res, quick, out: Path):
+def stage_freq(res, quick, folder: Path):
     net = network("A")
     w = np.linspace(0.02, 1.0, 200)
     lin = linear_gains(net, w, H_STAR)[-1]
@@ -224,14 +224,14 @@ def stage_freq(res, quick, out: Path):
     ax[1].legend(fontsize=7)
     ax[1].set_title("(b) tail velocity, ω = 0.18 rad/s (steady state)", fontsize=9)
     fig.tight_layout()
-    fig.savefig(out / "fig3_5_frequency.png", dpi=120)
+    fig.savefig(folder / "fig3_5_frequency.png", dpi=120)
     plt.close(fig)
     res["fig3_5"]["v40_extremes"] = {"sim": [float(run["v"][m, -1].min()), float(run["v"][m, -1].max())],
                                      "taylor": [float(v_tay[m].min()), float(v_tay[m].max())],
                                      "linear": [float(v_lin[m].min()), float(v_lin[m].max())]}
 
 
-def stage_lmi(res, quick, out: Path):
+def stage_lmi(res, quick, folder: Path):
     out = {}
     for key in POINTS:
         r = network_lmi(network(key), D_H)
