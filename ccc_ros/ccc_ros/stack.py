@@ -17,8 +17,8 @@ from types import SimpleNamespace
 from .execution.level import Command, Desired, ExecutionLevel
 from .execution.safety_guard import SafetyGuard
 from .lockstep import GuardGate, RadarDelayQueue
-from .launch.graph import (CONTROL_STEP_S, PERCEPTION_REPORT_DELAY_S, perception_parameters, planner_parameters,
-                           planning_mode)
+from .launch.graph import (CONTROL_STEP_S, PERCEPTION_REPORT_DELAY_S, execution_options, perception_parameters,
+                           planner_parameters, planning_mode)
 from .models.range_policy import RangePolicy
 from .network import Network, NetworkError
 from .perception.observation import ObserverInputs, TickSchedule, perceive, sender_link_fields, truck_pipeline_config
@@ -78,10 +78,13 @@ class TruckStack:
         controller: the execution level's controller (``asmc`` | ``benchmark``).
         links: ``configured`` | ``perception`` (``ccc run --links``; default the scenario's planning.mode).
         guard: whether the safety guard may limit the command.
+        gains, engine_braking: the ASMC's gain set and whether the engine brakes (``ccc run --gains`` /
+            ``--no-engine-braking``; default the scenario's execution section).
     """
 
     def __init__(self, network: Network, index: int | None = None, controller: str = "asmc",
-                 links: str | None = None, guard: bool = True) -> None:
+                 links: str | None = None, guard: bool = True, gains: str | None = None,
+                 engine_braking: bool | None = None) -> None:
         if index is None:
             if network.truck is None:
                 raise NetworkError("vehicles: the scenario has no vehicle of kind 'truck' to plan for")
@@ -91,7 +94,7 @@ class TruckStack:
         self.planner = planner_from_parameters(planner_parameters(network, slots=self.perceives, truck=index),
                                                self.perceives)
         self.perception = TruckPerception(network, self.planner) if self.perceives else None
-        self.level = ExecutionLevel(controller)
+        self.level = ExecutionLevel(controller, **execution_options(network, gains, engine_braking))
         # the guard sees radar one control period after its stamp, as execution_node does in lockstep
         self.radar_queue = RadarDelayQueue(CONTROL_STEP_S)
         self.guard = GuardGate(SafetyGuard(), enabled=guard)

@@ -71,12 +71,14 @@ class LoopResult:
 
 
 def run_in_process(network: Network, controller: str = "asmc", duration: float | None = None,
-                   seed: int | None = None, guard: bool = True, links: str | None = None) -> LoopResult:
+                   seed: int | None = None, guard: bool = True, links: str | None = None,
+                   gains: str | None = None, engine_braking: bool | None = None) -> LoopResult:
     """Run ``network`` for ``duration`` s of sim time in lockstep order, one stack per truck; ``links`` as
-    ``ccc run --links`` (default: the scenario's planning.mode). A chain without a truck is the world alone
+    ``ccc run --links`` (default: the scenario's planning.mode); ``gains`` and ``engine_braking`` as ``ccc run
+    --gains`` / ``--no-engine-braking`` (default: the scenario's execution section). A chain without a truck is the world alone
     (``truck`` -1, no truck rows)."""
     world = World(network, step=CONTROL_STEP_S, seed=seed)
-    stacks = {i: TruckStack(network, i, controller, links, guard) for i in world.truck_indices}
+    stacks = {i: TruckStack(network, i, controller, links, guard, gains, engine_braking) for i in world.truck_indices}
     steps = int(round((duration or network.duration) / CONTROL_STEP_S))
     t_rows, s_rows, v_rows = [], [], []
     rows = {i: {k: [] for k in ("sd", "vd", "te", "gear", "fb", "guard")} for i in stacks}
