@@ -5,9 +5,13 @@ and the truck's planner both call :func:`law_acceleration`. Everything is vector
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .range_policy import range_policy_speed
+
+_SCALAR = (float, int)
 
 
 def average_distance(s_j, s_i, length_sum, n):
@@ -23,6 +27,13 @@ def link_terms(alpha, beta, s_i, v_i, s_j, v_j, n, length_sum, v_max, h_st, h_go
     the bumper-to-bumper distance s_j - s_i - sum l is within it — a driver does not react to the speed of a
     car a kilometre ahead; the distance term saturates at v_max there anyway (2.9).
     """
+    if isinstance(s_j, _SCALAR) and isinstance(s_i, _SCALAR) and isinstance(v_j, _SCALAR) \
+            and isinstance(v_i, _SCALAR) and isinstance(alpha, _SCALAR) and isinstance(beta, _SCALAR) \
+            and isinstance(sensing_range, _SCALAR):
+        # one link (the planner's per-step call): plain floats, no numpy per-call overhead
+        distance = s_j - s_i - length_sum
+        relative = beta * (v_j - v_i) if distance <= sensing_range or sensing_range == math.inf else 0.0
+        return alpha * (range_policy_speed(distance / n, v_max, h_st, h_go, linear) - v_i) + relative
     distance = np.asarray(s_j, dtype=float) - s_i - length_sum
     h = distance / n                                    # (2.15), as average_distance
     relative = np.asarray(beta) * (np.asarray(v_j) - v_i)

@@ -1,13 +1,24 @@
 """Range policy V(h): the desired speed as a function of the gap (dissertation eqs. 2.9-2.11)."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+_SCALAR = (float, int)
+
 
 def range_policy_speed(h, v_max, h_st, h_go, linear=False):
-    """V(h) of (2.9) with (2.11) (or (2.10) where ``linear``), vectorised over h and per-element parameters."""
+    """V(h) of (2.9) with (2.11) (or (2.10) where ``linear``), vectorised over h and per-element parameters.
+
+    Plain numbers in, a float out, computed with :mod:`math`: the per-vehicle callers (the planner, one
+    link of one truck per call) run it every step, where numpy's per-call overhead on one element would
+    cost more than the arithmetic."""
+    if (type(h) in _SCALAR or isinstance(h, _SCALAR)) and isinstance(v_max, _SCALAR) \
+            and isinstance(h_st, _SCALAR) and isinstance(h_go, _SCALAR) and isinstance(linear, (bool, np.bool_)):
+        x = min(max((h - h_st) / (h_go - h_st), 0.0), 1.0)
+        return float(v_max * (x if linear else 0.5 * (1.0 - math.cos(math.pi * x))))
     x = np.clip((np.asarray(h, dtype=float) - h_st) / (np.asarray(h_go) - h_st), 0.0, 1.0)
     cosine = 0.5 * (1.0 - np.cos(np.pi * x))
     return np.asarray(v_max) * np.where(linear, x, cosine)
