@@ -17,6 +17,7 @@ eps is taken dimensionless and rho, e1 carry the unit of x (the paper gives e1 a
 """
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 
 import numpy as np
@@ -115,8 +116,20 @@ class SampledSignal:
         self.t = np.asarray(t, dtype=float)
         self.x = np.asarray(x, dtype=float)
         self.name = name
+        self._t_list, self._x_list = self.t.tolist(), self.x.tolist()
 
     def __call__(self, t):
+        if isinstance(t, (float, int)) and len(self._t_list) > 1 and t == t:
+            # one instant (the plant asks twice per step): np.interp's arithmetic on Python floats
+            ts, xs = self._t_list, self._x_list
+            if t >= ts[-1]:
+                return xs[-1]
+            if t <= ts[0]:
+                return xs[0]
+            j = bisect.bisect_right(ts, t) - 1
+            if ts[j] == t:
+                return xs[j]
+            return (xs[j + 1] - xs[j]) / (ts[j + 1] - ts[j]) * (t - ts[j]) + xs[j]
         out = np.interp(t, self.t, self.x)
         return out if np.ndim(out) else float(out)
 

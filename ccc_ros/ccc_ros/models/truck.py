@@ -135,6 +135,8 @@ def theta_from_physical(mass: float, drag: float, rolling_resistance: float, whe
 
 def check_gear(p: TruckParams, gear: int) -> int:
     """The gear as an int in 1..n_gears, or TruckParamsError naming the value."""
+    if type(gear) is int and 1 <= gear <= len(p.gear_ratios):
+        return gear
     if isinstance(gear, bool) or int(gear) != gear or not 1 <= int(gear) <= p.n_gears:
         raise TruckParamsError(f"gear: {gear!r} must be an integer in 1..{p.n_gears}")
     return int(gear)
@@ -219,17 +221,18 @@ def acceleration_envelope(p: TruckParams, v: float, grade: float = 0.0, headwind
     """
     v = max(float(v), 0.0)
     cap = p.max_engine_speed if max_engine_speed is None else float(max_engine_speed)
-    usable = [g for g in range(1, p.n_gears + 1) if engine_speed(p, v, g) <= cap] or [p.n_gears]
+    omega = {g: engine_speed(p, v, g) for g in range(1, p.n_gears + 1)}     # each gear's, once
+    usable = [g for g in omega if omega[g] <= cap] or [p.n_gears]
     drive = usable[0]                                   # lowest usable gear: most tractive force
     if min_engine_speed is not None:
-        above = [g for g in usable if engine_speed(p, v, g) >= float(min_engine_speed)]
+        above = [g for g in usable if omega[g] >= float(min_engine_speed)]
         if above:
             drive = max(drive, above[-1])
     air = v + float(headwind)
     resist = (p.mass * p.g * math.sin(grade) + p.rolling_resistance * p.mass * p.g * math.cos(grade)
               + p.drag * abs(air) * air)
-    t_min_best = min(engine_torque_limits(p, engine_speed(p, v, g))[0] * p.eta(g) for g in usable)
-    t_max = engine_torque_limits(p, engine_speed(p, v, drive))[1] * p.eta(drive)
+    t_min_best = min(engine_torque_limits(p, omega[g])[0] * p.eta(g) for g in usable)
+    t_max = engine_torque_limits(p, omega[drive])[1] * p.eta(drive)
     a_max = (t_max / p.wheel_radius - resist) / p.effective_mass
     a_min = (t_min_best / p.wheel_radius - p.max_brake_force - resist) / p.effective_mass
     return min(a_min, 0.0), max(a_max, 0.0)

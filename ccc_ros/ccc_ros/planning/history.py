@@ -2,19 +2,24 @@
 from __future__ import annotations
 
 import bisect
-from dataclasses import dataclass
 
 
-@dataclass(frozen=True)
 class Lookup:
     """Values at the asked time and how the history could answer.
 
     ``excess`` > 0 means the asked time is newer than the newest sample by that much [s]: the freshest sample
-    was used instead. ``age`` is how old the newest sample is relative to ``now``.
+    was used instead. ``age`` is how old the newest sample is relative to ``now``. A slotted plain class: the
+    planner makes several per step, and a frozen dataclass's constructor costs more than the lookup.
     """
 
-    values: tuple[float, ...]
-    excess: float
+    __slots__ = ("values", "excess")
+
+    def __init__(self, values: tuple[float, ...], excess: float) -> None:
+        self.values = values
+        self.excess = excess
+
+    def __repr__(self) -> str:
+        return f"Lookup(values={self.values!r}, excess={self.excess!r})"
 
 
 class SampleHistory:
@@ -68,7 +73,7 @@ class SampleHistory:
         k = bisect.bisect_right(self._t, t)
         t0, t1 = self._t[k - 1], self._t[k]
         w = (t - t0) / (t1 - t0)
-        return Lookup(tuple(a + w * (b - a) for a, b in zip(self._v[k - 1], self._v[k])), 0.0)
+        return Lookup(tuple([a + w * (b - a) for a, b in zip(self._v[k - 1], self._v[k])]), 0.0)
 
     def shift(self, *offsets: float) -> None:
         """Add ``offsets`` to every kept sample (re-anchoring a whole trajectory, its past included)."""
