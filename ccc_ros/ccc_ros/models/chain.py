@@ -11,6 +11,9 @@ from .ccc_law import law_acceleration, link_terms
 from .equilibrium import uniform_flow_gaps
 
 ExternalAccel = Callable[[float, np.ndarray, np.ndarray], float]
+# up to this many links the law is summed one link at a time on floats (cheaper than numpy's per-call cost
+# on a few elements); more links, vectorised
+PER_LINK_MAX = 8
 
 
 @dataclass
@@ -135,6 +138,13 @@ class ChainSimulator:
         # scalar stand-ins when no link needs the per-link arrays (the common case: fewer array operations)
         self._sensing = sensing if np.isfinite(sensing).any() else np.inf
         self._linear_arg = self._linear if self._linear.any() else False
+        self._per_link = None
+        if len(rows) <= PER_LINK_MAX:
+            self._per_link = [(int(f), (float(a), float(b), float(n_), float(ls), float(vm), float(hs), float(hg),
+                                        bool(lin), float(sr)))
+                              for f, a, b, n_, ls, vm, hs, hg, lin, sr in zip(
+                                  self._follower, self._alpha, self._beta, self._n, self._lsum, self._vmax,
+                                  self._hst, self._hgo, self._linear, sensing)]
         self._history_taps()
 
     def predecessor(self, i: int) -> int:
@@ -233,9 +243,16 @@ class ChainSimulator:
             acc = np.zeros(len(self.s))
         else:
             s_i, v_i, s_j, v_j = self.link_history(stage)
-            terms = link_terms(self._alpha, self._beta, s_i, v_i, s_j, v_j, self._n, self._lsum,
-                               self._vmax, self._hst, self._hgo, self._linear_arg, self._sensing)
-            acc = law_acceleration(self._follower, len(self.s), terms)
+            if self._per_link is not None:
+                # a handful of links: (2.12) one link at a time on floats beats numpy's per-call overhead
+                acc = np.zeros(len(self.s))
+                for (i, args), si, vi, sj, vj in zip(self._per_link, s_i.tolist(), v_i.tolist(), s_j.tolist(),
+                                                     v_j.tolist()):
+                    acc[i] += link_terms(args[0], args[1], si, vi, sj, vj, *args[2:])
+            else:
+                terms = link_terms(self._alpha, self._beta, s_i, v_i, s_j, v_j, self._n, self._lsum,
+                                   self._vmax, self._hst, self._hgo, self._linear_arg, self._sensing)
+                acc = law_acceleration(self._follower, len(self.s), terms)
         t = (self.k + stage) * self.dt
         for idx, m in self._maneuvers:
             if m.start <= t + 1e-9 < m.end:

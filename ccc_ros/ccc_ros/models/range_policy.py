@@ -19,7 +19,9 @@ def range_policy_speed(h, v_max, h_st, h_go, linear=False):
             and isinstance(h_st, _SCALAR) and isinstance(h_go, _SCALAR) and isinstance(linear, (bool, np.bool_)):
         x = min(max((h - h_st) / (h_go - h_st), 0.0), 1.0)
         return float(v_max * (x if linear else 0.5 * (1.0 - math.cos(math.pi * x))))
-    x = np.clip((np.asarray(h, dtype=float) - h_st) / (np.asarray(h_go) - h_st), 0.0, 1.0)
+    x = np.minimum(np.maximum((np.asarray(h, dtype=float) - h_st) / (np.asarray(h_go) - h_st), 0.0), 1.0)
+    if linear is False:
+        return np.asarray(v_max) * (0.5 * (1.0 - np.cos(np.pi * x)))
     cosine = 0.5 * (1.0 - np.cos(np.pi * x))
     return np.asarray(v_max) * np.where(linear, x, cosine)
 
