@@ -221,7 +221,9 @@ def acceleration_envelope(p: TruckParams, v: float, grade: float = 0.0, headwind
     """
     v = max(float(v), 0.0)
     cap = p.max_engine_speed if max_engine_speed is None else float(max_engine_speed)
-    omega = {g: engine_speed(p, v, g) for g in range(1, p.n_gears + 1)}     # each gear's, once
+    # eta and engine speed of every gear once (the arithmetic of TruckParams.eta and engine_speed)
+    eta = {g: ratio * p.final_drive for g, ratio in enumerate(p.gear_ratios, 1)}
+    omega = {g: e * v / p.wheel_radius for g, e in eta.items()}
     usable = [g for g in omega if omega[g] <= cap] or [p.n_gears]
     drive = usable[0]                                   # lowest usable gear: most tractive force
     if min_engine_speed is not None:
@@ -231,8 +233,8 @@ def acceleration_envelope(p: TruckParams, v: float, grade: float = 0.0, headwind
     air = v + float(headwind)
     resist = (p.mass * p.g * math.sin(grade) + p.rolling_resistance * p.mass * p.g * math.cos(grade)
               + p.drag * abs(air) * air)
-    t_min_best = min(engine_torque_limits(p, omega[g])[0] * p.eta(g) for g in usable)
-    t_max = engine_torque_limits(p, omega[drive])[1] * p.eta(drive)
+    t_min_best = min(engine_torque_limits(p, omega[g])[0] * eta[g] for g in usable)
+    t_max = engine_torque_limits(p, omega[drive])[1] * eta[drive]
     a_max = (t_max / p.wheel_radius - resist) / p.effective_mass
     a_min = (t_min_best / p.wheel_radius - p.max_brake_force - resist) / p.effective_mass
     return min(a_min, 0.0), max(a_max, 0.0)
