@@ -61,3 +61,25 @@ def test_argument_principle_count_agrees_with_spectral_method():
         roots = spectral_roots(k, p, xi, count=20)
         if ok:
             assert count == int(np.sum(roots.real > 0))
+
+
+def test_root_count_without_per_sample_phases_equals_the_phase_step_sum_on_a_coarse_m1_grid():
+    """The count from the end phases and the branch-cut crossings (no arctangent per sample) equals the sum of
+    every sample's phase step, point by point, on a 40 x 40 M1 grid at 300 and at 30 axis samples (the coarse
+    axis leaves most points inconclusive, which must then come out as the step sum says)."""
+    from ccc_ros.analysis import roots
+    from ccc_ros.analysis.diagram import _axis_values
+    from ccc_ros.analysis.linear_network import motif_network
+
+    base = motif_network(1, 0.6, 0.7, 0.2).take([0])
+    B, A = np.meshgrid(np.linspace(-1, 4, 40), np.linspace(-0.5, 6, 40))
+    lg = base.with_gains(np.array([0]), A.ravel(), B.ravel())
+    i = int(base.follower[0])
+    for points in (300, 30):
+        w = roots.axis_grid(base.with_gains(np.array([0]), 6.0, 4.0), points)
+        d = _axis_values(lg, i, w)
+        count, reliable = roots.rhp_root_count(d)
+        ref_count, ref_reliable = roots._phase_steps_count(d, np.pi / 3)
+        assert np.array_equal(reliable, ref_reliable)
+        assert np.array_equal(count, ref_count)
+        assert reliable.any() and (count[reliable] == 0).any() and (count[reliable] > 0).any()

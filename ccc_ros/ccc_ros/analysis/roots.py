@@ -174,6 +174,45 @@ def rhp_root_count(d_axis: np.ndarray, max_step: float = np.pi / 3) -> tuple[np.
         (count, reliable): integer array (...,) and a boolean array; d(0) <= 0 or |d| ~ 0 on the axis
         (a root on or very near the imaginary axis) gives count >= 1 and reliable False where ambiguous.
     """
+    d_axis = np.asarray(d_axis)
+    if d_axis.ndim == 1:
+        count, reliable = rhp_root_count(d_axis[None], max_step)
+        return count[0], reliable[0]
+    if not 0.0 < max_step <= np.pi / 2:
+        return _phase_steps_count(d_axis, max_step)
+    count, reliable = _reliable_count(d_axis, np.tan(max_step))
+    if not reliable.all():
+        bad = ~reliable
+        count[bad], reliable[bad] = _phase_steps_count(d_axis[bad], max_step)
+    return count, reliable
+
+
+def _reliable_count(d_axis: np.ndarray, tan_max: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`rhp_root_count` without a phase per sample, exact where the sampling is conclusive.
+
+    With p_k = d_(k+1) conj(d_k), a phase step |arg p_k| < max_step (<= pi/2) is Re p_k > 0 and
+    |Im p_k| < tan(max_step) Re p_k
+    (no arctangent). Where every step is that small the unwrapped phase change is arg d(jW) - arg d(0) minus
+    2 pi for each crossing of the negative real axis from below to above (consecutive samples both left of
+    the axis, on opposite sides of it; arg's branch cut), plus 2 pi for each crossing the other way. Only the
+    two end phases are arctangents. ``reliable`` False marks points the caller must count step by step."""
+    d0, d1 = d_axis[..., :-1], d_axis[..., 1:]
+    p = d1 * d0.conj()
+    pr, pi_ = p.real, p.imag
+    small = (pr > 0.0) & (np.abs(pi_) < tan_max * pr)
+    reliable = small.all(axis=-1) & (d_axis[..., -1].real < 0.0)
+    left = d_axis.real < 0.0
+    below = np.signbit(d_axis.imag)
+    both_left = left[..., :-1] & left[..., 1:]
+    up = (both_left & below[..., :-1] & ~below[..., 1:]).sum(axis=-1)
+    down = (both_left & ~below[..., :-1] & below[..., 1:]).sum(axis=-1)
+    total = np.angle(d_axis[..., -1]) - np.angle(d_axis[..., 0]) - 2.0 * np.pi * (up - down)
+    count = np.where(reliable, np.rint(1.0 - np.where(reliable, total, 0.0) / np.pi), 1).astype(int)
+    return count, reliable
+
+
+def _phase_steps_count(d_axis: np.ndarray, max_step: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`rhp_root_count` summing the phase of every sample step (any sampling, however coarse)."""
     with np.errstate(divide="ignore", invalid="ignore"):
         steps = np.angle(d_axis[..., 1:] / d_axis[..., :-1])
     total = steps.sum(axis=-1)
