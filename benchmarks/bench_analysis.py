@@ -8,7 +8,8 @@ import time
 
 import numpy as np
 
-from ccc_ros.analysis.diagram import compute_diagram
+from ccc_ros.analysis.diagram import _axis_values, compute_diagram
+from ccc_ros.analysis.roots import _phase_steps_count, axis_grid, rhp_root_count
 from ccc_ros.analysis.linear_network import LinearNetwork, motif_network
 from ccc_ros.analysis.transfer import httf_permanent, httf_tail
 
@@ -47,8 +48,17 @@ def main() -> None:
           f"{t_perm * 1e3:.2f} ms, max rel. difference {np.max(np.abs(g1[0] - g2) / np.abs(g2)):.1e}")
     m1 = motif_network(1, 0.6, 0.7, 0.2)
     t, d = best_of(lambda: compute_diagram(m1, [0], (-1, 4), (-0.5, 6), (200, 200)), repeat=2)
-    print(f"M1 diagram 200 x 200 with boundaries: {t:.3f} s (target < 2 s); {len(d.curves)} curves, "
+    print(f"M1 diagram 200 x 200 with boundaries: {t:.3f} s (target < 0.5 s); {len(d.curves)} curves, "
           f"{d.fallback_points} spectral fall-backs, string-stable fraction {d.string_stable.mean():.3f}")
+    # same-run baseline of the plant test: the root count summing every sample's phase step
+    base = m1.take([0])
+    B, A = np.meshgrid(np.linspace(-1, 4, 200), np.linspace(-0.5, 6, 200))
+    lg = base.with_gains(np.array([0]), A.ravel(), B.ravel())
+    d_axis = _axis_values(lg, int(base.follower[0]), axis_grid(base.with_gains(np.array([0]), 6.0, 4.0), 300))
+    t_fast, _ = best_of(lambda: rhp_root_count(d_axis))
+    t_steps, _ = best_of(lambda: _phase_steps_count(d_axis, np.pi / 3))
+    print(f"M1 plant root count, 40,000 points x 300 axis samples: {t_fast:.3f} s; per-sample phase steps "
+          f"(baseline) {t_steps:.3f} s; ratio {t_fast / t_steps:.2f}")
     m2 = motif_network(2, 0.6, 0.7, 0.5, 0.0, 0.0, 0.2)
     t, _ = best_of(lambda: compute_diagram(m2, [2], (-1, 3), (-1.5, 4.5), (200, 200)), repeat=1)
     print(f"M2 diagram 200 x 200 with boundaries: {t:.3f} s")
