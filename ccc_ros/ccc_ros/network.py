@@ -582,9 +582,16 @@ def parse_network(data: Any, *, base_dir: str | Path = ".", source: str = "<dict
     if not isinstance(disturbances, bool):
         raise NetworkError(f"disturbances: {disturbances!r} must be true or false")
     security = _security(data.get("security", {}), vehicles)
-    planning = _check_keys("planning", data.get("planning", {}), {"mode"})
+    planning = _check_keys("planning", data.get("planning", {}), {"mode", "gains", "predecessor_only"})
     if planning.get("mode", "configured") not in ("configured", "perception"):
         raise NetworkError(f"planning.mode: {planning['mode']!r} must be 'configured' or 'perception'")
+    if planning.get("gains", "configured") not in ("configured", "designed"):
+        raise NetworkError(f"planning.gains: {planning['gains']!r} must be 'configured' or 'designed'")
+    po = planning.get("predecessor_only")
+    if po is not None:
+        po = _check_keys("planning.predecessor_only", po, {"alpha", "beta"})
+        for name in ("alpha", "beta"):
+            _number(f"planning.predecessor_only.{name}", po.get(name), lo=0)
     perception = _check_keys("perception", data.get("perception") or {},
                              {"method", "own_gap_is_traffic", "penetration", "penetration_prior_mean"})
     from .perception import METHODS

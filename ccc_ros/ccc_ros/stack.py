@@ -23,7 +23,10 @@ from .models.range_policy import RangePolicy
 from .network import Network, NetworkError
 from .perception.observation import ObserverInputs, TickSchedule, perceive, sender_link_fields, truck_pipeline_config
 from .perception.pipeline import PerceptionPipeline
+from .planning.gain_schedule import gains_mode, schedule_from_parameters
 from .planning.planner import L_AV_M, PERCEPTION_TIMEOUT_S, CCCPlanner, PlannerLink, perceived_assignment
+
+CERTIFICATE_PERIOD_S = 1.0   # the certificate is sampled (published by the node) once a second
 
 # The guard acts on a radar sample for this long after its stamp (execution_node's rule): an older range says
 # nothing about the gap now.
@@ -51,6 +54,10 @@ class TruckPerception:
         reports = perceive(self.pipeline, self.inputs, t, t - CONTROL_STEP_S)
         perceived = [SimpleNamespace(temporary_id=int(sid), **sender_link_fields(r))
                      for sid, r in sorted(reports.items())]
+        schedule = self.planner.gain_schedule
+        if schedule is not None:
+            for p in perceived:
+                schedule.observe_model_error(p.temporary_id, p.prediction_rms)
         self.planner.hold_assignment(t, perceived_assignment(self.planner.links, perceived, self.lengths, L_AV_M),
                                      PERCEPTION_REPORT_DELAY_S)
 
@@ -67,13 +74,14 @@ class StackStep:
     links_down: int         # configured links not in use (fallback below the configured law)
 
 
-def planner_from_parameters(prm: dict, perceive: bool, input_delay: float = CONTROL_STEP_S) -> CCCPlanner:
+def planner_from_parameters(prm: dict, perceive: bool, input_delay: float = CONTROL_STEP_S,
+                            gain_schedule=None) -> CCCPlanner:
     """The CCC planner (2.12) of :func:`planner_parameters`' output (the planning node's parameters)."""
     links = [PlannerLink(int(s), a, b, d, int(n), ls) for s, a, b, d, n, ls in
              zip(prm["link_source"], prm["link_alpha"], prm["link_beta"], prm["link_delay_s"],
                  prm["link_length"], prm["link_length_sum_m"])]
     return CCCPlanner(links, RangePolicy(prm["v_max_mps"], prm["h_st_m"], prm["h_go_m"]), input_delay=input_delay,
-                      perception_timeout=PERCEPTION_TIMEOUT_S if perceive else None)
+                      perception_timeout=PERCEPTION_TIMEOUT_S if perceive else None, gain_schedule=gain_schedule)
 
 
 class TruckStack:
@@ -83,18 +91,25 @@ class TruckStack:
         controller: the execution level's controller (``asmc`` | ``benchmark``).
         links: ``configured`` | ``perception`` (``ccc run --links``; default the scenario's planning.mode).
         guard: whether the safety guard may limit the command.
+        gains: ``configured`` | ``designed`` (``ccc run --gains``; default the scenario's planning.gains).
     """
 
     def __init__(self, network: Network, index: int | None = None, controller: str = "asmc",
-                 links: str | None = None, guard: bool = True) -> None:
+                 links: str | None = None, guard: bool = True, gains: str | None = None) -> None:
         if index is None:
             if network.truck is None:
                 raise NetworkError("vehicles: the scenario has no vehicle of kind 'truck' to plan for")
             index = network.truck.index
         self.index = index
         self.perceives = planning_mode(network, links) == "perception"
-        self.planner = planner_from_parameters(planner_parameters(network, slots=self.perceives, truck=index),
-                                               self.perceives)
+        prm = planner_parameters(network, slots=self.perceives, truck=index)
+        planning = network.extra.get("planning") or {}
+        self.gains = gains_mode(planning, gains)
+        schedule = schedule_from_parameters(prm, planning.get("predecessor_only")) if self.gains == "designed" \
+            else None
+        self.planner = planner_from_parameters(prm, self.perceives, gain_schedule=schedule)
+        self.certificates: list = []       # the schedule's certificate once a second (designed gains)
+        self._next_certificate = -math.inf
         self.perception = TruckPerception(network, self.planner) if self.perceives else None
         self.level = ExecutionLevel(controller)
         self.safety = SafetyGuard()
@@ -133,6 +148,10 @@ class TruckStack:
         if self.perception is not None:
             self.perception.tick(t, s, v)
         plan = self.planner.step(t)
+        schedule = self.planner.gain_schedule
+        if schedule is not None and t >= self._next_certificate - 1e-9:
+            self.certificates.append(schedule.certificate(t))
+            self._next_certificate = t + CERTIFICATE_PERIOD_S
         if self.perception is not None:
             self.perception.take_events()
         limit = math.inf

@@ -71,12 +71,15 @@ class LoopResult:
 
 
 def run_in_process(network: Network, controller: str = "asmc", duration: float | None = None,
-                   seed: int | None = None, guard: bool = True, links: str | None = None) -> LoopResult:
+                   seed: int | None = None, guard: bool = True, links: str | None = None,
+                   gains: str | None = None) -> LoopResult:
     """Run ``network`` for ``duration`` s of sim time in lockstep order, one stack per truck; ``links`` as
     ``ccc run --links`` (default: the scenario's planning.mode). A chain without a truck is the world alone
-    (``truck`` -1, no truck rows)."""
+    (``truck`` -1, no truck rows). ``gains`` as ``ccc run --gains`` (default: the scenario's planning.gains);
+    with designed gains ``extra`` holds the first truck's ``certificate`` summary, ``certificates`` (one a
+    second) and ``gain_schedule`` (designs, switches, design times)."""
     world = World(network, step=CONTROL_STEP_S, seed=seed)
-    stacks = {i: TruckStack(network, i, controller, links, guard) for i in world.truck_indices}
+    stacks = {i: TruckStack(network, i, controller, links, guard, gains) for i in world.truck_indices}
     steps = int(round((duration or network.duration) / CONTROL_STEP_S))
     t_rows, s_rows, v_rows = [], [], []
     rows = {i: {k: [] for k in ("sd", "vd", "te", "gear", "fb", "guard")} for i in stacks}
@@ -108,10 +111,20 @@ def run_in_process(network: Network, controller: str = "asmc", duration: float |
                            stacks[i].perception.events if stacks[i].perception is not None else None)
               for i, r in rows.items()}
     first = trucks.get(world.truck_index) or TruckRows(-1, *(np.zeros(0) for _ in range(6)))
+    designed = {}
+    lead = stacks.get(world.truck_index)
+    if lead is not None and lead.planner.gain_schedule is not None:
+        from ccc_ros.planning.gain_schedule import certificate_summary
+        from ccc_ros.stack import CERTIFICATE_PERIOD_S
+        sch = lead.planner.gain_schedule
+        designed = {"certificate": certificate_summary(lead.certificates, CERTIFICATE_PERIOD_S),
+                    "certificates": [c.as_dict() for c in lead.certificates],
+                    "gain_schedule": {"designs": sch.designs, "switches": sch.switches, "events": sch.events,
+                                      "design_times_s": sch.design_times}}
     return LoopResult(np.array(t_rows), np.array(s_rows), np.array(v_rows), world.lengths.copy(), first.index,
                       first.desired_position, first.desired_speed, first.engine_torque, first.gear,
                       first.fallback_links, first.guard, world.chain.collision is not None,
                       {"channel": vars(world.channel).get("delivered"),
                        **({"perception_assignments": first.perception_assignments}
-                          if first.perception_assignments is not None else {})},
+                          if first.perception_assignments is not None else {}), **designed},
                       trucks)

@@ -4,7 +4,7 @@ from __future__ import annotations
 import bisect
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -191,6 +191,8 @@ class CCCPlanner:
         perception_timeout: [s] perception mode: once the newest report is older than this, every V2V slot is
             emptied (the truck keeps its radar link) until reports come again — a decision nobody renews (a
             dead or restarting perception) is not kept; ``perception_timeouts`` counts the silences. None: off.
+        gain_schedule: a :class:`ccc_ros.planning.gain_schedule.GainSchedule` that sets every link's gains each
+            step from the link set the law has (designed gains, blended); None: the links' own gains.
 
     ``late_inputs`` counts, per kind ("radar", "bsm", and "perception" once reports are held), the inputs
     that arrived after the step that should have used them (stamped at or before an earlier step's
@@ -203,7 +205,7 @@ class CCCPlanner:
                  radar_lost_decel: float = 1.5, accel_limits: tuple[float, float] = (-6.0, 1.5),
                  reanchor_m: float = 3.0, accel_bound=TruckAccelBound(), guard_cap="default",
                  perception_timeout: float | None = None, resume_after: float = 0.3,
-                 resume_jerk: float = 4.0) -> None:
+                 resume_jerk: float = 4.0, gain_schedule=None) -> None:
         if not links:
             raise ValueError("links: the planner needs at least the link to the vehicle right ahead")
         self.links = list(links)
@@ -263,6 +265,7 @@ class CCCPlanner:
         self.resumes = 0
         self._own_accel = 0.0
         self._ramp: tuple[float, float] | None = None     # (time, acceleration) u_d ramps from after a resume
+        self.gain_schedule = gain_schedule
 
     # ---- inputs --------------------------------------------------------------------------------
     def add_state(self, t: float, position: float, speed: float, acceleration: float = 0.0) -> None:
@@ -482,6 +485,13 @@ class CCCPlanner:
             return math.inf
         return g.decide(own_v, rng, rate).accel_limit
 
+    def _schedule_gains(self, t: float) -> None:
+        """Set every link's (alpha, beta) from the gain schedule for the links in use now."""
+        for k, (a, b) in self.gain_schedule.update(t, self.links, self._in_use, self._vd).items():
+            lk = self.links[k]
+            if lk.alpha != a or lk.beta != b:
+                self.links[k] = replace(lk, alpha=a, beta=b)
+
     def step(self, t: float) -> PlanStep:
         """Advance the desired state to ``t`` (needs an own state at or before t) and return the plan."""
         if not len(self.own):
@@ -514,6 +524,8 @@ class CCCPlanner:
                 self._sd, self._vd = s_now, v_now
                 self.reanchors += 1
         self._supervise(t)
+        if self.gain_schedule is not None:
+            self._schedule_gains(t)
         lo, hi = self.accel_limits
         if self.accel_bound is not None:
             b_lo, b_hi = self.accel_bound(self._vd)
