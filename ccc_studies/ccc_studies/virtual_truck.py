@@ -6,7 +6,9 @@ speed, radar to it. Three variants run through the node graph (sim, perception, 
 
 * ``predecessor_only``: the radar link only (an ACC-like baseline with the same execution level);
 * ``ccc_configured``: the same radar link plus V2V links (β only, α = 0) to the chosen broadcasters;
-* ``ccc_perceived``: the same link slots, filled by the senders perception finds causal with that link length.
+* ``ccc_perceived``: the same link slots, filled by the senders perception finds causal with that link length;
+* ``ccc_designed``: the perceived slots with gains the truck designs for the links it has
+  (:mod:`ccc_ros.planning.design`), predecessor-only gains without V2V, the certificate once a second.
 
 Metrics (:func:`metrics`) per variant and for the real last car against the head are written to
 ``OUT/<file>/report.json``, a speed plot to ``OUT/<file>/speeds.png`` and a table of every file to
@@ -121,7 +123,7 @@ def default_broadcasters(present: list[int]) -> list[int]:
 def variant_links(variant: str) -> str:
     """How a variant's truck gets its V2V links: chosen and sized by perception (``ccc_perceived``) or as
     configured (``ccc run --links``, ``run_in_process(links=)``)."""
-    return "perception" if variant == "ccc_perceived" else "configured"
+    return "perception" if variant in ("ccc_perceived", "ccc_designed") else "configured"
 
 
 def build_scenario(csv: Path, variant: str, broadcasters: list[int] | None = None, duration: float | None = None,
@@ -151,7 +153,10 @@ def build_scenario(csv: Path, variant: str, broadcasters: list[int] | None = Non
             "range_policy": RANGE_POLICY, "vehicles": vehicles,
             "channel": channel or {"latency": 0.0, "jitter": 0.0, "loss": 0.0, "range": 1000.0},
             "disturbances": False, "duration": round(min(duration or avail, avail), 1), "seed": 1,
-            "planning": {"mode": variant_links(variant)}}
+            "planning": {"mode": variant_links(variant),
+                         **({"gains": "designed", "predecessor_only": {k: BASELINE_RADAR_LINK[k]
+                                                                      for k in ("alpha", "beta")}}
+                            if variant == "ccc_designed" else {})}}
 
 
 # ---- running -----------------------------------------------------------------------------------------------
@@ -266,6 +271,10 @@ def study_file(csv: Path, out: Path, broadcasters: list[int] | None = None, dura
                 info = {"mode": "inprocess"}
                 if "perception_assignments" in loop.extra:
                     info["planning"] = {"perception_assignments": loop.extra["perception_assignments"][:40]}
+                if "certificate" in loop.extra:
+                    info["certificate"] = loop.extra["certificate"]
+                    info["certificates"] = loop.extra["certificates"]
+                    info["gain_schedule"] = loop.extra["gain_schedule"]
             else:
                 summary = run_graph(sp, bag_root / variant, variant_links(variant), domain_id)
                 series, raw = series_from_bag(bag_root / variant)

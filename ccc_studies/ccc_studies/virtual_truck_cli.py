@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
-VARIANTS = ("predecessor_only", "ccc_configured", "ccc_perceived")
+VARIANTS = ("predecessor_only", "ccc_configured", "ccc_perceived", "ccc_designed")
 DESCRIPTION = '``ccc study virtual-truck CSV…``: a virtual CCC truck behind a real OpenACC platoon, closed-loop in the graph.'
 
 

@@ -102,7 +102,7 @@ class GainSchedule:
 
     # ---- the link set ---------------------------------------------------------------------------
     def link_set(self, links, in_use: dict, speed: float) -> tuple:
-        """(((index, link_length, delay rounded to 0.05 s, sender), ...), V' rounded to 0.05): what a design
+        """(((index, link_length, delay rounded to 0.05 s, sender), ...), V' rounded to 0.1): what a design
         depends on."""
         rows = []
         for k, lk in enumerate(links):
@@ -110,7 +110,7 @@ class GainSchedule:
                 continue
             rows.append((k, int(lk.link_length), round(round(lk.delay / 0.05) * 0.05, 3), int(lk.source)))
         vp = vprime_at_speed(speed, *self.rp)
-        return tuple(rows), round(round(vp / 0.05) * 0.05, 3)
+        return tuple(rows), round(round(vp / 0.1) * 0.1, 3)   # V' to 0.1: speed drift alone rarely re-blends
 
     @staticmethod
     def _structure(key: tuple) -> tuple:
