@@ -99,6 +99,41 @@ def metrics(s: Series, transient_s: float = TRANSIENT_S) -> dict:
     return out
 
 
+def measured_amplification(t: np.ndarray, source: np.ndarray, own: np.ndarray, transient_s: float = TRANSIENT_S,
+                           energy_share: float = 0.1) -> dict:
+    """Amplification |V_own(w)| / |V_source(w)| where the source has energy: Welch spectra (64 s segments) of the
+    speed perturbations after ``transient_s``, the largest ratio of the square roots over the frequencies where
+    the source's spectrum is above ``energy_share`` of its peak (elsewhere the ratio is noise over noise)."""
+    from scipy.signal import welch
+    late = t >= min(transient_s, t[-1] / 2)
+    dt = float(np.median(np.diff(t)))
+    x, y = source[late] - source[late].mean(), own[late] - own[late].mean()
+    nper = min(len(x), int(round(64.0 / dt)))
+    f, px = welch(x, fs=1 / dt, nperseg=nper)
+    _, py = welch(y, fs=1 / dt, nperseg=nper)
+    band = (px > energy_share * px[1:].max()) & (f > 0)
+    ratio = np.sqrt(py[band] / px[band])
+    k = int(np.argmax(ratio))
+    return {"amplification": float(ratio[k]), "omega": float(2 * np.pi * f[band][k]),
+            "band_omega": [float(2 * np.pi * f[band].min()), float(2 * np.pi * f[band].max())]}
+
+
+def certificate_check(series: Series, certificates: list[dict], tolerance: float = 0.1) -> dict:
+    """The certified peak of the run against the measured amplification from the truck's predecessor and from
+    the head: a run certified string stable (certified or unverified for most of the time) that measures
+    more than 1 + ``tolerance`` is a failure of the certificate."""
+    held = [c for c in certificates if c["state"] != "uncertified"]
+    share = len(held) / max(1, len(certificates))
+    peak = max((c["peak_gain"] for c in held), default=float("nan"))
+    pred = measured_amplification(series.t, series.ahead, series.own)
+    head = measured_amplification(series.t, series.head, series.own)
+    stable_claim = share >= 0.5
+    worst = max(pred["amplification"], head["amplification"])
+    verdict = ("fail" if worst > 1 + tolerance else "pass") if stable_claim else "no claim"
+    return {"time_share_designed": share, "certified_peak": peak, "from_predecessor": pred, "from_head": head,
+            "tolerance": tolerance, "verdict": verdict}
+
+
 # ---- scenario ----------------------------------------------------------------------------------------------
 def pair_lengths(f) -> dict[int, float]:
     """Effective length of each recorded vehicle that has a recorded follower: median of the GNSS
@@ -273,6 +308,7 @@ def study_file(csv: Path, out: Path, broadcasters: list[int] | None = None, dura
                     info["planning"] = {"perception_assignments": loop.extra["perception_assignments"][:40]}
                 if "certificate" in loop.extra:
                     info["certificate"] = loop.extra["certificate"]
+                    info["certificate_check"] = certificate_check(series, loop.extra["certificates"])
                     info["certificates"] = loop.extra["certificates"]
                     info["gain_schedule"] = loop.extra["gain_schedule"]
             else:
