@@ -313,7 +313,7 @@ def ch4(ctx: Context) -> list[Result]:
     ctx.progress("benchmark")
     tuned = _loop("asmc")
     ctx.progress("ASMC tuned")
-    paper = _loop("asmc", gains="paper")
+    paper = _loop("asmc", asmc_gains="paper")
     ctx.progress("ASMC paper gains")
     nobrake = _loop("benchmark", engine_braking=False)
     ctx.progress("benchmark without engine braking")

@@ -6,7 +6,9 @@ speed, radar to it. Three variants run through the node graph (sim, perception, 
 
 * ``predecessor_only``: the radar link only (an ACC-like baseline with the same execution level);
 * ``ccc_configured``: the same radar link plus V2V links (β only, α = 0) to the chosen broadcasters;
-* ``ccc_perceived``: the same link slots, filled by the senders perception finds causal with that link length.
+* ``ccc_perceived``: the same link slots, filled by the senders perception finds causal with that link length;
+* ``ccc_designed``: the perceived slots with gains the truck designs for the links it has
+  (:mod:`ccc_ros.planning.design`), predecessor-only gains without V2V, the certificate once a second.
 
 Metrics (:func:`metrics`) per variant and for the real last car against the head are written to
 ``OUT/<file>/report.json``, a speed plot to ``OUT/<file>/speeds.png`` and a table of every file to
@@ -97,6 +99,41 @@ def metrics(s: Series, transient_s: float = TRANSIENT_S) -> dict:
     return out
 
 
+def measured_amplification(t: np.ndarray, source: np.ndarray, own: np.ndarray, transient_s: float = TRANSIENT_S,
+                           energy_share: float = 0.1) -> dict:
+    """Amplification |V_own(w)| / |V_source(w)| where the source has energy: Welch spectra (64 s segments) of the
+    speed perturbations after ``transient_s``, the largest ratio of the square roots over the frequencies where
+    the source's spectrum is above ``energy_share`` of its peak (elsewhere the ratio is noise over noise)."""
+    from scipy.signal import welch
+    late = t >= min(transient_s, t[-1] / 2)
+    dt = float(np.median(np.diff(t)))
+    x, y = source[late] - source[late].mean(), own[late] - own[late].mean()
+    nper = min(len(x), int(round(64.0 / dt)))
+    f, px = welch(x, fs=1 / dt, nperseg=nper)
+    _, py = welch(y, fs=1 / dt, nperseg=nper)
+    band = (px > energy_share * px[1:].max()) & (f > 0)
+    ratio = np.sqrt(py[band] / px[band])
+    k = int(np.argmax(ratio))
+    return {"amplification": float(ratio[k]), "omega": float(2 * np.pi * f[band][k]),
+            "band_omega": [float(2 * np.pi * f[band].min()), float(2 * np.pi * f[band].max())]}
+
+
+def certificate_check(series: Series, certificates: list[dict], tolerance: float = 0.1) -> dict:
+    """The certified peak of the run against the measured amplification from the truck's predecessor and from
+    the head: a run certified string stable (certified or unverified for most of the time) that measures
+    more than 1 + ``tolerance`` is a failure of the certificate."""
+    held = [c for c in certificates if c["state"] != "uncertified"]
+    share = len(held) / max(1, len(certificates))
+    peak = max((c["peak_gain"] for c in held), default=float("nan"))
+    pred = measured_amplification(series.t, series.ahead, series.own)
+    head = measured_amplification(series.t, series.head, series.own)
+    stable_claim = share >= 0.5
+    worst = max(pred["amplification"], head["amplification"])
+    verdict = ("fail" if worst > 1 + tolerance else "pass") if stable_claim else "no claim"
+    return {"time_share_designed": share, "certified_peak": peak, "from_predecessor": pred, "from_head": head,
+            "tolerance": tolerance, "verdict": verdict}
+
+
 # ---- scenario ----------------------------------------------------------------------------------------------
 def pair_lengths(f) -> dict[int, float]:
     """Effective length of each recorded vehicle that has a recorded follower: median of the GNSS
@@ -121,7 +158,7 @@ def default_broadcasters(present: list[int]) -> list[int]:
 def variant_links(variant: str) -> str:
     """How a variant's truck gets its V2V links: chosen and sized by perception (``ccc_perceived``) or as
     configured (``ccc run --links``, ``run_in_process(links=)``)."""
-    return "perception" if variant == "ccc_perceived" else "configured"
+    return "perception" if variant in ("ccc_perceived", "ccc_designed") else "configured"
 
 
 def build_scenario(csv: Path, variant: str, broadcasters: list[int] | None = None, duration: float | None = None,
@@ -151,7 +188,10 @@ def build_scenario(csv: Path, variant: str, broadcasters: list[int] | None = Non
             "range_policy": RANGE_POLICY, "vehicles": vehicles,
             "channel": channel or {"latency": 0.0, "jitter": 0.0, "loss": 0.0, "range": 1000.0},
             "disturbances": False, "duration": round(min(duration or avail, avail), 1), "seed": 1,
-            "planning": {"mode": variant_links(variant)}}
+            "planning": {"mode": variant_links(variant),
+                         **({"gains": "designed", "predecessor_only": {k: BASELINE_RADAR_LINK[k]
+                                                                      for k in ("alpha", "beta")}}
+                            if variant == "ccc_designed" else {})}}
 
 
 # ---- running -----------------------------------------------------------------------------------------------
@@ -266,6 +306,11 @@ def study_file(csv: Path, out: Path, broadcasters: list[int] | None = None, dura
                 info = {"mode": "inprocess"}
                 if "perception_assignments" in loop.extra:
                     info["planning"] = {"perception_assignments": loop.extra["perception_assignments"][:40]}
+                if "certificate" in loop.extra:
+                    info["certificate"] = loop.extra["certificate"]
+                    info["certificate_check"] = certificate_check(series, loop.extra["certificates"])
+                    info["certificates"] = loop.extra["certificates"]
+                    info["gain_schedule"] = loop.extra["gain_schedule"]
             else:
                 summary = run_graph(sp, bag_root / variant, variant_links(variant), domain_id)
                 series, raw = series_from_bag(bag_root / variant)

@@ -146,7 +146,7 @@ class RunOptions:
     duration: float | None = None
     seed: int | None = None
     controller: str = "asmc"
-    gains: str | None = None            # ASMC gain set (default: the scenario's execution.gains, else tuned)
+    asmc_gains: str | None = None       # ASMC gain set (default: the scenario's execution.gains, else tuned)
     engine_braking: bool | None = None  # False: engine torque >= 0 (default: the scenario's, else True)
     domain_id: int | None = None
     record: bool = True
@@ -282,7 +282,7 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
                                 "stats_file": str(sdir / f"{node_key(ns, 'perception_node')}.json"),
                                 "use_sim_time": True},
             "execution_node": {"controller": opts.controller, "lockstep": lockstep, "guard": opts.guard,
-                               **execution_options(network, opts.gains, opts.engine_braking),
+                               **execution_options(network, opts.asmc_gains, opts.engine_braking),
                                "step_s": CONTROL_STEP_S,
                                **({"lockstep_wait_s": COMPOSED_WAIT_S} if composed and lockstep else {}),
                                "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
