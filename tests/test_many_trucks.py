@@ -162,3 +162,18 @@ def test_a_killed_planning_node_of_one_truck_leaves_the_other_trucks_commanded(n
     # the truck whose planner died was commanded at every step too (execution's fallback, then the new planner)
     assert len([k for k in b if k[0] == "/truck_4/execution/command"]) == steps
     assert summary["trucks"]["4"]["fallback_steps"] > 0 and not summary["collision"]
+
+
+def test_replay_of_one_truck_of_a_many_truck_bag(node_run, tmp_path):
+    """``ccc replay --truck 4``: truck 4's recorded BSMs, radar and state go through perception and planning; the
+    report covers exactly the senders truck 4's radio heard (not those of trucks 2 and 6)."""
+    from .conftest import ccc
+    bag, _, _ = node_run
+    heard = {str(m.temporary_id) for _, _, m in read_messages(bag, ["/truck_4/v2x/bsm"])}
+    proc = ccc("replay", str(bag), "--truck", "4", "--out", str(tmp_path / "replay"), "--rate", "2", "--quiet",
+               "--domain-id", str(unique_domain_id()))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    report = json.loads(proc.stdout)
+    assert set(report["senders"]) == heard and len(heard) >= 3
+    bad = ccc("replay", str(bag), "--truck", "3", "--out", str(tmp_path / "bad"), "--quiet")
+    assert bad.returncode == 2 and "no truck 3 (its trucks: 2, 4, 6)" in bad.stderr

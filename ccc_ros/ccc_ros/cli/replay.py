@@ -30,6 +30,8 @@ def add_parser(sub) -> None:
                    help="the recorded observer's radar gap is a sample of the traffic's spacing (a human or ACC "
                         "car: default); --no-own-gap-is-traffic for a recorded CCC truck, whose gap follows its "
                         "own range policy (posterior method)")
+    p.add_argument("--truck", type=int, default=None, metavar="INDEX",
+                   help="in a many-truck bag, the truck whose BSMs, radar and state are replayed (vehicle index)")
     p.add_argument("--domain-id", type=int, default=None)
     p.add_argument("--quiet", action="store_true", help="no progress (bag time replayed) on stderr")
     p.set_defaults(func=cmd_replay)
@@ -55,7 +57,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     try:
         report = run_replay(args.bag, out, args.domain_id if args.domain_id is not None else 1 + os.getpid() % 100,
                             rate=args.rate, calibrate=args.calibrate_h_av, method=args.method,
-                            own_gap_is_traffic=args.own_gap_is_traffic, progress=progress)
+                            own_gap_is_traffic=args.own_gap_is_traffic, progress=progress, truck=args.truck)
     except (BagError, FileNotFoundError) as exc:
         print(f"ccc replay: {exc}", file=sys.stderr)
         return 2

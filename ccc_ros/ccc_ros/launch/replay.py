@@ -57,11 +57,23 @@ def replay_parameters(out: Path, calibrate: bool, method: str = "posterior",
 
 def run_replay(bag: Path, out: Path, domain_id: int, rate: float = 1.0, calibrate: bool = False,
                timeout_s: float | None = None, method: str = "posterior", own_gap_is_traffic: bool = True,
-               progress: Callable[[float, float], None] | None = None) -> dict:
+               progress: Callable[[float, float], None] | None = None, truck: int | None = None) -> dict:
     """Play ``bag`` through perception and planning, record to ``out``; returns the report (with the method
     and ``own_gap_is_traffic`` it ran with). ``progress(done_s, total_s)`` is called about every
     PROGRESS_POLL_S with the bag time perception has reported up to (its newest /perception/links stamp, which
-    the replay watches anyway) out of the bag's /vehicle/state span."""
+    the replay watches anyway) out of the bag's /vehicle/state span. ``truck``: the truck of a many-truck bag
+    whose inputs are replayed (its ``/truck_<index>/`` BSMs, radar and state, played under the single truck's
+    names, so that the nodes and the report are those of a single-truck replay)."""
+    from ..bag.summary import bag_truck_namespaces
+    prefix, remaps, inputs = "", [], None
+    if truck is not None:
+        spaces = bag_truck_namespaces(bag)
+        if truck not in spaces:
+            raise BagError(f"{bag}: --truck {truck}: the bag has no truck {truck} "
+                           f"(its trucks: {', '.join(map(str, spaces)) or 'one, at the root'})")
+        prefix = f"/{spaces[truck]}"
+        inputs = [prefix + t for t in BOTH_NODES_HEAR]
+        remaps = [a for t in BOTH_NODES_HEAR for a in ("-r", f"{prefix}{t}:={t}")]
     reader = open_bag(bag)
     duration = reader.duration / 1e9
     reader.close()
@@ -80,7 +92,7 @@ def run_replay(bag: Path, out: Path, domain_id: int, rate: float = 1.0, calibrat
                 procs.append((node, subprocess.Popen([str(find_executable("ccc_ros", node)), "--ros-args",
                                                        "--params-file", str(path)], stdout=fh,
                                                       stderr=subprocess.STDOUT, env=env, start_new_session=True)))
-        first, last = state_stamp_span(bag)  # read while the nodes discover each other
+        first, last = state_stamp_span(bag, prefix + "/vehicle/state")  # read while the nodes discover each other
         watcher = ReportWatcher(domain_id)
 
         def report_progress(done: bool = False) -> None:
@@ -90,7 +102,9 @@ def run_replay(bag: Path, out: Path, domain_id: int, rate: float = 1.0, calibrat
         with open(out / "logs" / "player.log", "w") as fh:
             player = subprocess.Popen([str(find_executable("ccc_ros", "player_node")), str(bag), "--clock",
                                        "--rate", str(rate), "--wait-subscribers", "20",
-                                       "--expect", *(f"{t}=2" for t in BOTH_NODES_HEAR)], stdout=fh,
+                                       "--expect", *(f"{prefix}{t}=2" for t in BOTH_NODES_HEAR),
+                                       *(["--topics", *inputs, "/sim/truth", "--ros-args", *remaps] if inputs else [])],
+                                      stdout=fh,
                                       stderr=subprocess.STDOUT, env=env)
             limit = timeout_s or (duration / rate + 120.0)
             deadline = time.monotonic() + limit
@@ -128,10 +142,10 @@ def run_replay(bag: Path, out: Path, domain_id: int, rate: float = 1.0, calibrat
     return {"method": method, "own_gap_is_traffic": bool(own_gap_is_traffic), **perception_report(out)}
 
 
-def state_stamp_span(bag: Path) -> tuple[float | None, float | None]:
-    """Header stamps [s] of the bag's first and last /vehicle/state (None, None if it has none)."""
+def state_stamp_span(bag: Path, topic: str = "/vehicle/state") -> tuple[float | None, float | None]:
+    """Header stamps [s] of the bag's first and last ``topic`` (the truck's state; None, None if it has none)."""
     first = last = None
-    for _, _, msg in read_messages(bag, ["/vehicle/state"]):
+    for _, _, msg in read_messages(bag, [topic]):
         first = msg if first is None else first
         last = msg
     return (None, None) if last is None else (stamp_s(first.header.stamp), stamp_s(last.header.stamp))
