@@ -177,3 +177,20 @@ def test_replay_of_one_truck_of_a_many_truck_bag(node_run, tmp_path):
     assert set(report["senders"]) == heard and len(heard) >= 3
     bad = ccc("replay", str(bag), "--truck", "3", "--out", str(tmp_path / "bad"), "--quiet")
     assert bad.returncode == 2 and "no truck 3 (its trucks: 2, 4, 6)" in bad.stderr
+
+
+def test_a_chain_without_a_truck_runs_as_the_sim_alone(tmp_path):
+    """No CCC truck (the chapter-3 chains): ``ccc run`` records the sim alone and says so; the chain is the
+    in-process world's to 1e-6 m."""
+    from ccc_studies.inprocess import run_in_process
+    scenario = REPO / "scenarios" / "nonlinear_41_benchmark_sinusoid.yaml"
+    code, summary, err = run_with_fault(scenario, tmp_path / "chain", None, "--duration", "4",
+                                        "--domain-id", str(unique_domain_id()))
+    assert code == 0, err[-3000:]
+    assert summary["completed"] and summary["design_check"] is None and "no CCC truck" in summary["sim_only"]
+    assert "min_gap_m" not in summary and "trucks" not in summary
+    truth = {round(stamp_s(m.header.stamp) / STEP): np.asarray(m.position)
+             for _, _, m in read_messages(tmp_path / "chain", ["/sim/truth"])}
+    r = run_in_process(load_network(scenario), duration=4.0)
+    assert len(truth) == 201 and r.truck == -1
+    assert max(np.abs(p - r.positions[k]).max() for k, p in truth.items()) < 1e-6

@@ -67,9 +67,8 @@ def run(args: argparse.Namespace) -> int:
         args.scenario = shipped_scenario("default")
     try:
         network = load_network(args.scenario)
-        for truck in network.trucks or [None]:
-            planner_parameters(network, slots=planning_mode(network, args.links) == "perception",
-                               truck=None if truck is None else truck.index)
+        for truck in network.trucks:
+            planner_parameters(network, slots=planning_mode(network, args.links) == "perception", truck=truck.index)
         execution_options(network, args.asmc_gains, args.engine_braking)
         if args.duration is not None and not args.duration > 0:
             raise NetworkError(f"--duration: {args.duration} must be > 0")
@@ -113,8 +112,10 @@ def run(args: argparse.Namespace) -> int:
     summary: dict = {"scenario": str(args.scenario), "bag": str(run_dir), "completed": result.completed,
                      "interrupted": result.interrupted, "failed_nodes": result.failed,
                      "respawned": result.respawned, "dead_nodes": result.dead}
-    summary["design_check"] = design.as_dict()
-    if len(network.trucks) > 1:
+    summary["design_check"] = design.as_dict() if design is not None else None
+    if not network.trucks:
+        summary["sim_only"] = "the scenario has no CCC truck: the sim ran alone, recorded (no truck metrics)"
+    elif len(network.trucks) > 1:
         for i, check in design.per_truck.items():
             summary.setdefault("trucks", {}).setdefault(str(i), {})["design_check"] = check.as_dict()
     try:

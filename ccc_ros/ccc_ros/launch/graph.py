@@ -166,11 +166,14 @@ def design_check(network: Network, scenario: Path, links: str | None = None, all
 
     Returns:
         the first truck's :class:`~ccc_ros.analysis.scenario_check.DesignCheck` (summary.json's
-        ``design_check``), with every truck's in its ``per_truck`` ({vehicle index: DesignCheck}).
+        ``design_check``), with every truck's in its ``per_truck`` ({vehicle index: DesignCheck}); None for a
+        chain without a truck (nothing is designed: the sim runs alone).
     """
     from ..analysis.scenario_check import UnstableDesignError, scenario_design_check
+    if not network.trucks:
+        return None
     checks = {}
-    for truck in network.trucks or [None]:
+    for truck in network.trucks:
         try:
             check = scenario_design_check(network, slots=planning_mode(network, links) == "perception",
                                           truck=None if truck is None else truck.index)
@@ -252,8 +255,10 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
     per_truck = {"/vehicle/state": 3, "/v2x/bsm": 2, "/radar/lead": 3, "/planning/desired": 1,
                  "/execution/command": 1, "/perception/links": 1 if mode == "perception" else 0}
     subs = {"/sim/truth": 0}
-    for ns in spaces.values() or [""]:
+    for ns in spaces.values():
         subs |= {(f"/{ns}{k}" if ns else k): v for k, v in per_truck.items()}
+    if not spaces:       # a chain without a truck: the last vehicle's radio and radar, for the recorder alone
+        subs |= {"/v2x/bsm": 0, "/radar/lead": 0}
     if opts.record:
         subs = {k: v + 1 for k, v in subs.items()}
     subs = {k: v for k, v in subs.items() if v > 0}
@@ -332,7 +337,7 @@ class Graph:
     def start(self) -> None:
         """Check the design (:func:`design_check`, may raise), then start every node (the recorder first so it
         hears everything), each in its own session."""
-        if self.design is None:
+        if self.design is None and self.network.trucks:
             self.design = design_check(self.network, self.opts.scenario, self.opts.links, self.opts.allow_unstable)
         files = node_parameter_files(self.network, self.opts)
         logs = self.opts.run_dir / "logs"
