@@ -9,8 +9,9 @@ def test_the_degraded_v2v_sweep_runs_perception_mode_and_writes_its_outputs(tmp_
     proc = ccc("study", "degraded-v2v", str(REPO / "scenarios" / "default.yaml"), "--links", "perception",
                "--loss", "0.0", "0.9", "--latency", "0.4", "--duration", "60", "--jobs", "1", "--out", str(out))
     assert proc.returncode == 0, proc.stderr[-2000:]
-    rows = json.loads((out / "results.json").read_text())
-    assert len(rows) == 4 and {r["links"] for r in rows} == {"perception"}
+    results = json.loads((out / "results.json").read_text())
+    rows = results["results"]
+    assert results["failed_points"] == [] and len(rows) == 4 and {r["links"] for r in rows} == {"perception"}
     by = {(r["model"], r["loss"]): r for r in rows}
     # 0.4 s of latency: both slots filled once perception has found their senders (40.5 s into the profile);
     # 90 % loss: nothing detected in 60 s, the truck on radar alone

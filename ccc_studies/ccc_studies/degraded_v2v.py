@@ -4,7 +4,8 @@ Each grid point runs the in-process loop (:mod:`ccc_studies.inprocess`: the same
 objects as the nodes, without DDS; with ``--links perception`` the perception pipeline fills the V2V links,
 as in the graph's perception mode) and reports the truck's min gap, tracking error, speed amplification,
 time with V2V links dropped (perception mode: also while no perceived sender fills a link) and guard time; a
-markdown table, results.json and heatmaps are written.
+markdown table, results.json and heatmaps are written. The points run on a Dask cluster, local or given
+(:mod:`ccc_studies.sweep`); a point that failed is named under the table and in results.json.
 """
 from __future__ import annotations
 
@@ -13,6 +14,8 @@ import dataclasses
 import json
 import sys
 from pathlib import Path
+
+from .sweep import sweep_arguments
 
 # numpy, the network loader and the in-process loop (scipy) are imported where used, so that `ccc --help` does
 # not load them.
@@ -51,7 +54,7 @@ def add_parser(sub) -> None:
     d.add_argument("--duration", type=float, default=120.0, help="sim seconds per point")
     d.add_argument("--links", choices=("configured", "perception"), default=None,
                    help="V2V links as configured, or chosen and sized by perception (default: the scenario's)")
-    d.add_argument("--jobs", type=int, default=2)
+    sweep_arguments(d)
     # Under the current directory: from a checkout's root this is the committed study's folder.
     d.add_argument("--out", type=Path, default=Path("docs") / "studies" / "degraded_v2v")
     d.set_defaults(func=degraded_v2v)
@@ -59,12 +62,10 @@ def add_parser(sub) -> None:
 
 def degraded_v2v(args: argparse.Namespace) -> int:
     """Run the sweep, write table, JSON and heatmaps."""
-    from concurrent.futures import ProcessPoolExecutor
-
-    from tqdm import tqdm
-
     from ccc_ros.network import NetworkError, load_network
     from ccc_ros.paths import scenario as shipped_scenario
+
+    from .sweep import check_sweep_arguments, failed_points_markdown, run_study_sweep
     if not args.scenarios:
         args.scenarios = [shipped_scenario("default"), shipped_scenario("chain41")]
     for s in args.scenarios:
@@ -77,12 +78,17 @@ def degraded_v2v(args: argparse.Namespace) -> int:
     if bad:
         print(f"ccc study: loss must be in [0, 1) and latency >= 0, got {bad}", file=sys.stderr)
         return 2
-    jobs = [(str(s), m, loss, lat, args.duration, args.burst_length, args.links) for s in args.scenarios
-            for m in ("bernoulli", "gilbert_elliott") for loss in args.loss for lat in args.latency]
-    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        rows = list(tqdm(pool.map(_point, jobs), total=len(jobs), desc="degraded-v2v", unit="run"))
+    try:
+        check_sweep_arguments(args)
+    except ValueError as exc:
+        print(f"ccc study: {exc}", file=sys.stderr)
+        return 2
+    outcome = run_study_sweep(sweep_points(args), args, "degraded-v2v")
+    if outcome is None:
+        return 2
+    rows = outcome.completed
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "results.json").write_text(json.dumps(rows, indent=1))
+    (args.out / "results.json").write_text(json.dumps({"results": rows, "failed_points": outcome.failed}, indent=1))
     lines = ["| scenario | loss model | loss | latency [s] | collision | min gap [m] | tracking RMS [m] | "
              "speed ampl. | links dropped [s] | guard [s] |", "|" + "---|" * 10]
     for r in rows:
@@ -90,13 +96,31 @@ def degraded_v2v(args: argparse.Namespace) -> int:
         lines.append(f"| {name} | {r['model']} | {r['loss']:.1f} | {r['latency']:.1f} | "
                      f"{'YES' if r['collision'] else 'no'} | {r['min_gap_m']:.2f} | {r['tracking_rms_gap_m']:.3f} | "
                      f"{r['speed_amplification']:.3f} | {r['time_in_fallback_s']:.1f} | {r['guard_time_s']:.1f} |")
-    (args.out / "table.md").write_text("\n".join(lines) + "\n")
+    failed = failed_points_markdown(outcome.failed)
+    table = "\n".join(lines) + "\n" + (f"\n{failed}" if failed else "")
+    (args.out / "table.md").write_text(table)
     _heatmaps(rows, args)
-    print("\n".join(lines))
+    print(table, end="")
     collisions = [r for r in rows if r["collision"]]
-    print(f"\n{len(rows)} runs, {len(collisions)} with a collision; written to {args.out}")
-    # a sweep measures: a collision at a grid point is a result in the table, not a failure of the study
-    return 0
+    print(f"\n{len(rows)} runs, {len(collisions)} with a collision, {len(outcome.failed)} failed; "
+          f"written to {args.out}")
+    # a sweep measures: a collision at a grid point is a result in the table, not a failure of the study; a
+    # point that could not be computed is one
+    return 1 if outcome.failed else 0
+
+
+def sweep_points(args: argparse.Namespace) -> list:
+    """The grid (scenario x loss model x loss x latency) as sweep points, in the table's order."""
+    from .sweep import Point
+    points = []
+    for s in args.scenarios:
+        for m in ("bernoulli", "gilbert_elliott"):
+            for loss in args.loss:
+                for lat in args.latency:
+                    job = (str(s), m, loss, lat, args.duration, args.burst_length, args.links)
+                    points.append(Point(_point, (job,), {"scenario": Path(s).stem, "model": m, "loss": loss,
+                                                         "latency": lat}))
+    return points
 
 
 def _heatmaps(rows, args) -> None:
@@ -107,10 +131,11 @@ def _heatmaps(rows, args) -> None:
     for scen in sorted({r["scenario"] for r in rows}):
         fig, axes = plt.subplots(2, len(METRICS), figsize=(4.2 * len(METRICS), 7), constrained_layout=True)
         for row, model in enumerate(("bernoulli", "gilbert_elliott")):
-            sel = [r for r in rows if r["scenario"] == scen and r["model"] == model]
+            sel = {(r["loss"], r["latency"]): r for r in rows if r["scenario"] == scen and r["model"] == model}
             for col, (key, label) in enumerate(METRICS):
-                grid = np.array([[next(r[key] for r in sel if r["loss"] == lo and r["latency"] == la)
-                                  for la in args.latency] for lo in args.loss])
+                # a failed point is a blank cell (it is named under the table)
+                grid = np.array([[sel[(lo, la)][key] if (lo, la) in sel else np.nan
+                                  for la in args.latency] for lo in args.loss], dtype=float)
                 ax = axes[row, col]
                 im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
                 ax.set_xticks(range(len(args.latency)), [f"{x:.1f}" for x in args.latency])
