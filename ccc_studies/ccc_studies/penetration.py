@@ -20,10 +20,11 @@ import copy
 import json
 import math
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
+
+from .sweep import sweep_arguments
 
 SCENARIO = "chain41_penetration.yaml"
 TRUCK_LENGTH_M = 12.0
@@ -81,13 +82,17 @@ def run_point(scenario: Path, n_trucks: int, duration: float) -> dict:
             "min_speed_last_mps": float(r.speeds[r.t >= WINDOW_S[0], n - 1].min())}
 
 
-def write_report(results: list[dict], out: Path, command: str) -> None:
-    """results.json, table.md and the two figures under ``out``."""
+def write_report(results: list[dict], out: Path, command: str, failed: list[dict] = ()) -> None:
+    """results.json, table.md and the two figures under ``out``; ``failed``: the points that could not be
+    computed (:class:`ccc_studies.sweep.SweepOutcome`), named in both."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from .sweep import failed_points_markdown
     out.mkdir(parents=True, exist_ok=True)
-    (out / "results.json").write_text(json.dumps({"command": command, "results": results}, indent=1) + "\n")
+    (out / "results.json").write_text(json.dumps({"command": command, "results": results,
+                                                          "failed_points": list(failed)}, indent=1) + "\n")
     rows = ["| trucks | penetration | trucks at | amplification, vehicle 40 | truck followers' amplification "
             "(min … max) | min gap [m] | collision |", "|---|---|---|---|---|---|---|"]
     for r in results:
@@ -96,7 +101,8 @@ def write_report(results: list[dict], out: Path, command: str) -> None:
                     f"| {r['amplification_last']:.3f} | "
                     f"{(f'{min(f):.3f} … {max(f):.3f}') if f else '—'} | {r['min_gap_m']:.2f} | "
                     f"{'yes: ' + ', '.join(map(str, r['collided_followers'])) if r['collision'] else 'no'} |")
-    (out / "table.md").write_text(f"`{command}`\n\n" + "\n".join(rows) + "\n")
+    missing = failed_points_markdown(failed)
+    (out / "table.md").write_text(f"`{command}`\n\n" + "\n".join(rows) + "\n" + (f"\n{missing}" if missing else ""))
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
     p = [r["penetration"] * 100 for r in results]
     ax[0].plot(p, [r["amplification_last"] for r in results], "o-", label="vehicle 40 (last)")
@@ -119,27 +125,32 @@ def write_report(results: list[dict], out: Path, command: str) -> None:
 
 
 def penetration(args: argparse.Namespace) -> int:
-    """``ccc study penetration``: run every truck count (in a process pool) and write the report."""
+    """``ccc study penetration``: run every truck count (on a Dask cluster, :mod:`ccc_studies.sweep`) and write
+    the report; a truck count that failed is named in it (exit 1)."""
     from ccc_ros.paths import scenario as shipped
+
+    from .sweep import Point, check_sweep_arguments, run_study_sweep
     scenario = args.scenario or shipped(SCENARIO)
-    for n in args.trucks:
-        truck_positions(n)
+    try:
+        for n in args.trucks:
+            truck_positions(n)
+        if not args.duration >= WINDOW_S[1]:
+            raise ValueError(f"--duration: {args.duration:g} s ends before the amplification window "
+                             f"{WINDOW_S[0]:g}-{WINDOW_S[1]:g} s")
+        check_sweep_arguments(args)
+    except ValueError as exc:
+        print(f"ccc study penetration: {exc}", file=sys.stderr)
+        return 2
     command = "ccc study penetration --trucks " + " ".join(map(str, args.trucks)) + \
         (f" --duration {args.duration:g}" if args.duration != WINDOW_S[1] else "")
-    results = {}
-    with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        futures = {pool.submit(run_point, Path(scenario), n, args.duration): n for n in args.trucks}
-        for k, fut in enumerate(futures, 1):
-            results[futures[fut]] = fut.result()
-            r = results[futures[fut]]
-            if not args.quiet:
-                print(f"[{k}/{len(futures)}] {r['trucks']} trucks: amplification at vehicle 40 "
-                      f"{r['amplification_last']:.3f}, min gap {r['min_gap_m']:.2f} m, "
-                      f"collision {r['collision']}", file=sys.stderr, flush=True)
-    ordered = [results[n] for n in sorted(results)]
-    write_report(ordered, args.out, command)
+    counts = sorted(set(args.trucks))
+    points = [Point(run_point, (Path(scenario), n, args.duration), {"trucks": n}) for n in counts]
+    outcome = run_study_sweep(points, args, "penetration", quiet=args.quiet)
+    if outcome is None:
+        return 2
+    write_report(outcome.completed, args.out, command, outcome.failed)
     print((args.out / "table.md").read_text())
-    return 0
+    return 1 if outcome.failed else 0
 
 
 def add_parser(sub) -> None:
@@ -150,7 +161,7 @@ def add_parser(sub) -> None:
     p.add_argument("--trucks", type=int, nargs="+", default=[0, 1, 5, 10, 20], help="truck counts (0..40)")
     p.add_argument("--duration", type=float, default=WINDOW_S[1], help="sim seconds per run (>= 200)")
     p.add_argument("--scenario", type=Path, default=None, help=f"the human chain (default scenarios/{SCENARIO})")
-    p.add_argument("--jobs", type=int, default=2, help="worker processes")
+    sweep_arguments(p)
     p.add_argument("--quiet", action="store_true")
     p.add_argument("--out", type=Path, default=Path("docs") / "studies" / "penetration")
     p.set_defaults(func=penetration)

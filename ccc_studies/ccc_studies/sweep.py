@@ -170,7 +170,9 @@ def _describe_failure(fut) -> str:
     import traceback
     exc = fut.exception()
     frames = traceback.extract_tb(fut.traceback()) if fut.traceback() is not None else []
-    where = f" (at {Path(frames[-1].filename).name}:{frames[-1].lineno})" if frames else ""
+    # the innermost frame of the project's code says more than one inside numpy
+    own = [f for f in frames if "site-packages" not in f.filename] or frames
+    where = f" (at {Path(own[-1].filename).name}:{own[-1].lineno})" if own else ""
     return f"{type(exc).__name__}: {exc}{where}"
 
 
