@@ -73,11 +73,12 @@ def check_scheduler_address(address: str | None) -> str | None:
     return address
 
 
-def sweep_arguments(p) -> None:
-    """``--jobs`` and ``--scheduler`` on a study's parser: where its points run."""
-    p.add_argument("--jobs", type=int, default=2, help="worker processes of the local cluster (without --scheduler)")
+def sweep_arguments(p, when: str = "") -> None:
+    """``--jobs`` and ``--scheduler`` on a study's parser: where its points run (``when``: a help prefix)."""
+    p.add_argument("--jobs", type=int, default=2,
+                   help=f"{when}worker processes of the local cluster (without --scheduler)")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
-                   help="run the points on this Dask distributed cluster (docs/scale_dask.md) instead of locally")
+                   help=f"{when}run the points on this Dask distributed cluster (docs/scale_dask.md), not locally")
 
 
 def check_sweep_arguments(args) -> None:

@@ -242,57 +242,102 @@ def plot(path: Path, title: str, raws: dict[str, dict]) -> None:
     plt.close(fig)
 
 
+def inprocess_variant(scenario: dict, base_dir: str, variant: str) -> tuple[Series, dict, dict]:
+    """One variant in the in-process loop (a sweep point: it needs only the scenario mapping and the recording
+    it names); returns (series, raw arrays, run info)."""
+    from ccc_ros.network import parse_network
+
+    from .inprocess import run_in_process
+    t0 = time.monotonic()
+    network = parse_network(scenario, base_dir=Path(base_dir), source=scenario.get("name", variant))
+    loop = run_in_process(network, links=variant_links(variant))
+    series, raw = series_from_loop(loop)
+    info = {"mode": "inprocess"}
+    if "perception_assignments" in loop.extra:
+        info["planning"] = {"perception_assignments": loop.extra["perception_assignments"][:40]}
+    info["wall_time_s"] = time.monotonic() - t0
+    return series, raw, info
+
+
+def graph_variant(scenario_path: Path, run_dir: Path, variant: str, domain_id: int | None) -> tuple[Series, dict, dict]:
+    """One variant through the node graph (its bag under ``run_dir``); returns (series, raw arrays, run info)."""
+    t0 = time.monotonic()
+    summary = run_graph(scenario_path, run_dir, variant_links(variant), domain_id)
+    series, raw = series_from_bag(run_dir)
+    info = {"mode": "graph", "realtime_factor": summary.get("realtime_factor"),
+            "guard_or_fallback_steps": summary.get("fallback_steps"), "planning": _planning_stats(run_dir)}
+    info["wall_time_s"] = time.monotonic() - t0
+    return series, raw, info
+
+
+def write_scenarios(csv: Path, out: Path, variants: tuple[str, ...], broadcasters: list[int] | None,
+                    duration: float | None, start: float) -> dict[str, tuple[dict, Path]]:
+    """Each variant's scenario mapping, also written to OUT/<stem>/scenario_<variant>.yaml."""
+    fdir = out / Path(csv).stem
+    fdir.mkdir(parents=True, exist_ok=True)
+    scenarios = {}
+    for variant in variants:
+        scen = build_scenario(csv, variant, broadcasters, duration, start)
+        sp = fdir / f"scenario_{variant}.yaml"
+        sp.write_text(yaml.safe_dump(scen, sort_keys=False, width=120))
+        scenarios[variant] = (scen, sp)
+    return scenarios
+
+
 def study_file(csv: Path, out: Path, broadcasters: list[int] | None = None, duration: float | None = None,
                inprocess: bool = False, variants: tuple[str, ...] = VARIANTS, keep_bags: Path | None = None,
                log=print, domain_id: int | None = None, start: float = 0.0) -> dict:
-    """All variants on one file; writes OUT/<stem>/{report.json, speeds.png, scenario_*.yaml}."""
-    from ccc_ros.network import load_network
+    """All variants on one file, one after the other; writes OUT/<stem>/{report.json, speeds.png,
+    scenario_*.yaml}."""
     stem = Path(csv).stem
-    fdir = out / stem
-    fdir.mkdir(parents=True, exist_ok=True)
+    scenarios = write_scenarios(csv, out, variants, broadcasters, duration, start)
     bag_root = keep_bags or Path(tempfile.mkdtemp(prefix=f"vt_{stem}_"))
-    report: dict = {"file": Path(csv).name, "variants": {}, "runs": {}}
-    raws = {}
+    runs = {}
     try:
-        for variant in variants:
-            scen = build_scenario(csv, variant, broadcasters, duration, start)
-            sp = fdir / f"scenario_{variant}.yaml"
-            sp.write_text(yaml.safe_dump(scen, sort_keys=False, width=120))
-            t0 = time.monotonic()
+        for variant, (scen, sp) in scenarios.items():
             if inprocess:
-                from .inprocess import run_in_process
-                loop = run_in_process(load_network(sp), links=variant_links(variant))
-                series, raw = series_from_loop(loop)
-                info = {"mode": "inprocess"}
-                if "perception_assignments" in loop.extra:
-                    info["planning"] = {"perception_assignments": loop.extra["perception_assignments"][:40]}
+                runs[variant] = inprocess_variant(scen, str(sp.parent), variant)
             else:
-                summary = run_graph(sp, bag_root / variant, variant_links(variant), domain_id)
-                series, raw = series_from_bag(bag_root / variant)
-                info = {"mode": "graph", "realtime_factor": summary.get("realtime_factor"),
-                        "guard_or_fallback_steps": summary.get("fallback_steps"),
-                        "planning": _planning_stats(bag_root / variant)}
-            info["wall_time_s"] = time.monotonic() - t0
-            info["sim_time_s"] = float(raw["t"][-1] - raw["t"][0])
-            report["variants"][variant] = metrics(series)
-            report["runs"][variant] = info
-            raws[variant] = raw
-            log(f"  {stem} {variant}: " + ", ".join(f"{k}={v:.3g}" for k, v in report["variants"][variant].items()
-                                                   if isinstance(v, float)) + f" ({info['wall_time_s']:.0f} s)")
-        first = next(iter(raws.values()))
-        report["real_last_car"] = metrics(real_last_car(first))
-        scen = build_scenario(csv, "ccc_configured", broadcasters, duration, start)
-        report["setup"] = {"replayed": [v["name"] for v in scen["vehicles"][:-1]],
-                           "broadcasters_linked": [scen["vehicles"][lk["from"]]["name"]
-                                                   for lk in scen["vehicles"][-1]["links"][1:]],
-                           "radar_link": RADAR_LINK, "baseline_radar_link": BASELINE_RADAR_LINK,
-                           "v2v_beta": V2V_BETA, "v2v_delay_s": V2V_DELAY_S, "range_policy": RANGE_POLICY,
-                           "transient_s": TRANSIENT_S, "start_s": start, "duration_s": scen["duration"], "code": _revision()}
-        plot(fdir / "speeds.png", f"{Path(csv).name}: head, last real car and the virtual truck", raws)
-        (fdir / "report.json").write_text(json.dumps(report, indent=2, allow_nan=True) + "\n")
+                runs[variant] = graph_variant(sp, bag_root / variant, variant, domain_id)
+            log(variant_line(stem, variant, runs[variant]))
     finally:
         if keep_bags is None:
             shutil.rmtree(bag_root, ignore_errors=True)
+    return file_report(csv, out, runs, broadcasters, duration, start)
+
+
+def variant_line(stem: str, variant: str, run: tuple[Series, dict, dict]) -> str:
+    """One log line: a variant's float metrics and its wall time."""
+    series, _, info = run
+    return (f"  {stem} {variant}: " + ", ".join(f"{k}={v:.3g}" for k, v in metrics(series).items()
+                                               if isinstance(v, float)) + f" ({info['wall_time_s']:.0f} s)")
+
+
+def file_report(csv: Path, out: Path, runs: dict[str, tuple[Series, dict, dict]], broadcasters: list[int] | None,
+                duration: float | None, start: float, failed: list[dict] = ()) -> dict:
+    """The report of one file from its variants' runs (at least one); writes OUT/<stem>/{report.json,
+    speeds.png}. ``failed``: the file's variants that could not be run (named in report.json)."""
+    fdir = out / Path(csv).stem
+    report: dict = {"file": Path(csv).name, "variants": {}, "runs": {}}
+    raws = {}
+    for variant, (series, raw, info) in runs.items():
+        info = {**info, "sim_time_s": float(raw["t"][-1] - raw["t"][0])}
+        report["variants"][variant] = metrics(series)
+        report["runs"][variant] = info
+        raws[variant] = raw
+    first = next(iter(raws.values()))
+    report["real_last_car"] = metrics(real_last_car(first))
+    scen = build_scenario(csv, "ccc_configured", broadcasters, duration, start)
+    report["setup"] = {"replayed": [v["name"] for v in scen["vehicles"][:-1]],
+                       "broadcasters_linked": [scen["vehicles"][lk["from"]]["name"]
+                                               for lk in scen["vehicles"][-1]["links"][1:]],
+                       "radar_link": RADAR_LINK, "baseline_radar_link": BASELINE_RADAR_LINK,
+                       "v2v_beta": V2V_BETA, "v2v_delay_s": V2V_DELAY_S, "range_policy": RANGE_POLICY,
+                       "transient_s": TRANSIENT_S, "start_s": start, "duration_s": scen["duration"], "code": _revision()}
+    if failed:
+        report["failed_points"] = list(failed)
+    plot(fdir / "speeds.png", f"{Path(csv).name}: head, last real car and the virtual truck", raws)
+    (fdir / "report.json").write_text(json.dumps(report, indent=2, allow_nan=True) + "\n")
     return report
 
 
@@ -348,13 +393,15 @@ def markdown(reports: list[dict]) -> str:
 def virtual_truck(args: argparse.Namespace) -> int:
     """Run the study on every CSV; write the per-file reports and OUT/report.md."""
     from ccc_ros.io.records import DataError
-    reports, failed = [], []
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.inprocess:
+        return _virtual_truck_sweep(args)
+    reports, failed = [], []
     for csv in args.csv:
         print(f"virtual-truck: {csv}", file=sys.stderr)
         try:
             keep = args.keep_bags / Path(csv).stem if args.keep_bags else None
-            reports.append(study_file(csv, args.out, args.broadcasters, args.duration, args.inprocess,
+            reports.append(study_file(csv, args.out, args.broadcasters, args.duration, False,
                                       tuple(args.variants), keep, log=lambda m: print(m, file=sys.stderr),
                                       domain_id=args.domain_id, start=args.start))
         except (DataError, ValueError) as exc:
@@ -363,9 +410,50 @@ def virtual_truck(args: argparse.Namespace) -> int:
         except RuntimeError as exc:      # a graph run failed: report it, go on with the other files
             print(f"ccc study virtual-truck: {csv}: {exc}", file=sys.stderr)
             failed.append(str(csv))
+    _write_reports(args, reports)
+    return 1 if failed else 0
+
+
+def _virtual_truck_sweep(args: argparse.Namespace) -> int:
+    """``--inprocess``: every (file, variant) is a point of one sweep (:mod:`ccc_studies.sweep`, local or on
+    ``--scheduler``); a point that failed is named in its file's report.json and under the table."""
+    from ccc_ros.io.records import DataError
+
+    from .sweep import Point, check_sweep_arguments, failed_points_markdown, run_study_sweep
+    points = []
+    try:
+        check_sweep_arguments(args)
+        for csv in args.csv:
+            scenarios = write_scenarios(csv, args.out, tuple(args.variants), args.broadcasters, args.duration,
+                                        args.start)
+            points += [Point(inprocess_variant, (scen, str(sp.parent), variant),
+                             {"file": Path(csv).name, "variant": variant})
+                       for variant, (scen, sp) in scenarios.items()]
+    except (DataError, ValueError) as exc:
+        print(f"ccc study virtual-truck: {exc}", file=sys.stderr)
+        return 2
+    outcome = run_study_sweep(points, args, "virtual-truck")
+    if outcome is None:
+        return 2
+    reports = []
+    for csv in args.csv:
+        mine = [i for i, p in enumerate(points) if p.params["file"] == Path(csv).name]
+        failed = [f for f in outcome.failed if f["index"] in mine]
+        runs = {points[i].params["variant"]: outcome.results[i] for i in mine
+                if all(f["index"] != i for f in failed)}
+        for variant, run in runs.items():
+            print(variant_line(Path(csv).stem, variant, run), file=sys.stderr)
+        if runs:
+            reports.append(file_report(csv, args.out, runs, args.broadcasters, args.duration, args.start, failed))
+    _write_reports(args, reports, failed_points_markdown(outcome.failed))
+    return 1 if outcome.failed else 0
+
+
+def _write_reports(args: argparse.Namespace, reports: list[dict], failed_md: str = "") -> None:
+    """OUT/report.json (one file studied) or OUT/report.md (several), and the table on stdout."""
     if len(args.csv) == 1 and reports:    # the contract: DIR/report.json for the file studied (not for a failed run)
         (args.out / "report.json").write_text(json.dumps(reports[0], indent=2) + "\n")
+    table = markdown(reports) + (f"\n{failed_md}" if failed_md else "")
     if args.csv and len(args.csv) > 1:
-        (args.out / "report.md").write_text(markdown(reports))
-    print(markdown(reports))
-    return 1 if failed else 0
+        (args.out / "report.md").write_text(table)
+    print(table)

@@ -3,7 +3,10 @@ not import numpy and the study's modules; the command itself imports them when i
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
+
+from .sweep import sweep_arguments
 
 REPO = Path(__file__).resolve().parents[2]
 VARIANTS = ("predecessor_only", "ccc_configured", "ccc_perceived")
@@ -23,6 +26,7 @@ def add_parser(sub) -> None:
     p.add_argument("--duration", type=float, default=None, help="sim seconds per run (default: the whole file)")
     p.add_argument("--start", type=float, default=0.0, help="seconds into the file where the replay starts")
     p.add_argument("--inprocess", action="store_true", help="every variant in the in-process loop (tuning)")
+    sweep_arguments(p, "with --inprocess: ")
     p.add_argument("--variants", nargs="+", choices=VARIANTS, default=list(VARIANTS))
     p.add_argument("--keep-bags", type=Path, default=None, help="keep the runs' bags under this folder")
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID of the runs (default: from the pid)")
@@ -32,5 +36,10 @@ def add_parser(sub) -> None:
 
 
 def _virtual_truck(args: argparse.Namespace) -> int:
+    if args.scheduler is not None and not args.inprocess:
+        # the graph variant runs ROS graphs (DDS, a domain, a bag per run): on this machine only
+        print("ccc study virtual-truck: --scheduler needs --inprocess (graph runs stay on this machine)",
+              file=sys.stderr)
+        return 2
     from .virtual_truck import virtual_truck
     return virtual_truck(args)
