@@ -115,9 +115,10 @@ def run_sweep(points: Sequence[Point], *, scheduler: str | None = None, jobs: in
     try:
         if scheduler is None:
             # One thread per worker process: the points are CPU-bound Python (the GIL) and each has its own
-            # process state, as in a process pool. No dashboard: it needs bokeh and a port.
+            # process state, as in a process pool. The scheduler's HTTP server (health, and the dashboard where
+            # bokeh is installed) on a free port: two sweeps on one machine must not compete for 8787.
             cluster = distributed.LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
-                                               dashboard_address=None, silence_logs=logging.ERROR)
+                                               dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
             address = cluster.scheduler_address
         else:
             address = scheduler
