@@ -22,9 +22,9 @@ import math
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from .sweep import sweep_arguments
+
+# numpy is imported where used, so that `ccc --help` (which adds this parser) does not load it.
 
 SCENARIO = "chain41_penetration.yaml"
 TRUCK_LENGTH_M = 12.0
@@ -57,12 +57,15 @@ def penetration_scenario(data: dict, n_trucks: int) -> dict:
 
 def amplification(t: np.ndarray, v: np.ndarray, window=WINDOW_S) -> float:
     """max over the window of |v - v*| / amplitude (the §3.4 ratio)."""
+    import numpy as np
     late = (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9)
     return float(np.abs(v[late] - V_STAR).max() / AMPLITUDE)
 
 
 def run_point(scenario: Path, n_trucks: int, duration: float) -> dict:
     """One truck count, in process: the metrics of the module docstring."""
+    import numpy as np
+
     from ccc_ros.network import parse_network, read_scenario
     from ccc_studies.inprocess import run_in_process
     data = penetration_scenario(read_scenario(scenario), n_trucks)
