@@ -79,6 +79,8 @@ def degraded_v2v(args: argparse.Namespace) -> int:
         print(f"ccc study: loss must be in [0, 1) and latency >= 0, got {bad}", file=sys.stderr)
         return 2
     try:
+        if not args.duration > 0:
+            raise ValueError(f"--duration: {args.duration:g} s must be > 0")
         check_sweep_arguments(args)
     except ValueError as exc:
         print(f"ccc study: {exc}", file=sys.stderr)
@@ -144,7 +146,8 @@ def _heatmaps(rows, args) -> None:
                 ax.set_ylabel("loss")
                 ax.set_title(f"{label}\n{model.replace('_', '-')}", fontsize=9)
                 for (a, b), v in np.ndenumerate(grid):
-                    ax.text(b, a, f"{v:.2g}", ha="center", va="center", color="w", fontsize=8)
+                    if np.isfinite(v):
+                        ax.text(b, a, f"{v:.2g}", ha="center", va="center", color="w", fontsize=8)
                 fig.colorbar(im, ax=ax, shrink=0.8)
         links = f", links: {args.links}" if args.links else ""
         fig.suptitle(f"degraded V2V — {scen} ({args.duration:.0f} s per run, bursts of {args.burst_length:g}{links})")
