@@ -7,7 +7,8 @@ from .conftest import REPO, ccc
 def test_the_degraded_v2v_sweep_runs_perception_mode_and_writes_its_outputs(tmp_path):
     out = tmp_path / "study"
     proc = ccc("study", "degraded-v2v", str(REPO / "scenarios" / "default.yaml"), "--links", "perception",
-               "--loss", "0.0", "0.9", "--latency", "0.4", "--duration", "60", "--jobs", "1", "--out", str(out))
+               "--loss", "0.0", "0.9", "--latency", "0.4", "--duration", "60", "--jobs", "1", "--out", str(out),
+               timeout=420)      # four 60 s perception points one after the other, and a local cluster's start
     assert proc.returncode == 0, proc.stderr[-2000:]
     results = json.loads((out / "results.json").read_text())
     rows = results["results"]
