@@ -39,7 +39,18 @@ def add_parser(sub) -> None:
     p.add_argument("--no-guard", action="store_true", help="disable the execution level's safety guard")
     p.add_argument("--allow-unstable", action="store_true",
                    help="run even if the design check finds the truck's links plant unstable (Theorem 3)")
-    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: derived from the pid)")
+    p.add_argument("--domain-id", type=int, default=None,
+                   help="ROS_DOMAIN_ID (default: an exported ROS_DOMAIN_ID, else a free one); the run refuses a "
+                        "domain where another run's nodes are")
+    p.add_argument("--discovery", default="localhost", metavar="localhost|subnet|server[=HOST:PORT,...]",
+                   help="how the participants find one another: on this host only (default), by multicast on "
+                        "the subnet, or through a Fast DDS Discovery Server (alone: started here on a free port "
+                        "of 127.0.0.1; with addresses: these servers)")
+    p.add_argument("--start-discovery-server", action="store_true",
+                   help="with --discovery server=HOST:PORT: also start that (first) server here")
+    p.add_argument("--role", default="all", metavar="all|sim|recorder|truck:K[,...]",
+                   help="the part of the graph to start here (default all); the other parts run elsewhere on "
+                        "the same domain and discovery")
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr (sim time, real-time factor, min gap)")
     p.add_argument("--processes", choices=("node", "truck", "one"), default="node",
@@ -54,6 +65,7 @@ def run(args: argparse.Namespace) -> int:
     # imported here, not at the top: `ccc --help` must not pay for numpy/scipy (README, Commands)
     from ..bag.summary import format_table, lockstep_exactness, merge_topic_stats, realtime_deadlines, summarize_bag
     from ..bag.writer import BagError
+    from ..launch import dds
     from ..launch.graph import Graph, RunOptions, design_check, planner_parameters, planning_mode, truck_namespaces
     from ..network import NetworkError, load_network
     if args.scenario is None:
@@ -70,8 +82,13 @@ def run(args: argparse.Namespace) -> int:
         if args.domain_id is not None and not 0 <= args.domain_id <= 101:
             raise NetworkError(f"--domain-id: {args.domain_id} must be in 0..101")
         check_foxglove_args(args, NetworkError)
+        discovery = dds.parse_discovery(args.discovery, args.start_discovery_server)
+        roles = dds.parse_roles(args.role, list(truck_namespaces(network)))
+        if roles != dds.parse_roles("all", list(truck_namespaces(network))) and network.security.sign:
+            raise NetworkError(f"--role {args.role}: {args.scenario} signs its BSMs, and each part would make its "
+                               "own PKI; run the signed scenario as one part")
         design = design_check(network, args.scenario, args.links, args.allow_unstable)
-    except NetworkError as exc:
+    except (NetworkError, dds.DiscoveryError) as exc:
         print(f"ccc run: {exc}", file=sys.stderr)
         return 2
     run_dir = args.bag or RUNS_DIR / f"{time.strftime('%Y%m%d-%H%M%S')}_{Path(args.scenario).stem}"
@@ -83,19 +100,21 @@ def run(args: argparse.Namespace) -> int:
                       duration=args.duration, seed=args.seed, controller=args.controller,
                       domain_id=args.domain_id, guard=not args.no_guard, respawn=args.respawn, links=args.links,
                       allow_unstable=args.allow_unstable, foxglove_port=args.foxglove,
-                      foxglove_host=args.foxglove_host, processes=args.processes)
-    graph = Graph(network, opts, design)
-    print(f"ccc run: {args.scenario} → {run_dir} (ROS_DOMAIN_ID={graph.domain_id}, "
-          f"{'real time' if args.realtime else 'lockstep'})", file=sys.stderr)
+                      foxglove_host=args.foxglove_host, processes=args.processes, discovery=discovery,
+                      roles=roles)
     try:
+        graph = Graph(network, opts, design)
         graph.start()
-    except FileNotFoundError as exc:
+    except (FileNotFoundError, dds.DiscoveryError, dds.DomainBusyError) as exc:
         print(f"ccc run: {exc}", file=sys.stderr)
         return 2
+    print(f"ccc run: {args.scenario} → {run_dir} (ROS_DOMAIN_ID={graph.domain_id}, "
+          f"{graph.discovery.describe()} discovery, {'real time' if args.realtime else 'lockstep'}"
+          f"{', part ' + ','.join(sorted(roles)) if graph.split() else ''})", file=sys.stderr, flush=True)
     if args.foxglove is not None:
         banner = foxglove_banner(args.foxglove_host, args.foxglove, run_dir / "logs" / "foxglove_node.log")
         print(f"ccc run: {banner}", file=sys.stderr, flush=True)
-    bar = Progress("ccc run", args.duration or network.duration, "sim s", quiet=args.quiet)
+    bar = Progress("ccc run", args.duration or network.duration, "sim s", quiet=args.quiet or "sim" not in roles)
     result = graph.run(on_poll=lambda: show_progress(bar, graph.progress()))
     show_progress(bar, graph.progress())
     bar.close()
@@ -105,17 +124,21 @@ def run(args: argparse.Namespace) -> int:
                      "interrupted": result.interrupted, "failed_nodes": result.failed,
                      "respawned": result.respawned, "dead_nodes": result.dead}
     summary["design_check"] = design.as_dict()
-    try:
-        summary |= summarize_bag(run_dir)
-    except BagError as exc:
-        print(f"ccc run: {exc}", file=sys.stderr)
-        summary["bag_error"] = str(exc)
+    if "recorder" in roles:
+        try:
+            summary |= summarize_bag(run_dir)
+        except BagError as exc:
+            print(f"ccc run: {exc}", file=sys.stderr)
+            summary["bag_error"] = str(exc)
     topics, sim = merge_topic_stats(run_dir / "stats")
     summary["realtime_factor"] = sim.get("realtime_factor")
     summary["wall_time_s"] = sim.get("wall_time_s")
     summary["channel"] = sim.get("channel")
+    summary["dds"] = dds_summary(graph, sim, topics)
     perceived = planning_mode(network, args.links) == "perception"
     for k, (i, ns) in enumerate(truck_namespaces(network).items()):
+        if f"truck:{i}" not in roles:
+            continue
         block = lockstep_exactness(run_dir / "stats", perceived, ns) if not args.realtime else \
             realtime_deadlines(run_dir / "stats", ns)
         key = "realtime" if args.realtime else "lockstep"
@@ -130,6 +153,24 @@ def run(args: argparse.Namespace) -> int:
     if result.interrupted:
         return 130
     return 1 if summary.get("collision") else 0   # a collision is a safety failure (README: exit codes)
+
+
+def dds_summary(graph, sim: dict, topics: dict) -> dict:
+    """What this launcher ran and heard: its domain, discovery, roles and processes; per topic what its own
+    nodes received (their stats files; ``topics`` has
+    the full counts); and how long the graph took from the first process
+    start to the sim's first step (``startup_s``: process start-up, discovery until every subscriber the sim
+    waits for is matched, and the sim's 0.5 s settle), when this part runs the sim."""
+    timing = graph.timing
+    startup = None
+    if "sim_exited" in timing and sim.get("wall_time_s") is not None:
+        startup = timing["sim_exited"] - timing["started"] - sim["wall_time_s"]
+    return {"domain_id": graph.domain_id, "discovery": graph.discovery.describe(),
+            "roles": sorted(graph.roles()), "split": graph.split(),
+            "ran": [k for _, nodes in graph.part_groups() for k, *_ in nodes],
+            "processes": len(graph.part_groups()),
+            "heard": {t: v["received"] for t, v in topics.items() if v["received"]},
+            "startup_s": startup}
 
 
 def show_progress(bar: Progress, progress: dict | None) -> None:

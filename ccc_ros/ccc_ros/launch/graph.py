@@ -18,6 +18,7 @@ from typing import Callable
 import yaml
 
 from ..network import Network, NetworkError, bsm_temporary_id, perception_penetration
+from . import dds
 from ..planning.planner import RADAR
 
 # lockstep, perception mode: a report applies one perception period after its stamp (on a truck it arrives a few ms
@@ -139,6 +140,8 @@ class RunOptions:
     foxglove_port: int | None = None   # serve the live Foxglove view on this port (None: no view)
     foxglove_host: str = "127.0.0.1"
     processes: str = "node"       # node | truck | one: how the graph's nodes are placed in OS processes
+    discovery: dds.Discovery = field(default_factory=dds.Discovery)   # how the participants find one another
+    roles: frozenset | None = None  # the parts of the graph this launcher starts (dds.parse_roles); None: all
 
 
 def design_check(network: Network, scenario: Path, links: str | None = None, allow_unstable: bool = False):
@@ -296,23 +299,95 @@ class Graph:
         self.opts = opts
         self.design = design          # the design check's result; start() runs it unless given
         self.procs: list[NodeProcess] = []
-        self.domain_id = opts.domain_id if opts.domain_id is not None else 1 + os.getpid() % 100
-        self.env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-                        RMW_IMPLEMENTATION=os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp"),
-                        PYTHONUNBUFFERED="1")
+        # --domain-id, else an exported ROS_DOMAIN_ID, else a free one picked in start() (dds.default_domain_id)
+        self.domain_id = opts.domain_id
+        if self.domain_id is None and os.environ.get("ROS_DOMAIN_ID", "").strip():
+            self.domain_id = dds.default_domain_id(opts.discovery)
+        self.discovery = opts.discovery
+        self.server: dds.DiscoveryServer | None = None
+        self.watch: dds.SimWatch | None = None
+        self.timing: dict[str, float] = {}
         self._interrupted = False
 
+    @property
+    def env(self) -> dict[str, str]:
+        """The environment of the run's processes: its domain and discovery settings."""
+        return dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id), **self.discovery.env(),
+                    RMW_IMPLEMENTATION=os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp"),
+                    PYTHONUNBUFFERED="1")
+
+    def process_env(self, nodes: list[str]) -> dict[str, str]:
+        """A process's environment: the run's, and under a Discovery Server a super client for a process
+        that discovers topics by name through the graph API (recorder, live view)."""
+        listens = any(k.rpartition(".")[2] in ("recorder_node", "foxglove_node") for k in nodes)
+        return dict(self.env, **self.discovery.env(super_client=listens))
+
+    def roles(self) -> frozenset[str]:
+        """The parts of the graph this launcher starts (:func:`dds.parse_roles`; all of them by default)."""
+        trucks = list(truck_namespaces(self.network))
+        return self.opts.roles if self.opts.roles is not None else dds.parse_roles("all", trucks)
+
+    def split(self) -> bool:
+        """Whether other launchers (on other hosts) run the rest of the graph."""
+        return self.roles() != dds.parse_roles("all", list(truck_namespaces(self.network)))
+
+    def own_node(self, name: str) -> bool:
+        """Whether a node seen on the domain before the start may be there: in a split run the other parts'
+        nodes of this graph and their launchers' probes and watchers; nothing in a whole-graph run."""
+        if not self.split():
+            return False
+        if name.lstrip("/").startswith((dds.PROBE_NODE, dds.WATCH_NODE)):
+            return True
+        mine = {dds.fully_qualified(k) for _, nodes in self.part_groups() for k, *_ in nodes}
+        graph = {dds.fully_qualified(k) for _, nodes in self.process_groups(every=True) for k, *_ in nodes}
+        return name in graph - mine
+
+    def claim(self) -> None:
+        """Start the Discovery Server this launcher runs (if any), pick a free domain (none given) or check the
+        given one, so that no node of another run is on it (dds.DomainBusyError names what is there)."""
+        self.discovery, self.server = dds.start_discovery(self.discovery,
+                                                          self.opts.run_dir / "logs" / "discovery_server.log")
+        try:
+            if self.domain_id is None:
+                self.domain_id = dds.default_domain_id(self.discovery)
+            else:
+                dds.claim_domain(self.domain_id, self.discovery, self.own_node)
+        except BaseException:
+            self._stop_services()
+            raise
+
+    def _stop_services(self) -> None:
+        if self.watch is not None:
+            self.watch.close()
+            self.watch = None
+        if self.server is not None:
+            self.server.stop()
+            self.server = None
+
     def start(self) -> None:
-        """Check the design (:func:`design_check`, may raise), then start every node (the recorder first so it
-        hears everything), each in its own session."""
+        """Check the design (:func:`design_check`, may raise), claim the domain (:meth:`claim`, may raise
+        dds.DomainBusyError), then start this part's nodes (the recorder first so it hears everything), each
+        process in its own session."""
         if self.design is None:
             self.design = design_check(self.network, self.opts.scenario, self.opts.links, self.opts.allow_unstable)
+        self.claim()
+        try:
+            self._start_processes()
+        except BaseException:
+            self._stop([n for n in self.procs])
+            self._stop_services()
+            raise
+
+    def _start_processes(self) -> None:
         files = node_parameter_files(self.network, self.opts)
         logs = self.opts.run_dir / "logs"
         logs.mkdir(parents=True, exist_ok=True)
         if self.opts.processes not in PROCESSES:
             raise ValueError(f"--processes: {self.opts.processes!r} must be one of {', '.join(PROCESSES)}")
-        for name, nodes in self.process_groups():
+        if "sim" not in self.roles():
+            self.watch = dds.SimWatch(self.domain_id, self.discovery)
+        self.timing["started"] = time.monotonic()
+        for name, nodes in self.part_groups():
             if len(nodes) == 1 and self.opts.processes == "node":
                 key, package, exe, ns = nodes[0]
                 cmd = [str(find_executable(package, exe)), "--ros-args", "--params-file", str(files[key]),
@@ -325,16 +400,24 @@ class Graph:
                        "--log-level", "info" if any(exe == "sim_node" for _, _, exe, _ in nodes) else "warn"]
             log = logs / f"{name}.log"
             keys = [key for key, *_ in nodes]
-            self.procs.append(NodeProcess(name, self._spawn(cmd, log, "w"), log, cmd,
+            self.procs.append(NodeProcess(name, self._spawn(cmd, log, "w", self.process_env(keys)), log, cmd,
                                           expected_exit="sim_node" in keys, nodes=keys))
 
-    def process_groups(self) -> list[tuple[str, list[tuple[str, str, str, str]]]]:
+    def part_groups(self) -> list[tuple[str, list[tuple[str, str, str, str]]]]:
+        """:meth:`process_groups` of this launcher's roles only (a composed process keeps its nodes of them)."""
+        spaces, roles = truck_namespaces(self.network), self.roles()
+        groups = [(name, [n for n in nodes if dds.node_role(n[0], spaces) in roles])
+                  for name, nodes in self.process_groups()]
+        return [(name, nodes) for name, nodes in groups if nodes]
+
+    def process_groups(self, every: bool = False) -> list[tuple[str, list[tuple[str, str, str, str]]]]:
         """The OS processes to start, in start order (the recorder first so it hears everything): (process
-        name, [(node key, package, executable, namespace), ...]) per :attr:`RunOptions.processes`."""
+        name, [(node key, package, executable, namespace), ...]) per :attr:`RunOptions.processes`. ``every``:
+        the live view too, whether this run serves it or not (the names a split graph may have)."""
         spaces = truck_namespaces(self.network)
         singles, trucks = [], {ns: [] for ns in spaces.values()}
         for name, package, exe in NODES:
-            if (name == "recorder" and not self.opts.record) or (name == "foxglove" and
+            if (name == "recorder" and not self.opts.record) or (name == "foxglove" and not every and
                                                                   self.opts.foxglove_port is None):
                 continue
             if exe in TRUCK_NODES:
@@ -355,9 +438,9 @@ class Graph:
             body = [(n[0], [n]) for group in trucks.values() for n in group]
         return head + body + [(sim[0][0], sim)]
 
-    def _spawn(self, cmd: list[str], log: Path, mode: str) -> subprocess.Popen:
+    def _spawn(self, cmd: list[str], log: Path, mode: str, env: dict[str, str]) -> subprocess.Popen:
         with open(log, mode) as fh:
-            return subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, env=self.env, start_new_session=True)
+            return subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, env=env, start_new_session=True)
 
     def _respawn(self, n: NodeProcess) -> None:
         """Start a dead process again (a restarted recorder writes a new bag in run_dir/respawn_<k>)."""
@@ -378,7 +461,7 @@ class Graph:
         cmd += ["--params-file", str(path)]
         with open(n.log, "a") as fh:
             fh.write(f"\n==== ccc run: restart {n.restarts} after exit code {n.proc.returncode} ====\n")
-        n.proc = self._spawn(cmd, n.log, "a")
+        n.proc = self._spawn(cmd, n.log, "a", self.process_env(n.nodes))
 
     def _stop(self, nodes: list[NodeProcess], timeout: float = 15.0) -> None:
         for n in nodes:
@@ -416,9 +499,10 @@ class Graph:
                     result.interrupted = True
                     break
                 dead = [n for n in self.procs if n.proc.poll() is not None]
-                sim = next(n for n in self.procs if n.runs("sim_node"))
-                if sim in dead and sim.proc.returncode == 0:
+                sim = next((n for n in self.procs if n.runs("sim_node")), None)
+                if self._sim_finished(sim, dead):
                     result.completed = True
+                    self.timing["sim_exited"] = time.monotonic()
                     break
                 if dead and self.opts.respawn and sim not in dead:
                     for n in dead:
@@ -446,6 +530,7 @@ class Graph:
             self._stop([n for n in others if not n.runs("sim_node")] + [n for n in others if n.runs("sim_node")])
             time.sleep(1.0)        # let the recorder take what is still in flight before it closes the bag
             self._stop([n for n in self.procs if n.runs("recorder_node")])
+            self._stop_services()
             signal.signal(signal.SIGINT, previous)
             signal.signal(signal.SIGTERM, previous_term)
         rec = next((n for n in self.procs if n.runs("recorder_node")), None)
@@ -453,6 +538,12 @@ class Graph:
             result.failed.append(rec.name)
             result.messages.append(f"{rec.name} exited with code {rec.proc.returncode}:\n{_tail(rec.log)}")
         return result
+
+    def _sim_finished(self, sim: NodeProcess | None, dead: list[NodeProcess]) -> bool:
+        """The sim ran to its end: its process exited 0, or (a part without the sim) it left the graph."""
+        if sim is None:
+            return self.watch is not None and self.watch.finished()
+        return sim in dead and sim.proc.returncode == 0
 
     def _on_sigint(self, signum, frame) -> None:
         self._interrupted = True
