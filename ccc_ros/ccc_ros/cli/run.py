@@ -136,9 +136,8 @@ def run(args: argparse.Namespace) -> int:
     summary["channel"] = sim.get("channel")
     summary["dds"] = dds_summary(graph, sim, topics)
     perceived = planning_mode(network, args.links) == "perception"
-    for k, (i, ns) in enumerate(truck_namespaces(network).items()):
-        if f"truck:{i}" not in roles:
-            continue
+    mine = [(i, ns) for i, ns in truck_namespaces(network).items() if f"truck:{i}" in roles]
+    for k, (i, ns) in enumerate(mine):
         block = lockstep_exactness(run_dir / "stats", perceived, ns) if not args.realtime else \
             realtime_deadlines(run_dir / "stats", ns)
         key = "realtime" if args.realtime else "lockstep"

@@ -317,9 +317,11 @@ class Graph:
                     PYTHONUNBUFFERED="1")
 
     def process_env(self, nodes: list[str]) -> dict[str, str]:
-        """A process's environment: the run's, and under a Discovery Server a super client for a process
-        that discovers topics by name through the graph API (recorder, live view)."""
-        listens = any(k.rpartition(".")[2] in ("recorder_node", "foxglove_node") for k in nodes)
+        """A process's environment: the run's, and under a Discovery Server a super client for a process that
+        uses the graph API beyond its own topics: the recorder and the live view discover topics by name, the
+        sim counts the subscribers of topics it is not on (/planning/desired) before its first step. A plain
+        client only learns of the endpoints that match its own."""
+        listens = any(k.rpartition(".")[2] in ("recorder_node", "foxglove_node", "sim_node") for k in nodes)
         return dict(self.env, **self.discovery.env(super_client=listens))
 
     def roles(self) -> frozenset[str]:
