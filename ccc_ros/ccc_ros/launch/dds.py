@@ -230,6 +230,14 @@ def probe_domain(domain_id: int, discovery: Discovery, allowed=lambda name: Fals
             time.sleep(0.1)
 
 
+def probe_yields(name: str) -> bool:
+    """Whether ``name`` is another launcher's domain probe with a larger pid than ours: it will see our probe
+    and give way, so ours need not (two runs started together on one domain: exactly one goes on)."""
+    prefix = f"/{PROBE_NODE}_"
+    pid = name[len(prefix):] if name.startswith(prefix) else ""
+    return pid.isdigit() and int(pid) > os.getpid()
+
+
 def claim_domain(domain_id: int, discovery: Discovery, allowed=lambda name: False,
                  wait_s: float = PROBE_WAIT_S) -> None:
     """Raise DomainBusyError naming what is there when ``domain_id`` holds ROS nodes ``allowed`` rejects."""
@@ -255,7 +263,7 @@ def default_domain_id(discovery: Discovery, wait_s: float = PROBE_WAIT_S, start:
     ids = list(DOMAIN_IDS)
     first = (os.getpid() if start is None else start) % len(ids)
     for domain in ids[first:] + ids[:first]:
-        if not probe_domain(domain, discovery, wait_s=wait_s).nodes:
+        if not probe_domain(domain, discovery, probe_yields, wait_s=wait_s).nodes:
             return domain
     raise DomainBusyError(f"every ROS domain {ids[0]}..{ids[-1]} has ROS nodes on it")
 

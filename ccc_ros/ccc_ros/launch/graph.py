@@ -335,7 +335,10 @@ class Graph:
 
     def own_node(self, name: str) -> bool:
         """Whether a node seen on the domain before the start may be there: in a split run the other parts'
-        nodes of this graph and their launchers' probes and watchers; nothing in a whole-graph run."""
+        nodes of this graph and their launchers' probes and watchers. A probe only looks; of two launchers
+        that probe one domain at the same time the one with the larger pid gives way (dds.probe_yields)."""
+        if dds.probe_yields(name):
+            return True
         if not self.split():
             return False
         if name.lstrip("/").startswith((dds.PROBE_NODE, dds.WATCH_NODE)):
