@@ -164,33 +164,14 @@ def test_hosts_are_removed_after_ctrl_c():
     assert not [n for n in netns.list_links() if n.startswith(name)]
 
 
-def _split_run(tmp_path, mode: str, domain: int) -> dict[int, dict]:
-    """The graph split over three emulated hosts; {host: (returncode, summary, stderr)}."""
-    import os
-    name = f"ccc{os.getpid() % 100000}{mode[0]}"
-    with netns.Hosts(3, name=name, multicast=mode == "subnet") as hosts:
-        first = hosts.address(1)
-        common = ["--discovery", "subnet"] if mode == "subnet" else ["--discovery", f"server={first}:11811"]
-        env = dict(os.environ, FASTDDS_BUILTIN_TRANSPORTS="UDPv4")   # no shared memory between "hosts"
-        procs = {}
-        for k, role in PARTS.items():
-            extra = ["--start-discovery-server"] if mode == "server" and k == 1 else []
-            procs[k] = hosts.popen(k, _ccc_cmd("run", str(SCENARIO), "--bag", str(tmp_path / f"host{k}"),
-                                               "--duration", str(DURATION), "--domain-id", str(domain), "--json",
-                                               "--quiet", "--role", role, *common, *extra),
-                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-        results = {}
-        for k, p in procs.items():
-            out, err = p.communicate(timeout=400)
-            results[k] = {"rc": p.returncode, "summary": json.loads(out) if out.strip() else {}, "stderr": err}
-    assert not [n for n in netns.list_namespaces() if n.startswith(name + "-")]
-    return results
-
-
 @needs_netns
 @pytest.mark.parametrize("mode", ["subnet", "server"])
 def test_split_graph_gives_the_single_host_bag(reference, tmp_path, mode):
-    parts = _split_run(tmp_path, mode, unique_domain_id())
+    import os
+    name = f"ccc{os.getpid() % 100000}{mode[0]}"
+    parts = netns.run_split_graph(_ccc_cmd(), SCENARIO, PARTS, mode, tmp_path, unique_domain_id(),
+                                  ("--duration", str(DURATION)), name=name)
+    assert not [n for n in netns.list_namespaces() if n.startswith(name + "-")]
     for k, part in parts.items():
         assert part["rc"] == 0, f"host {k}: {part['stderr'][-3000:]}"
         assert part["summary"]["completed"]

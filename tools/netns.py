@@ -177,6 +177,34 @@ def hosts(n: int, name: str | None = None, multicast: bool = True):
         yield h
 
 
+def run_split_graph(ccc: list[str], scenario, parts: dict[int, str], mode: str, out_dir, domain: int,
+                    extra: tuple[str, ...] = (), name: str | None = None, timeout: float = 600.0) -> dict[int, dict]:
+    """``ccc run SCENARIO --role ROLE`` of each part in its own emulated host (``parts``: host -> role) on
+    ``domain``; ``mode``: ``subnet`` (multicast route on every host) or ``server`` (a Discovery Server started
+    by host 1's launcher on its address, no multicast route anywhere). Data goes over UDP only, as between
+    computers (Fast DDS would otherwise use shared memory: the namespaces share /dev/shm). Returns
+    {host: {"rc", "summary" (the --json summary, {} if none), "stderr"}}; the hosts are gone afterwards."""
+    import json
+    if mode not in ("subnet", "server"):
+        raise ValueError(f"mode: {mode!r} must be subnet or server")
+    with Hosts(len(parts), name=name, multicast=mode == "subnet") as hosts:
+        common = ["--discovery", "subnet"] if mode == "subnet" else \
+            ["--discovery", f"server={hosts.address(1)}:11811"]
+        env = dict(os.environ, FASTDDS_BUILTIN_TRANSPORTS="UDPv4")
+        procs = {}
+        for k, role in parts.items():
+            start = ["--start-discovery-server"] if mode == "server" and k == 1 else []
+            procs[k] = hosts.popen(k, [*ccc, "run", str(scenario), "--bag", f"{out_dir}/host{k}",
+                                       "--domain-id", str(domain), "--json", "--quiet", "--role", role,
+                                       *common, *start, *extra],
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        results = {}
+        for k, proc in procs.items():
+            out, err = proc.communicate(timeout=timeout)
+            results[k] = {"rc": proc.returncode, "summary": json.loads(out) if out.strip() else {}, "stderr": err}
+    return results
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="tools/netns.py", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)

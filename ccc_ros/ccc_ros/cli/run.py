@@ -159,7 +159,8 @@ def dds_summary(graph, sim: dict, topics: dict) -> dict:
     nodes received (their stats files; ``topics`` has
     the full counts); and how long the graph took from the first process
     start to the sim's first step (``startup_s``: process start-up, discovery until every subscriber the sim
-    waits for is matched, and the sim's 0.5 s settle), when this part runs the sim."""
+    waits for is matched, and the sim's 0.5 s settle), when this part runs the sim; ``started_at``: that
+    first start, in seconds since the epoch (as the nodes' log lines are stamped)."""
     timing = graph.timing
     startup = None
     if "sim_exited" in timing and sim.get("wall_time_s") is not None:
@@ -169,7 +170,7 @@ def dds_summary(graph, sim: dict, topics: dict) -> dict:
             "ran": [k for _, nodes in graph.part_groups() for k, *_ in nodes],
             "processes": len(graph.part_groups()),
             "heard": {t: v["received"] for t, v in topics.items() if v["received"]},
-            "startup_s": startup}
+            "started_at": timing.get("started_at"), "startup_s": startup}
 
 
 def show_progress(bar: Progress, progress: dict | None) -> None:

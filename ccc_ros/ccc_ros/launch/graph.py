@@ -391,7 +391,7 @@ class Graph:
             raise ValueError(f"--processes: {self.opts.processes!r} must be one of {', '.join(PROCESSES)}")
         if "sim" not in self.roles():
             self.watch = dds.SimWatch(self.domain_id, self.discovery)
-        self.timing["started"] = time.monotonic()
+        self.timing["started"], self.timing["started_at"] = time.monotonic(), time.time()
         for name, nodes in self.part_groups():
             if len(nodes) == 1 and self.opts.processes == "node":
                 key, package, exe, ns = nodes[0]
