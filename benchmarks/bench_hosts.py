@@ -1,10 +1,13 @@
 """Benchmark of the graph beyond one machine (docs/scale.md): the three-truck scenario (scenarios/three_trucks.yaml)
 on one host against three emulated hosts (tools/netns.py: sim + recorder, truck 2, trucks 4 and 6), with
-multicast discovery on the subnet and with the Fast DDS Discovery Server on host 1 (no multicast route). Per
-configuration: the time from the first process start to the sim's first step (``startup_s``: process start-up,
-discovery until every subscriber the sim waits for is matched, the sim's 0.5 s settle), the part of it the sim
-waited for discovery once it existed (``sim wait``), the lockstep real-time factor, the wall time of the whole ``ccc run``, and whether /sim/truth equals the single-host run's; the ratios
-to the single host, all measured in this one invocation. Needs root (network namespaces).
+multicast discovery on the subnet and with the Fast DDS Discovery Server on host 1 (no multicast route).
+
+Per configuration: the time from the first process start to the sim's first step (``startup_s``: process
+start-up, discovery until every subscriber the sim waits for is matched, the sim's 0.5 s settle), the part of
+it the sim waited once its node existed (``sim wait``), the lockstep real-time factor, the wall time of the
+whole ``ccc run``, and how far each run's /sim/truth is from the first single-host run's; then the discovery
+time of a bare publisher/subscriber pair (one host, two hosts by subnet multicast, two hosts by a server). The
+ratios are to the single host, all measured in this one invocation. Needs root (network namespaces).
 
 Usage: . tools/env.sh && sudo -E python benchmarks/bench_hosts.py [--duration S] [--repeat N]
 """
@@ -160,15 +163,14 @@ def main() -> int:
               f"(medians), load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
         keys = ("startup_s", "sim_wait_s", "rtf")
         print(f"{'configuration':<18} {'startup s':>9} {'x single':>8} {'sim wait s':>10} {'x single':>8} "
-              f"{'RTF':>6} {'x single':>8} {'wall s':>7} {'max |dx| m':>11}")
+              f"{'RTF':>6} {'x single':>8} {'wall s':>7}  max |dx| m per run vs single run 1")
         base = {k: float(np.median([r[k] for r in rows["single host"]])) for k in keys}
         for name, runs in rows.items():
             med = {k: float(np.median([r[k] for r in runs])) for k in (*keys, "wall_s")}
-            worst = max(max(float(np.max(np.abs(t[k] - ref[k]))) for k in ref)
-                        for t in (_truth(r["bag"]) for r in runs))
+            dx = [max(float(np.max(np.abs(t[k] - ref[k]))) for k in ref) for t in (_truth(r["bag"]) for r in runs)]
             print(f"{name:<18} " + " ".join(f"{med[k]:>{w}.{d}f} {med[k] / base[k]:>8.2f}" for k, w, d in
                                             (("startup_s", 9, 2), ("sim_wait_s", 10, 2), ("rtf", 6, 3)))
-                  + f" {med['wall_s']:>7.1f} {worst:>11.2g}")
+                  + f" {med['wall_s']:>7.1f}  " + " ".join(f"{x:.2g}" for x in dx))
         print(f"\none publisher/subscriber pair, {args.pairs} times: discovery from the later participant's "
               "creation to the match")
         print(f"{'configuration':<18} {'median s':>9} {'max s':>7} {'x single':>8}")

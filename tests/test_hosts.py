@@ -194,3 +194,19 @@ def test_split_graph_gives_the_single_host_bag(reference, tmp_path, mode):
     assert sorted(got) == sorted(ref)
     worst = max(float(np.max(np.abs(got[k] - ref[k]))) for k in ref)
     assert worst <= 1e-6, f"{mode}: /sim/truth differs from the single-host run by {worst:.3g} m"
+
+
+def test_which_nodes_a_part_accepts_on_its_domain(tmp_path):
+    """A part of a split graph accepts the other parts' nodes (and their helper nodes), refuses its own (started
+    twice) and anything else; a whole-graph run accepts nothing but a concurrent probe that gives way to it."""
+    from ccc_ros.launch.graph import Graph, RunOptions
+    from ccc_ros.network import load_network
+    network = load_network(SCENARIO)
+    part = Graph(network, RunOptions(scenario=SCENARIO, run_dir=tmp_path, roles=dds.parse_roles("truck:2",
+                                                                                                [2, 4, 6])))
+    assert part.split()
+    assert part.own_node("/sim_node") and part.own_node("/truck_4/planning_node_bsm_reader")
+    assert not part.own_node("/truck_2/planning_node") and not part.own_node("/talker")
+    whole = Graph(network, RunOptions(scenario=SCENARIO, run_dir=tmp_path))
+    assert not whole.split() and not whole.own_node("/sim_node")
+    assert whole.own_node(f"/{dds.PROBE_NODE}_{10 ** 9}") and not whole.own_node(f"/{dds.PROBE_NODE}_1")

@@ -327,8 +327,5 @@ class SimWatch:
             self.seen = True
         return self.seen and not here
 
-    def heard_nodes(self) -> list[str]:
-        return graph_view(self.node, 0).nodes
-
     def close(self) -> None:
         self._cm.__exit__(None, None, None)

@@ -345,7 +345,8 @@ class Graph:
             return True
         mine = {dds.fully_qualified(k) for _, nodes in self.part_groups() for k, *_ in nodes}
         graph = {dds.fully_qualified(k) for _, nodes in self.process_groups(every=True) for k, *_ in nodes}
-        return name in graph - mine
+        # a node's helper nodes are named after it (planning_node_bsm_reader: its BSMs in their own executor)
+        return any(name == n or name.startswith(n + "_") for n in graph - mine)
 
     def claim(self) -> None:
         """Start the Discovery Server this launcher runs (if any), pick a free domain (none given) or check the
