@@ -109,10 +109,21 @@ class Hosts:
         except (NamespaceError, subprocess.CalledProcessError) as exc:
             self.down()
             raise NamespaceError(str(exc)) from None
+        except BaseException:          # Ctrl-C while creating: a with-block's __exit__ would not run
+            self.down()
+            raise
         return self
 
     def down(self) -> None:
-        remove(self.name)
+        """Remove everything of this set; a second Ctrl-C meanwhile does not cut the removal short."""
+        import threading
+        main = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+        try:
+            remove(self.name)
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, previous)
 
     def command(self, k: int, argv: list[str]) -> list[str]:
         return ["ip", "netns", "exec", self.ns(k), *argv]
