@@ -74,7 +74,7 @@ def test_summary_has_the_contract_fields(runs):
     assert -500.0 - 1e-6 <= summary["torque_min_nm"] <= summary["torque_max_nm"] <= 2314.3 + 1e-6
     # the truck follows its desired state closely on this mild profile
     assert summary["tracking_rms_gap_m"] < 1.0
-    assert summary["realtime_factor"] > 0      # how fast is the benchmarks' business (bench_graph.py)
+    assert summary["realtime_factor"] > 0      # its speed is measured by benchmarks/bench_graph.py, not asserted
     # every input was used in the step its stamp belongs to, every state answered with its own plan, and
     # perception's identifier models (if it fitted any in this short run) each attached at its fixed tick
     assert summary["lockstep"] == {"late_inputs": {"radar": 0, "bsm": 0}, "unmatched_states": 0,
