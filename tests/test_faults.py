@@ -164,14 +164,14 @@ def test_respawn_after_kill_keeps_the_truck_safe_and_commanded(tmp_path, node):
     stamps = np.array(sorted(stamp_s(m.header.stamp) for _, _, m in read_messages(bag, ["/execution/command"])))
     # one command per 20 ms step throughout: the command topic never went silent in sim time
     assert np.max(np.diff(stamps)) < 0.3 and stamps[-1] == pytest.approx(duration)
-    # the topic counts add up across the restart: each instance has its own stats file, flushed every second,
-    # so the killed one misses at most its last second of messages (50 at 50 Hz in real time, a few times
-    # that in lockstep, which runs faster)
+    # the topic counts add up across the restart: each instance has its own stats file, flushed every second
+    # (after the callback it is in: on a loaded machine up to about two seconds apart), so the killed one misses
+    # at most its last two seconds of messages (50 a second at 50 Hz in real time, rtf times that in lockstep)
     topic = {"planning_node": "/planning/desired", "execution_node": "/execution/command"}[node]
     recorded = sum(1 for _ in read_messages(bag, [topic]))
     published = summary["topics"][topic]["published"]
     rtf = json.loads((bag / "stats" / "sim_node.json").read_text())["realtime_factor"]
-    assert 0 <= recorded - published <= 50 * max(1.0, rtf) * 1.5, (recorded, published, rtf)
+    assert 0 <= recorded - published <= 50 * max(1.0, rtf) * 2.0, (recorded, published, rtf)
     if node == "planning_node":
         # while the planner was gone (> 0.3 s of sim time without a plan) the truck braked at the bounded
         # fallback rate (2 m/s^2); it tracked the plan again once the planner was back

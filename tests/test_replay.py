@@ -32,7 +32,8 @@ def test_openacc_excerpt_replays_through_perception_and_planning(tmp_path):
     assert params["perception_node"]["ros__parameters"]["own_gap_is_traffic"] is True
     assert set(report["senders"]) == {"1", "2", "3"}          # the three vehicles ahead of observer 4
     for rec in report["senders"].values():
-        assert set(rec) == {"causal_first_s", "link_length", "final_causal", "link_converged_s", "prediction_rms_mps"}
+        assert set(rec) == {"causal_first_s", "link_length", "final_causal", "link_converged_s", "prediction_rms_mps",
+                            "link_events"}
     links = [stamp_s(m.header.stamp) for _, _, m in read_messages(out, ["/perception/links"])]
     desired = [m for _, _, m in read_messages(out, ["/planning/desired"])]
     # 45 s of bag at 10 Hz (perception) and at the ego-state rate (planning), allowing the first second

@@ -136,7 +136,8 @@ def run(args: argparse.Namespace) -> int:
         summary["sim_only"] = "the scenario has no CCC truck: the sim ran alone, recorded (no truck metrics)"
     elif len(network.trucks) > 1:
         for i, check in design.per_truck.items():
-            summary.setdefault("trucks", {}).setdefault(str(i), {})["design_check"] = check.as_dict()
+            if f"truck:{i}" in roles:       # a part of a split graph reports the trucks it runs
+                summary.setdefault("trucks", {}).setdefault(str(i), {})["design_check"] = check.as_dict()
     if "recorder" in roles:
         try:
             summary |= summarize_bag(run_dir)
