@@ -17,7 +17,7 @@ from ccc_ros.network import load_network
 from ccc_studies.inprocess import run_in_process
 from sim_node.world import World
 
-SCENARIOS = (("default", 100.0), ("chain41", 50.0))     # (scenario, issue 26's real-time goal)
+SCENARIOS = (("default", 100.0), ("chain41", 50.0))     # (scenario, the real-time factor it should reach)
 
 
 def world_alone(network, duration: float) -> None:

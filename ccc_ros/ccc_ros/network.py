@@ -200,6 +200,16 @@ class Network:
         """The first CCC truck, if the scenario has one."""
         return next((v for v in self.vehicles if v.kind == "truck"), None)
 
+    def truck_at(self, index: int | None, purpose: str) -> Vehicle:
+        """CCC truck ``index`` (default the first), or NetworkError naming it and ``purpose`` ("to plan for")."""
+        if index is None:
+            if self.truck is None:
+                raise NetworkError(f"vehicles: the scenario has no vehicle of kind 'truck' {purpose}")
+            return self.truck
+        if not 0 <= index < len(self.vehicles) or self.vehicles[index].kind != "truck":
+            raise NetworkError(f"vehicles[{index}]: not a vehicle of kind 'truck' {purpose}")
+        return self.vehicles[index]
+
     @property
     def broadcasters(self) -> list[int]:
         """Indices of the vehicles that send BSMs."""

@@ -21,7 +21,7 @@ from .lockstep import GuardGate, RadarDelayQueue
 from .launch.graph import (CONTROL_STEP_S, PERCEPTION_REPORT_DELAY_S, execution_options, perception_parameters,
                            planner_parameters, planning_mode)
 from .models.range_policy import RangePolicy
-from .network import Network, NetworkError
+from .network import Network
 from .perception.observation import ObserverInputs, TickSchedule, perceive, sender_link_fields, truck_pipeline_config
 from .perception.pipeline import PerceptionPipeline
 from .planning.gain_schedule import gains_mode, schedule_from_parameters
@@ -72,13 +72,15 @@ class StackStep:
 
 
 def planner_from_parameters(prm: dict, perceive: bool, input_delay: float = CONTROL_STEP_S,
-                            gain_schedule=None) -> CCCPlanner:
-    """The CCC planner (2.12) of :func:`planner_parameters`' output (the planning node's parameters)."""
+                            gain_schedule=None, **options) -> CCCPlanner:
+    """The CCC planner (2.12) of :func:`planner_parameters`' output (the planning node's parameters);
+    ``options`` go to :class:`CCCPlanner`."""
     links = [PlannerLink(int(s), a, b, d, int(n), ls) for s, a, b, d, n, ls in
              zip(prm["link_source"], prm["link_alpha"], prm["link_beta"], prm["link_delay_s"],
                  prm["link_length"], prm["link_length_sum_m"])]
     return CCCPlanner(links, RangePolicy(prm["v_max_mps"], prm["h_st_m"], prm["h_go_m"]), input_delay=input_delay,
-                      perception_timeout=PERCEPTION_TIMEOUT_S if perceive else None, gain_schedule=gain_schedule)
+                      perception_timeout=PERCEPTION_TIMEOUT_S if perceive else None, gain_schedule=gain_schedule,
+                      **options)
 
 
 class TruckStack:
@@ -96,11 +98,7 @@ class TruckStack:
     def __init__(self, network: Network, index: int | None = None, controller: str = "asmc",
                  links: str | None = None, guard: bool = True, gains: str | None = None,
                  asmc_gains: str | None = None, engine_braking: bool | None = None) -> None:
-        if index is None:
-            if network.truck is None:
-                raise NetworkError("vehicles: the scenario has no vehicle of kind 'truck' to plan for")
-            index = network.truck.index
-        self.index = index
+        self.index = index = network.truck_at(index, "to plan for").index
         self.perceives = planning_mode(network, links) == "perception"
         prm = planner_parameters(network, slots=self.perceives, truck=index)
         planning = network.extra.get("planning") or {}

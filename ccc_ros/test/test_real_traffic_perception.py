@@ -1,4 +1,4 @@
-"""Issue 8: the significance detector and the link-length posterior on synthetic data with known answers
+"""The significance detector and the link-length posterior on synthetic data with known answers
 (the real-traffic report's tests: ccc_studies/test/test_real_traffic.py)."""
 import math
 from dataclasses import replace

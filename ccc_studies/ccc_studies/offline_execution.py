@@ -26,10 +26,10 @@ from ccc_ros.execution.level import Desired, ExecutionLevel
 from ccc_ros.launch.graph import planner_parameters
 from ccc_ros.models.chain import ChainSimulator
 from ccc_ros.models.disturbances import ConstantSignal, disturbances as make_disturbances
-from ccc_ros.models.range_policy import RangePolicy
 from ccc_ros.models.truck import ShiftMap, TruckParams, TruckPlant
 from ccc_ros.network import Network, bsm_temporary_id, parse_network
-from ccc_ros.planning.planner import CCCPlanner, PlannerLink
+from ccc_ros.planning.planner import CCCPlanner
+from ccc_ros.stack import planner_from_parameters
 
 # The paper's x_d (2.2): the law's u_d unbounded (the limits must be finite: far beyond any truck), no cap by
 # the planner's own safety guard, x_d never re-anchored onto the truck (the offline loop has no guard).
@@ -119,12 +119,8 @@ class ClosedLoopResult:
 def truck_planner(network: Network, **options) -> CCCPlanner:
     """The truck's planner for ``network`` (its links as the planning node configures them), inputs used as they
     are stamped (no lockstep input delay); ``options`` go to :class:`CCCPlanner` (default :data:`PAPER_PLANNER`)."""
-    prm = planner_parameters(network)
-    links = [PlannerLink(int(src), a, b, d, int(n), ls) for src, a, b, d, n, ls in
-             zip(prm["link_source"], prm["link_alpha"], prm["link_beta"], prm["link_delay_s"],
-                 prm["link_length"], prm["link_length_sum_m"])]
-    return CCCPlanner(links, RangePolicy(prm["v_max_mps"], prm["h_st_m"], prm["h_go_m"]), input_delay=0.0,
-                      **(PAPER_PLANNER | options))
+    return planner_from_parameters(planner_parameters(network), perceive=False, input_delay=0.0,
+                                   **(PAPER_PLANNER | options))
 
 
 def run_closed_loop(head_speed: Callable[[float], float], duration: float, controller: str = "asmc",

@@ -91,12 +91,9 @@ class SimNode(Node):
         spaces = list(p("truck_namespaces", [""]).value)
         trucks = self.world.truck_indices
         if trucks and len(spaces) != len(trucks):
-            if spaces == [""] and len(trucks) == 1:
-                pass
-            else:
-                raise ValueError(f"parameter truck_namespaces: {spaces!r} must name one namespace per truck "
-                                 f"({len(trucks)}: vehicles {trucks})")
-        self.namespaces = dict(zip(trucks, spaces if trucks else []))
+            raise ValueError(f"parameter truck_namespaces: {spaces!r} must name one namespace per truck "
+                             f"({len(trucks)}: vehicles {trucks})")
+        self.namespaces = dict(zip(trucks, spaces))
         self._last_command_wall: dict[int, float | None] = {i: None for i in trucks}
         self._last_command_stamp = {i: -math.inf for i in trucks}
         self._commanded: set[int] = set()       # lockstep: trucks whose command for the current step came

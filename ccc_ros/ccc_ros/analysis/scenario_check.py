@@ -134,14 +134,7 @@ def scenario_design_check(network: Network, slots: bool = False, truck: int | No
     Raises:
         NetworkError: no truck, no equilibrium, or the truck's links outside Theorem 1 (link named with value).
     """
-    if truck is None:
-        truck = network.truck
-        if truck is None:
-            raise NetworkError("vehicles: the scenario has no vehicle of kind 'truck' to check")
-    else:
-        if not 0 <= truck < len(network.vehicles) or network.vehicles[truck].kind != "truck":
-            raise NetworkError(f"vehicles[{truck}]: not a vehicle of kind 'truck' to check")
-        truck = network.vehicles[truck]
+    truck = network.truck_at(truck, "to check")
     v_star = None if network.h_star is not None else equilibrium_speed(network)
     gaps = equilibrium_gaps(network, v_star)
     check_vehicle_theory(truck, gaps[truck.index])

@@ -83,14 +83,7 @@ def planner_parameters(network: Network, slots: bool = False, truck: int | None 
     ``slots`` (planning in perception mode): a V2V link only gives the link length i - j of a slot that
     perception fills with whichever broadcaster it finds causal at that length, so vehicle j need not
     broadcast itself (in a cut-in scenario the vehicle j of the slot is not even there at first)."""
-    if truck is None:
-        truck = network.truck
-        if truck is None:
-            raise NetworkError("vehicles: the scenario has no vehicle of kind 'truck' to plan for")
-    else:
-        if not 0 <= truck < len(network.vehicles) or network.vehicles[truck].kind != "truck":
-            raise NetworkError(f"vehicles[{truck}]: not a vehicle of kind 'truck' to plan for")
-        truck = network.vehicles[truck]
+    truck = network.truck_at(truck, "to plan for")
     i = truck.index
     src, alpha, beta, delay, n, lsum = [], [], [], [], [], []
     for k, lk in enumerate(truck.links):
