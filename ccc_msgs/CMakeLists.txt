@@ -17,6 +17,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SenderLink.msg"
   "msg/PerceptionReport.msg"
   "msg/SimTruth.msg"
+  "msg/GainCertificate.msg"
   DEPENDENCIES std_msgs builtin_interfaces
 )
 

@@ -18,16 +18,56 @@ from types import SimpleNamespace
 from .execution.level import Command, Desired, ExecutionLevel
 from .execution.safety_guard import SafetyGuard
 from .lockstep import GuardGate, RadarDelayQueue
-from .launch.graph import (CONTROL_STEP_S, PERCEPTION_REPORT_DELAY_S, execution_options, perception_parameters,
-                           planner_parameters, planning_mode)
+from .launch.graph import (CONTROL_STEP_S, PERCEPTION_REPORT_DELAY_S, execution_options, gain_parameters,
+                           perception_parameters, planner_parameters, planning_mode)
 from .models.range_policy import RangePolicy
 from .network import Network
 from .perception.observation import ObserverInputs, TickSchedule, perceive, sender_link_fields, truck_pipeline_config
 from .perception.pipeline import PerceptionPipeline
-from .planning.gain_schedule import gains_mode, schedule_from_parameters
+from .planning.gain_schedule import Certificate, schedule_from_parameters
 from .planning.planner import L_AV_M, PERCEPTION_TIMEOUT_S, CCCPlanner, PlannerLink, perceived_assignment
 
 CERTIFICATE_PERIOD_S = 1.0   # the certificate is sampled (published by the node) once a second
+
+
+class CertificateLog:
+    """The runtime certificate of a planner's gain schedule: sampled every CERTIFICATE_PERIOD_S of state time
+    from the first step (``samples``: what ``certificate_summary`` weighs, one period each; what planning_node
+    publishes on planning/certificate), and every change of its state between two steps (``transitions``:
+    certified / unverified / uncertified, as planning_node reports them on /diagnostics)."""
+
+    def __init__(self, period: float = CERTIFICATE_PERIOD_S) -> None:
+        self.period = period
+        self.samples: list[Certificate] = []
+        self.transitions: list[dict] = []
+        self._next = -math.inf
+        self._state: str | None = None
+
+    def step(self, schedule, t: float) -> tuple[Certificate | None, dict | None]:
+        """After the planner's step at ``t``: (the periodic sample if one is due, the transition if the state
+        changed since the previous step)."""
+        cert = schedule.certificate(t)
+        change = None
+        if self._state is not None and cert.state != self._state:
+            change = {"time": t, "from": self._state, "to": cert.state, "certificate": cert}
+            self.transitions.append(change)
+        self._state = cert.state
+        sample = None
+        if t >= self._next - 1e-9:
+            sample = cert
+            self.samples.append(cert)
+            self._next = t + self.period
+        return sample, change
+
+
+def observe_model_errors(planner: CCCPlanner, senders) -> None:
+    """Give the gain schedule (designed gains) the identifier's prediction RMS of every sender of a perception
+    report (``temporary_id``, ``prediction_rms``; negative: not identified yet): what validates its model."""
+    schedule = planner.gain_schedule
+    if schedule is None:
+        return
+    for p in senders:
+        schedule.observe_model_error(int(p.temporary_id), float(p.prediction_rms))
 
 
 class TruckPerception:
@@ -51,10 +91,7 @@ class TruckPerception:
         reports = perceive(self.pipeline, self.inputs, t, t - CONTROL_STEP_S)
         perceived = [SimpleNamespace(temporary_id=int(sid), **sender_link_fields(r))
                      for sid, r in sorted(reports.items())]
-        schedule = self.planner.gain_schedule
-        if schedule is not None:
-            for p in perceived:
-                schedule.observe_model_error(p.temporary_id, p.prediction_rms)
+        observe_model_errors(self.planner, perceived)
         self.planner.hold_assignment(t, perceived_assignment(self.planner.links, perceived, self.lengths, L_AV_M),
                                      PERCEPTION_REPORT_DELAY_S)
 
@@ -72,14 +109,26 @@ class StackStep:
 
 
 def planner_from_parameters(prm: dict, perceive: bool, input_delay: float = CONTROL_STEP_S,
-                            gain_schedule=None, **options) -> CCCPlanner:
-    """The CCC planner (2.12) of :func:`planner_parameters`' output (the planning node's parameters);
+                            perception_timeout: float | None = PERCEPTION_TIMEOUT_S, **options) -> CCCPlanner:
+    """The CCC planner (2.12) of the planning node's parameters (:func:`planner_parameters`' output, with
+    :func:`gain_parameters`' ``gains`` = designed: the gain schedule of :func:`schedule_from_parameters`,
+    ``predecessor_only_alpha`` / ``_beta`` its radar gains without V2V, negative: the configured ones); ``perception_timeout`` applies when ``perceive``;
     ``options`` go to :class:`CCCPlanner`."""
     links = [PlannerLink(int(s), a, b, d, int(n), ls) for s, a, b, d, n, ls in
              zip(prm["link_source"], prm["link_alpha"], prm["link_beta"], prm["link_delay_s"],
                  prm["link_length"], prm["link_length_sum_m"])]
+    gains = prm.get("gains", "configured")
+    if gains not in ("configured", "designed"):
+        raise ValueError(f"parameter gains: {gains!r} must be 'configured' or 'designed'")
+    schedule = None
+    if gains == "designed":
+        po = {k: float(prm.get(f"predecessor_only_{k}", -1.0)) for k in ("alpha", "beta")}
+        if (po["alpha"] < 0) != (po["beta"] < 0) or not all(math.isfinite(v) for v in po.values()):
+            raise ValueError(f"parameters predecessor_only_alpha, _beta: {po['alpha']!r}, {po['beta']!r} must "
+                             "both be >= 0 (or both negative: the radar link's configured gains)")
+        schedule = schedule_from_parameters(prm, po if po["alpha"] >= 0 else None)
     return CCCPlanner(links, RangePolicy(prm["v_max_mps"], prm["h_st_m"], prm["h_go_m"]), input_delay=input_delay,
-                      perception_timeout=PERCEPTION_TIMEOUT_S if perceive else None, gain_schedule=gain_schedule,
+                      perception_timeout=perception_timeout if perceive else None, gain_schedule=schedule,
                       **options)
 
 
@@ -100,20 +149,22 @@ class TruckStack:
                  asmc_gains: str | None = None, engine_braking: bool | None = None) -> None:
         self.index = index = network.truck_at(index, "to plan for").index
         self.perceives = planning_mode(network, links) == "perception"
-        prm = planner_parameters(network, slots=self.perceives, truck=index)
-        planning = network.extra.get("planning") or {}
-        self.gains = gains_mode(planning, gains)
-        schedule = schedule_from_parameters(prm, planning.get("predecessor_only")) if self.gains == "designed" \
-            else None
-        self.planner = planner_from_parameters(prm, self.perceives, gain_schedule=schedule)
-        self.certificates: list = []       # the schedule's certificate once a second (designed gains)
-        self._next_certificate = -math.inf
+        prm = planner_parameters(network, slots=self.perceives, truck=index) | gain_parameters(network, gains)
+        self.gains = prm["gains"]
+        self.planner = planner_from_parameters(prm, self.perceives)
+        # designed gains: the schedule's certificate once a second and its transitions
+        self.certificate_log = CertificateLog() if self.planner.gain_schedule is not None else None
         self.perception = TruckPerception(network, self.planner) if self.perceives else None
         self.level = ExecutionLevel(controller, **execution_options(network, asmc_gains, engine_braking))
         # the guard sees radar one control period after its stamp, as execution_node does in lockstep
         self.radar_queue = RadarDelayQueue(CONTROL_STEP_S)
         self.guard = GuardGate(SafetyGuard(), enabled=guard)
         self._steps = 0
+
+    @property
+    def certificates(self) -> list[Certificate]:
+        """The certificate once a second (designed gains; [] with configured gains)."""
+        return self.certificate_log.samples if self.certificate_log is not None else []
 
     def sense(self, radar: list, deliveries: list) -> None:
         """This step's radar samples and BSM deliveries, to planning and perception as they arrive."""
@@ -139,10 +190,8 @@ class TruckStack:
         if self.perception is not None:
             self.perception.tick(t, s, v)
         plan = self.planner.step(t)
-        schedule = self.planner.gain_schedule
-        if schedule is not None and t >= self._next_certificate - 1e-9:
-            self.certificates.append(schedule.certificate(t))
-            self._next_certificate = t + CERTIFICATE_PERIOD_S
+        if self.certificate_log is not None:
+            self.certificate_log.step(self.planner.gain_schedule, t)
         if self.perception is not None:
             self.perception.take_events()
         limit = self.guard.accel_limit(t, v)

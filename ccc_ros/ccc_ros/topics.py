@@ -22,7 +22,8 @@ STATE = "vehicle/state"
 LINKS = "perception/links"
 DESIRED = "planning/desired"
 COMMAND = "execution/command"
-TRUCK_TOPICS = (BSM, RADAR, STATE, LINKS, DESIRED, COMMAND)
+CERTIFICATE = "planning/certificate"     # the gains' runtime certificate, once a second (designed gains)
+TRUCK_TOPICS = (BSM, RADAR, STATE, LINKS, DESIRED, COMMAND, CERTIFICATE)
 
 # the graph's global topics
 CLOCK = "/clock"
@@ -33,6 +34,7 @@ GLOBAL_TOPICS = (CLOCK, TRUTH, DIAGNOSTICS)
 TYPES = {BSM: "ccc_msgs/msg/BasicSafetyMessage", RADAR: "ccc_msgs/msg/RadarTrack",
          STATE: "ccc_msgs/msg/VehicleState", LINKS: "ccc_msgs/msg/PerceptionReport",
          DESIRED: "ccc_msgs/msg/DesiredState", COMMAND: "ccc_msgs/msg/ActuatorCommand",
+         CERTIFICATE: "ccc_msgs/msg/GainCertificate",
          CLOCK: "rosgraph_msgs/msg/Clock", TRUTH: "ccc_msgs/msg/SimTruth",
          DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray"}
 
@@ -68,7 +70,7 @@ SPEC_CLOCK = QosSpec("reliable", 1000)
 # The QoS each topic's publishers offer (sim, planning, execution, perception). DDS discovery does not carry
 # history and depth, so the recorder writes them into a bag's offered QoS from here.
 PUBLISHER_QOS = {BSM: SPEC_BSM, RADAR: SPEC_SENSOR, STATE: SPEC_SENSOR, LINKS: SPEC_SENSOR, DESIRED: SPEC_SENSOR,
-                 COMMAND: SPEC_SENSOR, TRUTH: SPEC_SENSOR, DIAGNOSTICS: SPEC_SENSOR, CLOCK: SPEC_CLOCK}
+                 COMMAND: SPEC_SENSOR, CERTIFICATE: SPEC_SENSOR, TRUTH: SPEC_SENSOR, DIAGNOSTICS: SPEC_SENSOR, CLOCK: SPEC_CLOCK}
 
 
 def truck_namespace(index: int) -> str:
@@ -137,6 +139,7 @@ TOPIC_STATE = truck_topic(None, STATE)
 TOPIC_LINKS = truck_topic(None, LINKS)
 TOPIC_DESIRED = truck_topic(None, DESIRED)
 TOPIC_COMMAND = truck_topic(None, COMMAND)
+TOPIC_CERTIFICATE = truck_topic(None, CERTIFICATE)
 TOPIC_TRUTH = TRUTH
 TOPIC_DIAGNOSTICS = DIAGNOSTICS
 TOPIC_CLOCK = CLOCK

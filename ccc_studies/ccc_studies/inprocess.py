@@ -13,6 +13,7 @@ import numpy as np
 
 from ccc_ros.launch.graph import CONTROL_STEP_S
 from ccc_ros.network import Network
+from ccc_ros.planning.planner import RADAR
 from ccc_ros.stack import TruckStack
 
 from sim_node.world import World
@@ -30,6 +31,8 @@ class TruckRows:
     fallback_links: np.ndarray     # links in use below the configured number
     guard: np.ndarray
     perception_assignments: list | None = None
+    desired_acceleration: np.ndarray | None = None   # u_d, the planner's output
+    v2v_links: list | None = None                    # per step the link lengths of the V2V links in use
 
 
 @dataclass
@@ -78,14 +81,14 @@ def run_in_process(network: Network, controller: str = "asmc", duration: float |
     ``ccc run --links`` (default: the scenario's planning.mode). A chain without a truck is the world alone
     (``truck`` -1, no truck rows). ``gains`` as ``ccc run --gains`` (default: the scenario's planning.gains);
     with designed gains ``extra`` holds the first truck's ``certificate`` summary, ``certificates`` (one a
-    second) and ``gain_schedule`` (designs, switches, design times). ``asmc_gains`` and ``engine_braking`` as
-    ``ccc run --asmc-gains`` / ``--no-engine-braking`` (default: the scenario's execution section)."""
+    second), ``certificate_transitions`` (time, from, to) and ``gain_schedule`` (designs, switches, design
+    times). ``asmc_gains`` and ``engine_braking`` as ``ccc run --asmc-gains`` / ``--no-engine-braking`` (default: the scenario's execution section)."""
     world = World(network, step=CONTROL_STEP_S, seed=seed)
     stacks = {i: TruckStack(network, i, controller, links, guard, gains, asmc_gains, engine_braking)
               for i in world.truck_indices}
     steps = int(round((duration or network.duration) / CONTROL_STEP_S))
     t_rows, s_rows, v_rows = [], [], []
-    rows = {i: {k: [] for k in ("sd", "vd", "te", "gear", "fb", "guard")} for i in stacks}
+    rows = {i: {k: [] for k in ("sd", "vd", "te", "gear", "fb", "guard", "ud", "v2v")} for i in stacks}
     out = world.sense_initial()
     for k in range(steps + 1):
         t = out.time
@@ -101,7 +104,10 @@ def run_in_process(network: Network, controller: str = "asmc", duration: float |
             plan, cmd = got.plan, got.command
             r = rows[i]
             for key, val in (("sd", plan.position), ("vd", plan.speed), ("te", cmd.engine_torque),
-                             ("gear", cmd.gear), ("fb", got.links_down), ("guard", cmd.controller == "guard")):
+                             ("gear", cmd.gear), ("fb", got.links_down), ("guard", cmd.controller == "guard"),
+                             ("ud", plan.acceleration),
+                             ("v2v", frozenset(st.link.link_length for st in plan.links
+                                               if st.active and st.link.source != RADAR))):
                 r[key].append(val)
             commands[i] = cmd
         if k == steps:
@@ -111,7 +117,8 @@ def run_in_process(network: Network, controller: str = "asmc", duration: float |
         out = world.advance()
     trucks = {i: TruckRows(i, np.array(r["sd"]), np.array(r["vd"]), np.array(r["te"]), np.array(r["gear"]),
                            np.array(r["fb"]), np.array(r["guard"]),
-                           stacks[i].perception.events if stacks[i].perception is not None else None)
+                           stacks[i].perception.events if stacks[i].perception is not None else None,
+                           np.array(r["ud"]), r["v2v"])
               for i, r in rows.items()}
     first = trucks.get(world.truck_index) or TruckRows(-1, *(np.zeros(0) for _ in range(6)))
     designed = {}
@@ -122,6 +129,8 @@ def run_in_process(network: Network, controller: str = "asmc", duration: float |
         sch = lead.planner.gain_schedule
         designed = {"certificate": certificate_summary(lead.certificates, CERTIFICATE_PERIOD_S),
                     "certificates": [c.as_dict() for c in lead.certificates],
+                    "certificate_transitions": [{k: v for k, v in tr.items() if k != "certificate"}
+                                                for tr in lead.certificate_log.transitions],
                     "gain_schedule": {"designs": sch.designs, "switches": sch.switches, "events": sch.events,
                                       "design_times_s": sch.design_times}}
     return LoopResult(np.array(t_rows), np.array(s_rows), np.array(v_rows), world.lengths.copy(), first.index,

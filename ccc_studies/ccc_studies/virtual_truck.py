@@ -196,7 +196,8 @@ def build_scenario(csv: Path, variant: str, broadcasters: list[int] | None = Non
 
 # ---- running -----------------------------------------------------------------------------------------------
 def run_graph(scenario: Path, run_dir: Path, links: str, domain_id: int | None = None) -> dict:
-    """One graph run (lockstep); returns its summary (as ``ccc run`` writes it)."""
+    """One graph run (lockstep), the gains the scenario's planning.gains (as in process); returns its summary
+    (as ``ccc run`` writes it)."""
     from ccc_ros.bag.summary import merge_topic_stats, summarize_bag
     from ccc_ros.launch.graph import Graph, RunOptions
     from ccc_ros.network import load_network
@@ -311,6 +312,13 @@ def graph_variant(scenario_path: Path, run_dir: Path, variant: str, domain_id: i
     series, raw = series_from_bag(run_dir)
     info = {"mode": "graph", "realtime_factor": summary.get("realtime_factor"),
             "guard_or_fallback_steps": summary.get("fallback_steps"), "planning": _planning_stats(run_dir)}
+    if "certificate" in summary:
+        # designed gains: the certificates the planning node published, checked as in process
+        from ccc_ros.bag.summary import bag_certificates
+        certs = [c.as_dict() for c in bag_certificates(run_dir)]
+        info["certificate"] = summary["certificate"]
+        info["certificate_check"] = certificate_check(series, certs)
+        info["certificates"] = certs
     info["wall_time_s"] = time.monotonic() - t0
     return series, raw, info
 
@@ -408,7 +416,9 @@ def _planning_stats(run_dir: Path) -> dict:
     extra = data.get("extra", data)
     return {"link_events": extra.get("link_events", [])[:40], "n_link_events": len(extra.get("link_events", [])),
             "rejected": extra.get("rejected", {}),
-            "perception_assignments": extra.get("perception_assignments", [])[:40]}
+            "perception_assignments": extra.get("perception_assignments", [])[:40],
+            **({"certificate_transitions": extra["certificate_transitions"]}
+               if "certificate_transitions" in extra else {})}
 
 
 COLUMNS = (("std_ratio_vs_predecessor", "std/last car"), ("linf_ratio_vs_predecessor", "L∞/last car"),

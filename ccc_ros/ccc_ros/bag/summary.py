@@ -12,6 +12,7 @@ from .reader import open_bag, read_messages, stamp_s
 
 SUMMARY_TOPICS = ["/sim/truth", "/vehicle/state", "/planning/desired", "/execution/command"]
 TRUCK_TOPICS = ["/vehicle/state", "/planning/desired", "/execution/command"]
+CERTIFICATE_TOPIC = "/planning/certificate"     # designed gains only (not every truck's bag has it)
 _TRUCK_TOPIC = re.compile(r"^/truck_(\d+)(/.*)$")
 
 
@@ -60,6 +61,24 @@ def _truck_metrics(t: np.ndarray, spd: np.ndarray, gaps: np.ndarray, truck: int,
     return out
 
 
+def certificate_from_msg(msg):
+    """A recorded GainCertificate as the :class:`~ccc_ros.planning.gain_schedule.Certificate` it was made from."""
+    from ..planning.gain_schedule import Certificate
+    return Certificate(stamp_s(msg.header.stamp), msg.state, bool(msg.plant_stable), bool(msg.string_stable),
+                       msg.peak_gain, msg.peak_omega, msg.delay_margin_s, msg.margin, msg.model, msg.model_error,
+                       msg.age_s, gains={str(n): [a, b] for n, a, b in zip(msg.gain_link_length, msg.gain_alpha,
+                                                                          msg.gain_beta)},
+                       links=[[int(n), d, int(s)] for n, d, s in zip(msg.link_length, msg.link_delay_s,
+                                                                    msg.link_sender)],
+                       reasons=list(msg.reasons))
+
+
+def bag_certificates(bag: str | Path, namespace: str = "") -> list:
+    """The certificates a truck's planner published (its planning/certificate, ``namespace`` '' = the root)."""
+    topic = f"/{namespace}{CERTIFICATE_TOPIC}" if namespace else CERTIFICATE_TOPIC
+    return [certificate_from_msg(msg) for _, _, msg in read_messages(bag, [topic])]
+
+
 def summarize_bag(bag: str | Path, transient_s: float = 30.0, trucks: dict[int, str] | None = None) -> dict:
     """Metrics of the trucks in a recorded run: the first truck's at the top level, every truck's in
     ``trucks`` (by vehicle index, as a string key).
@@ -69,18 +88,20 @@ def summarize_bag(bag: str | Path, transient_s: float = 30.0, trucks: dict[int, 
     tracking_rms_gap_m: RMS of (truck gap - desired gap) = s_d - s, on matching stamps; tracking_rms_speed_mps
     likewise v - v_d. speed_amplification: max |v_truck - v*| / max |v_head - v*| for t >= transient_s,
     v* the head's mean speed there. min_gap_m: the truck's smallest bumper-to-bumper gap; collision: any
-    vehicle reached the one ahead.
+    vehicle reached the one ahead. certificate (a truck with designed gains): time certified / unverified /
+    uncertified and the smallest margin, of its recorded planning/certificate messages (``certificate_summary``,
+    as the in-process loop computes it from the same samples).
     """
     if trucks is None:
         trucks = bag_truck_namespaces(bag)
     truth_t, pos, spd, lengths, coll, first = [], [], [], None, False, -1
     by_topic = {}
     for ns in (trucks.values() if trucks else [""]):
-        for topic in TRUCK_TOPICS:
+        for topic in (*TRUCK_TOPICS, CERTIFICATE_TOPIC):
             by_topic[f"/{ns}{topic}" if ns else topic] = (ns, topic)
-    state, desired, cmd = {}, {}, {}
+    state, desired, cmd, certs = {}, {}, {}, {}
     for ns in (trucks.values() if trucks else [""]):
-        state[ns], desired[ns], cmd[ns] = {}, {}, []
+        state[ns], desired[ns], cmd[ns], certs[ns] = {}, {}, [], []
     for topic, _, msg in read_messages(bag, ["/sim/truth", *by_topic]):
         if topic == "/sim/truth":
             truth_t.append(stamp_s(msg.header.stamp))
@@ -96,6 +117,8 @@ def summarize_bag(bag: str | Path, transient_s: float = 30.0, trucks: dict[int, 
             state[ns][key] = (msg.position, msg.speed)
         elif kind == "/planning/desired":
             desired[ns][key] = (msg.position, msg.speed)
+        elif kind == CERTIFICATE_TOPIC:
+            certs[ns].append(certificate_from_msg(msg))
         else:
             cmd[ns].append((stamp_s(msg.header.stamp), msg.engine_torque, int(msg.gear), msg.brake_force,
                             bool(msg.fallback)))
@@ -113,7 +136,11 @@ def summarize_bag(bag: str | Path, transient_s: float = 30.0, trucks: dict[int, 
         trucks = {first: ""}
     per_truck = {i: _truck_metrics(t, spd, gaps, i, state[ns], desired[ns], cmd[ns], transient_s)
                  for i, ns in trucks.items() if i > 0}
-    if per_truck:
+    for i, ns in trucks.items():
+        if i > 0 and certs[ns]:
+            from ..planning.gain_schedule import certificate_summary
+            from ..stack import CERTIFICATE_PERIOD_S
+            per_truck[i]["certificate"] = certificate_summary(certs[ns], CERTIFICATE_PERIOD_S)    if per_truck:
         out |= per_truck[min(per_truck)]
         out["trucks"] = {str(i): m for i, m in per_truck.items()}
     return out

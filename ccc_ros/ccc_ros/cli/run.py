@@ -36,6 +36,10 @@ def add_parser(sub) -> None:
     p.add_argument("--links", choices=("configured", "perception"), default=None,
                    help="V2V links of the truck: as configured in the scenario, or chosen and sized by perception "
                         "(default: the scenario's planning.mode, else configured)")
+    p.add_argument("--gains", choices=("configured", "designed"), default=None,
+                   help="the planner's gains: as configured in the scenario, or designed by the truck for the links "
+                        "it has, with a certificate once a second on planning/certificate and /diagnostics "
+                        "(default: the scenario's planning.gains, else configured)")
     p.add_argument("--no-guard", action="store_true", help="disable the execution level's safety guard")
     p.add_argument("--asmc-gains", choices=("tuned", "paper"), default=None,
                    help="ASMC gains: tuned (Gamma_1 = 3e4) or the paper's section 4.2 values (Gamma_1 = 100); "
@@ -72,8 +76,8 @@ def run(args: argparse.Namespace) -> int:
     from ..bag.summary import format_table, lockstep_exactness, merge_topic_stats, realtime_deadlines, summarize_bag
     from ..bag.writer import BagError
     from ..launch import dds
-    from ..launch.graph import (Graph, RunOptions, design_check, execution_options, planner_parameters,
-                                planning_mode, truck_namespaces)
+    from ..launch.graph import (Graph, RunOptions, design_check, execution_options, gain_parameters,
+                                planner_parameters, planning_mode, truck_namespaces)
     from ..network import NetworkError, load_network
     if args.scenario is None:
         args.scenario = shipped_scenario("default")
@@ -82,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
         for truck in network.trucks:
             planner_parameters(network, slots=planning_mode(network, args.links) == "perception", truck=truck.index)
         execution_options(network, args.asmc_gains, args.engine_braking)
+        gain_parameters(network, args.gains)
         if args.duration is not None and not args.duration > 0:
             raise NetworkError(f"--duration: {args.duration} must be > 0")
         if args.seed is not None and args.seed < 0:
@@ -107,6 +112,7 @@ def run(args: argparse.Namespace) -> int:
                       duration=args.duration, seed=args.seed, controller=args.controller,
                       asmc_gains=args.asmc_gains, engine_braking=args.engine_braking,
                       domain_id=args.domain_id, guard=not args.no_guard, respawn=args.respawn, links=args.links,
+                      gains=args.gains,
                       allow_unstable=args.allow_unstable, foxglove_port=args.foxglove,
                       foxglove_host=args.foxglove_host, processes=args.processes, discovery=discovery,
                       roles=roles)

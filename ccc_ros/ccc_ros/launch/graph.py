@@ -106,6 +106,21 @@ def planner_parameters(network: Network, slots: bool = False, truck: int | None 
             "v_max_mps": float(rp.v_max), "h_st_m": float(rp.h_st), "h_go_m": float(rp.h_go)}
 
 
+def gain_parameters(network: Network, gains: str | None = None) -> dict:
+    """The planning node's gain parameters: ``gains`` (``configured`` | ``designed``: ``ccc run --gains``, else the
+    scenario's planning.gains) and ``predecessor_only_alpha`` / ``_beta`` (the radar link's gains without V2V under
+    designed gains, the scenario's planning.predecessor_only; -1 = the radar link's configured gains)."""
+    from ..planning.gain_schedule import gains_mode
+    planning = network.extra.get("planning") or {}
+    try:
+        mode = gains_mode(planning, gains)
+    except ValueError as exc:
+        raise NetworkError(f"--gains / {exc}") from None
+    po = planning.get("predecessor_only")      # checked by parse_network
+    return {"gains": mode, "predecessor_only_alpha": float(po["alpha"]) if po else -1.0,
+            "predecessor_only_beta": float(po["beta"]) if po else -1.0}
+
+
 def execution_options(network: Network, gains: str | None = None, engine_braking: bool | None = None) -> dict:
     """The execution level's ``gains`` and ``engine_braking``: the given ones, else the scenario's
     ``execution: {gains: tuned|paper, engine_braking: true|false}``, else tuned gains with engine braking."""
@@ -147,6 +162,7 @@ class RunOptions:
     guard: bool = True
     respawn: bool = False
     links: str | None = None      # "configured" | "perception" (default: the scenario's planning.mode)
+    gains: str | None = None      # "configured" | "designed" (default: the scenario's planning.gains)
     allow_unstable: bool = False  # run a truck whose links the design check finds plant unstable
     foxglove_port: int | None = None   # serve the live Foxglove view on this port (None: no view)
     foxglove_host: str = "127.0.0.1"
@@ -267,6 +283,7 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
         waits = {"perception_wait_s": (COMPOSED_WAIT_S if composed else PERCEPTION_WAIT_S) if lockstep else 0.0}
         return {
             "planning_node": {**planner_parameters(network, slots=mode == "perception", truck=i),
+                              **gain_parameters(network, opts.gains),
                               "stats_file": str(sdir / f"{node_key(ns, 'planning_node')}.json"),
                               "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
                               "perception_delay_s": PERCEPTION_REPORT_DELAY_S if lockstep else 0.0,

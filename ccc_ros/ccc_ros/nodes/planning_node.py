@@ -4,6 +4,12 @@ Links come from parameters (parallel arrays ``link_source`` (BSM temporary id, -
 ahead), ``link_alpha``, ``link_beta``, ``link_delay_s``, ``link_length``, ``link_length_sum_m``); the range
 policy from ``v_max_mps``, ``h_st_m``, ``h_go_m``. Each /vehicle/state message triggers one step stamped
 with the state's time, so the node is deterministic in lockstep and follows the clock in real time.
+
+``gains: designed`` (``ccc run --gains designed``): the truck designs its gains for the links it has
+(:mod:`ccc_ros.planning.gain_schedule`, the planner :class:`ccc_ros.stack.TruckStack` runs), and publishes their
+certificate once a second on planning/certificate (GainCertificate) and on /diagnostics (status
+``<node>/certificate``: OK certified, WARN unverified, ERROR uncertified), and on /diagnostics again at every
+change of its state (docs/designed_gains.md).
 """
 from __future__ import annotations
 
@@ -12,20 +18,20 @@ import sys
 
 import numpy as np
 
-from ccc_msgs.msg import BasicSafetyMessage, DesiredState, LinkUse, PerceptionReport, RadarTrack, VehicleState
-from diagnostic_msgs.msg import DiagnosticArray
+from ccc_msgs.msg import (BasicSafetyMessage, DesiredState, GainCertificate, LinkUse, PerceptionReport, RadarTrack,
+                          VehicleState)
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Header
 
-from ..models.range_policy import RangePolicy
-from ..planning.planner import (L_AV_M, PERCEPTION_TIMEOUT_S, RADAR, CCCPlanner, PlannerLink,
-                                perceived_assignment)
+from ..planning.planner import L_AV_M, PERCEPTION_TIMEOUT_S, RADAR, perceived_assignment
 from ..planning.supervision import LinkSupervisor
 from .input_gate import InputGate
 from ..lockstep import NEW, REPEAT, PerceptionWait, PlanHold, ResentStateFilter
+from ..stack import CertificateLog, observe_model_errors, planner_from_parameters
 from .. import topics
-from .common import MatchedGate, TopicStats, diagnostic, drain, from_time, run_node
+from .common import MatchedGate, TopicStats, _fmt, diagnostic, drain, from_time, run_node
 from .qos import QOS_BSM, QOS_NEWEST, QOS_SENSOR
 
 
@@ -36,34 +42,45 @@ class PlanningNode(Node):
     def __init__(self, **node_kwargs) -> None:
         super().__init__("planning_node", **node_kwargs)
         self.topic_names = {name: self.resolve_topic_name(name) for name in
-                      (topics.BSM, topics.RADAR, topics.STATE, topics.LINKS, topics.DESIRED, topics.DIAGNOSTICS)}
+                      (topics.BSM, topics.RADAR, topics.STATE, topics.LINKS, topics.DESIRED, topics.DIAGNOSTICS,
+                       topics.CERTIFICATE)}
         p = self.declare_parameter
         sources = list(p("link_source", [RADAR]).value)
         n = len(sources)
-        alpha = list(p("link_alpha", [0.3] * n).value)
-        beta = list(p("link_beta", [0.5] * n).value)
-        delay = list(p("link_delay_s", [0.5] * n).value)
-        length = list(p("link_length", [1] * n).value)
-        lsum = list(p("link_length_sum_m", [0.0] * n).value)
-        for name, arr in (("link_alpha", alpha), ("link_beta", beta), ("link_delay_s", delay),
-                          ("link_length", length), ("link_length_sum_m", lsum)):
+        prm = {"link_source": sources,
+               "link_alpha": list(p("link_alpha", [0.3] * n).value),
+               "link_beta": list(p("link_beta", [0.5] * n).value),
+               "link_delay_s": list(p("link_delay_s", [0.5] * n).value),
+               "link_length": list(p("link_length", [1] * n).value),
+               "link_length_sum_m": list(p("link_length_sum_m", [0.0] * n).value)}
+        for name, arr in prm.items():
             if len(arr) != n:
                 raise ValueError(f"parameter {name}: {len(arr)} values for {n} links (link_source = {sources})")
-        links = [PlannerLink(int(s), float(a), float(b), float(d), int(m), float(ls))
-                 for s, a, b, d, m, ls in zip(sources, alpha, beta, delay, length, lsum)]
-        rp = RangePolicy(p("v_max_mps", 30.0).value, p("h_st_m", 5.0).value, p("h_go_m", 35.0).value)
+        prm |= {"v_max_mps": p("v_max_mps", 30.0).value, "h_st_m": p("h_st_m", 5.0).value,
+                "h_go_m": p("h_go_m", 35.0).value,
+                # launch/graph.py gain_parameters: configured gains, or the truck designs them (gain_schedule)
+                "gains": p("gains", "configured").value,
+                "predecessor_only_alpha": p("predecessor_only_alpha", -1.0).value,
+                "predecessor_only_beta": p("predecessor_only_beta", -1.0).value}
         self.use_perception = p("use_perception", False).value
         # perception mode: a decision no report renewed for this long is dropped (0: kept until the next report)
         timeout = p("perception_timeout_s", PERCEPTION_TIMEOUT_S).value
         if not (math.isfinite(timeout) and timeout >= 0):
             raise ValueError(f"parameter perception_timeout_s: {timeout!r} must be >= 0 s")
-        self.planner = CCCPlanner(links, rp, input_delay=p("input_delay_s", 0.0).value,
-                                  supervisor=LinkSupervisor(p("link_timeout_s", 0.3).value,
-                                                            p("link_rejoin_s", 1.0).value),
-                                  radar_lost_decel=p("radar_lost_decel_mps2", 1.5).value,
-                                  perception_timeout=timeout if self.use_perception and timeout > 0 else None)
+        # the planner TruckStack runs in process (one implementation of the law and of the gain schedule)
+        self.planner = planner_from_parameters(prm, self.use_perception, input_delay=p("input_delay_s", 0.0).value,
+                                               perception_timeout=timeout if timeout > 0 else None,
+                                               supervisor=LinkSupervisor(p("link_timeout_s", 0.3).value,
+                                                                         p("link_rejoin_s", 1.0).value),
+                                               radar_lost_decel=p("radar_lost_decel_mps2", 1.5).value)
+        links = list(self.planner.links)      # as configured (perception mode empties the slots below)
+        self.certificates = CertificateLog() if self.planner.gain_schedule is not None else None
         self.stats = TopicStats("planning_node", p("stats_file", "").value)
         self.gate = InputGate(p("trust_anchor", "").value)
+        # designed gains: the certificate's own topic (created before the plan's, so a recorder that hears the
+        # plans has discovered it too)
+        self.pub_cert = self.create_publisher(GainCertificate, topics.CERTIFICATE, QOS_SENSOR) \
+            if self.certificates is not None else None
         self.pub = self.create_publisher(DesiredState, topics.DESIRED, QOS_SENSOR)
         self.matched = MatchedGate(self.pub, p("min_subscribers", 0).value)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, QOS_SENSOR)
@@ -132,6 +149,7 @@ class PlanningNode(Node):
         """Fill each V2V link slot with the causal, converged sender of its link length (or empty it), from the
         step ``perception_delay_s`` after the report's stamp on (the planner holds it until then)."""
         self.stats.received[self.topic_names[topics.LINKS]] += 1
+        observe_model_errors(self.planner, msg.senders)
         assignment = perceived_assignment(self.planner.links, msg.senders, self._lengths, self.l_av)
         self.planner.hold_assignment(from_time(msg.header.stamp), assignment, self.perception_delay)
         self.wait.report_arrived()
@@ -226,6 +244,8 @@ class PlanningNode(Node):
                            desired_gap=plan.desired_gap if math.isfinite(plan.desired_gap) else -1.0,
                            links=links)
         self._send_plan(self.hold.new(out, self.matched.ready()))
+        if self.certificates is not None:
+            self._publish_certificate(msg.header.stamp, t)
         events = self.planner.supervisor.take_events()
         for ev in events:
             name = "radar" if ev.source == RADAR else f"bsm_{ev.source}"
@@ -252,6 +272,25 @@ class PlanningNode(Node):
                                              "ok" if level == 0 else "link data missing or late", values))
             self.stats.published[self.topic_names[topics.DIAGNOSTICS]] += 1
 
+    def _publish_certificate(self, stamp, t: float) -> None:
+        """The gains' certificate after the step at ``t``: once a second on planning/certificate and
+        /diagnostics, and on /diagnostics at every change of its state."""
+        sample, change = self.certificates.step(self.planner.gain_schedule, t)
+        if change is not None:
+            self.get_logger().warning(f"t = {t:.2f} s: gains {change['from']} -> {change['to']}")
+            self.stats.extra.setdefault("certificate_transitions", []).append(
+                {k: v for k, v in change.items() if k != "certificate"})
+            self.pub_diag.publish(DiagnosticArray(header=Header(stamp=stamp), status=[
+                certificate_status(self.get_fully_qualified_name(), change["certificate"],
+                                   f"{change['from']} -> {change['to']}")]))
+            self.stats.published[self.topic_names[topics.DIAGNOSTICS]] += 1
+        if sample is None:
+            return
+        self.pub_cert.publish(certificate_msg(stamp, sample))
+        self.stats.published[self.topic_names[topics.CERTIFICATE]] += 1
+        self.pub_diag.publish(DiagnosticArray(header=Header(stamp=stamp), status=[
+            certificate_status(self.get_fully_qualified_name(), sample, sample.state)]))
+        self.stats.published[self.topic_names[topics.DIAGNOSTICS]] += 1
 
     def _latency_stats(self) -> dict:
         out = {"rejected": self.gate.rejected(), "accepted_bsm": self.gate.bsm.accepted,
@@ -261,6 +300,11 @@ class PlanningNode(Node):
             out["perception_timeouts"] = self.planner.perception_timeouts
         if self.wait.enabled:
             out["perception_wait"] = self.wait.stats.as_dict()
+        sch = self.planner.gain_schedule
+        if sch is not None:
+            # as the in-process loop reports it (ccc_studies.inprocess): designs, adopted link sets, design times
+            out["gain_schedule"] = {"designs": sch.designs, "switches": sch.switches, "events": sch.events,
+                                    "design_times_s": sch.design_times}
         for key, n in (("duplicate_states", self.resent.duplicates), ("held_before_matched", self.hold.held),
                        ("released_after_matched", self.hold.released)):
             if n:
@@ -270,6 +314,36 @@ class PlanningNode(Node):
         ms = np.asarray(self._transport_ns) * 1e-6
         return {**out, "bsm_transport_latency_ms": {"n": int(ms.size), "p50": float(np.percentile(ms, 50)),
                                              "p99": float(np.percentile(ms, 99)), "max": float(ms.max())}}
+
+
+# DiagnosticStatus level of a certificate state: certified OK, unverified (designed over the prior, the model not
+# validated on the data) WARN, uncertified (configured or predecessor-only gains) ERROR
+CERTIFICATE_LEVELS = {"certified": DiagnosticStatus.OK, "unverified": DiagnosticStatus.WARN,
+                      "uncertified": DiagnosticStatus.ERROR}
+
+
+def certificate_status(node_name: str, cert, message: str) -> DiagnosticStatus:
+    """The certificate as a DiagnosticStatus named ``<planning node>/certificate``."""
+    values = {"state": cert.state, "plant_stable": cert.plant_stable, "string_stable": cert.string_stable,
+              "peak": cert.peak_gain, "peak_frequency": cert.peak_omega, "delay_margin": cert.delay_margin_s,
+              "margin": cert.margin, "model": cert.model, "model_error": cert.model_error, "age": cert.age_s,
+              "gains": "; ".join(f"n={n}: alpha {g[0]:.3g} beta {g[1]:.3g}" for n, g in cert.gains.items()),
+              "reasons": "; ".join(cert.reasons)}
+    return DiagnosticStatus(level=CERTIFICATE_LEVELS[cert.state], name=f"{node_name}/certificate", message=message,
+                            hardware_id="ccc", values=[KeyValue(key=k, value=_fmt(v)) for k, v in values.items()])
+
+
+def certificate_msg(stamp, cert) -> GainCertificate:
+    """The certificate as a GainCertificate message (bag/summary.py certificate_from_msg reads it back)."""
+    return GainCertificate(
+        header=Header(stamp=stamp), state=cert.state, plant_stable=bool(cert.plant_stable),
+        string_stable=bool(cert.string_stable), peak_gain=float(cert.peak_gain), peak_omega=float(cert.peak_omega),
+        delay_margin_s=float(cert.delay_margin_s), margin=float(cert.margin), model=cert.model,
+        model_error=float(cert.model_error), age_s=float(cert.age_s),
+        link_length=[int(n) for n, _, _ in cert.links], link_delay_s=[float(d) for _, d, _ in cert.links],
+        link_sender=[int(s) for _, _, s in cert.links],
+        gain_link_length=[int(n) for n in cert.gains], gain_alpha=[float(g[0]) for g in cert.gains.values()],
+        gain_beta=[float(g[1]) for g in cert.gains.values()], reasons=list(cert.reasons))
 
 
 def main(args=None) -> int:
