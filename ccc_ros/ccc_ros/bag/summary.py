@@ -140,7 +140,8 @@ def summarize_bag(bag: str | Path, transient_s: float = 30.0, trucks: dict[int, 
         if i > 0 and certs[ns]:
             from ..planning.gain_schedule import certificate_summary
             from ..stack import CERTIFICATE_PERIOD_S
-            per_truck[i]["certificate"] = certificate_summary(certs[ns], CERTIFICATE_PERIOD_S)    if per_truck:
+            per_truck[i]["certificate"] = certificate_summary(certs[ns], CERTIFICATE_PERIOD_S)
+    if per_truck:
         out |= per_truck[min(per_truck)]
         out["trucks"] = {str(i): m for i, m in per_truck.items()}
     return out

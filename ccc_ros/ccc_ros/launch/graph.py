@@ -33,6 +33,9 @@ PERCEPTION_WAIT_S = 0.3    # below execution's 0.5 s wait for the plan
 # there the waits last up to this, below the sim's 30 s lockstep timeout, and the results stay those of one
 # process per node.
 COMPOSED_WAIT_S = 20.0
+# With designed gains a planning step that (re)designs runs the design search inside the step (seconds of wall
+# time on a loaded machine): execution waits for that plan as long as for a composed peer, so a lockstep run
+# stays the in-process loop's and not the fallback's while the truck designs.
 # lockstep: perception attaches an identifier model this long after the tick that asked for the fit (the fit runs
 # in a worker at low priority; 0.5-1 s of CPU), so its reports do not depend on the worker's pace either
 FIT_ATTACH_AFTER_S = 10.0
@@ -281,9 +284,11 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
         def at(topic: str) -> str:
             return f"/{ns}{topic}" if ns else topic
         waits = {"perception_wait_s": (COMPOSED_WAIT_S if composed else PERCEPTION_WAIT_S) if lockstep else 0.0}
+        gains = gain_parameters(network, opts.gains)
+        long_steps = composed or gains["gains"] == "designed"
         return {
             "planning_node": {**planner_parameters(network, slots=mode == "perception", truck=i),
-                              **gain_parameters(network, opts.gains),
+                              **gains,
                               "stats_file": str(sdir / f"{node_key(ns, 'planning_node')}.json"),
                               "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
                               "perception_delay_s": PERCEPTION_REPORT_DELAY_S if lockstep else 0.0,
@@ -302,7 +307,7 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
             "execution_node": {"controller": opts.controller, "lockstep": lockstep, "guard": opts.guard,
                                **execution_options(network, opts.asmc_gains, opts.engine_braking),
                                "step_s": CONTROL_STEP_S,
-                               **({"lockstep_wait_s": COMPOSED_WAIT_S} if composed and lockstep else {}),
+                               **({"lockstep_wait_s": COMPOSED_WAIT_S} if long_steps and lockstep else {}),
                                "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
                                "min_subscribers": subs.get(at("/execution/command"), 0),
                                "stats_file": str(sdir / f"{node_key(ns, 'execution_node')}.json"),
