@@ -112,9 +112,7 @@ def test_the_cut_in_redesigns_within_2_s_of_each_link_length_in_process(cut_in):
     assert res.extra["certificate"]["time_certified_s"] > 0
 
 
-@pytest.mark.xfail(strict=True, reason="a slot perception empties leaves the law at once: its term "
-                   "beta (v_j - v) steps u_d (0.79 m/s^2 at 81.7 s here) before the gain schedule adopts the new "
-                   "set; the blend covers gain changes, not a link that disappears")
 def test_no_step_in_u_d_when_perception_empties_a_slot(cut_in):
+    """A slot perception empties fades its last term out over the blend time instead of leaving the law at once."""
     _, rep = cut_in
     assert rep["u_d"]["max_step_mps2"] < MAX_U_D_STEP, rep["u_d"]

@@ -266,6 +266,8 @@ class CCCPlanner:
         self._own_accel = 0.0
         self._ramp: tuple[float, float] | None = None     # (time, acceleration) u_d ramps from after a resume
         self.gain_schedule = gain_schedule
+        self._last_term: dict[int, float] = {}                 # link index -> its newest term (designed gains)
+        self._fading: dict[int, tuple[float, float]] = {}      # link index -> (time its data went, last term)
 
     # ---- inputs --------------------------------------------------------------------------------
     def add_state(self, t: float, position: float, speed: float, acceleration: float = 0.0) -> None:
@@ -443,7 +445,8 @@ class CCCPlanner:
                 # stamp): nothing was lost yet, so hold the speed rather than brake at the start of every run
                 return 0.0
             return -self.radar_lost_decel if (self._vd if use_desired else self.own.at(t).values[1]) > 0 else 0.0
-        for lk in self.links:
+        fade_s = self.gain_schedule.blend_s if self.gain_schedule is not None else 0.0
+        for k, lk in enumerate(self.links):
             td = t - lk.delay
             if lk.source == RADAR and self._open_road() and self._in_use.get(RADAR, True):
                 # nothing ahead within radar range: the distance term of an unbounded gap (2.9), no speed term
@@ -454,6 +457,8 @@ class CCCPlanner:
                 continue
             ahead = self._ahead(lk, td) if self._in_use.get(lk.source, True) else None
             if ahead is None:
+                if fade_s > 0:
+                    total += self._fading_term(k, t, fade_s, use_desired)
                 if statuses is not None:
                     hist = self.radar if lk.source == RADAR else self.bsm.get(lk.source)
                     age = t - hist.newest if hist is not None and len(hist) else math.inf
@@ -462,11 +467,32 @@ class CCCPlanner:
             s_j_rear, v_j, excess, newest = ahead
             s_i, v_i = self._motion_at(self.desired if use_desired else self.own, td)
             # link_terms takes the summed lengths separately; s_j_rear already has them removed
-            total += float(link_terms(lk.alpha, lk.beta, s_i, v_i, s_j_rear, v_j, lk.link_length, 0.0,
-                                      self.rp.v_max, self.rp.h_st, self.rp.h_go, self.rp.shape == "linear"))
+            term = float(link_terms(lk.alpha, lk.beta, s_i, v_i, s_j_rear, v_j, lk.link_length, 0.0,
+                                    self.rp.v_max, self.rp.h_st, self.rp.h_go, self.rp.shape == "linear"))
+            total += term
+            if fade_s > 0 and use_desired:
+                self._last_term[k] = term
+                self._fading.pop(k, None)
             if statuses is not None:
                 statuses.append(LinkStatus(lk, True, t - newest, excess))
         return total
+
+    def _fading_term(self, k: int, t: float, fade_s: float, record: bool) -> float:
+        """What link ``k`` adds to the law while it has no data: its last term, faded linearly to zero over
+        ``fade_s`` from the step its data went (a slot that perception empties or a link that drops out would
+        otherwise step u_d by its whole term; the gain schedule blends gain changes over the same time).
+        ``record`` (the law on the desired state) starts the fade; the law on the actual state only reads it."""
+        if k not in self._last_term:
+            return 0.0
+        t_lost, term = self._fading.get(k, (t, self._last_term[k]))
+        weight = 1.0 - (t - t_lost) / fade_s
+        if record:
+            if weight <= 0.0:
+                del self._last_term[k]
+                self._fading.pop(k, None)
+                return 0.0
+            self._fading[k] = (t_lost, term)
+        return term * max(weight, 0.0)
 
     def _guard_limit(self, t: float) -> float:
         """The guard's acceleration limit on the planner's newest released radar sample (inf: no cap)."""
