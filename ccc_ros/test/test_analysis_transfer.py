@@ -93,3 +93,40 @@ def test_grid_vectorised_gains_equal_single_evaluations():
     for k in range(3):
         single = tr.httf_tail(lin.with_gains(rows, alpha[k], beta[k]), s)[0]
         assert np.allclose(grid[k], single, rtol=1e-13)
+
+
+def repetitive_chain(n, spans=3, extra=()):
+    links = [(i, j, 0.4 / (k + 1), 0.5 / (k + 1), 0.3 + 0.1 * k)
+             for i in range(1, n + 1) for k, j in enumerate(range(i - 1, max(-1, i - 1 - spans), -1))]
+    return LinearNetwork.from_links(links + list(extra), VP, n + 1)
+
+
+def test_identical_predecessor_chain_is_the_power_of_its_link_tf():
+    # a chain of n identical predecessor-followers has G_n,0 = T^n (2.27 with one link type)
+    lin = repetitive_chain(400, spans=1)
+    s = 1j * np.geomspace(1e-3, 10, 200)
+    T = tr.link_transfer_functions(lin.take([0]), s)[0, 0]
+    assert np.allclose(tr.httf_tail(lin, s)[0], T ** 400, rtol=1e-10, atol=1e-300)
+
+
+def test_runs_of_identical_vehicles_equal_the_matrix_series_225():
+    s = np.concatenate([1j * np.geomspace(1e-3, 8, 40), 0.2 + 1j * np.linspace(-3, 3, 7)])
+    for lin in (repetitive_chain(30),
+                # vehicle 25 listens to vehicle 12 inside the run: the run must stop before it
+                repetitive_chain(30, extra=[(25, 12, 0.05, 0.1, 0.2)])):
+        series = tr.httf_matrix_series(lin, s)
+        rec = tr.httf_tail(lin, s)[0]
+        assert np.max(np.abs(rec - series) / np.abs(series)) < 1e-10
+        every = tr.httf(lin, s, "all")
+        assert np.max(np.abs(every[lin.tail][0] - series) / np.abs(series)) < 1e-10
+        assert np.allclose(every[17][0], tr.httf(lin, s, [17])[17][0], rtol=1e-11)
+
+
+def test_chain_of_all_different_vehicles_equals_the_matrix_series_225():
+    rng = np.random.default_rng(4)
+    links = [(i, j, rng.uniform(0.2, 0.6), rng.uniform(0.2, 0.6), rng.choice([0.3, 0.4, 0.5]))
+             for i in range(1, 41) for j in range(max(0, i - 3), i)]
+    lin = LinearNetwork.from_links(links, VP, 41)
+    s = 1j * np.geomspace(1e-3, 8, 300)
+    series = tr.httf_matrix_series(lin, s)  # |G| down to 1e-17 at 8 rad/s: the series' own rounding is 1e-10
+    assert np.max(np.abs(tr.httf_tail(lin, s)[0] - series) / np.abs(series)) < 1e-9
