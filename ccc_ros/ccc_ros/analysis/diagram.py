@@ -10,6 +10,9 @@ For every grid point the varied links (e.g. all links of length K of the CCC veh
   the network is plant stable;
 - boundaries: exact plant D-subdivision curves (2.34)-(2.35) for any network, the zero level set of the
   string field (2.36)-(2.37), and the closed forms (2.50)-(2.62) when the network is a motif M1 / Mn.
+
+The boundaries also decide where the tests run: the verdicts are constant inside each region the curves
+cut out (:mod:`.regions`), so only the nodes next to a curve and a coarse lattice of samples are evaluated.
 """
 from __future__ import annotations
 
@@ -22,16 +25,23 @@ from tqdm import tqdm
 
 from .dsubdivision import Curve, detect_motif, motif_boundaries, plant_boundaries, trace_string_boundaries
 from .linear_network import LinearNetwork
+from .regions import curve_band, fill_regions, sign_change_band
 from .repetitive import theorem6_field
 from .roots import STABILITY_TOL, axis_grid, plant_stability, rhp_root_count, spectral_roots
 from .string_stability import W_MIN, gain_bound_frequency, string_field
+from .transfer import low_frequency_curvature
 
 PLANT_COLOR, STRING_COLOR = "#d9d9d9", "#808080"
 
 
 @dataclass
 class Diagram:
-    """A stability diagram: grids, masks (rows = alpha, columns = beta), boundary curves."""
+    """A stability diagram: grids, masks (rows = alpha, columns = beta), boundary curves.
+
+    ``string_field`` and ``omega_cr`` are exact at the nodes next to a boundary curve and at the region
+    samples; the other nodes of a region carry one sample's values (same sign), unless the diagram was
+    computed with ``field_everywhere``.
+    """
 
     beta: np.ndarray
     alpha: np.ndarray
@@ -67,8 +77,15 @@ def _grid_bound_network(lin: LinearNetwork, rows, beta_lim, alpha_lim) -> Linear
 def compute_diagram(lin: LinearNetwork, rows, beta_lim=(-1.0, 2.5), alpha_lim=(-1.5, 2.5), points=(200, 200),
                     omega_points: int = 300, axis_points: int = 300, progress: bool = False,
                     theorem6: bool = False, chunk: int = 150_000, trace: bool | None = None,
-                    trace_omega=None) -> Diagram:
+                    trace_omega=None, field_everywhere: bool = False) -> Diagram:
     """Masks and boundaries in the (beta, alpha) plane of the links ``rows`` (all get the same gains).
+
+    The verdicts change only across boundary curves (:mod:`.regions`): the plant test runs at the nodes next
+    to a follower's exact D-curves (2.34)-(2.35) and at a coarse lattice, the string field next to the plant
+    curves, the closed-form string boundaries of a motif (2.50)-(2.62) and the sign changes of c2 (2.37);
+    each region cut out by the curves takes the verdict of its samples. Where no exact curves exist (a
+    follower with two varied links; the string field of a network that is not a motif) every node is
+    evaluated.
 
     Args:
         lin: the network (gains of the other links fixed at design point 0).
@@ -80,6 +97,8 @@ def compute_diagram(lin: LinearNetwork, rows, beta_lim=(-1.0, 2.5), alpha_lim=(-
         theorem6: also evaluate Theorem 6 (2.42) for the tail's link pattern (repetitive chains).
         trace: trace every w_cr branch of the string boundary numerically (2.36) (default: only when the
             network is not a motif with closed forms); trace_omega: its frequencies (default 0.02..8, 240).
+        field_everywhere: evaluate the string field at every node (``Diagram.string_field`` exact
+            everywhere, e.g. for its minimum); otherwise nodes inside a region carry its sample's value.
     """
     rows = np.atleast_1d(rows)
     base = lin.take([0])
@@ -100,42 +119,73 @@ def compute_diagram(lin: LinearNetwork, rows, beta_lim=(-1.0, 2.5), alpha_lim=(-
     bound = _grid_bound_network(base, rows, beta_lim, alpha_lim)
     omega = np.geomspace(W_MIN * 10, gain_bound_frequency(bound), omega_points)
     w_axis = axis_grid(bound, axis_points)
-    plant = np.zeros(Bf.size, dtype=bool)
-    sfield = np.zeros(Bf.size)
-    wcr = np.zeros(Bf.size)
-    t6 = np.zeros(Bf.size, dtype=bool) if theorem6 else None
     step = max(1, chunk // max(omega_points, axis_points))
+    bar = tqdm(total=Bf.size * (len(set(signature.values())) + 1), desc="diagram", unit="point",
+               disable=not progress)
+
+    def chunked(idx: np.ndarray, fn) -> np.ndarray:
+        out = [fn(idx[a:a + step]) for a in range(0, len(idx), step)]
+        bar.update(len(idx))
+        return np.concatenate(out) if out else np.zeros((0,))
+
+    # exact plant D-curves (2.34)-(2.35) per varied link; their w range covers every crossing in the box
+    # (w^2 <= K w + F there, below the gain bound)
+    plant_omega = np.linspace(1e-3, max(40.0, omega[-1]), 2000)
+    own_curves = {int(r): plant_boundaries(base, [r], plant_omega, beta_lim, alpha_lim) for r in rows.tolist()}
+    motif = detect_motif(base, rows)
+    closed = [] if motif is None else motif_boundaries(motif, np.linspace(1e-4, max(40.0, omega[-1]), 2000),
+                                                       beta_lim, alpha_lim)
     fallback = 0
-    for a in tqdm(range(0, Bf.size, step), desc="diagram", unit="chunk", disable=not progress):
-        sl = slice(a, min(a + step, Bf.size))
-        lg = base.with_gains(rows, Af[sl], Bf[sl])
-        ok = np.full(sl.stop - sl.start, fixed_ok)
-        done: dict[tuple, np.ndarray] = {}
-        for i in varied:
-            key = signature[i]
-            if key not in done:
-                done[key], nfb = vehicle_stable_mask(lg, i, w_axis, ok)
+    plant = np.full(Bf.size, fixed_ok)
+    done: dict[tuple, np.ndarray] = {}
+    for i in varied:
+        key = signature[i]
+        if key not in done:
+            mine = [r for r in rows.tolist() if base.follower[r] == i]
+
+            def stable_at(idx, i=i):
+                nonlocal fallback
+                st, nfb = vehicle_stable_mask(base.with_gains(rows, Af[idx], Bf[idx]), i, w_axis,
+                                              np.full(len(idx), fixed_ok))
                 fallback += nfb
-            stable_i = done[key]
-            ok &= stable_i
-        plant[sl] = ok
-        f, w = string_field(lg, omega)
-        sfield[sl], wcr[sl] = f, w
-        if theorem6:
-            f6, _ = theorem6_field(lg, np.geomspace(W_MIN, omega[-1] * 2, omega_points))
-            t6[sl] = ok & (f6 < 0)
+                return st
+
+            if len(mine) == 1:
+                band = curve_band(own_curves[mine[0]], beta, alpha)
+                done[key], _ = fill_regions(band, lambda idx: chunked(idx, stable_at), lambda v: v)
+            else:  # two varied links of one follower: its D-set is not the curves of one link
+                done[key] = chunked(np.arange(Bf.size), stable_at)
+        plant &= done[key]
+    plant_curves = [c for r in rows.tolist() for c in own_curves[int(r)]]
+
+    def field_at(idx):
+        f, w = string_field(base.with_gains(rows, Af[idx], Bf[idx]), omega)
+        return np.column_stack([f, w])
+
+    if motif is not None and not field_everywhere:
+        c2 = low_frequency_curvature(base.with_gains(rows, Af, Bf)).reshape(na, nb)
+        band = curve_band(plant_curves + [c for c in closed if c.kind == "string"], beta, alpha)
+        band |= sign_change_band(c2)
+        fw, _ = fill_regions(band, lambda idx: chunked(idx, field_at), lambda v: v[:, 0] < 0)
+    else:
+        fw = chunked(np.arange(Bf.size), field_at)
+    bar.close()
+    sfield, wcr = fw[:, 0], fw[:, 1]
+    t6 = None
+    if theorem6:
+        w6 = np.geomspace(W_MIN, omega[-1] * 2, omega_points)
+        f6 = np.concatenate([theorem6_field(base.with_gains(rows, Af[a:a + step], Bf[a:a + step]), w6)[0]
+                             for a in range(0, Bf.size, step)])
+        t6 = plant & (f6 < 0)
     shape = (na, nb)
     plant = plant.reshape(shape)
     sfield = sfield.reshape(shape)
     string = plant & (sfield < 0)
-    curves = plant_boundaries(base, rows, np.linspace(1e-3, max(40.0, omega[-1]), 2000), beta_lim, alpha_lim)
-    curves += string_contours(beta, alpha, sfield, wcr.reshape(shape))
-    motif = detect_motif(base, rows)
+    curves = plant_curves + string_contours(beta, alpha, sfield, wcr.reshape(shape))
     if trace if trace is not None else motif is None:
         w_tr = np.linspace(0.02, 8.0, 240) if trace_omega is None else np.asarray(trace_omega)
         curves += trace_string_boundaries(base, rows, beta_lim, alpha_lim, w_tr)
-    if motif is not None:
-        curves += motif_boundaries(motif, np.linspace(1e-4, max(40.0, omega[-1]), 2000), beta_lim, alpha_lim)
+    curves += closed
     curves = [clip_curve(c, beta_lim, alpha_lim) for c in curves]
     curves = [c for c in curves if np.isfinite(c.beta).any()]
     meta = {"omega_scan": [float(omega[0]), float(omega[-1]), int(omega_points)],

@@ -48,7 +48,7 @@ def best_gains(lin: LinearNetwork, rows, beta_lim, alpha_lim, points: int = 41, 
     bound = base.with_gains(rows, max(map(abs, alpha_lim)), max(map(abs, beta_lim)))
     omega = np.geomspace(W_MIN, gain_bound_frequency(bound), omega_points)
     d = compute_diagram(base, rows, beta_lim, alpha_lim, (points, points), omega_points=omega_points // 2,
-                        trace=False)
+                        trace=False, field_everywhere=True)
     masked = np.where(d.plant_stable, d.string_field, np.inf)
     ka, kb = np.unravel_index(np.argmin(masked), masked.shape)
     best = BestGains(np.inf, np.nan, np.nan, np.nan)

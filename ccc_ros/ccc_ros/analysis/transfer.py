@@ -85,7 +85,7 @@ def _vehicle_types(lin: LinearNetwork, starts: np.ndarray) -> tuple[np.ndarray, 
 
 def _delay_combination(c_s: np.ndarray, c_1: np.ndarray, u: np.ndarray, Zf: np.ndarray) -> np.ndarray:
     """(c_s s + c_1) e^{-s xi_u} for link rows with real coefficients c_s, c_1 (R, G) and delay classes u (R,),
-    as one real matrix product per delay class: the rows (c_s, c_1) times the basis (s e^{-s xi}, e^{-s xi})
+    as one real product (einsum) per delay class: the rows (c_s, c_1) times the basis (s e^{-s xi}, e^{-s xi})
     whose complex entries are viewed as (re, im) pairs (real coefficients act on both alike). Shape (R, G, S)."""
     R, G = c_s.shape
     out = np.empty((R, G, Zf.shape[-1] // 2), dtype=complex)
@@ -93,7 +93,8 @@ def _delay_combination(c_s: np.ndarray, c_1: np.ndarray, u: np.ndarray, Zf: np.n
     for k in np.unique(u).tolist():
         sel = np.flatnonzero(u == k)
         A = np.stack([c_s[sel], c_1[sel]], axis=-1).reshape(len(sel) * G, 2)
-        of[sel] = (A @ Zf[k]).reshape(len(sel), G, -1)
+        # einsum, not matmul: a product this thin gains nothing from BLAS threads, which stall on a loaded machine
+        of[sel] = np.einsum("gk,kx->gx", A, Zf[k]).reshape(len(sel), G, -1)
     return out
 
 
@@ -113,7 +114,6 @@ def _denominators(kap: np.ndarray, phi: np.ndarray, u: np.ndarray, Zf: np.ndarra
         C[veh, :, 2 * col[:, q]] += kap[:, q]
         C[veh, :, 2 * col[:, q] + 1] += phi[:, q]
     out = np.empty((V, G, Zf.shape[-1] // 2), dtype=complex)
-    # einsum, not matmul: a product this thin gains nothing from BLAS threads, which stall on a loaded machine
     np.einsum("gk,kx->gx", C.reshape(V * G, -1), Zf[classes].reshape(2 * len(classes), -1),
               out=out.view(float).reshape(V * G, -1))
     return out
