@@ -65,3 +65,24 @@ def test_m1_and_m2_masks_equal_testing_every_node():
         plant, string = _every_node(lin, rows, bl, al, 90)
         assert 0.3 < plant.mean() < 0.95 and string.sum() > 100
         assert np.array_equal(d.plant_stable, plant) and np.array_equal(d.string_stable, string)
+
+
+def test_refined_count_decides_points_next_to_the_d_curve_like_the_spectral_roots():
+    from ccc_ros.analysis.diagram import refined_root_count
+    from ccc_ros.analysis.dsubdivision import m1_plant_boundary
+    from ccc_ros.analysis.roots import rhp_root_count, spectral_roots
+    from ccc_ros.analysis.diagram import _axis_values
+    lin = motif_network(1, 0.6, 0.7, 0.2)
+    W = np.array([1.0, 2.5, 4.0, 6.0])
+    b, a = m1_plant_boundary(W, np.pi / 2, 0.2)  # (2.50): a root at j W
+    shift = np.array([-1e-3, 1e-3])
+    B, A = np.repeat(b, 2), np.repeat(a, 2) + np.tile(shift, len(W))
+    lg = lin.with_gains([0], A, B)
+    w = axis_grid(lin.with_gains([0], 8.0, 8.0), 300)
+    _, coarse = rhp_root_count(_axis_values(lg, 1, w))
+    assert not coarse.any()  # 300 samples cannot resolve a root 1e-3 from the axis
+    count, reliable = refined_root_count(lg, 1, w, np.arange(len(A)))
+    assert reliable.all()
+    expected = [int(np.sum(spectral_roots(lg.kappa[0, p], lg.phi[0, p], lg.delay, N=32, count=20).real > 0))
+                for p in range(len(A))]
+    assert count.tolist() == expected and len(set(expected)) > 1  # both sides of the curve

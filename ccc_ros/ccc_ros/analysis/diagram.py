@@ -200,33 +200,69 @@ def compute_diagram(lin: LinearNetwork, rows, beta_lim=(-1.0, 2.5), alpha_lim=(-
 
 
 def _axis_values(lg: LinearNetwork, i: int, w: np.ndarray, points=None) -> np.ndarray:
+    """d_i(j w) (2.31) at design points ``points``: w (W,) for all points alike, or (k, m) per point."""
     lr = lg.links_of(i)
-    s = 1j * w
+    s = 1j * np.asarray(w, dtype=float)
     kap, phi = lg.kappa[lr], lg.phi[lr]
     if points is not None:
         kap, phi = kap[:, points], phi[:, points]
-    E = np.exp(-np.outer(lg.delay[lr], s))[:, None, :]
+    if s.ndim == 1:
+        E = np.exp(-np.outer(lg.delay[lr], s))[:, None, :]
+    else:
+        E = np.exp(-lg.delay[lr][:, None, None] * s)
     sE = s * E
     return s ** 2 + (kap[:, :, None] * sE + phi[:, :, None] * E).sum(axis=0)
 
 
+def _interval_phase(values, points: np.ndarray, lo: np.ndarray, hi: np.ndarray, max_step: float,
+                    factor: int, levels: int) -> tuple[np.ndarray, np.ndarray]:
+    """Change of arg d(j w) over [lo, hi] for each (point, interval), sampled ``factor`` times and, where a
+    sub-step is still larger than ``max_step``, again inside that sub-interval (``levels`` deep)."""
+    t = np.linspace(0.0, 1.0, factor + 1)
+    W = lo[:, None] + (hi - lo)[:, None] * t
+    d = values(W, points)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sub = np.angle(d[:, 1:] / d[:, :-1])
+    ok = np.abs(sub) < max_step  # NaN (a zero on the axis) is not ok
+    if levels > 1 and not ok.all():
+        q, r = np.nonzero(~ok)
+        sub[q, r], ok[q, r] = _interval_phase(values, points[q], W[q, r], W[q, r + 1], max_step, factor, levels - 1)
+    return sub.sum(axis=1), ok.all(axis=1)
+
+
+def refined_root_count(lg: LinearNetwork, i: int, w_axis: np.ndarray, points: np.ndarray,
+                       max_step: float = np.pi / 3, factor: int = 64, levels: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`~.roots.rhp_root_count` of d_i (2.31) at ``points``, with the axis sampled ``factor`` times
+    finer (and ``factor`` times again) only inside the steps of ``w_axis`` where the phase moves more than
+    ``max_step``: a root close to the axis turns the phase by about pi over a frequency band as narrow as
+    its distance, and only there. Returns (count, reliable) like rhp_root_count."""
+    d = _axis_values(lg, i, w_axis, points)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        steps = np.angle(d[:, 1:] / d[:, :-1])
+    ok = np.abs(steps) < max_step
+    p, j = np.nonzero(~ok)
+    if p.size:
+        steps[p, j], ok[p, j] = _interval_phase(lambda W, pts: _axis_values(lg, i, W, pts), points[p],
+                                                w_axis[j], w_axis[j + 1], max_step, factor, levels)
+    total = steps.sum(axis=1)
+    finite = np.isfinite(total)
+    count = np.where(finite, np.rint(1.0 - np.where(finite, total, 0.0) / np.pi), 1).astype(int)
+    reliable = ok.all(axis=1) & finite & (np.abs(np.angle(-d[:, -1])) < np.pi / 2)
+    return count, reliable
+
+
 def vehicle_stable_mask(lg: LinearNetwork, i: int, w_axis: np.ndarray, todo: np.ndarray) -> tuple[np.ndarray, int]:
-    """Plant stability of follower i at every design point (2.31): argument principle on w_axis, then on
-    8x and 64x finer axes, then the spectral method where the phase sampling is still not conclusive."""
+    """Plant stability of follower i at every design point (2.31): argument principle on w_axis, then
+    with the axis refined where the phase moves fast (:func:`refined_root_count`), then the spectral method
+    where the phase sampling is still not conclusive."""
     count, reliable = rhp_root_count(_axis_values(lg, i, w_axis))
     stable = (count == 0) & reliable
     bad = np.flatnonzero(~reliable & todo)
     fallback = 0
     if bad.size:
-        fine = np.linspace(w_axis[0], w_axis[-1], 8 * len(w_axis))
-        c2, r2 = rhp_root_count(_axis_values(lg, i, fine, bad))
+        c2, r2 = refined_root_count(lg, i, w_axis, bad)
         stable[bad] = (c2 == 0) & r2
         bad = bad[~r2]
-        if bad.size:
-            finer = np.linspace(w_axis[0], w_axis[-1], 64 * len(w_axis))
-            c3, r3 = rhp_root_count(_axis_values(lg, i, finer, bad))
-            stable[bad] = (c3 == 0) & r3
-            bad = bad[~r3]
         lr = lg.links_of(i)
         for p in bad:
             fallback += 1
