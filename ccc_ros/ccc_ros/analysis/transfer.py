@@ -133,10 +133,12 @@ def _type_tfs(lin: LinearNetwork, s: np.ndarray, starts: np.ndarray, reps: np.nd
     u = inv.reshape(R.shape)
     E_u = np.exp(-np.outer(ud, s))
     Zf = np.ascontiguousarray(np.stack([s * E_u, E_u], axis=1)).view(float)  # (U, 2, 2S)
-    phi = lin.phi[rows]
-    num = _delay_combination(lin.beta[rows], phi, u.ravel(), Zf)
+    alpha, beta = lin.alpha[rows], lin.beta[rows]
+    phi = alpha * (lin.vprime[rows] / (lin.follower[rows] - lin.source[rows]))[:, None]  # (2.20) for these rows
+    num = _delay_combination(beta, phi, u.ravel(), Zf)
     num = num.reshape(len(tb), m, *num.shape[1:])
-    dv = _denominators(lin.kappa[R], phi.reshape(len(tb), m, -1), u, Zf) + s ** 2
+    dv = _denominators((alpha + beta).reshape(len(tb), m, -1), phi.reshape(len(tb), m, -1), u, Zf)
+    dv += s ** 2
     if not derivative:
         inv_dv = 1.0 / dv
         return {t: (num[q], inv_dv[q]) for q, t in enumerate(tb.tolist())}
