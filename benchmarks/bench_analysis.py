@@ -44,8 +44,9 @@ def chain(n, rng=None):
 def plain_loop_httf(lin: LinearNetwork, s: np.ndarray) -> np.ndarray:
     """Baseline: G_i,0 = sum_j T_i,j G_j,0 (2.21) vehicle by vehicle, T_i,j (2.23) computed per vehicle."""
     G = {0: np.ones_like(s)}
+    starts = np.searchsorted(lin.follower, np.arange(lin.n_vehicles + 1))
     for v in range(1, lin.n_vehicles):
-        r = lin.links_of(v)
+        r = np.arange(starts[v], starts[v + 1])
         E = np.exp(-lin.delay[r, None] * s)
         d = s ** 2 + ((lin.kappa[r, 0, None] * s + lin.phi[r, 0, None]) * E).sum(axis=0)
         num = (lin.beta[r, 0, None] * s + lin.phi[r, 0, None]) * E
