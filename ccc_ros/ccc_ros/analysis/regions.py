@@ -30,6 +30,8 @@ def curve_band(curves: list[Curve], beta: np.ndarray, alpha: np.ndarray, subdivi
     sampled ``subdivide`` times per cell; the four corners of each sample's cell are marked.
     """
     nb, na = len(beta), len(alpha)
+    if nb < 2 or na < 2:  # a line of nodes has no cells: every node is next to whatever crosses it
+        return np.ones((na, nb), dtype=bool)
     hb, ha = beta[1] - beta[0], alpha[1] - alpha[0]
     band = np.zeros((na, nb), dtype=bool)
     for c in curves:
