@@ -7,12 +7,29 @@ They return plain records (:mod:`ccc_ros.io.records`); turning them into ROS mes
   :class:`Case` (ego records, radar records, BSM records) for observer K.
 * :func:`read_road_experiment` / :func:`road_experiment_case` (``ccc_ros.io.road_experiment``): the .mat files.
 """
-from .openacc import OpenAccFile, openacc_case, read_openacc  # noqa: F401
-from .records import (DEFAULT_LENGTH_M, DEFAULT_WIDTH_M, BsmRecord, Case, DataError, EgoRecord,  # noqa: F401
-                      RadarRecord)
-from .road_experiment import RoadExperimentFile, read_road_experiment, road_experiment_case  # noqa: F401
-from .spmd import SpmdStats, gentime_to_unix, read_spmd  # noqa: F401
+import importlib
 
-__all__ = ["BsmRecord", "EgoRecord", "RadarRecord", "Case", "DataError", "DEFAULT_LENGTH_M", "DEFAULT_WIDTH_M",
-           "read_spmd", "SpmdStats", "gentime_to_unix", "read_openacc", "openacc_case", "OpenAccFile",
-           "read_road_experiment", "road_experiment_case", "RoadExperimentFile"]
+# The readers are imported when first used: a node that needs only the validation limits (the BSM input gate)
+# then does not pay for scipy.signal, which the OpenACC reader's smoothing brings (seconds of start-up on a
+# loaded machine, in every node process).
+_WHERE = {"OpenAccFile": "openacc", "openacc_case": "openacc", "read_openacc": "openacc",
+          "DEFAULT_LENGTH_M": "records", "DEFAULT_WIDTH_M": "records", "BsmRecord": "records", "Case": "records",
+          "DataError": "records", "EgoRecord": "records", "RadarRecord": "records",
+          "RoadExperimentFile": "road_experiment", "read_road_experiment": "road_experiment",
+          "road_experiment_case": "road_experiment",
+          "SpmdStats": "spmd", "gentime_to_unix": "spmd", "read_spmd": "spmd"}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str):
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_WHERE))

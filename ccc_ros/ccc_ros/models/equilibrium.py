@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import brentq
 
 from ..network import Network
 from .ccc_law import average_distance
@@ -43,6 +42,7 @@ def uniform_flow_gaps(network: Network, v_star: float) -> np.ndarray:
                                                                         rp.shape == "linear") - v_star)
                 return float(total)
 
+            from scipy.optimize import brentq   # only mixed range policies need it; the sim starts without
             h = brentq(residual, 0.0, 10.0 * rp.h_go + 1e3, xtol=1e-12)
         gaps[i] = h
         s[i] = s[i - 1] - network.vehicles[i - 1].length - h

@@ -24,8 +24,6 @@ from dataclasses import dataclass, field
 from itertools import combinations
 
 import numpy as np
-from scipy.cluster.vq import kmeans2
-from scipy.signal import lfilter, lfiltic
 
 
 class IdentifierError(ValueError):
@@ -77,6 +75,7 @@ def simulate(a: np.ndarray, b: np.ndarray, u: np.ndarray, y_init: np.ndarray) ->
     y[:n] = y_init[:n]
     if len(u) <= n:
         return y[:len(u)]
+    from scipy.signal import lfilter, lfiltic   # here, not at the top: see _basis
     den = np.r_[1.0, a]
     num = np.r_[0.0, b]
     zi = lfiltic(num, den, y[n - 1::-1], u[n - 1::-1])
@@ -182,6 +181,7 @@ class NetworkIdentifier:
             rng = np.random.default_rng(c.seed + order)
             pool = sample_denominators(order, c.pool, rng, c.magnitude)
             k = min(c.clusters, len(pool))
+            from scipy.cluster.vq import kmeans2   # here, not at the top: see _basis
             centroids, labels = kmeans2(pool, k, minit="++", seed=c.seed + order)
             reps, clusters = [], []
             for m in range(k):
@@ -203,6 +203,9 @@ class NetworkIdentifier:
     def _basis(self, a: np.ndarray, u: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """v̂ = free + G θ_b for fixed θ_a: free response from the measured first N outputs, G's columns the
         responses of 1/A(z) to u delayed by q (rows: samples N..end)."""
+        # scipy.signal is imported by the fits that need it: every node process imports this module (the
+        # planner for its types) and its import costs about a second of start-up CPU
+        from scipy.signal import lfilter, lfiltic
         n = len(a)
         den = np.r_[1.0, a]
         zi = lfiltic([1.0], den, y[n - 1::-1])
