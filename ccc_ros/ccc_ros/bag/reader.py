@@ -21,19 +21,28 @@ def sim_time_offset_ns(path: str | Path) -> int:
         raise BagError(f"{path}: metadata.yaml: custom_data {SIM_TIME_OFFSET_KEY} unreadable ({exc})") from None
 
 
-def open_bag(path: str | Path) -> Reader:
-    """An opened rosbags Reader, or BagError naming what is wrong with the folder."""
-    path = Path(path)
+def _check_folder(path: Path) -> None:
+    """BagError for a path that is not a bag folder or has no metadata (before rosbags says it less clearly)."""
     if not path.is_dir():
         raise BagError(f"{path}: not a bag folder")
     if not (path / "metadata.yaml").exists():
         raise BagError(f"{path}: no metadata.yaml (a recorder that was killed? run 'ccc bag reindex {path}')")
+
+
+def _open_error(path: Path, exc: Exception) -> BagError:
+    hint = f"; if its recorder was killed, run 'ccc bag reindex {path}'" if "magic" in str(exc).lower() else ""
+    return BagError(f"{path}: cannot open bag ({exc}){hint}")
+
+
+def open_bag(path: str | Path) -> Reader:
+    """An opened rosbags Reader, or BagError naming what is wrong with the folder."""
+    path = Path(path)
+    _check_folder(path)
     try:
         reader = Reader(path)
         reader.open()
     except Exception as exc:  # noqa: BLE001 - rosbags raises several types; report them all the same way
-        hint = f"; if its recorder was killed, run 'ccc bag reindex {path}'" if "magic" in str(exc).lower() else ""
-        raise BagError(f"{path}: cannot open bag ({exc}){hint}") from None
+        raise _open_error(path, exc) from None
     return reader
 
 
@@ -44,12 +53,13 @@ def read_messages(path: str | Path, topics: list[str] | None = None) -> Iterator
     changed still reads), falling back to the current ccc_msgs and Jazzy definitions.
     """
     from rosbags.highlevel import AnyReader
-    open_bag(path).close()                       # the clear errors for a missing or broken bag
+    path = Path(path)
+    _check_folder(path)
     try:
-        reader = AnyReader([Path(path)], default_typestore=typestore())
+        reader = AnyReader([path], default_typestore=typestore())
         reader.open()
-    except Exception as exc:  # noqa: BLE001
-        raise BagError(f"{path}: cannot open bag ({exc})") from None
+    except Exception as exc:  # noqa: BLE001 - rosbags raises several types; report them all the same way
+        raise _open_error(path, exc) from None
     try:
         conns = [c for c in reader.connections if topics is None or c.topic in topics]
         known = typestore().types
