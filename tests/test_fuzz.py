@@ -26,8 +26,10 @@ from ccc_ros.nodes.planning_node import PlanningNode
 ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True, width=64)
 NEAR_FLOAT = st.one_of(st.floats(-50, 150), st.just(math.nan), st.just(math.inf), st.just(-math.inf))
 PER_EXAMPLE = 100
-EXAMPLES = 300           # 3·10^4 messages through hypothesis
-BULK_SEEDS, BULK_PER_SEED = 7, 10_000     # 7·10^4 messages from the seeded generator
+# 10^5 messages in all. Hypothesis draws (and shrinks) edge cases field by field at about ten times the cost
+# per message of the seeded numpy mixture, so it gets the smaller share
+EXAMPLES = 100           # 10^4 messages through hypothesis
+BULK_SEEDS, BULK_PER_SEED = 9, 10_000     # 9·10^4 messages from the seeded generator
 
 
 def _time(x: float) -> Time:
