@@ -102,3 +102,52 @@ def test_delayed_history_convention_converges_to_the_fine_step_solution():
     coarse, fine = _stop_and_go_chain(0.01), _stop_and_go_chain(0.0025)
     assert np.ptp(coarse[:, -1]) > 25.0          # the tail goes from near 0 to near v_max: a hard case
     assert np.max(np.abs(coarse - fine)) < 2e-3
+
+
+def _mixed_delay_chain(n_vehicles):
+    """A stop-and-go chain whose drivers react with different delays, all on the grid of dt = 0.01 and longer
+    than dt (the case the simulator evaluates the law once per step), a few with a second link two ahead."""
+    vehicles = [{"length": 5.0, "profile": {"kind": "sinusoid", "mean": 20.0, "amplitude": 6.0, "omega": 0.5}}]
+    for i in range(1, n_vehicles):
+        links = [{"from": i - 1, "alpha": 0.3, "beta": 0.5, "delay": 0.3 + 0.1 * (i % 3)}]
+        if i % 4 == 0:
+            links.append({"from": i - 2, "alpha": 0.1, "beta": 0.2, "delay": 0.6})
+        vehicles.append({"length": 5.0, "links": links})
+    return parse_network({"range_policy": {"v_max": 30.0, "h_st": 5.0, "h_go": 35.0}, "vehicles": vehicles})
+
+
+def _run(net, duration=40.0, two_stage=False, per_link_max=None, monkeypatch=None):
+    import ccc_ros.models.chain as chain
+    if per_link_max is not None:
+        monkeypatch.setattr(chain, "PER_LINK_MAX", per_link_max)
+    sim = ChainSimulator(net, lambda t: 20.0 + 6.0 * np.cos(0.5 * t), dt=0.01, stop_on_collision=False)
+    if two_stage:
+        # the general scheme: the law at both Heun stages, the predictor state stored at slot k + 1
+        sim._corrector_is_next_predictor = False
+    return sim.run(duration, record_every=10)["v"]
+
+
+def test_law_once_per_step_equals_the_law_at_both_stages():
+    """With every delay >= dt the corrector of step k reads only accepted steps, the same ones as the
+    predictor of step k + 1: evaluating the law once per step gives the two-stage scheme's speeds exactly."""
+    net = _mixed_delay_chain(12)
+    once, both = _run(net), _run(net, two_stage=True)
+    assert np.ptp(once[:, -1]) > 10.0            # the chain is far from equilibrium
+    assert np.array_equal(once, both)
+
+
+def test_link_at_a_time_and_vectorised_laws_agree(monkeypatch):
+    """The three ways the law runs (floats link by link; vectorised with a gather for mixed delays and
+    repeated followers; vectorised on buffer slices for one delay and consecutive vehicles) give the same
+    speeds to round-off."""
+    net = _mixed_delay_chain(7)                  # 7 links of mixed delay, one follower with two
+    floats = _run(net, per_link_max=100, monkeypatch=monkeypatch)
+    vector = _run(net, per_link_max=0, monkeypatch=monkeypatch)
+    assert np.max(np.abs(floats - vector)) < 1e-9
+    from ccc_ros.analysis.nonlinear_diagram import section34_network_dict
+    ovm = parse_network(section34_network_dict(None, n_vehicles=8, length=5.0, initial_gap=25.0,
+                                               initial_speed=22.5))
+    floats = _run(ovm, per_link_max=100, monkeypatch=monkeypatch)
+    slices = _run(ovm, per_link_max=0, monkeypatch=monkeypatch)
+    assert np.ptp(slices[:, -1]) > 1.0
+    assert np.max(np.abs(floats - slices)) < 1e-9

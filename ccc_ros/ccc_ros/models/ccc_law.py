@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from .range_policy import range_policy_speed
+from .range_policy import range_policy_speed, range_policy_speed_float
 
 _SCALAR = (float, int)
 
@@ -20,26 +20,51 @@ def average_distance(s_j, s_i, length_sum, n):
 
 
 def link_terms(alpha, beta, s_i, v_i, s_j, v_j, n, length_sum, v_max, h_st, h_go, linear=False,
-               sensing_range=np.inf):
+               sensing_range=np.inf, out=None, scratch=None):
     """Per-link terms of (2.12): alpha (V(h_i,j) - v_i) + beta (v_j - v_i), all arguments already delayed.
 
     ``sensing_range`` [m] (a scenario parameter, not in the paper): the relative-speed term acts only while
     the bumper-to-bumper distance s_j - s_i - sum l is within it — a driver does not react to the speed of a
     car a kilometre ahead; the distance term saturates at v_max there anyway (2.9).
+
+    Plain numbers in, a float out (:func:`link_term`). ``out`` and ``scratch`` (two float arrays of the links'
+    shape, not aliasing the inputs): the terms are written into ``out`` with no temporaries, for the chain
+    simulator's per-step call on every link.
     """
     if isinstance(s_j, _SCALAR) and isinstance(s_i, _SCALAR) and isinstance(v_j, _SCALAR) \
             and isinstance(v_i, _SCALAR) and isinstance(alpha, _SCALAR) and isinstance(beta, _SCALAR) \
             and isinstance(sensing_range, _SCALAR):
-        # one link (the planner's per-step call): plain floats, no numpy per-call overhead
-        distance = s_j - s_i - length_sum
-        relative = beta * (v_j - v_i) if distance <= sensing_range or sensing_range == math.inf else 0.0
-        return alpha * (range_policy_speed(distance / n, v_max, h_st, h_go, linear) - v_i) + relative
-    distance = np.asarray(s_j, dtype=float) - s_i - length_sum
-    h = distance / n                                    # (2.15), as average_distance
-    relative = np.asarray(beta) * (np.asarray(v_j) - v_i)
-    if not (np.ndim(sensing_range) == 0 and sensing_range == np.inf):
+        return link_term(alpha, beta, s_i, v_i, s_j, v_j, n, length_sum, v_max, h_st, h_go, linear, sensing_range)
+    if out is None:
+        distance = np.asarray(s_j, dtype=float) - s_i - length_sum
+        relative = np.asarray(beta) * (np.asarray(v_j) - v_i)
+    else:
+        distance = np.subtract(s_j, s_i, out=out)
+        distance -= length_sum
+        relative = np.subtract(v_j, v_i, out=scratch)
+        relative *= beta
+    if not (isinstance(sensing_range, _SCALAR) and sensing_range == math.inf):
         relative = np.where(distance <= sensing_range, relative, 0.0)
-    return np.asarray(alpha) * (range_policy_speed(h, v_max, h_st, h_go, linear) - v_i) + relative
+    if out is None:
+        h = distance / n                                # (2.15), as average_distance
+        return np.asarray(alpha) * (range_policy_speed(h, v_max, h_st, h_go, linear) - v_i) + relative
+    if not (isinstance(n, _SCALAR) and n == 1):
+        distance /= n                                   # (2.15), as average_distance
+    terms = range_policy_speed(distance, v_max, h_st, h_go, linear, out=distance)
+    terms -= v_i
+    terms *= alpha
+    terms += relative
+    return terms
+
+
+def link_term(alpha: float, beta: float, s_i: float, v_i: float, s_j: float, v_j: float, n: float,
+              length_sum: float, v_max: float, h_st: float, h_go: float, linear: bool = False,
+              sensing_range: float = math.inf) -> float:
+    """The term of (2.12) of one link on floats (as :func:`link_terms`): no numpy per-call overhead, for the
+    per-step callers that handle one link at a time (the planner, a chain of a few links)."""
+    distance = s_j - s_i - length_sum
+    relative = beta * (v_j - v_i) if distance <= sensing_range or sensing_range == math.inf else 0.0
+    return alpha * (range_policy_speed_float(distance / n, v_max, h_st, h_go, linear) - v_i) + relative
 
 
 def law_acceleration(follower, n_vehicles, terms):

@@ -7,7 +7,7 @@ from typing import Callable, Mapping
 import numpy as np
 
 from ..network import Network
-from .ccc_law import law_acceleration, link_terms
+from .ccc_law import law_acceleration, link_term, link_terms
 from .equilibrium import uniform_flow_gaps
 
 ExternalAccel = Callable[[float, np.ndarray, np.ndarray], float]
@@ -54,6 +54,8 @@ class ChainSimulator:
         self.stop_on_collision = stop_on_collision
         n = len(network.vehicles)
         self.lengths = np.array([v.length for v in network.vehicles])
+        self._lengths_ahead = self.lengths[:-1].copy()
+        self._gaps = np.empty(max(n - 1, 0))
         if s0 is None or v0 is None:
             s0, v0 = self.initial_state(network, float(head_speed(0.0)))
         self.s = np.array(s0, dtype=float)
@@ -146,6 +148,27 @@ class ChainSimulator:
                                   self._follower, self._alpha, self._beta, self._n, self._lsum, self._vmax,
                                   self._hst, self._hgo, self._linear, sensing)]
         self._history_taps()
+        self._vector_law_plan()
+        self._law_cache = None
+
+    def _vector_law_plan(self) -> None:
+        """Arguments of the vectorised law that do not change between steps: a per-link parameter that is the
+        same on every link becomes one number (numpy's scalar operand instead of an array), the follower and
+        source columns that are runs of consecutive vehicles become slices (views of the buffer row, no
+        gather), and the links' two work arrays are allocated once."""
+        def one(a):
+            return float(a[0]) if len(a) and np.all(a == a[0]) else a
+        m = len(self._follower)
+        self._law_args = tuple(one(a) for a in (self._alpha, self._beta, self._n, self._lsum, self._vmax,
+                                                self._hst, self._hgo))
+        self._terms = np.empty(m)
+        self._scratch = np.empty(m)
+        self._unique_followers = len(set(self._follower.tolist())) == m
+
+        def run(idx):
+            return slice(int(idx[0]), int(idx[0]) + m) if m and np.array_equal(idx, np.arange(idx[0], idx[0] + m)) \
+                else None
+        self._follower_run, self._source_run = run(self._follower), run(self._source)
 
     def predecessor(self, i: int) -> int:
         """The vehicle in the lane right ahead of vehicle i (the one its radar sees)."""
@@ -201,6 +224,12 @@ class ChainSimulator:
         self._back4 = np.tile(self._back, 4)
         self._frac4 = np.tile(self._frac, 4)
         self._one_back = int(self._back[0]) if len(self._back) and np.all(self._back == self._back[0]) else None
+        # the corrector stage of step k reads steps k + 1 + back (and the one above it where frac > 0); when
+        # none of them is the predictor's slot k + 1, it reads only accepted steps: exactly what the predictor
+        # stage of step k + 1 reads, so the law is evaluated once per step and the predictor state is needed
+        # only by the external vehicles and those outside the lane
+        self._corrector_is_next_predictor = not len(self._back) or bool(
+            np.max(self._back + (self._frac > 0.0)) <= -1)
 
     def link_history(self, stage: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Delayed states of every link of the law at t_(k+stage) - xi: (s_i, v_i, s_j, v_j), one entry per link.
@@ -210,8 +239,11 @@ class ChainSimulator:
         steps is their linear interpolation; a delay shorter than dt at the corrector stage reads the
         predictor; before t = 0 the history is the constant-speed motion through the initial state. Cost:
         four gathers of one element per link, O(links), independent of the chain's length."""
+        return self._delayed_links(self.k + stage)
+
+    def _delayed_links(self, base: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`link_history` of the stage at step ``base``."""
         size, width, m = self._size, self._hist.shape[1], len(self._follower)
-        base = self.k + stage
         if self._one_back is not None:
             lo_slot = (base + self._one_back) % size
             lo = self._hist[lo_slot].take(self._cols)
@@ -238,21 +270,52 @@ class ChainSimulator:
         row = (1 - frac) * a + frac * b
         return row[:, :n], row[:, n:]
 
-    def _accel(self, stage: int, s_now: np.ndarray, v_now: np.ndarray) -> np.ndarray:
-        if not len(self._follower):
-            acc = np.zeros(len(self.s))
+    def _law(self, base: int) -> np.ndarray:
+        """(2.12) of every law vehicle from the states delayed back from step ``base`` (0 for the others)."""
+        cache = self._law_cache
+        if cache is not None and cache[0] == base:
+            return cache[1]
+        n = len(self.s)
+        acc = np.zeros(n)
+        m = len(self._follower)
+        if not m:
+            pass
+        elif self._per_link is not None:
+            # a handful of links: (2.12) one link at a time on floats beats numpy's per-call overhead
+            s_i, v_i, s_j, v_j = self._delayed_links(base)
+            for (i, args), si, vi, sj, vj in zip(self._per_link, s_i.tolist(), v_i.tolist(), s_j.tolist(),
+                                                 v_j.tolist()):
+                acc[i] += link_term(args[0], args[1], si, vi, sj, vj, *args[2:])
         else:
-            s_i, v_i, s_j, v_j = self.link_history(stage)
-            if self._per_link is not None:
-                # a handful of links: (2.12) one link at a time on floats beats numpy's per-call overhead
-                acc = np.zeros(len(self.s))
-                for (i, args), si, vi, sj, vj in zip(self._per_link, s_i.tolist(), v_i.tolist(), s_j.tolist(),
-                                                     v_j.tolist()):
-                    acc[i] += link_terms(args[0], args[1], si, vi, sj, vj, *args[2:])
+            if self._one_back is not None and not self._interpolate and self._follower_run is not None \
+                    and self._source_run is not None:
+                row = self._hist[(base + self._one_back) % self._size]
+                fr, sr = self._follower_run, self._source_run
+                s_i, s_j = row[fr], row[sr]
+                v_i, v_j = row[n + fr.start:n + fr.stop], row[n + sr.start:n + sr.stop]
             else:
-                terms = link_terms(self._alpha, self._beta, s_i, v_i, s_j, v_j, self._n, self._lsum,
-                                   self._vmax, self._hst, self._hgo, self._linear_arg, self._sensing)
-                acc = law_acceleration(self._follower, len(self.s), terms)
+                s_i, v_i, s_j, v_j = self._delayed_links(base)
+            alpha, beta, n_, lsum, vmax, hst, hgo = self._law_args
+            if self._unique_followers:
+                out = acc[self._follower_run] if self._follower_run is not None else self._terms
+                link_terms(alpha, beta, s_i, v_i, s_j, v_j, n_, lsum, vmax, hst, hgo, self._linear_arg,
+                           self._sensing, out=out, scratch=self._scratch)
+                if self._follower_run is None:
+                    acc[self._follower] = out
+            else:
+                terms = link_terms(alpha, beta, s_i, v_i, s_j, v_j, n_, lsum, vmax, hst, hgo, self._linear_arg,
+                                   self._sensing, out=self._terms, scratch=self._scratch)
+                acc = law_acceleration(self._follower, n, terms)
+        if self._corrector_is_next_predictor:
+            self._law_cache = (base, acc)
+        return acc
+
+    def _accel(self, stage: int, s_now: np.ndarray, v_now: np.ndarray) -> np.ndarray:
+        """Accelerations at stage ``stage`` of the step: the law, then the maneuvers and external vehicles."""
+        acc = self._law(self.k + stage)
+        if not self._maneuvers and not self.external:
+            return acc
+        acc = acc.copy()        # the law array may be kept for the next step
         t = (self.k + stage) * self.dt
         for idx, m in self._maneuvers:
             if m.start <= t + 1e-9 < m.end:
@@ -269,21 +332,34 @@ class ChainSimulator:
             self._lane_changes()
         dt, k1 = self.dt, (self.k + 1) % self._size
         t1 = self.t + dt
-        a0 = self._accel(0, self.s, self.v)
-        v_pred = np.maximum(self.v + dt * a0, 0.0)
-        s_pred = self.s + dt * self.v
-        v_pred[0] = self.head_speed(t1)
-        s_pred[0] = self.s[0] + 0.5 * dt * (self.v[0] + v_pred[0])
-        outside = not self._all_in_lane
-        if outside:
-            self._place_out_of_lane(s_pred, v_pred)
+        half_dt = 0.5 * dt
         n = len(self.s)
+        outside = not self._all_in_lane
+        a0 = self._accel(0, self.s, self.v)
         row = self._hist[k1]
-        row[:n], row[n:] = s_pred, v_pred
-        a1 = self._accel(1, s_pred, v_pred)
-        v_new = np.maximum(self.v + 0.5 * dt * (a0 + a1), 0.0)
-        v_new[0] = v_pred[0]
-        s_new = self.s + 0.5 * dt * (self.v + v_new)
+        if self.external or outside or not self._corrector_is_next_predictor:
+            # the corrector needs the predictor state: the external vehicles' models take it, a vehicle outside
+            # the lane is placed from it, a delay shorter than dt reads it from slot k + 1
+            v_pred = self.v + dt * a0
+            np.maximum(v_pred, 0.0, out=v_pred)
+            s_pred = self.s + dt * self.v
+            v_head = v_pred[0] = self.head_speed(t1)
+            s_pred[0] = self.s[0] + half_dt * (self.v[0] + v_pred[0])
+            if outside:
+                self._place_out_of_lane(s_pred, v_pred)
+            row[:n], row[n:] = s_pred, v_pred
+            a1 = self._accel(1, s_pred, v_pred)
+        else:
+            v_head = self.head_speed(t1)
+            a1 = self._accel(1, None, None)
+        v_new = a0 + a1
+        v_new *= half_dt
+        v_new += self.v
+        np.maximum(v_new, 0.0, out=v_new)
+        v_new[0] = v_head
+        s_new = self.v + v_new
+        s_new *= half_dt
+        s_new += self.s
         if outside:
             self._place_out_of_lane(s_new, v_new)
         self.s, self.v = s_new, v_new
@@ -291,8 +367,14 @@ class ChainSimulator:
         self.k += 1
         if self.collision is not None or n < 2:
             return
-        gaps = self.gaps()
-        if (np.nanmin(gaps, initial=np.inf) if outside else gaps.min()) < 0.0:
+        if outside:
+            gaps = self.gaps()
+            collided = np.nanmin(gaps, initial=np.inf) < 0.0
+        else:
+            gaps = np.subtract(s_new[:-1], self._lengths_ahead, out=self._gaps)
+            gaps -= s_new[1:]
+            collided = gaps.min() < 0.0
+        if collided:
             i = int(np.nanargmin(gaps)) + 1
             self.collision = Collision(time=t1, follower=i, gap=float(gaps[i - 1]))
 

@@ -9,21 +9,43 @@ import numpy as np
 _SCALAR = (float, int)
 
 
-def range_policy_speed(h, v_max, h_st, h_go, linear=False):
+def range_policy_speed(h, v_max, h_st, h_go, linear=False, out=None):
     """V(h) of (2.9) with (2.11) (or (2.10) where ``linear``), vectorised over h and per-element parameters.
 
-    Plain numbers in, a float out, computed with :mod:`math`: the per-vehicle callers (the planner, one
+    Plain numbers in, a float out (:func:`range_policy_speed_float`): the per-vehicle callers (the planner, one
     link of one truck per call) run it every step, where numpy's per-call overhead on one element would
-    cost more than the arithmetic."""
+    cost more than the arithmetic. ``out`` (an array of h's shape, may be h itself): the result is written
+    there with no temporaries (the chain simulator's per-step call on every link)."""
     if (type(h) in _SCALAR or isinstance(h, _SCALAR)) and isinstance(v_max, _SCALAR) \
             and isinstance(h_st, _SCALAR) and isinstance(h_go, _SCALAR) and isinstance(linear, (bool, np.bool_)):
-        x = min(max((h - h_st) / (h_go - h_st), 0.0), 1.0)
-        return float(v_max * (x if linear else 0.5 * (1.0 - math.cos(math.pi * x))))
+        return range_policy_speed_float(h, v_max, h_st, h_go, linear)
+    if out is not None and linear is False:
+        x = np.subtract(h, h_st, out=out)
+        x /= h_go - h_st if isinstance(h_go, _SCALAR) and isinstance(h_st, _SCALAR) else np.subtract(h_go, h_st)
+        np.maximum(x, 0.0, out=x)
+        np.minimum(x, 1.0, out=x)
+        x *= np.pi
+        np.cos(x, out=x)
+        np.subtract(1.0, x, out=x)
+        x *= 0.5
+        x *= v_max
+        return x
     x = np.minimum(np.maximum((np.asarray(h, dtype=float) - h_st) / (np.asarray(h_go) - h_st), 0.0), 1.0)
     if linear is False:
-        return np.asarray(v_max) * (0.5 * (1.0 - np.cos(np.pi * x)))
-    cosine = 0.5 * (1.0 - np.cos(np.pi * x))
-    return np.asarray(v_max) * np.where(linear, x, cosine)
+        res = np.asarray(v_max) * (0.5 * (1.0 - np.cos(np.pi * x)))
+    else:
+        cosine = 0.5 * (1.0 - np.cos(np.pi * x))
+        res = np.asarray(v_max) * np.where(linear, x, cosine)
+    if out is not None:
+        out[...] = res
+        return out
+    return res
+
+
+def range_policy_speed_float(h: float, v_max: float, h_st: float, h_go: float, linear: bool = False) -> float:
+    """V(h) of (2.9) with (2.11) (or (2.10) if ``linear``) for one gap, on floats with :mod:`math`."""
+    x = min(max((h - h_st) / (h_go - h_st), 0.0), 1.0)
+    return float(v_max * (x if linear else 0.5 * (1.0 - math.cos(math.pi * x))))
 
 
 def range_policy_gap(v, v_max, h_st, h_go, linear=False):
