@@ -151,3 +151,26 @@ def test_link_at_a_time_and_vectorised_laws_agree(monkeypatch):
     slices = _run(ovm, per_link_max=0, monkeypatch=monkeypatch)
     assert np.ptp(slices[:, -1]) > 1.0
     assert np.max(np.abs(floats - slices)) < 1e-9
+
+
+def test_short_chain_on_floats_equals_the_array_step(monkeypatch):
+    """A chain of a few vehicles steps on Python floats: the same Heun arithmetic as the array step, so the
+    speeds are bit-identical, with an external vehicle (called at both stages with the predictor state) and
+    without one (the law once per step)."""
+    import ccc_ros.models.chain as chain
+    net = _mixed_delay_chain(5)
+
+    def external(t, s, v):
+        # a follower driven from outside on its own predicted speed (as the truck plant is)
+        return 0.4 * (float(s[3]) - float(s[4]) - 5.0 - 20.0) + 0.6 * (float(v[3]) - float(v[4]))
+
+    def run(floats, ext):
+        monkeypatch.setattr(chain, "FLOAT_CHAIN_MAX", 8 if floats else 0)
+        sim = ChainSimulator(net, lambda t: 20.0 + 6.0 * np.cos(0.5 * t), dt=0.01, stop_on_collision=False,
+                             external={4: external} if ext else None)
+        assert sim._floats is floats
+        return sim.run(40.0, record_every=10)
+    for ext in (False, True):
+        f, a = run(True, ext), run(False, ext)
+        assert np.ptp(a["v"][:, 3]) > 5.0
+        assert np.array_equal(f["v"], a["v"]) and np.array_equal(f["s"], a["s"])

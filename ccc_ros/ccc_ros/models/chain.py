@@ -14,6 +14,8 @@ ExternalAccel = Callable[[float, np.ndarray, np.ndarray], float]
 # up to this many links the law is summed one link at a time on floats (cheaper than numpy's per-call cost
 # on a few elements); more links, vectorised
 PER_LINK_MAX = 8
+# up to this many vehicles (and with at most PER_LINK_MAX links, all in one lane) a step runs on floats
+FLOAT_CHAIN_MAX = 8
 
 
 @dataclass
@@ -55,6 +57,7 @@ class ChainSimulator:
         n = len(network.vehicles)
         self.lengths = np.array([v.length for v in network.vehicles])
         self._lengths_ahead = self.lengths[:-1].copy()
+        self._lengths_list = self.lengths.tolist()
         self._gaps = np.empty(max(n - 1, 0))
         if s0 is None or v0 is None:
             s0, v0 = self.initial_state(network, float(head_speed(0.0)))
@@ -140,15 +143,21 @@ class ChainSimulator:
         # scalar stand-ins when no link needs the per-link arrays (the common case: fewer array operations)
         self._sensing = sensing if np.isfinite(sensing).any() else np.inf
         self._linear_arg = self._linear if self._linear.any() else False
+        self._history_taps()
         self._per_link = None
         if len(rows) <= PER_LINK_MAX:
-            self._per_link = [(int(f), (float(a), float(b), float(n_), float(ls), float(vm), float(hs), float(hg),
-                                        bool(lin), float(sr)))
-                              for f, a, b, n_, ls, vm, hs, hg, lin, sr in zip(
-                                  self._follower, self._alpha, self._beta, self._n, self._lsum, self._vmax,
-                                  self._hst, self._hgo, self._linear, sensing)]
-        self._history_taps()
+            # per link: follower, its two buffer taps (step offset, weight of the step above) and the
+            # columns of s_i, v_i, s_j, v_j, then the law's arguments
+            self._per_link = [(int(f), int(bk), float(fr), (int(f), n + int(f), int(j), n + int(j)),
+                               (float(a), float(b), float(n_), float(ls), float(vm), float(hs), float(hg),
+                                bool(lin), float(sr)))
+                              for f, j, bk, fr, a, b, n_, ls, vm, hs, hg, lin, sr in zip(
+                                  self._follower, self._source, self._back, self._frac, self._alpha, self._beta,
+                                  self._n, self._lsum, self._vmax, self._hst, self._hgo, self._linear, sensing)]
         self._vector_law_plan()
+        # a short chain in one lane steps on floats (numpy's per-call cost exceeds its arithmetic there)
+        self._floats = self._per_link is not None and n <= FLOAT_CHAIN_MAX and self._all_in_lane \
+            and not self._cut_ins
         self._law_cache = None
 
     def _vector_law_plan(self) -> None:
@@ -276,16 +285,13 @@ class ChainSimulator:
         if cache is not None and cache[0] == base:
             return cache[1]
         n = len(self.s)
-        acc = np.zeros(n)
         m = len(self._follower)
         if not m:
-            pass
+            acc = [0.0] * n if self._floats else np.zeros(n)
         elif self._per_link is not None:
-            # a handful of links: (2.12) one link at a time on floats beats numpy's per-call overhead
-            s_i, v_i, s_j, v_j = self._delayed_links(base)
-            for (i, args), si, vi, sj, vj in zip(self._per_link, s_i.tolist(), v_i.tolist(), s_j.tolist(),
-                                                 v_j.tolist()):
-                acc[i] += link_term(args[0], args[1], si, vi, sj, vj, *args[2:])
+            acc = self._law_per_link(base)
+            if not self._floats:
+                acc = np.array(acc)
         else:
             if self._one_back is not None and not self._interpolate and self._follower_run is not None \
                     and self._source_run is not None:
@@ -295,6 +301,7 @@ class ChainSimulator:
                 v_i, v_j = row[n + fr.start:n + fr.stop], row[n + sr.start:n + sr.stop]
             else:
                 s_i, v_i, s_j, v_j = self._delayed_links(base)
+            acc = np.zeros(n)
             alpha, beta, n_, lsum, vmax, hst, hgo = self._law_args
             if self._unique_followers:
                 out = acc[self._follower_run] if self._follower_run is not None else self._terms
@@ -308,6 +315,21 @@ class ChainSimulator:
                 acc = law_acceleration(self._follower, n, terms)
         if self._corrector_is_next_predictor:
             self._law_cache = (base, acc)
+        return acc
+
+    def _law_per_link(self, base: int) -> list[float]:
+        """(2.12) one link at a time on floats (a handful of links: cheaper than numpy's per-call overhead),
+        each delayed state read from the buffer by the convention of :meth:`link_history`; a list of floats."""
+        acc = [0.0] * len(self.s)
+        size, width, flat = self._size, self._hist.shape[1], self._flat
+        for i, back, frac, cols, args in self._per_link:
+            lo = ((base + back) % size) * width
+            if frac > 0.0:
+                hi = ((base + back + 1) % size) * width
+                si, vi, sj, vj = ((1 - frac) * flat.item(lo + c) + frac * flat.item(hi + c) for c in cols)
+            else:
+                si, vi, sj, vj = (flat.item(lo + c) for c in cols)
+            acc[i] += link_term(args[0], args[1], si, vi, sj, vj, *args[2:])
         return acc
 
     def _accel(self, stage: int, s_now: np.ndarray, v_now: np.ndarray) -> np.ndarray:
@@ -337,6 +359,9 @@ class ChainSimulator:
         outside = not self._all_in_lane
         a0 = self._accel(0, self.s, self.v)
         row = self._hist[k1]
+        if self._floats:
+            self._heun_floats(a0, row, t1)
+            return
         if self.external or outside or not self._corrector_is_next_predictor:
             # the corrector needs the predictor state: the external vehicles' models take it, a vehicle outside
             # the lane is placed from it, a delay shorter than dt reads it from slot k + 1
@@ -377,6 +402,36 @@ class ChainSimulator:
         if collided:
             i = int(np.nanargmin(gaps)) + 1
             self.collision = Collision(time=t1, follower=i, gap=float(gaps[i - 1]))
+
+    def _heun_floats(self, a0: list[float], row: np.ndarray, t1: float) -> None:
+        """The rest of :meth:`step` for a short chain in one lane: the same Heun arithmetic on floats, operation
+        for operation (the speeds and positions are bit-identical to the array step)."""
+        dt, n = self.dt, len(self.s)
+        half_dt = 0.5 * dt
+        s, v = self.s.tolist(), self.v.tolist()
+        if self.external or not self._corrector_is_next_predictor:
+            v_pred = [max(vi + dt * ai, 0.0) for vi, ai in zip(v, a0)]
+            s_pred = [si + dt * vi for si, vi in zip(s, v)]
+            v_head = v_pred[0] = float(self.head_speed(t1))
+            s_pred[0] = s[0] + half_dt * (v[0] + v_head)
+            row[:n], row[n:] = s_pred, v_pred
+            a1 = self._accel(1, row[:n], row[n:])
+        else:
+            v_head = float(self.head_speed(t1))
+            a1 = self._accel(1, None, None)
+        v_new = [max(vi + half_dt * (p + c), 0.0) for vi, p, c in zip(v, a0, a1)]
+        v_new[0] = v_head
+        s_new = [si + half_dt * (vi + wi) for si, vi, wi in zip(s, v, v_new)]
+        self.s, self.v = np.array(s_new), np.array(v_new)
+        row[:n], row[n:] = s_new, v_new
+        self.k += 1
+        if self.collision is not None or n < 2:
+            return
+        lengths = self._lengths_list
+        gaps = [s_new[i - 1] - lengths[i - 1] - s_new[i] for i in range(1, n)]
+        smallest = min(gaps)
+        if smallest < 0.0:
+            self.collision = Collision(time=t1, follower=gaps.index(smallest) + 1, gap=smallest)
 
     def run(self, duration: float, record_every: int = 1) -> dict[str, np.ndarray]:
         """Integrate for ``duration`` seconds; returns t, s, v sampled every ``record_every`` steps."""
