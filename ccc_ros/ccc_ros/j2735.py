@@ -120,6 +120,9 @@ class PathHistory:
         self.max_spacing = max_spacing
         self._crumbs: deque[PathPoint] = deque()     # kept points, oldest first
         self._since: list[PathPoint] = []             # positions after the newest crumb, up to the newest one
+        # per kept point (by its time): (time of the next newer kept point, distance to it); every BSM walks the
+        # same hops between kept points, only the first one (from the BSM's own position) is new
+        self._hops: dict[float, tuple[float, float]] = {}
 
     def update(self, p: PathPoint) -> None:
         """Add the sender's position ``p`` (later than every position before it)."""
@@ -142,7 +145,7 @@ class PathHistory:
         """Forget points that :meth:`points` can no longer send (beyond the count, distance or time)."""
         while len(self._crumbs) > self.max_points + 1 or (
                 self._crumbs and newest.t - self._crumbs[0].t > PH_MAX_TIME_OFFSET_S):
-            self._crumbs.popleft()
+            self._hops.pop(self._crumbs.popleft().t, None)
 
     def points(self, now: PathPoint) -> list[PathHistoryPoint]:
         """The path history of a BSM sent at ``now`` (the position last given to :meth:`update`)."""
@@ -152,7 +155,14 @@ class PathHistory:
         for c in reversed(self._crumbs):
             if c.t >= now.t:
                 continue
-            travelled += math.hypot(*local_xy(ref.latitude, ref.longitude, c.latitude, c.longitude))
+            if ref is now:
+                travelled += math.hypot(*local_xy(ref.latitude, ref.longitude, c.latitude, c.longitude))
+            else:
+                hop = self._hops.get(c.t)
+                if hop is None or hop[0] != ref.t:
+                    hop = self._hops[c.t] = (ref.t, math.hypot(*local_xy(ref.latitude, ref.longitude, c.latitude,
+                                                                          c.longitude)))
+                travelled += hop[1]
             if (len(out) == self.max_points or travelled > self.total_distance
                     or now.t - c.t > PH_MAX_TIME_OFFSET_S):
                 break
