@@ -18,6 +18,7 @@ eps is taken dimensionless and rho, e1 carry the unit of x (the paper gives e1 a
 from __future__ import annotations
 
 import bisect
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -117,19 +118,25 @@ class SampledSignal:
         self.x = np.asarray(x, dtype=float)
         self.name = name
         self._t_list, self._x_list = self.t.tolist(), self.x.tolist()
+        self._last = (math.nan, math.nan)       # (instant, value) of the last call at one instant
 
     def __call__(self, t):
         if isinstance(t, (float, int)) and len(self._t_list) > 1 and t == t:
-            # one instant (the plant asks twice per step): np.interp's arithmetic on Python floats
+            # one instant: np.interp's arithmetic on Python floats; the last instant is kept, since the plant
+            # asks at the corrector of one step and again at the predictor of the next (the same t)
+            last_t, last_x = self._last
+            if t == last_t:
+                return last_x
             ts, xs = self._t_list, self._x_list
             if t >= ts[-1]:
-                return xs[-1]
-            if t <= ts[0]:
-                return xs[0]
-            j = bisect.bisect_right(ts, t) - 1
-            if ts[j] == t:
-                return xs[j]
-            return (xs[j + 1] - xs[j]) / (ts[j + 1] - ts[j]) * (t - ts[j]) + xs[j]
+                x = xs[-1]
+            elif t <= ts[0]:
+                x = xs[0]
+            else:
+                j = bisect.bisect_right(ts, t) - 1
+                x = xs[j] if ts[j] == t else (xs[j + 1] - xs[j]) / (ts[j + 1] - ts[j]) * (t - ts[j]) + xs[j]
+            self._last = (t, x)
+            return x
         out = np.interp(t, self.t, self.x)
         return out if np.ndim(out) else float(out)
 

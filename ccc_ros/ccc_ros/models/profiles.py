@@ -7,16 +7,22 @@ from typing import Callable
 import numpy as np
 
 from ..network import MAX_SPEED_MPS, NetworkError, Profile
+from .disturbances import SampledSignal
 
 
 class SpeedProfile:
     """v0(t) [m/s] for t >= 0; piecewise-linear between recorded samples, held after the last one."""
 
-    def __init__(self, fn: Callable[[np.ndarray], np.ndarray], description: str) -> None:
+    def __init__(self, fn: Callable[[np.ndarray], np.ndarray], description: str,
+                 at_instant: Callable[[float], float] | None = None) -> None:
         self._fn = fn
         self.description = description
+        # the same value at one instant on floats (the chain asks once per step)
+        self._at_instant = at_instant
 
     def __call__(self, t):
+        if self._at_instant is not None and type(t) is float:
+            return self._at_instant(t)
         out = self._fn(np.asarray(t, dtype=float))
         return out if np.ndim(out) else float(out)
 
@@ -79,6 +85,8 @@ def make_profile(profile: Profile) -> SpeedProfile:
                             f"{mean} + {amp} sin({om} (t - {t0}) + {ph}) m/s")
     if profile.kind == "steps":
         times, speeds = np.asarray(p["times"]), np.asarray(p["speeds"])
-        return SpeedProfile(lambda t: np.interp(t, times, speeds), f"ramps through {list(speeds)} m/s")
+        return SpeedProfile(lambda t: np.interp(t, times, speeds), f"ramps through {list(speeds)} m/s",
+                            SampledSignal(times, speeds))
     t, v = read_csv_speed(p["path"], p["column"], p.get("time_column"), p["dt"], p["start"])
-    return SpeedProfile(lambda tt: np.interp(tt, t, v), f"{p['path']}:{p['column']} ({t[-1]:.1f} s)")
+    return SpeedProfile(lambda tt: np.interp(tt, t, v), f"{p['path']}:{p['column']} ({t[-1]:.1f} s)",
+                        SampledSignal(t, v))
