@@ -76,3 +76,17 @@ def test_bad_arguments():
     with pytest.raises(ValueError, match="c1"):
         arma_process(1.0, 3, 0.8, rng=np.random.default_rng(0))
     assert ArmaSpec(0.5, 1.0, 0.0).mean == pytest.approx(1.5 / 1.5)
+
+
+def test_one_instant_on_floats_is_np_interp_to_the_bit():
+    """The scalar path (and the instant it keeps) gives np.interp's value exactly: at samples, between them,
+    before and after them, and when the same instant is asked twice."""
+    rng = np.random.default_rng(3)
+    t = np.cumsum(rng.uniform(0.05, 0.2, 200))
+    x = rng.normal(0.0, 2.0, 200)
+    sig = SampledSignal(t, x)
+    asks = np.concatenate([t[:20], rng.uniform(t[0] - 1.0, t[-1] + 1.0, 500), [t[0] - 5.0, t[-1] + 5.0]])
+    for q in asks.tolist():
+        want = float(np.interp(q, t, x))
+        assert sig(q) == want and sig(q) == want
+    assert np.array_equal(sig(asks), np.interp(asks, t, x))
