@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import NamedTuple
 
 # ---- enumerations (J2735 integer codes, unchanged) ---------------------------------------------------------------
 TRANSMISSION_NEUTRAL = 0
@@ -65,9 +66,10 @@ class PathPoint:
     heading: float
 
 
-@dataclass(frozen=True, slots=True)
-class PathHistoryPoint:
-    """One point of a BSM's path history, relative to the BSM (the fields of ``ccc_msgs/PathHistoryPoint``)."""
+class PathHistoryPoint(NamedTuple):
+    """One point of a BSM's path history, relative to the BSM (the fields of ``ccc_msgs/PathHistoryPoint``).
+    Immutable; a named tuple since every BSM of every sender builds up to PH_MAX_POINTS of them and a frozen
+    dataclass's constructor costs several times more."""
 
     latitude_offset: float
     longitude_offset: float
