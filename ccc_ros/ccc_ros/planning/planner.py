@@ -431,7 +431,10 @@ class CCCPlanner:
                 age = t - self._radar_none_t
             self._in_use[lk.source] = self.supervisor.update(t, lk.source, lk.delay, age)
 
-    def _law(self, t: float, use_desired: bool, statuses: list[LinkStatus] | None) -> float:
+    def _law(self, t: float, use_desired: bool, statuses: list[LinkStatus] | None,
+             ahead_at: dict | None = None) -> float:
+        """(2.12) at t on the desired (``use_desired``) or the own delayed state; ``ahead_at`` (link index ->
+        what :meth:`_ahead` gave) shares the sources' delayed states between the two calls of one step."""
         total = 0.0
         if not self._in_use.get(RADAR, True) and any(lk.source == RADAR for lk in self.links):
             # nothing measured about the vehicle right ahead: slow down gently instead of trusting old data
@@ -443,7 +446,7 @@ class CCCPlanner:
                 # stamp): nothing was lost yet, so hold the speed rather than brake at the start of every run
                 return 0.0
             return -self.radar_lost_decel if (self._vd if use_desired else self.own.at(t).values[1]) > 0 else 0.0
-        for lk in self.links:
+        for k, lk in enumerate(self.links):
             td = t - lk.delay
             if lk.source == RADAR and self._open_road() and self._in_use.get(RADAR, True):
                 # nothing ahead within radar range: the distance term of an unbounded gap (2.9), no speed term
@@ -452,7 +455,12 @@ class CCCPlanner:
                 if statuses is not None:
                     statuses.append(LinkStatus(lk, True, t - self._radar_none_t, 0.0))
                 continue
-            ahead = self._ahead(lk, td) if self._in_use.get(lk.source, True) else None
+            if ahead_at is not None and k in ahead_at:
+                ahead = ahead_at[k]
+            else:
+                ahead = self._ahead(lk, td) if self._in_use.get(lk.source, True) else None
+                if ahead_at is not None:
+                    ahead_at[k] = ahead
             if ahead is None:
                 if statuses is not None:
                     hist = self.radar if lk.source == RADAR else self.bsm.get(lk.source)
@@ -534,7 +542,8 @@ class CCCPlanner:
         if cap < hi:
             hi = max(cap, 0.0)
             self.guard_capped_steps += 1
-        a_d = min(max(self._law(t, True, statuses), lo), hi)
+        ahead_at: dict = {}
+        a_d = min(max(self._law(t, True, statuses, ahead_at), lo), hi)
         if self._ramp is not None:
             t_r, a_r = self._ramp
             width = self.resume_jerk * (t - t_r)
@@ -542,7 +551,7 @@ class CCCPlanner:
             self._ramp = None if ramped == a_d else self._ramp
             a_d = min(max(ramped, lo), hi)
         self._u = a_d
-        a_act = self._law(t, False, None)
+        a_act = self._law(t, False, None, ahead_at)
         gap = math.nan
         if len(self.radar) and len(self.own):
             rng = self.radar.at(t).values[0]
