@@ -61,12 +61,17 @@ def amplification(t, v, i):
 
 # --- solvers: each returns (t, v) sampled every RECORD s -------------------------------------------------------
 
-def run_ccc(n, dt=DT):
+def ccc_network(n):
+    """The workload as a ccc scenario (built outside the timed run: parsing and imports are not the solver)."""
     from ccc_ros.analysis.nonlinear_diagram import section34_network_dict
-    from ccc_ros.models.chain import ChainSimulator
     from ccc_ros.network import parse_network
-    net = parse_network(section34_network_dict(None, n_vehicles=n, length=LENGTH, initial_gap=GAP,
-                                               initial_speed=V_STAR))
+    return parse_network(section34_network_dict(None, n_vehicles=n, length=LENGTH, initial_gap=GAP,
+                                                initial_speed=V_STAR))
+
+
+def run_ccc(n, dt=DT, net=None):
+    from ccc_ros.models.chain import ChainSimulator
+    net = ccc_network(n) if net is None else net
     s0, v0 = initial_state(n)
     sim = ChainSimulator(net, head_speed, dt=dt, s0=s0, v0=v0, stop_on_collision=False)
     r = sim.run(DURATION, record_every=int(round(RECORD / dt)))
@@ -227,7 +232,8 @@ def bench_size(n, repeat, jitcdde_max):
                      "amplification": {str(i): amplification(t, v, i) for i in watch}, "note": note})
 
     row("numpy Heun (baseline)", DT, t_np, tt, v_np)
-    t_c, (tc, v_c) = timed(lambda: run_ccc(n), repeat)
+    net = ccc_network(n)
+    t_c, (tc, v_c) = timed(lambda: run_ccc(n, net=net), repeat)
     row("ccc ChainSimulator", DT, t_c, tc, v_c, note=f"largest speed difference to numpy {np.abs(v_c - v_np).max():.1e} m/s")
     _, (tfz, v_fz) = timed(lambda: run_numpy(n, frozen_history=True), 1)
     row("numpy, frozen-state history", DT, np.nan, tfz, v_fz,
