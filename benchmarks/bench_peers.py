@@ -211,30 +211,37 @@ def run_jitcdde(dde):
 # --- the table --------------------------------------------------------------------------------------------------
 
 def timed(fn, repeat):
-    best, out = np.inf, None
+    """(best wall [s], output) of ``repeat`` runs; the CPU seconds of the run with the least CPU time are in
+    ``timed.cpu`` (every solver runs in this process; on a loaded machine the CPU time is what it costs, the
+    wall time includes waiting for a core)."""
+    best, best_cpu, out = np.inf, np.inf, None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
         best = min(best, time.perf_counter() - t0)
+        best_cpu = min(best_cpu, time.process_time() - c0)
+    timed.cpu = best_cpu
     return best, out
 
 
 def bench_size(n, repeat, jitcdde_max):
     rows = []
     t_np, (tt, v_np) = timed(lambda: run_numpy(n), repeat)
+    c_np = timed.cpu
     _, (_, v_fine) = timed(lambda: run_numpy(n, DT_FINE), 1)
     watch = [i for i in sorted({min(40, n - 1), n - 1})]
 
-    def row(name, dt, wall, t, v, accurate=True, note=""):
+    def row(name, dt, wall, t, v, accurate=True, note="", cpu=np.nan):
         err = float(np.abs(v - v_fine).max()) if accurate else None
         rows.append({"n": n, "solver": name, "dt": dt, "wall_s": wall, "ratio": wall / t_np,
+                     "cpu_s": cpu, "cpu_ratio": cpu / c_np,
                      "step_us": wall / (DURATION / dt) * 1e6 if dt else None, "max_err_mps": err,
                      "amplification": {str(i): amplification(t, v, i) for i in watch}, "note": note})
 
-    row("numpy Heun (baseline)", DT, t_np, tt, v_np)
+    row("numpy Heun (baseline)", DT, t_np, tt, v_np, cpu=c_np)
     net = ccc_network(n)
     t_c, (tc, v_c) = timed(lambda: run_ccc(n, net=net), repeat)
-    row("ccc ChainSimulator", DT, t_c, tc, v_c, note=f"largest speed difference to numpy {np.abs(v_c - v_np).max():.1e} m/s")
+    row("ccc ChainSimulator", DT, t_c, tc, v_c, cpu=timed.cpu, note=f"largest speed difference to numpy {np.abs(v_c - v_np).max():.1e} m/s")
     _, (tfz, v_fz) = timed(lambda: run_numpy(n, frozen_history=True), 1)
     row("numpy, frozen-state history", DT, np.nan, tfz, v_fz,
         note="history = the initial state held still (positions too); not timed")
@@ -246,7 +253,7 @@ def bench_size(n, repeat, jitcdde_max):
         for model in ("IDM", "EIDM"):
             t_s, (tsu, v_s) = timed(lambda: run_sumo(n, model), repeat)
             row(f"SUMO libsumo {model}" + (" (treaction 0.5 s)" if model == "EIDM" else ""), SUMO_STEP, t_s,
-                tsu, v_s, accurate=False, note="another model: no accuracy figure")
+                tsu, v_s, accurate=False, note="another model: no accuracy figure", cpu=timed.cpu)
     try:
         import jitcdde  # noqa: F401
     except ImportError as exc:
@@ -261,13 +268,15 @@ def bench_size(n, repeat, jitcdde_max):
                 print(f"jitcdde: skipped at n = {n}, compile failed ({type(exc).__name__}: {exc})")
             else:
                 t_j, (tj, v_j) = timed(lambda: run_jitcdde(dde), 1)
-                row("jitcdde (rtol 1e-6)", None, t_j, tj, v_j, note=f"+ {compile_s:.1f} s compile, not counted")
+                row("jitcdde (rtol 1e-6)", None, t_j, tj, v_j, note=f"+ {compile_s:.1f} s compile, not counted",
+                    cpu=timed.cpu)
     return rows
 
 
 def print_table(rows):
     watch = sorted({k for r in rows for k in r["amplification"]}, key=int)
-    head = ("| n | solver | step [s] | wall [s] | x numpy | step [us] | max speed error vs fine [m/s] | "
+    head = ("| n | solver | step [s] | wall [s] | x numpy | CPU [s] | x numpy (CPU) | step [us] | "
+            "max speed error vs fine [m/s] | "
             + " | ".join(f"amp. veh {k}" for k in watch) + " | note |")
     print(head)
     print("|" + "---|" * (head.count("|") - 1))
@@ -277,7 +286,10 @@ def print_table(rows):
         wall = f"{r['wall_s']:.2f}" if np.isfinite(r["wall_s"]) else "-"
         ratio = f"{r['ratio']:.2f}" if np.isfinite(r["ratio"]) else "-"
         step = f"{r['step_us']:.0f}" if r["step_us"] and np.isfinite(r["step_us"]) else "-"
-        print(f"| {r['n']} | {r['solver']} | {r['dt'] if r['dt'] else 'adaptive'} | {wall} | {ratio} | {step} | "
+        cpu = f"{r['cpu_s']:.2f}" if np.isfinite(r["cpu_s"]) else "-"
+        cpu_ratio = f"{r['cpu_ratio']:.2f}" if np.isfinite(r["cpu_ratio"]) else "-"
+        print(f"| {r['n']} | {r['solver']} | {r['dt'] if r['dt'] else 'adaptive'} | {wall} | {ratio} | {cpu} | "
+              f"{cpu_ratio} | {step} | "
               f"{err} | {amp} | {r['note']} |")
 
 
