@@ -1,16 +1,29 @@
-"""Time per online gain design (planning.design.design_gains): p50 / p99 over link sets and speeds the truck
-meets (radar only, + the car 2 ahead, + 2 and 3 ahead; delays 0.1-0.3 s; 12-28 m/s), cold and warm-started.
+"""Time per online gain design (planning.design.design_gains) and the planner's CPU share with redesigns.
 
-    python benchmarks/bench_design.py [--repeats N]
+Designs: p50 / p99 over link sets and speeds the truck meets (radar only, + the car 2 ahead, + 2 and 3 ahead;
+delays 0.1-0.3 s; 12-28 m/s), cold and warm-started, as CPU time of this process and as wall time (the two
+differ by what the other processes on the machine take; the load average is printed). The first design of a
+process (imports, caches) is timed apart.
+
+Planner share: a :class:`~ccc_ros.planning.gain_schedule.GainSchedule` stepped at 10 Hz for ``--seconds`` of
+simulated time while the link set changes every ``--change-s`` seconds (a slot fills or empties, a delay
+drifts): CPU seconds of its update() and certificate() calls per simulated second.
+
+    python benchmarks/bench_design.py [--repeats N] [--seconds S] [--change-s S]
 """
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
 
 from ccc_ros.planning.design import DesignLink, DesignProblem, design_gains, vprime_at_speed
+from ccc_ros.planning.gain_schedule import GainSchedule
+from ccc_ros.planning.planner import PlannerLink
+
+RANGE_POLICY = (30.0, 5.0, 35.0)
 
 
 def problems(rng: np.random.Generator, count: int) -> list[DesignProblem]:
@@ -19,29 +32,75 @@ def problems(rng: np.random.Generator, count: int) -> list[DesignProblem]:
         m = int(rng.integers(1, 4))
         links = [DesignLink(1, float(rng.uniform(0.1, 0.3)), True)]
         links += [DesignLink(n, float(rng.uniform(0.1, 0.3))) for n in range(2, m + 1)]
-        out.append(DesignProblem(tuple(links), vprime_at_speed(float(rng.uniform(12, 28)), 30.0, 5.0, 35.0)))
+        out.append(DesignProblem(tuple(links), vprime_at_speed(float(rng.uniform(12, 28)), *RANGE_POLICY)))
     return out
+
+
+def timed(fn):
+    c, w = time.process_time(), time.perf_counter()
+    out = fn()
+    return out, time.process_time() - c, time.perf_counter() - w
+
+
+def percentiles(name: str, x: list[float]) -> str:
+    x = np.array(x) * 1000
+    return (f"{name}: p50 {np.percentile(x, 50):.1f} ms, p99 {np.percentile(x, 99):.1f} ms, "
+            f"max {x.max():.1f} ms over {len(x)} designs")
+
+
+def schedule_share(seconds: float, change_s: float, rng: np.random.Generator) -> dict:
+    """CPU seconds per simulated second of a 10 Hz gain schedule whose link set changes every change_s."""
+    sch = GainSchedule({0: (0.4, 0.2), 1: (0.0, 0.4), 2: (0.0, 0.4)}, (0.4, 0.5), RANGE_POLICY)
+    dt = 0.1
+    cpu = 0.0
+    links = None
+    for k in range(int(round(seconds / dt))):
+        t = k * dt
+        if k % int(round(change_s / dt)) == 0:
+            sources = [int(s) for s in rng.choice([-2, 7, 8], size=2)]
+            delays = rng.uniform(0.1, 0.3, size=3)
+            links = [PlannerLink(-1, 0.4, 0.2, float(delays[0]), 1, 0.0)] + \
+                [PlannerLink(s, 0.0, 0.4, float(d), n, 10.0) for s, d, n in zip(sources, delays[1:], (2, 3))]
+        speed = 20.0 + 3.0 * np.sin(0.05 * t)
+        c = time.process_time()
+        sch.update(t, links, {}, speed)
+        if k % 10 == 0:
+            sch.certificate(t)
+        cpu += time.process_time() - c
+    return {"cpu_share": cpu / seconds, "designs": sch.designs, "switches": sch.switches,
+            "design_p99_ms": float(np.percentile(np.array(sch.design_times) * 1000, 99)) if sch.design_times
+            else 0.0}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=30)
+    ap.add_argument("--seconds", type=float, default=300.0)
+    ap.add_argument("--change-s", type=float, default=5.0)
     args = ap.parse_args()
     rng = np.random.default_rng(1)
-    cold, warm, certified = [], [], 0
-    for p in problems(rng, args.repeats):
-        t0 = time.perf_counter()
-        d = design_gains(p)
-        cold.append(time.perf_counter() - t0)
+    print(f"load average at start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    ps = problems(rng, args.repeats)
+    _, first_cpu, first_wall = timed(lambda: design_gains(ps[0]))
+    print(f"first design of the process: {first_cpu * 1000:.0f} ms CPU, {first_wall * 1000:.0f} ms wall")
+    cold_cpu, cold_wall, warm_cpu, warm_wall, certified = [], [], [], [], 0
+    for p in ps:
+        d, c, w = timed(lambda: design_gains(p))
+        cold_cpu.append(c)
+        cold_wall.append(w)
         certified += d.certified
-        t0 = time.perf_counter()
-        design_gains(p, warm_start=d.gains.vector(p))
-        warm.append(time.perf_counter() - t0)
-    for name, x in (("cold", cold), ("warm-started", warm)):
-        x = np.array(x) * 1000
-        print(f"design {name}: p50 {np.percentile(x, 50):.0f} ms, p99 {np.percentile(x, 99):.0f} ms, "
-              f"max {x.max():.0f} ms over {len(x)} designs")
-    print(f"certified: {certified} of {len(cold)}")
+        _, c, w = timed(lambda: design_gains(p, warm_start=d.gains.vector(p)))
+        warm_cpu.append(c)
+        warm_wall.append(w)
+    for name, x in (("design cold, CPU", cold_cpu), ("design cold, wall", cold_wall),
+                    ("design warm-started, CPU", warm_cpu), ("design warm-started, wall", warm_wall)):
+        print(percentiles(name, x))
+    print(f"certified: {certified} of {len(ps)}")
+    s = schedule_share(args.seconds, args.change_s, rng)
+    print(f"planner gain schedule at 10 Hz, link set changing every {args.change_s:g} s over {args.seconds:g} s: "
+          f"{100 * s['cpu_share']:.2f} % of one core ({s['designs']} designs, {s['switches']} switches, "
+          f"design p99 {s['design_p99_ms']:.1f} ms)")
+    print(f"load average at end: {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":

@@ -153,9 +153,16 @@ def string_field(lin: LinearNetwork, omega: np.ndarray, vehicle: int | None = No
     """
     i = lin.tail if vehicle is None else vehicle
     g = np.abs(httf(lin, 1j * omega, [i])[i]) ** 2
-    f = (g - 1.0) / np.minimum(omega ** 2, 1.0)
-    k = np.argmax(f, axis=1)
-    fmax = f[np.arange(len(k)), k]
-    c2 = low_frequency_curvature(lin, i)
+    return field_of_gain(g, omega, low_frequency_curvature(lin, i))
+
+
+def field_of_gain(g2: np.ndarray, omega: np.ndarray, c2: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The string field of :func:`string_field` from |G(j w)|^2 on the grid ``omega`` (shape (..., W)) and,
+    when given, the curvature c2 of (2.37) (the limit w -> 0). Returns (field (...,), arg-max frequency)."""
+    f = (g2 - 1.0) / np.minimum(omega ** 2, 1.0)
+    k = np.argmax(f, axis=-1)
+    fmax = np.take_along_axis(f, k[..., None], axis=-1)[..., 0]
+    if c2 is None:
+        return fmax, omega[k]
     zero = c2 >= fmax
     return np.where(zero, c2, fmax), np.where(zero, 0.0, omega[k])

@@ -26,15 +26,19 @@ population on the gain-grid axis of :class:`~ccc_ros.analysis.linear_network.Lin
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
+from functools import lru_cache
 from itertools import product
 
 import numpy as np
-from scipy.optimize import differential_evolution
+from scipy.optimize import brentq, differential_evolution
 
 from ..analysis.linear_network import LinearNetwork
 from ..analysis.roots import STABILITY_TOL, axis_grid, characteristic_value, rhp_root_count, spectral_roots
-from ..analysis.string_stability import W_MIN, bands_above_one, gain, gain_bound_frequency, string_field
+from ..analysis.string_stability import W_MIN, bands_above_one, field_of_gain, gain_bound_frequency
+from ..analysis.transfer import (characteristic_functions, link_numerators, link_transfer_functions,
+                                low_frequency_curvature)
 
 # The prior on the unknown vehicles between the truck and a sender: the ranges of the human-driver
 # parameters (2.8) the dissertation uses — chapter 2: alpha1 = 0.6, beta1 = 0.7, tau = 0.5 s; section 3.4:
@@ -240,13 +244,9 @@ def _truck_only(problem: DesignProblem, x: np.ndarray, extra_delay: float = 0.0)
 
 def truck_rhp_roots(problem: DesignProblem, x: np.ndarray, extra_delay: float = 0.0) -> np.ndarray:
     """Right-half-plane roots of the truck's d_n(s) (2.31) for every column of ``x`` (argument principle on the
-    imaginary axis, :func:`~ccc_ros.analysis.roots.rhp_root_count`); an unreliable count counts as unstable."""
-    lin = _truck_only(problem, x, extra_delay)
-    rows = lin.links_of(problem.n_max)
-    w = axis_grid(lin, 400)
-    d, _ = characteristic_value(1j * w[:, None], lin.kappa[rows].T, lin.phi[rows].T, lin.delay[rows])
-    count, reliable = rhp_root_count(d.T)
-    return np.where(reliable, count, 1)
+    imaginary axis, :func:`rhp_count`); an unreliable count counts as unstable."""
+    w = axis_grid(_truck_only(problem, x, extra_delay), 400)
+    return rhp_count(TruckResponse.build(problem, None, w, extra_delay), x)
 
 
 def truck_rightmost_root(problem: DesignProblem, x: np.ndarray, extra_delay: float = 0.0) -> complex:
@@ -256,34 +256,69 @@ def truck_rightmost_root(problem: DesignProblem, x: np.ndarray, extra_delay: flo
     return complex(spectral_roots(lin.kappa[rows, 0], lin.phi[rows, 0], lin.delay[rows], N=24, count=1)[0])
 
 
-def delay_margin(problem: DesignProblem, x: np.ndarray, limit: float = 2.0, tol: float = 0.005) -> float:
-    """Largest uniform increase of every truck delay [s] for which d_n stays stable (bisection; ``limit`` if it
-    stays stable up to it, 0 if it is not stable as it is)."""
-    def stable(extra):
-        return truck_rightmost_root(problem, x, extra).real < -STABILITY_TOL
+def delay_margin(problem: DesignProblem, x: np.ndarray, limit: float = 2.0, points: int = 2000) -> float:
+    """Largest uniform increase of every truck delay [s] for which d_n stays stable (0 if it is not stable as
+    it is, ``limit`` if no root reaches the imaginary axis below it).
 
-    if not stable(0.0):
+    With every delay longer by delta, d_n(s) = s^2 + e^{-s delta} Q(s), Q(s) = sum_k (kappa_k s + phi_k)
+    e^{-s xi_k} (2.31). A root crosses the imaginary axis at s = j w only where |Q(j w)| = w^2, and then at
+    delta = (arg Q(j w) mod 2 pi) / w (+ multiples of 2 pi / w): the D-subdivision of the delay axis. Roots
+    move continuously with delta, so the loop stable at delta = 0 stays stable up to the smallest such delta.
+    Crossing frequencies are bracketed on ``points`` samples of [0, W] (beyond :func:`axis_grid`'s W,
+    w^2 > 2 |Q(j w)|: no crossing) and refined by Brent's method.
+    """
+    if truck_rhp_roots(problem, x)[0] > 0:
         return 0.0
-    if stable(limit):
-        return limit
-    lo, hi = 0.0, limit
-    while hi - lo > tol:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
-    return lo
+    lin = _truck_only(problem, x)
+    rows = lin.links_of(problem.n_max)
+    kappa, phi, delay = lin.kappa[rows, 0], lin.phi[rows, 0], lin.delay[rows]
+
+    def q(w):
+        d, _ = characteristic_value(1j * np.asarray(w, dtype=float), kappa, phi, delay)
+        return d + np.asarray(w, dtype=float) ** 2
+
+    def excess(w):
+        return float(np.abs(q(w)) - w * w)
+
+    w = axis_grid(lin, points)[1:]
+    f = np.abs(q(w)) - w ** 2
+    best = limit
+    for k in np.flatnonzero(np.sign(f[:-1]) != np.sign(f[1:])):
+        wc = brentq(excess, w[k], w[k + 1], xtol=1e-12)
+        delta = float(np.mod(np.angle(q(wc)), 2 * np.pi) / wc)
+        best = min(best, delta)
+    return float(best)
+
+
+@lru_cache(maxsize=256)
+def _stable_samples(samples: tuple, vprime: float) -> tuple[bool, ...]:
+    """Whether a human vehicle (2.8) with each (alpha, beta, tau) is plant stable (2.31) at V': the argument
+    principle on the imaginary axis for all at once, the spectral method where that count is unreliable."""
+    arr = np.array(samples, dtype=float).reshape(-1, 3)
+    kappa, phi, tau = arr[:, 0] + arr[:, 1], arr[:, 0] * vprime, arr[:, 2]
+    W = 2.0 * (kappa.max() + np.sqrt(kappa.max() ** 2 + 2 * phi.max())) + 1.0
+    w = np.linspace(0.0, W, 800)
+    d, _ = characteristic_value(1j * w[None, :], kappa[:, None, None], phi[:, None, None],
+                                tau[:, None, None])
+    count, reliable = rhp_root_count(d)
+    out = []
+    for k, (a, b, t) in enumerate(samples):
+        if reliable[k]:
+            out.append(bool(count[k] == 0))
+        else:
+            out.append(bool(spectral_roots([a + b], [a * vprime], [t], N=24, count=1)[0].real < -STABILITY_TOL))
+    return tuple(out)
 
 
 def human_samples_stable(problem: DesignProblem, samples) -> list:
     """The prior samples whose vehicles in between are plant stable at this V' (a driven chain does not
     diverge: the prior is restricted to its plant-stable part)."""
-    out = []
-    for s in samples:
-        chain = s if isinstance(s, list) else [s] * (problem.n_max - 1)
-        ok = all(spectral_roots([a + b], [a * problem.vprime], [tau], N=24, count=1)[0].real < -STABILITY_TOL
-                 for a, b, tau in set(chain))
-        if ok:
-            out.append(chain)
-    return out
+    chains = [s if isinstance(s, list) else [s] * (problem.n_max - 1) for s in samples]
+    unique = tuple(sorted({tuple(map(float, v)) for c in chains for v in c}))
+    if not unique:
+        return chains
+    ok = dict(zip(unique, _stable_samples(unique, float(problem.vprime))))
+    return [c for c in chains if all(ok[tuple(map(float, v))] for v in c)]
 
 
 def prior_chains(problem: DesignProblem) -> tuple[list, int]:
@@ -295,6 +330,25 @@ def prior_chains(problem: DesignProblem) -> tuple[list, int]:
     return human_samples_stable(problem, samples), len(samples)
 
 
+def certification_chains(problem: DesignProblem, mixed: int = 8, seed: int = 0) -> tuple[list, int]:
+    """The chains the certificate is computed over, and how many the uncertainty set gave before the
+    plant-unstable ones were dropped: homogeneous chains on the box's 3-level grid (corners, edge and face
+    centres, centre), and heterogeneous chains (every vehicle its own corner or the centre): all of them for
+    up to two vehicles in between, else ``mixed`` random draws of corners."""
+    n = problem.n_max
+    if n == 1:
+        return [[]], 1
+    pr = problem.prior
+    levels = [sorted({lo, 0.5 * (lo + hi), hi}) for lo, hi in (pr.alpha, pr.beta, pr.tau)]
+    grid = list(product(*levels))
+    chains = [[g] * (n - 1) for g in grid]
+    if n - 1 == 2:
+        chains += [[p, q] for p, q in product(pr.samples(), repeat=2) if p != q]
+    elif n - 1 > 2 and mixed:
+        chains += pr.mixed_samples(n - 1, mixed, seed)
+    return human_samples_stable(problem, chains), len(chains)
+
+
 def omega_grid(problem: DesignProblem, points: int) -> np.ndarray:
     """w in [W_MIN, the frequency beyond which |G| < 1 for the largest gains] (:func:`gain_bound_frequency`)."""
     hi = np.array([b[1] for b in _bounds(problem)])
@@ -302,24 +356,113 @@ def omega_grid(problem: DesignProblem, points: int) -> np.ndarray:
     return np.geomspace(W_MIN, gain_bound_frequency(network_for(problem, chain, hi)), points)
 
 
-def group_by_delays(chains) -> list[list]:
-    """Chains grouped by their delays (one network per group; gains of a group go on the grid axis)."""
-    groups: dict[tuple, list] = {}
-    for c in chains:
-        groups.setdefault(tuple(t for _, _, t in c), []).append(c)
+def group_by_delays(chains) -> list[list[int]]:
+    """Indices of the chains grouped by their delays (one network per group; a group's chains go on the grid
+    axis)."""
+    groups: dict[tuple, list[int]] = {}
+    for k, c in enumerate(chains):
+        groups.setdefault(tuple(t for _, _, t in c), []).append(k)
     return list(groups.values())
 
 
-def worst_field(problem: DesignProblem, chains, x: np.ndarray, omega: np.ndarray) -> np.ndarray:
-    """max over the chains of the string field (2.33) of the head-to-tail transfer function, per column of x."""
-    x = np.asarray(x, dtype=float)
-    x = x[:, None] if x.ndim == 1 else x
-    G = x.shape[1]
-    worst = np.full(G, -np.inf)
-    for group in group_by_delays(chains):
-        f, _ = string_field(network_for(problem, group, x), omega)
-        worst = np.maximum(worst, f.reshape(len(group), G).max(axis=0))
-    return worst
+def chain_responses(problem: DesignProblem, chains, s: np.ndarray) -> np.ndarray:
+    """G_j,0(s) (2.21) of vehicles j = 0..n_max-1 for every chain of vehicles in between: the part of the
+    recursion that does not depend on the truck's gains, shape (C, n_max, S).
+
+    A vehicle in between has the one link to its predecessor, so (2.21) is G_j,0 = T_j G_j-1,0: the product
+    of the link transfer functions (2.23), each distinct (alpha, beta, tau) evaluated once
+    (:func:`~ccc_ros.analysis.transfer.link_transfer_functions`)."""
+    n = problem.n_max
+    out = np.ones((len(chains), n, len(s)), dtype=complex)
+    if n == 1:
+        return out
+    unique = sorted({v for c in chains for v in c})
+    lin = LinearNetwork.from_links([(k + 1, k, a, b, tau) for k, (a, b, tau) in enumerate(unique)],
+                                   problem.vprime, len(unique) + 1)
+    T = link_transfer_functions(lin, s)[:, 0]                 # (K, S), row k = unique[k] (one link each)
+    where = {v: k for k, v in enumerate(unique)}
+    idx = np.array([[where[v] for v in c] for c in chains])   # (C, n - 1)
+    out[:, 1:] = np.cumprod(T[idx], axis=1)
+    return out
+
+
+def _combine(x: np.ndarray, basis: np.ndarray) -> np.ndarray:
+    """sum_g x[g, p] basis[g, ...] per column p, shape (P, ...): a real contraction over the complex basis
+    viewed as pairs of floats (einsum, not BLAS: a threaded zgemm on these small shapes costs tens of ms on a
+    loaded machine)."""
+    flat = np.ascontiguousarray(basis).reshape(basis.shape[0], -1).view(float)
+    return np.einsum("gp,gk->pk", x, flat).view(complex).reshape((x.shape[1],) + basis.shape[1:])
+
+
+@dataclass(frozen=True)
+class TruckResponse:
+    """The truck's row of the recursion (2.21) on a frequency grid, linear in its gains.
+
+    G_n,0 = N(s) / d_n(s) with N = sum_k (beta_k s + phi_k) e^{-s xi_k} G_{n-k},0 and d_n = s^2 + sum_k
+    (kappa_k s + phi_k) e^{-s xi_k} (2.22)-(2.23); phi_k = alpha_k V' / k and kappa_k = alpha_k + beta_k are
+    linear in the gain vector x, so N = x . ``num`` and d_n = s^2 + x . ``den``, the bases being the
+    chapter-2 link numerators and characteristic functions (:mod:`ccc_ros.analysis.transfer`) at unit gains
+    times the chains' G_j,0 (:func:`chain_responses`). Evaluating a population of candidates over every chain
+    and frequency is then one matrix product. Without chains only d_n is built (the plant check on the axis).
+    """
+
+    omega: np.ndarray     # (W,)
+    num: np.ndarray       # (2m, C, W)
+    den: np.ndarray       # (2m, W)
+
+    @classmethod
+    def build(cls, problem: DesignProblem, chains, omega: np.ndarray, extra_delay: float = 0.0,
+              gains: np.ndarray | None = None) -> "TruckResponse":
+        """The bases on ``omega`` for ``chains`` (None: d_n only). With ``gains`` the basis is the one column
+        of those gains (evaluate with x = [1]): a certificate of one design needs no unit-gain basis."""
+        omega = np.asarray(omega, dtype=float)
+        s = 1j * omega
+        n, m = problem.n_max, len(problem.links)
+        unit = np.eye(2 * m) if gains is None else np.asarray(gains, dtype=float)[:, None]
+        lin = _truck_only(problem, unit, extra_delay)
+        den = characteristic_functions(lin, s)[n] - s ** 2      # (G, W): column g = unit gain g
+        if chains is None:
+            return cls(omega, np.zeros((unit.shape[1], 0, len(s)), dtype=complex), den)
+        rows = lin.links_of(n)
+        N = link_numerators(lin, s)[rows]                       # (m, G, W)
+        H = chain_responses(problem, chains, s)[:, lin.source[rows]]   # (C, m, W)
+        num = np.zeros((unit.shape[1], len(chains), len(s)), dtype=complex)
+        for r in range(len(rows)):
+            num += N[r][:, None, :] * H[None, :, r, :]
+        return cls(omega, num, den)
+
+    def characteristic(self, x: np.ndarray) -> np.ndarray:
+        """d_n(j w) for every column of x (2m, P), shape (P, W)."""
+        x = np.asarray(x, dtype=float)
+        x = x[:, None] if x.ndim == 1 else x
+        return _combine(x, self.den) - self.omega ** 2
+
+    def gain2(self, x: np.ndarray) -> np.ndarray:
+        """|G_n,0(j w)|^2 for every column of x (2m, P), shape (P, C, W)."""
+        x = np.asarray(x, dtype=float)
+        x = x[:, None] if x.ndim == 1 else x
+        d = self.characteristic(x)
+        num = _combine(x, self.num)
+        return (num.real ** 2 + num.imag ** 2) / (d.real ** 2 + d.imag ** 2)[:, None, :]
+
+    def field(self, x: np.ndarray) -> np.ndarray:
+        """The string field (2.33) on the grid, worst chain, per column of x (:func:`field_of_gain`)."""
+        return field_of_gain(self.gain2(x).max(axis=1), self.omega)[0]
+
+
+def truck_loop_axis(problem: DesignProblem, extra_delay: float = 0.0, points: int = 400) -> TruckResponse:
+    """d_n(j w) of the truck's loop, delays + ``extra_delay``, on the imaginary axis up to :func:`axis_grid`'s
+    W for the largest gains (the argument of d_n(j w) has settled beyond it for every gain in the bounds)."""
+    hi = np.array([b[1] for b in _bounds(problem)])
+    w = axis_grid(_truck_only(problem, hi, extra_delay), points)
+    return TruckResponse.build(problem, None, w, extra_delay)
+
+
+def rhp_count(loop: TruckResponse, x: np.ndarray) -> np.ndarray:
+    """Right-half-plane roots of d_n (2.31) per column of x from ``loop`` (:func:`truck_loop_axis`) by the
+    argument principle; an unreliable count counts as unstable."""
+    count, reliable = rhp_root_count(loop.characteristic(x))
+    return np.where(reliable, count, 1)
 
 
 # ---- the design -------------------------------------------------------------------------------------------
@@ -368,19 +511,21 @@ def step_response_peak(problem: DesignProblem, x: np.ndarray, duration: float = 
     k = int(round(duration / dt))
     lag = [int(round((lk.delay + problem.exec_lag) / dt)) for lk in ordered]
     off = max(lag) + 1                   # index of t = 0; before it everything is at equilibrium
-    n = off + k + 1
-    s = np.zeros(n)                      # truck position and speed deviations
-    v = np.zeros(n)
-    t_idx = np.arange(n)
-    s_pred = np.maximum(t_idx - off, 0) * dt
-    v_pred = (t_idx >= off).astype(float)
+    gains = [(float(a), float(b)) for a, b in np.asarray(x, dtype=float).reshape(-1, 2)]
+    vp = float(problem.vprime)
+    # per link: (delay in steps, alpha V' / n, alpha + beta, beta if radar else 0, alpha V' / n if radar else 0)
+    terms = [(d, a * vp / lk.link_length, a + b, b if lk.radar else 0.0, a * vp / lk.link_length if lk.radar
+              else 0.0) for lk, d, (a, b) in zip(ordered, lag, gains)]
+    s = [0.0] * (off + k + 1)            # truck position and speed deviations
+    v = [0.0] * (off + k + 1)
     peak = 0.0
     for t in range(off, off + k):
         u = 0.0
-        for lk, d, (a, b) in zip(ordered, lag, np.asarray(x, dtype=float).reshape(-1, 2)):
-            sj, vj = (s_pred[t - d], v_pred[t - d]) if lk.radar else (0.0, 0.0)
-            h = (sj - s[t - d]) / lk.link_length          # average distance deviation (2.15)
-            u += a * (problem.vprime * h - v[t - d]) + b * (vj - v[t - d])
+        for d, phi, kappa, b_pred, phi_pred in terms:
+            td = t - d
+            if td >= off:                # the predecessor: v = 1, s = (t - t0) dt after the step
+                u += phi_pred * (td - off) * dt + b_pred
+            u -= phi * s[td] + kappa * v[td]
         peak = max(peak, abs(u))
         v[t + 1] = v[t] + dt * u
         s[t + 1] = s[t] + dt * v[t]
@@ -389,34 +534,31 @@ def step_response_peak(problem: DesignProblem, x: np.ndarray, duration: float = 
 
 def design_gains(problem: DesignProblem, warm_start: np.ndarray | None = None, seed: int = 0,
                  maxiter: int = 15, popsize: int = 8, omega_points: int = 100,
-                 certify_points: int = 1200, mixed: int = 8) -> Design:
+                 certify_points: int = 400, mixed: int = 8) -> Design:
     """Design the truck's gains for ``problem`` and certify them over the uncertainty set.
 
-    Search: differential evolution over the gain box (:func:`_bounds`), each generation one vectorised
-    evaluation of the worst string field over the prior's corner and centre samples on ``omega_points``
-    frequencies; a candidate whose truck loop is not plant stable with ``delay_margin`` added gets a penalty.
+    Search: differential evolution over the gain box (:func:`_bounds`), each generation one evaluation of the
+    worst string field (2.33) over the prior's corner and centre chains on ``omega_points`` frequencies
+    (:class:`TruckResponse`: the chains' part of (2.21) is computed once, a candidate costs one contraction);
+    a candidate whose truck loop is not plant stable with ``delay_margin`` added gets a penalty.
     ``warm_start`` (the previous design's vector) seeds the population.
 
-    Certification (the returned verdict): the worst string field and peak |G| over the corners, the centre and
-    ``mixed`` heterogeneous chains on ``certify_points`` frequencies up to the gain-bound frequency (beyond it
-    |G| < 1 holds for every chain, :func:`gain_bound_frequency`), the delay margin by bisection on the
-    rightmost root, and the simulated step response for comfort.
+    Certification (the returned verdict, :func:`certify`): over the whole certification set on
+    ``certify_points`` frequencies, never the search's coarse grid.
     """
-    import time
     t0 = time.perf_counter()
     bounds = _bounds(problem)
     lo = np.array([b[0] for b in bounds])
     hi = np.array([b[1] for b in bounds])
     free = hi > lo
-    corners, n_all = prior_chains(problem)
+    corners, _ = prior_chains(problem)
     reasons: list[str] = []
     x_best = np.clip(warm_start, lo, hi) if warm_start is not None and len(warm_start) == len(lo) else 0.5 * (lo + hi)
     if not corners:
         reasons.append("every prior sample has plant-unstable vehicles in between at this V'")
-    elif not free.any():
-        pass
-    else:
-        omega = omega_grid(problem, omega_points)
+    elif free.any():
+        response = TruckResponse.build(problem, corners, omega_grid(problem, omega_points))
+        loop = truck_loop_axis(problem, problem.delay_margin)
 
         def full(z):
             X = np.repeat(x_best[:, None], z.shape[1], axis=1)
@@ -428,8 +570,8 @@ def design_gains(problem: DesignProblem, warm_start: np.ndarray | None = None, s
             single = z.ndim == 1
             z = z[:, None] if single else z
             X = full(z)
-            f = worst_field(problem, corners, X, omega)
-            unstable = truck_rhp_roots(problem, X, problem.delay_margin) > 0
+            f = response.field(X)
+            unstable = rhp_count(loop, X) > 0
             f = np.where(unstable, 1e3 + f.clip(-1e3, 1e3), f)
             return float(f[0]) if single else f
 
@@ -443,21 +585,26 @@ def design_gains(problem: DesignProblem, warm_start: np.ndarray | None = None, s
                                      popsize=popsize, tol=1e-3, polish=False, init=init, vectorized=True,
                                      updating="deferred")
         x_best = full(res.x[:, None])[:, 0]
-    design = certify(problem, x_best, certify_points, mixed, corners, n_all, seed)
+    design = certify(problem, x_best, certify_points, mixed, seed=seed)
     design.reasons = reasons + design.reasons
     design.compute_s = time.perf_counter() - t0
     return design
 
 
-def certify(problem: DesignProblem, x: np.ndarray, points: int = 1200, mixed: int = 8, corners=None,
+def certify(problem: DesignProblem, x: np.ndarray, points: int = 400, mixed: int = 8, corners=None,
             n_all: int | None = None, seed: int = 0) -> Design:
-    """The certificate of gains ``x`` for ``problem`` over the uncertainty set (see :func:`design_gains`)."""
+    """The certificate of gains ``x`` for ``problem`` over the uncertainty set.
+
+    The string verdict is over every chain of :func:`certification_chains` (or the given ``corners``): the
+    field (2.33) and peak |G| on ``points`` frequencies up to the gain-bound frequency (beyond it |G| < 1 holds
+    for every chain, :func:`gain_bound_frequency`) with the limit w -> 0 from the curvature (2.37); the delay
+    margin from the axis crossings (:func:`delay_margin`); comfort from the simulated step response.
+    """
     x = np.asarray(x, dtype=float)
     if corners is None:
-        corners, n_all = prior_chains(problem)
-    chains = list(corners)
-    if problem.n_max > 2 and mixed:
-        chains += human_samples_stable(problem, problem.prior.mixed_samples(problem.n_max - 1, mixed, seed))
+        chains, n_all = certification_chains(problem, mixed, seed)
+    else:
+        chains, n_all = list(corners), n_all if n_all is not None else len(corners)
     reasons = []
     gains = DesignedGains({lk.link_length: (float(x[2 * k]), float(x[2 * k + 1]))
                            for k, lk in enumerate(problem.ordered)})
@@ -470,17 +617,27 @@ def certify(problem: DesignProblem, x: np.ndarray, points: int = 1200, mixed: in
     worst_f, peak, peak_w, band = -np.inf, 0.0, 0.0, None
     if chains:
         omega = omega_grid(problem, points)
-        for chain in chains:
-            lin = network_for(problem, chain, x)
-            f, _ = string_field(lin, omega)
-            g = gain(lin, omega)[0]
-            worst_f = max(worst_f, float(f[0]))
-            k = int(np.argmax(g))
-            if g[k] > peak:
-                peak, peak_w = float(g[k]), float(omega[k])
-            for b in bands_above_one(omega, g):
-                if band is None or b[1] - b[0] > band[1] - band[0]:
-                    band = b
+        g2 = TruckResponse.build(problem, chains, omega, gains=x).gain2(np.ones(1))[0]   # (C, W)
+        # the limit w -> 0: the curvature (2.37) exactly for the chains of one delay (three networks); for
+        # the others the grid's lowest point W_MIN, where the field is c2 + O(W_MIN^2)
+        c2 = np.full(len(chains), -np.inf)
+        for idx in group_by_delays(chains):
+            if len({t for _, _, t in chains[idx[0]]}) <= 1:
+                c2[idx] = low_frequency_curvature(network_for(problem, [chains[c] for c in idx], x))
+        worst_f = float(max(field_of_gain(g2, omega)[0].max(), c2.max()))
+        envelope = np.sqrt(g2.max(axis=0))
+        k = int(np.argmax(envelope))
+        peak, peak_w = float(envelope[k]), float(omega[k])
+        if 0 < k < len(omega) - 1:       # the peak between its grid neighbours, on the chain that holds it
+            c = int(np.argmax(g2[:, k]))
+            fine = np.linspace(omega[k - 1], omega[k + 1], 41)
+            gf = np.sqrt(TruckResponse.build(problem, [chains[c]], fine, gains=x).gain2(np.ones(1))[0, 0])
+            j = int(np.argmax(gf))
+            if gf[j] > peak:
+                peak, peak_w = float(gf[j]), float(fine[j])
+                worst_f = max(worst_f, float((gf[j] ** 2 - 1) / min(fine[j] ** 2, 1.0)))
+        bands = bands_above_one(omega, envelope)
+        band = max(bands, key=lambda b: b[1] - b[0]) if bands else None
     else:
         reasons.append("no plant-stable sample of the prior")
     string = bool(chains) and plant and worst_f < 0
@@ -492,7 +649,7 @@ def certify(problem: DesignProblem, x: np.ndarray, points: int = 1200, mixed: in
         reasons.append(f"step response peak {step:.3f} m/s^2 above the comfort bound")
     certified = bool(plant and dm >= problem.delay_margin and string and comfort)
     return Design(problem, gains, certified, plant, string, peak, peak_w, band, dm, worst_f, step,
-                  len(chains), (n_all or 0) - len(corners), reasons=reasons)
+                  len(chains), (n_all or 0) - len(chains), reasons=reasons)
 
 
 def vprime_at_speed(v: float, v_max: float, h_st: float, h_go: float) -> float:
