@@ -54,7 +54,7 @@ class TruckPerception:
         schedule = self.planner.gain_schedule
         if schedule is not None:
             for p in perceived:
-                schedule.observe_model_error(p.temporary_id, p.prediction_rms)
+                schedule.observe_model_error(p.temporary_id, p.prediction_rms, p.model_a, p.model_b)
         self.planner.hold_assignment(t, perceived_assignment(self.planner.links, perceived, self.lengths, L_AV_M),
                                      PERCEPTION_REPORT_DELAY_S)
 

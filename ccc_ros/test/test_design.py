@@ -8,8 +8,11 @@ from ccc_ros.analysis.critical_delay import critical_delay
 from ccc_ros.analysis.linear_network import LinearNetwork
 from ccc_ros.analysis.string_stability import string_stability
 from ccc_ros.network import NetworkError, parse_network
-from ccc_ros.planning.design import (DesignError, DesignLink, DesignProblem, HumanPrior, certify, design_gains,
-                                     vprime_at_speed)
+from ccc_ros.analysis.string_stability import gain
+from ccc_ros.planning.design import (DesignError, DesignLink, DesignProblem, FittedModel, HumanPrior,
+                                     TruckResponse, certification_chains, certify, delay_margin, design_gains,
+                                     fitted_peak, model_error_limit, network_for, omega_grid, prior_envelope,
+                                     truck_rightmost_root, validate_model, vprime_at_speed)
 from ccc_ros.planning.gain_schedule import GainSchedule, certificate_summary
 from ccc_ros.planning.planner import PlannerLink
 
@@ -71,9 +74,91 @@ def _links(sources):
                                                        for s, n in zip(sources, (2, 3))]
 
 
+def _arx_of_human(alpha, beta, tau, vprime, order=8, dt=0.1, seconds=300.0, seed=3):
+    """An ARX model (5.27) of one human vehicle (2.8) from its simulated response to a random speed input
+    (equation-error least squares on noise-free data: the model a perfect identifier would find)."""
+    rng = np.random.default_rng(seed)
+    h = 0.01
+    k = int(seconds / h)
+    lag = int(round(tau / h))
+    # the sender's speed perturbation: sines with periods of 4-150 s, random phases
+    tt = np.arange(k) * h
+    u = sum(0.5 * np.sin(2 * np.pi * tt / p + rng.uniform(0, 2 * np.pi)) for p in (4, 7, 12, 20, 35, 60, 150))
+    su = np.cumsum(u) * h
+    s = np.zeros(k)
+    v = np.zeros(k)
+    for t in range(lag, k - 1):
+        acc = alpha * (vprime * (su[t - lag] - s[t - lag]) - v[t - lag]) + beta * (u[t - lag] - v[t - lag])
+        v[t + 1] = v[t] + h * acc
+        s[t + 1] = s[t] + h * v[t]
+    step = int(round(dt / h))
+    U, Y = u[::step][200:], v[::step][200:]
+    rows = [np.r_[-Y[j - order:j][::-1], U[j - order:j][::-1]] for j in range(order, len(Y))]
+    theta = np.linalg.lstsq(np.array(rows), Y[order:], rcond=None)[0]
+    return tuple(theta[:order]), tuple(theta[order:])
+
+
+def test_truck_response_is_the_chapter2_httf():
+    # the linear-in-gains truck row over a heterogeneous chain equals the recursion (2.21) of the whole network
+    problem = DesignProblem((DesignLink(1, 0.2, True), DesignLink(2, 0.15), DesignLink(3, 0.25)), VP)
+    chains, _ = certification_chains(problem)
+    chain = [c for c in chains if c[0] != c[1]][5]
+    x = np.array([0.3, 0.4, 0.0, 0.5, 0.0, 0.2])
+    omega = omega_grid(problem, 50)
+    fast = np.sqrt(TruckResponse.build(problem, [chain], omega).gain2(x)[0, 0])
+    exact = gain(network_for(problem, chain, x), omega)[0]
+    assert np.max(np.abs(fast - exact)) < 1e-10
+
+
+def test_delay_margin_is_the_m1_crossing_delay():
+    # radar only, d(s) = s^2 + (kappa s + phi) e^{-s xi}: the root crosses at w^4 = kappa^2 w^2 + phi^2, at the
+    # delay atan2(kappa w, phi) / w; the margin is that minus xi
+    a, b, xi = 0.4, 0.5, 0.3
+    problem = DesignProblem((DesignLink(1, xi, True),), VP, exec_lag=0.0)
+    kappa, phi = a + b, a * VP
+    w = math.sqrt((kappa ** 2 + math.sqrt(kappa ** 4 + 4 * phi ** 2)) / 2)
+    expected = math.atan2(kappa * w, phi) / w - xi
+    assert delay_margin(problem, np.array([a, b])) == pytest.approx(expected, abs=1e-6)
+    # and the rightmost root sits on the imaginary axis there (the spectral method, independently)
+    root = truck_rightmost_root(problem, np.array([a, b]), expected)
+    assert abs(root.real) < 1e-6 and abs(abs(root.imag) - w) < 1e-5
+
+
+def test_certificate_covers_heterogeneous_chains():
+    # the certified peak bounds |G| of a chain whose two vehicles differ (the chapter-2 function on it)
+    problem = DesignProblem((DesignLink(1, 0.2, True), DesignLink(2, 0.2), DesignLink(3, 0.2)), VP)
+    x = np.array([0.4, 0.3, 0.0, 0.4, 0.0, 0.3])
+    c = certify(problem, x)
+    chain = [(0.3, 0.9, 0.6), (0.6, 0.5, 0.4)]
+    assert c.samples >= 27 + 72 - c.samples_dropped
+    assert c.peak_gain >= gain(network_for(problem, chain, x), omega_grid(problem, 400))[0].max() - 1e-12
+
+
+def test_validated_model_inside_the_prior_and_rejected_outside():
+    vp = vprime_at_speed(20.0, 30.0, 5.0, 35.0)
+    prior = HumanPrior()
+    # the prior's physics bound: delay half-width 0.1 s x 2 m/s^2 + 0.1 m/s noise
+    assert model_error_limit(prior) == pytest.approx(0.3)
+    a, b = _arx_of_human(0.45, 0.7, 0.5, vp)
+    inside = validate_model(FittedModel(7, 2, a, b, 0.1, 0.12), prior, vp)
+    assert inside.validated, inside.reasons
+    # the same vehicle predicting badly is not validated
+    assert not validate_model(FittedModel(7, 2, a, b, 0.1, 0.5), prior, vp).validated
+    # a vehicle that amplifies far beyond the prior (a slow, late driver: tau 1.0 s) is outside its envelope
+    a2, b2 = _arx_of_human(0.2, 0.3, 1.0, vp)
+    omega = np.geomspace(0.05, 1.0, 60)
+    lo, hi = prior_envelope(prior, vp, 1, omega)
+    outside = validate_model(FittedModel(8, 2, a2, b2, 0.1, 0.12), prior, vp)
+    assert not outside.validated and outside.worst_ratio > 1.0
+    # with the vehicle in between replaced by its fitted model, the truck's peak is close to the prior's
+    problem = DesignProblem((DesignLink(1, 0.2, True), DesignLink(2, 0.2)), vp)
+    d = design_gains(problem)
+    fp, _ = fitted_peak(problem, d.gains.vector(problem), FittedModel(7, 2, a, b, 0.1, 0.12))
+    assert d.certified and fp <= d.peak_gain + 0.02
+
+
 def test_schedule_blends_without_a_step_and_holds_a_flipping_set():
-    sch = GainSchedule({0: (0.4, 0.2), 1: (0.0, 0.4), 2: (0.0, 0.4)}, (0.4, 0.5), (30.0, 5.0, 35.0),
-                       design_kwargs={"maxiter": 4, "popsize": 5, "certify_points": 300, "mixed": 0})
+    sch = GainSchedule({0: (0.4, 0.2), 1: (0.0, 0.4), 2: (0.0, 0.4)}, (0.4, 0.5), (30.0, 5.0, 35.0))
     dt = 0.02
     empty = _links([-2, -2])
     full = _links([7, 8])
@@ -91,13 +176,33 @@ def test_schedule_blends_without_a_step_and_holds_a_flipping_set():
     # linear blend over 1 s: per step at most the largest gain difference (<= 1/s) times dt / blend_s
     assert biggest <= 1.0 * dt / 1.0 + 1e-12
     cert = sch.certificate(t)
-    assert cert.state in ("unverified", "uncertified")   # no identifier error observed: never "certified"
-    sch.observe_model_error(7, 0.1)
+    assert cert.state == "unverified"                    # designed and certified over the prior, no model yet
+    vp = vprime_at_speed(20.0, 30.0, 5.0, 35.0)
+    sch.observe_model_error(7, 0.1)                      # an error without a model validates nothing
     sch.observe_model_error(8, 0.1)
-    if cert.state == "unverified":
-        assert sch.certificate(t).state == "certified"
+    assert sch.certificate(t).state == "unverified"
+    a1, b1 = _arx_of_human(0.45, 0.7, 0.5, vp)
+    sch.observe_model_error(7, 0.1, a1, b1)
+    sch.observe_model_error(8, 0.1, *_arx_of_human(0.2, 0.3, 1.0, vp))
+    # sender 8 behaves like no chain of the prior (a late, slow driver): the certificate stays unverified
+    cert8 = sch.certificate(t)
+    assert cert8.state == "unverified" and "not validated" in cert8.model
+    assert any("outside the prior" in r for r in cert8.reasons)
     s = certificate_summary([cert, cert], 1.0)
-    assert s[f"time_{cert.state}_s"] == 2.0
+    assert s["time_unverified_s"] == 2.0
+
+
+def test_schedule_certifies_with_a_validated_model():
+    sch = GainSchedule({0: (0.4, 0.2), 1: (0.0, 0.4)}, (0.4, 0.5), (30.0, 5.0, 35.0))
+    links = [PlannerLink(-1, 0.4, 0.2, 0.3, 1, 0.0), PlannerLink(7, 0.0, 0.4, 0.2, 2, 10.0)]
+    vp = vprime_at_speed(20.0, 30.0, 5.0, 35.0)
+    for k in range(100):
+        sch.update(k * 0.02, links, {}, 20.0)
+    assert sch.certificate(2.0).state == "unverified"
+    sch.observe_model_error(7, 0.12, *_arx_of_human(0.45, 0.7, 0.5, vp))
+    cert = sch.certificate(2.0)
+    assert cert.state == "certified" and cert.string_stable and cert.peak_gain < 1.0, cert.reasons
+    assert "validated" in cert.model and "fitted chain" in cert.model
 
 
 def test_scenario_planning_gains_is_checked():

@@ -652,6 +652,123 @@ def certify(problem: DesignProblem, x: np.ndarray, points: int = 400, mixed: int
                   len(chains), (n_all or 0) - len(chains), reasons=reasons)
 
 
+# ---- the identifier's model against the prior (5.27)-(5.35) ------------------------------------------------
+# The band where the recorded traffic's speed perturbations hold their energy (OpenACC: periods of 6 s to
+# 2 min; the certificate check measures amplification where the predecessor's spectrum is above 10 % of its
+# peak, which lies inside it).
+VALIDATION_BAND = (0.05, 1.0)
+# The prediction error a chain inside the prior can have: the prior's delay half-width (0.1 s) times the
+# largest acceleration of ordinary traffic (2 m/s^2) — the speed a model with a delay that much off mispredicts
+# — plus the speed noise of the data (0.1 m/s, GNSS/radar speed).
+A_TRAFFIC_MPS2 = 2.0
+SPEED_NOISE_MPS = 0.1
+
+
+def model_error_limit(prior: HumanPrior) -> float:
+    """[m/s] the largest identifier prediction RMS of a chain inside ``prior`` (see A_TRAFFIC_MPS2)."""
+    return 0.5 * (prior.tau[1] - prior.tau[0]) * A_TRAFFIC_MPS2 + SPEED_NOISE_MPS
+
+
+@dataclass(frozen=True)
+class FittedModel:
+    """The identifier's model (5.27) of one sender: v_(truck-1) from the sender's speed v_p, ARX a_1..a_N,
+    b_1..b_N at sample time ``dt`` [s], the sender ``link_length`` links ahead of the truck, and the RMS of its
+    predictions since it was fitted [m/s]."""
+
+    sender: int
+    link_length: int
+    a: tuple
+    b: tuple
+    dt: float = 0.1
+    prediction_rms: float = math.nan
+
+    def response(self, omega: np.ndarray) -> np.ndarray:
+        """H(e^{j w dt}) = sum_q b_q z^-q / (1 + sum_q a_q z^-q) (5.27)."""
+        z = np.exp(-1j * np.asarray(omega, dtype=float) * self.dt)
+        q = np.arange(1, len(self.a) + 1)
+        zq = z[:, None] ** q[None, :]
+        return (zq @ np.asarray(self.b, dtype=float)) / (1.0 + zq @ np.asarray(self.a, dtype=float))
+
+
+@dataclass(frozen=True)
+class ModelCheck:
+    """Whether a fitted model is consistent with the prior on the data (see :func:`validate_model`)."""
+
+    sender: int
+    validated: bool
+    prediction_rms: float
+    rms_limit: float
+    worst_ratio: float          # max over the band of |H| / the prior's envelope (outside: < lo or > hi)
+    reasons: tuple = ()
+
+    def as_dict(self) -> dict:
+        return {"sender": self.sender, "validated": self.validated, "prediction_rms_mps": self.prediction_rms,
+                "rms_limit_mps": self.rms_limit, "worst_envelope_ratio": self.worst_ratio,
+                "reasons": list(self.reasons)}
+
+
+def prior_envelope(prior: HumanPrior, vprime: float, humans: int, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """min and max over the prior of |G| of a chain of ``humans`` vehicles (2.8) on ``omega``: the chain's
+    transfer is the product of its link transfer functions (2.21), each vehicle's own draw, so the envelope is
+    the per-vehicle envelope over the box's 3-level grid (plant-stable samples) to the power ``humans``."""
+    levels = [sorted({lo, 0.5 * (lo + hi), hi}) for lo, hi in (prior.alpha, prior.beta, prior.tau)]
+    samples = tuple(product(*levels))
+    stable = [smp for smp, ok in zip(samples, _stable_samples(samples, float(vprime))) if ok]
+    if not stable:
+        raise DesignError(f"prior: no plant-stable sample at vprime {vprime:.3f}")
+    lin = LinearNetwork.from_links([(k + 1, k, a, b, t) for k, (a, b, t) in enumerate(stable)], vprime,
+                                   len(stable) + 1)
+    T = np.abs(link_transfer_functions(lin, 1j * np.asarray(omega, dtype=float))[:, 0])
+    return T.min(axis=0) ** humans, T.max(axis=0) ** humans
+
+
+def validate_model(model: FittedModel, prior: HumanPrior, vprime: float, tolerance: float = 0.1,
+                   band: tuple[float, float] = VALIDATION_BAND, points: int = 60,
+                   rms_limit: float | None = None) -> ModelCheck:
+    """Is the identifier's model of a sender (5.27) consistent with the prior the design was certified over?
+
+    Validated iff (1) its prediction RMS since the fit is at most ``rms_limit`` (default
+    :func:`model_error_limit`) and (2) its gain
+    |H(j w)| from the sender to the truck's predecessor lies, on ``band``, inside the prior's envelope for the
+    link_length - 1 vehicles between them (:func:`prior_envelope`), widened by ``tolerance``. Then the data
+    behave like a chain the certificate covered; otherwise the certificate holds for the prior only."""
+    reasons = []
+    limit = model_error_limit(prior) if rms_limit is None else float(rms_limit)
+    rms = float(model.prediction_rms)
+    if not model.a or not model.b:
+        return ModelCheck(model.sender, False, rms, limit, math.nan, ("no fitted model",))
+    if not (math.isfinite(rms) and rms <= limit):
+        reasons.append(f"prediction RMS {rms:.3g} m/s above {limit:.3g} m/s")
+    omega = np.geomspace(band[0], band[1], points)
+    lo, hi = prior_envelope(prior, vprime, model.link_length - 1, omega)
+    g = np.abs(model.response(omega))
+    ratio = np.maximum(g / (hi * (1 + tolerance)), (lo * (1 - tolerance)) / np.maximum(g, 1e-12))
+    worst = float(ratio.max())
+    if worst > 1.0:
+        k = int(np.argmax(ratio))
+        reasons.append(f"|H| {g[k]:.3f} at {omega[k]:.3f} rad/s outside the prior's [{lo[k]:.3f}, {hi[k]:.3f}] "
+                       f"(+-{tolerance:.0%})")
+    return ModelCheck(model.sender, not reasons, rms, limit, worst, tuple(reasons))
+
+
+def fitted_peak(problem: DesignProblem, x: np.ndarray, model: FittedModel, points: int = 400) -> tuple[float, float]:
+    """Peak of |G_n,0(j w)| and its frequency with the vehicle in between replaced by the identifier's model
+    of the farthest sender (2.21): for n_max = 2, G_1,0 = H, the fitted transfer from the sender to the
+    truck's predecessor, and G_2,0 = (N_1 H + N_2) / d_2 (the model alone fixes the chain only then)."""
+    if problem.n_max != 2 or model.link_length != 2:
+        raise DesignError(f"link_length: the fitted chain needs n_max = 2 and the model of the sender 2 ahead "
+                          f"(n_max {problem.n_max}, model link_length {model.link_length})")
+    omega = omega_grid(problem, points)
+    s = 1j * omega
+    lin = _truck_only(problem, np.asarray(x, dtype=float))
+    rows = lin.links_of(2)
+    N = link_numerators(lin, s)[rows, 0]                  # (2, W): radar (source 1) first, then source 0
+    d = characteristic_functions(lin, s)[2, 0]
+    g = np.abs((N[0] * model.response(omega) + N[1]) / d)
+    k = int(np.argmax(g))
+    return float(g[k]), float(omega[k])
+
+
 def vprime_at_speed(v: float, v_max: float, h_st: float, h_go: float) -> float:
     """V'(h*) at the equilibrium gap h* = V^-1(v) of the cosine range policy (2.9), (2.11)."""
     from ..models.range_policy import RangePolicy

@@ -10,7 +10,12 @@ outside the adopted set has gain 0 (its sender's term enters only with a design 
 
 The :class:`Certificate` says what the gains in use are known to do: ``certified`` (designed, certified over
 the prior, and the prior validated on the data), ``unverified`` (designed and certified over the prior, but the
-model not validated on the data) or ``uncertified`` (configured or predecessor-only gains).
+model not validated on the data) or ``uncertified`` (configured or predecessor-only gains). The data validate
+the prior when the identifier's model of every linked sender is consistent with it
+(:func:`~ccc_ros.planning.design.validate_model`: prediction RMS below the prior's physics bound, gain inside
+the prior's envelope where traffic has energy); with one vehicle in between the certificate also evaluates the
+truck's |G| with that vehicle replaced by the fitted model (:func:`~ccc_ros.planning.design.fitted_peak`) and
+says so in ``model``.
 """
 from __future__ import annotations
 
@@ -18,7 +23,9 @@ import math
 from dataclasses import dataclass, field
 
 
-from .design import Design, DesignError, DesignLink, DesignProblem, HumanPrior, design_gains, vprime_at_speed
+from .design import (Design, DesignError, DesignLink, DesignProblem, FittedModel, HumanPrior, design_gains,
+                     fitted_peak, validate_model, vprime_at_speed)
+from .design import model_error_limit as prior_error_limit
 
 RADAR_SOURCE = -1
 EMPTY_SOURCE = -2
@@ -58,14 +65,15 @@ class GainSchedule:
         settle_s: a new link set is adopted once it held this long (hysteresis).
         blend_s: old -> new gains over this long.
         redesign_s: at most one redesign per this period for a drifting V' / delays of the same set.
-        model_error_limit: [m/s] the model counts as validated while the identifier's prediction RMS for
-            every linked sender is at most this.
+        model_error_limit: [m/s] the model counts as validated only while the identifier's prediction RMS
+            for every linked sender is at most this (default: the prior's physics bound,
+            :func:`~ccc_ros.planning.design.model_error_limit`), besides its gain check.
         prior: the model of the vehicles in between.
     """
 
     def __init__(self, configured: dict[int, tuple[float, float]], predecessor_only: tuple[float, float],
                  range_policy: tuple[float, float, float], exec_lag: float = 0.1, settle_s: float = 1.0,
-                 blend_s: float = 1.0, redesign_s: float = 1.0, model_error_limit: float = 0.3,
+                 blend_s: float = 1.0, redesign_s: float = 1.0, model_error_limit: float | None = None,
                  prior: HumanPrior = HumanPrior(), design_kwargs: dict | None = None) -> None:
         for name, v in (("settle_s", settle_s), ("blend_s", blend_s), ("redesign_s", redesign_s)):
             if not (math.isfinite(v) and v >= 0):
@@ -76,7 +84,7 @@ class GainSchedule:
         self.predecessor_only = predecessor_only
         self.rp = range_policy
         self.exec_lag, self.settle_s, self.blend_s, self.redesign_s = exec_lag, settle_s, blend_s, redesign_s
-        self.model_error_limit = model_error_limit
+        self.model_error_limit = prior_error_limit(prior) if model_error_limit is None else model_error_limit
         self.prior = prior
         self.design_kwargs = design_kwargs or {}
         self._cache: dict[tuple, Design] = {}
@@ -90,15 +98,40 @@ class GainSchedule:
         self._blend_t0 = -math.inf
         self._last_design_t = -math.inf
         self.model_errors: dict[int, float] = {}      # sender -> identifier prediction RMS [m/s]
+        self.models: dict[int, tuple] = {}            # sender -> (a, b, dt) of its identifier model (5.27)
+        self._checks: dict[tuple, object] = {}
         self.designs = 0
         self.switches = 0
         self.events: list[dict] = []
         self.design_times: list[float] = []
 
     # ---- inputs ---------------------------------------------------------------------------------
-    def observe_model_error(self, sender: int, rms: float) -> None:
-        """The identifier's prediction RMS for ``sender``'s model (NaN / negative: no model)."""
+    def observe_model_error(self, sender: int, rms: float, model_a=(), model_b=(), dt: float = 0.1) -> None:
+        """The identifier's prediction RMS for ``sender``'s model (NaN / negative: no model) and the model
+        (5.27) itself (empty: none yet)."""
         self.model_errors[int(sender)] = float(rms) if math.isfinite(rms) and rms >= 0 else math.nan
+        self.models[int(sender)] = (tuple(float(v) for v in model_a), tuple(float(v) for v in model_b), float(dt))
+
+    def model_checks(self) -> list:
+        """:class:`~ccc_ros.planning.design.ModelCheck` of every V2V sender of the adopted link set."""
+        if not self._adopted:
+            return []
+        out = []
+        vp = self._adopted[1]
+        for _, n, _, sender in self._adopted[0]:
+            if n <= 1:
+                continue
+            a, b, dt = self.models.get(sender, ((), (), 0.1))
+            rms = self.model_errors.get(sender, math.nan)
+            key = (sender, n, a, b, dt, rms, vp)
+            if key not in self._checks:
+                model = FittedModel(sender, n, a, b, dt, rms)
+                check = validate_model(model, self.prior, max(vp, 1e-3), rms_limit=self.model_error_limit)
+                if len(self._checks) > 256:
+                    self._checks.clear()
+                self._checks[key] = (check, model)
+            out.append(self._checks[key])
+        return out
 
     # ---- the link set ---------------------------------------------------------------------------
     def link_set(self, links, in_use: dict, speed: float) -> tuple:
@@ -208,21 +241,38 @@ class GainSchedule:
         senders = [s for _, n, _, s in (self._adopted[0] if self._adopted else ()) if n > 1]
         errs = [self.model_errors.get(s, math.nan) for s in senders]
         err = max(errs) if errs and all(math.isfinite(e) for e in errs) else math.nan
-        validated = math.isfinite(err) and err <= self.model_error_limit
         if d is None:
             return Certificate(t, "uncertified", False, False, math.nan, math.nan, math.nan, math.nan,
                                "none (configured or predecessor-only gains)", err, t - self._adopted_at,
                                reasons=["no certified design for the link set"] if senders else
                                ["no V2V link: predecessor-only gains"])
-        return Certificate(t, "certified" if validated else "unverified", d.plant_stable, d.string_stable,
-                           d.peak_gain, d.peak_omega, d.delay_margin_s, -d.string_field,
-                           f"human prior alpha {list(self.prior.alpha)} beta {list(self.prior.beta)} "
-                           f"tau {list(self.prior.tau)} s", err, t - self._adopted_at,
+        checks = self.model_checks()
+        validated = bool(checks) and all(c.validated for c, _ in checks)
+        prior = (f"human prior alpha {list(self.prior.alpha)} beta {list(self.prior.beta)} "
+                 f"tau {list(self.prior.tau)} s")
+        peak, peak_w, string = d.peak_gain, d.peak_omega, d.string_stable
+        reasons = [r for c, _ in checks for r in c.reasons]
+        if validated:
+            model = f"{prior}, validated by the identifier's fits of senders {[c.sender for c, _ in checks]}"
+            if d.problem.n_max == 2:
+                fp, fw = fitted_peak(d.problem, d.gains.vector(d.problem), checks[0][1])
+                model += f"; fitted chain of sender {checks[0][0].sender}: peak |G| {fp:.3f}"
+                if fp > peak:
+                    peak, peak_w = fp, fw
+                if fp >= 1.0:
+                    string = False
+                    reasons.append(f"|G| {fp:.3f} >= 1 at {fw:.3f} rad/s with the fitted model")
+        else:
+            model = f"{prior} (not validated on the data)"
+        state = "certified" if validated and string else "unverified"
+        if not validated:
+            reasons.append(f"model not validated on the data (identifier prediction RMS {err:.3g} m/s, limit "
+                           f"{self.model_error_limit:.3g} m/s)")
+        return Certificate(t, state, d.plant_stable, string, peak, peak_w, d.delay_margin_s, -d.string_field,
+                           model, err, t - self._adopted_at,
                            gains={str(n): list(g) for n, g in d.gains.gains.items()},
                            links=[[lk.link_length, lk.delay, lk.sender] for lk in d.problem.ordered],
-                           reasons=[] if validated else
-                           [f"model not validated on the data (identifier prediction RMS {err:.3g} m/s, limit "
-                            f"{self.model_error_limit} m/s)"])
+                           reasons=reasons)
 
 
 def certificate_summary(samples: list[Certificate], period: float) -> dict:
