@@ -118,20 +118,48 @@ def measured_amplification(t: np.ndarray, source: np.ndarray, own: np.ndarray, t
             "band_omega": [float(2 * np.pi * f[band].min()), float(2 * np.pi * f[band].max())]}
 
 
-def certificate_check(series: Series, certificates: list[dict], tolerance: float = 0.1) -> dict:
+def certificate_check(series: Series, certificates: list[dict], tolerance: float = 0.1, speeds=None,
+                      truck: int | None = None) -> dict:
     """The certified peak of the run against the measured amplification from the truck's predecessor and from
-    the head: a run certified string stable (certified or unverified for most of the time) that measures
-    more than 1 + ``tolerance`` is a failure of the certificate."""
+    the farthest car it linked to (the link length held longest while designed; needs the run's ``speeds``
+    and ``truck`` index), and from the head: a run certified string stable (certified or unverified for most
+    of the time) that measures more than 1 + ``tolerance`` from its predecessor or its farthest linked car is
+    a failure of the certificate."""
     held = [c for c in certificates if c["state"] != "uncertified"]
     share = len(held) / max(1, len(certificates))
+    states = {k: sum(c["state"] == k for c in certificates) for k in ("certified", "unverified", "uncertified")}
     peak = max((c["peak_gain"] for c in held), default=float("nan"))
     pred = measured_amplification(series.t, series.ahead, series.own)
     head = measured_amplification(series.t, series.head, series.own)
+    far = None
+    lengths = [max(lk[0] for lk in c["links"]) for c in held if c.get("links")]
+    if speeds is not None and truck is not None and lengths:
+        n = max(set(lengths), key=lengths.count)
+        if 0 <= truck - n < truck:
+            far = {**measured_amplification(series.t, speeds[:, truck - n], series.own), "link_length": int(n)}
     stable_claim = share >= 0.5
-    worst = max(pred["amplification"], head["amplification"])
+    worst = max(pred["amplification"], far["amplification"] if far else -math.inf)
     verdict = ("fail" if worst > 1 + tolerance else "pass") if stable_claim else "no claim"
-    return {"time_share_designed": share, "certified_peak": peak, "from_predecessor": pred, "from_head": head,
-            "tolerance": tolerance, "verdict": verdict}
+    return {"time_share_designed": share, "states_s": states, "certified_peak": peak, "from_predecessor": pred,
+            "from_farthest_linked": far, "from_head": head, "tolerance": tolerance, "verdict": verdict}
+
+
+def certificate_table(reports: list[dict]) -> str:
+    """Markdown: per file, the designed run's certified peak against the measured amplification, verdict."""
+    lines = ["| file | time certified / unverified / uncertified [s] | certified peak |G| | measured pred → truck "
+             "(at ω rad/s) | measured farthest linked → truck (n) | verdict |", "|---|---|---|---|---|---|"]
+    for rep in reports:
+        c = rep.get("runs", {}).get("ccc_designed", {}).get("certificate_check")
+        if not c:
+            continue
+        st = c.get("states_s", {})
+        far = c.get("from_farthest_linked")
+        lines.append(f"| {rep['file']} | {st.get('certified', 0)} / {st.get('unverified', 0)} / "
+                     f"{st.get('uncertified', 0)} | {c['certified_peak']:.3f} | "
+                     f"{c['from_predecessor']['amplification']:.3f} ({c['from_predecessor']['omega']:.3f}) | "
+                     + (f"{far['amplification']:.3f} (n = {far['link_length']})" if far else "—")
+                     + f" | {c['verdict']} |")
+    return "\n".join(lines) + "\n" if len(lines) > 2 else ""
 
 
 # ---- scenario ----------------------------------------------------------------------------------------------
@@ -297,7 +325,8 @@ def inprocess_variant(scenario: dict, base_dir: str, variant: str) -> tuple[Seri
         info["planning"] = {"perception_assignments": loop.extra["perception_assignments"][:40]}
     if "certificate" in loop.extra:
         info["certificate"] = loop.extra["certificate"]
-        info["certificate_check"] = certificate_check(series, loop.extra["certificates"])
+        info["certificate_check"] = certificate_check(series, loop.extra["certificates"], speeds=raw["speeds"],
+                                                      truck=raw["truck"])
         info["certificates"] = loop.extra["certificates"]
         info["gain_schedule"] = loop.extra["gain_schedule"]
     info["wall_time_s"] = time.monotonic() - t0
@@ -499,6 +528,9 @@ def _write_reports(args: argparse.Namespace, reports: list[dict], failed_md: str
     if len(args.csv) == 1 and reports:    # the contract: DIR/report.json for the file studied (not for a failed run)
         (args.out / "report.json").write_text(json.dumps(reports[0], indent=2) + "\n")
     table = markdown(reports) + (f"\n{failed_md}" if failed_md else "")
+    cert = certificate_table(reports)
+    if cert:
+        table += "\nCertificate check (ccc_designed):\n\n" + cert
     if args.csv and len(args.csv) > 1:
         (args.out / "report.md").write_text(table)
     print(table)
