@@ -212,3 +212,19 @@ def test_scenario_planning_gains_is_checked():
     parse_network({**base, "planning": {"gains": "designed"}})
     with pytest.raises(NetworkError, match="planning.gains"):
         parse_network({**base, "planning": {"gains": "optimal"}})
+
+
+def test_design_stays_at_a_reference_that_meets_the_target_margin():
+    problem = DesignProblem((DesignLink(1, 0.2, True), DesignLink(2, 0.2)), VP)
+    free = design_gains(problem)                      # the margin alone
+    assert free.certified and free.string_field < problem.target_field
+    near = design_gains(DesignProblem(problem.links, VP, reference=tuple(free.gains.vector(problem))))
+    assert near.certified
+    assert np.max(np.abs(near.gains.vector(problem) - free.gains.vector(problem))) < 0.05
+    # a reference that amplifies (the configured gains of the virtual-truck study) is left for a certified design
+    cfg = DesignProblem(problem.links, VP, reference=(0.4, 0.2, 0.0, 0.4))
+    assert not certify(cfg, np.array(cfg.reference)).string_stable
+    moved = design_gains(cfg)
+    assert moved.certified and moved.string_field < 0
+    with pytest.raises(DesignError, match="reference"):
+        design_gains(DesignProblem(problem.links, VP, reference=(0.4, 0.2)))

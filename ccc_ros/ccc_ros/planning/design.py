@@ -51,6 +51,11 @@ PRIOR_SOURCE = ("dissertation human-driver parameters (2.8): ch. 2 (0.6, 0.7, 0.
                 "§4.2 (0.3, 0.6, 0.6 s); tau 0.5 +- 0.1 s")
 
 
+# [field units per (1/s)^2] how much string field (2.33) a unit squared distance from the reference gains is
+# worth once the target margin is met (only the ranking among designs that meet it depends on it).
+REFERENCE_WEIGHT = 0.5
+
+
 class DesignError(ValueError):
     """A design problem that cannot be posed (bad link set, no equilibrium)."""
 
@@ -138,6 +143,12 @@ class DesignProblem:
         delay_margin: [s] the truck's loop must stay plant stable with every delay this much longer.
         comfort_mps2_per_mps: bound of u's jump per m/s step of the predecessor's speed (beta_radar).
         bounds: gain bounds.
+        reference: a gain vector (alpha, beta per link in :attr:`ordered`; e.g. the configured gains) the
+            design stays near once the string field is below ``target_field``: beyond that margin over the
+            prior the search trades no more gap feedback for margin, and designs for neighbouring speeds stay
+            close (each redesign blends gains). None: the margin alone.
+        target_field: the string field (2.33) the design needs; below it only the distance to ``reference``
+            counts.
     """
 
     links: tuple[DesignLink, ...]
@@ -147,6 +158,8 @@ class DesignProblem:
     delay_margin: float = 0.1
     comfort_mps2_per_mps: float = 0.8
     bounds: GainBounds = GainBounds()
+    reference: tuple[float, ...] | None = None
+    target_field: float = -0.2
 
     def __post_init__(self) -> None:
         lengths = [lk.link_length for lk in self.links]
@@ -557,6 +570,13 @@ def design_gains(problem: DesignProblem, warm_start: np.ndarray | None = None, s
     if not corners:
         reasons.append("every prior sample has plant-unstable vehicles in between at this V'")
     elif free.any():
+        ref = None
+        if problem.reference is not None:
+            ref = np.asarray(problem.reference, dtype=float)
+            if ref.shape != lo.shape:
+                raise DesignError(f"reference: {len(ref)} gains for {len(problem.links)} links (alpha, beta each)")
+            ref = np.clip(ref, lo, hi)
+            x_best = ref if warm_start is None else x_best
         response = TruckResponse.build(problem, corners, omega_grid(problem, omega_points))
         loop = truck_loop_axis(problem, problem.delay_margin)
 
@@ -571,6 +591,8 @@ def design_gains(problem: DesignProblem, warm_start: np.ndarray | None = None, s
             z = z[:, None] if single else z
             X = full(z)
             f = response.field(X)
+            if ref is not None:
+                f = np.maximum(f, problem.target_field) + REFERENCE_WEIGHT * ((X - ref[:, None]) ** 2).sum(axis=0)
             unstable = rhp_count(loop, X) > 0
             f = np.where(unstable, 1e3 + f.clip(-1e3, 1e3), f)
             return float(f[0]) if single else f

@@ -69,12 +69,15 @@ class GainSchedule:
             for every linked sender is at most this (default: the prior's physics bound,
             :func:`~ccc_ros.planning.design.model_error_limit`), besides its gain check.
         prior: the model of the vehicles in between.
+        design_near_configured: designs stay near the configured gains once they meet the target margin
+            (:attr:`~ccc_ros.planning.design.DesignProblem.reference`).
     """
 
     def __init__(self, configured: dict[int, tuple[float, float]], predecessor_only: tuple[float, float],
                  range_policy: tuple[float, float, float], exec_lag: float = 0.1, settle_s: float = 1.0,
                  blend_s: float = 1.0, redesign_s: float = 1.0, model_error_limit: float | None = None,
-                 prior: HumanPrior = HumanPrior(), design_kwargs: dict | None = None) -> None:
+                 prior: HumanPrior = HumanPrior(), design_kwargs: dict | None = None,
+                 design_near_configured: bool = True) -> None:
         for name, v in (("settle_s", settle_s), ("blend_s", blend_s), ("redesign_s", redesign_s)):
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name}: {v!r} must be >= 0 s")
@@ -86,6 +89,7 @@ class GainSchedule:
         self.exec_lag, self.settle_s, self.blend_s, self.redesign_s = exec_lag, settle_s, blend_s, redesign_s
         self.model_error_limit = prior_error_limit(prior) if model_error_limit is None else model_error_limit
         self.prior = prior
+        self.design_near_configured = design_near_configured
         self.design_kwargs = design_kwargs or {}
         self._cache: dict[tuple, Design] = {}
         self._candidate: tuple | None = None
@@ -154,7 +158,10 @@ class GainSchedule:
         if not any(n == 1 for _, n, _, _ in rows) or len({n for _, n, _, _ in rows}) != len(rows):
             return None
         links = tuple(DesignLink(n, d, radar=(n == 1), sender=s) for _, n, d, s in rows)
-        return DesignProblem(links, vp, exec_lag=self.exec_lag, prior=self.prior)
+        by_length = {n: self.configured.get(k, (0.0, 0.0)) for k, n, _, _ in rows}
+        reference = tuple(g for n in sorted(by_length) for g in by_length[n]) if self.design_near_configured \
+            else None
+        return DesignProblem(links, vp, exec_lag=self.exec_lag, prior=self.prior, reference=reference)
 
     def _design_for(self, key: tuple, t: float) -> Design | None:
         ck = (self._structure(key), key[1])
