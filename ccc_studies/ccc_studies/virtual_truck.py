@@ -122,9 +122,12 @@ def certificate_check(series: Series, certificates: list[dict], tolerance: float
                       truck: int | None = None) -> dict:
     """The certified peak of the run against the measured amplification from the truck's predecessor and from
     the farthest car it linked to (the link length held longest while designed; needs the run's ``speeds``
-    and ``truck`` index), and from the head: a run certified string stable (certified or unverified for most
-    of the time) that measures more than 1 + ``tolerance`` from its predecessor or its farthest linked car is
-    a failure of the certificate."""
+    and ``truck`` index), and from the head.
+
+    Verdict: a run ``certified`` (model validated) for most of its time that measures more than 1 +
+    ``tolerance`` from its predecessor or its farthest linked car is a failure of the certificate (``fail``,
+    else ``pass``); a run designed for most of its time but mostly ``unverified`` made the claim for the prior
+    only (``unverified, exceeded`` / ``unverified, within``); otherwise ``no claim``."""
     held = [c for c in certificates if c["state"] != "uncertified"]
     share = len(held) / max(1, len(certificates))
     states = {k: sum(c["state"] == k for c in certificates) for k in ("certified", "unverified", "uncertified")}
@@ -137,9 +140,14 @@ def certificate_check(series: Series, certificates: list[dict], tolerance: float
         n = max(set(lengths), key=lengths.count)
         if 0 <= truck - n < truck:
             far = {**measured_amplification(series.t, speeds[:, truck - n], series.own), "link_length": int(n)}
-    stable_claim = share >= 0.5
     worst = max(pred["amplification"], far["amplification"] if far else -math.inf)
-    verdict = ("fail" if worst > 1 + tolerance else "pass") if stable_claim else "no claim"
+    exceeded = worst > 1 + tolerance
+    if states["certified"] >= 0.5 * max(1, len(certificates)):
+        verdict = "fail" if exceeded else "pass"
+    elif share >= 0.5:
+        verdict = "unverified, exceeded" if exceeded else "unverified, within"
+    else:
+        verdict = "no claim"
     return {"time_share_designed": share, "states_s": states, "certified_peak": peak, "from_predecessor": pred,
             "from_farthest_linked": far, "from_head": head, "tolerance": tolerance, "verdict": verdict}
 
