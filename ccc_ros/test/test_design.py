@@ -228,3 +228,19 @@ def test_design_stays_at_a_reference_that_meets_the_target_margin():
     assert moved.certified and moved.string_field < 0
     with pytest.raises(DesignError, match="reference"):
         design_gains(DesignProblem(problem.links, VP, reference=(0.4, 0.2)))
+
+
+def test_schedule_does_not_redesign_for_a_speed_at_a_rounding_edge():
+    sch = GainSchedule({0: (0.4, 0.2), 1: (0.0, 0.4)}, (0.4, 0.5), (30.0, 5.0, 35.0))
+    links = [PlannerLink(-1, 0.4, 0.2, 0.3, 1, 0.0), PlannerLink(7, 0.0, 0.4, 0.2, 2, 10.0)]
+    # the speed where V'(h*) = 1.35 (the edge between 1.3 and 1.4), then +-0.2 m/s around it every 1.5 s
+    speeds = np.linspace(2.0, 28.0, 2601)
+    edge = speeds[np.argmin([abs(vprime_at_speed(v, 30.0, 5.0, 35.0) - 1.35) for v in speeds])]
+    for k in range(600):
+        t = k * 0.02
+        sch.update(t, links, {}, edge + (0.2 if (k // 75) % 2 else -0.2))
+    assert sch.designs == 1 and sch.switches == 0
+    # a real change of speed (V' by more than one step) is redesigned
+    for k in range(600, 700):
+        sch.update(k * 0.02, links, {}, 15.0)
+    assert sch.designs == 2

@@ -28,6 +28,10 @@ from .design import (Design, DesignError, DesignLink, DesignProblem, FittedModel
 from .design import model_error_limit as prior_error_limit
 
 RADAR_SOURCE = -1
+# V'(h*) is kept to 0.1 in the link set; the same links are redesigned only once V' moved by more than one such
+# step from the adopted design's, so a speed that hovers at a rounding edge does not flip the gains every second
+# (part4 of the OpenACC files: V' 1.3 <-> 1.4 every 1-2 s switched between a design and the configured gains).
+VPRIME_HYSTERESIS = 0.15
 EMPTY_SOURCE = -2
 
 
@@ -214,7 +218,7 @@ class GainSchedule:
             adopt = True
         elif self._structure(self._candidate) != self._structure(self._adopted):
             adopt = t - self._candidate_since >= self.settle_s - 1e-9
-        elif self._candidate[1] != self._adopted[1]:
+        elif abs(self._candidate[1] - self._adopted[1]) > VPRIME_HYSTERESIS:
             adopt = t - self._last_design_t >= self.redesign_s - 1e-9
         if adopt:
             target, design = self._targets(self._candidate, links, t)
