@@ -19,9 +19,17 @@ The truck's execution lag is added to every link's delay: the law's u is realise
 linear analysis is the same as older data (the truck's acceleration lags u_d by its execution level's time
 constant; a pure delay of the same size is the conservative stand-in the chapter-2 functions can evaluate).
 
-Every transfer function, root and string-field evaluation is a chapter-2 function of :mod:`ccc_ros.analysis`;
-this module builds the networks and searches (scipy.optimize.differential_evolution, vectorised over the
-population on the gain-grid axis of :class:`~ccc_ros.analysis.linear_network.LinearNetwork`).
+Every link transfer function, characteristic function, root count and string field is a chapter-2 function of
+:mod:`ccc_ros.analysis`; this module builds the networks and searches (scipy.optimize.differential_evolution,
+vectorised over the population). The truck's row of the recursion (2.21) is linear in its gains
+(:class:`TruckResponse`): the vehicles in between are evaluated once per problem, and a population of candidate
+gains over every chain and frequency is one contraction (the speed the planner needs: tens of ms per design).
+The search runs on a coarse grid and the prior's corners; the certificate (:func:`certify`) on a fine grid over
+the whole certification set (:func:`certification_chains`), never at the prior's centre alone.
+
+With a ``reference`` (the configured gains) the design asks for a target margin and, beyond it, stays near the
+reference: a design over the human prior alone drives the radar gains to ~0.1 and lands on different optima at
+neighbouring speeds (docs/studies/virtual_truck_designed).
 """
 from __future__ import annotations
 
