@@ -9,13 +9,21 @@ Planner share: a :class:`~ccc_ros.planning.gain_schedule.GainSchedule` stepped a
 simulated time while the link set changes every ``--change-s`` seconds (a slot fills or empties, a delay
 drifts): CPU seconds of its update() and certificate() calls per simulated second.
 
-    python benchmarks/bench_design.py [--repeats N] [--seconds S] [--change-s S]
+With ``--baseline REV`` the design module of git revision REV is timed on the same problems in the same run
+(cold designs, CPU time) and the ratio printed.
+
+    python benchmarks/bench_design.py [--repeats N] [--seconds S] [--change-s S] [--baseline REV]
 """
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -72,11 +80,35 @@ def schedule_share(seconds: float, change_s: float, rng: np.random.Generator) ->
             else 0.0}
 
 
+def baseline_module(rev: str):
+    """planning/design.py of git revision ``rev``, imported as a module of the installed package (its relative
+    imports resolve against today's analysis modules)."""
+    src = subprocess.run(["git", "-C", str(Path(__file__).resolve().parent), "show",
+                          f"{rev}:ccc_ros/ccc_ros/planning/design.py"], capture_output=True, text=True, check=True).stdout
+    path = Path(tempfile.mkdtemp()) / "design_baseline.py"
+    path.write_text(src)
+    name = "ccc_ros.planning._design_baseline"
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def cold_cpu_of(mod, ps: list[DesignProblem]) -> list[float]:
+    """CPU time of a cold design of every problem with design module ``mod`` (after one warm-up design)."""
+    own = [mod.DesignProblem(tuple(mod.DesignLink(lk.link_length, lk.delay, lk.radar) for lk in p.links), p.vprime)
+           for p in ps]
+    mod.design_gains(own[0])
+    return [timed(lambda: mod.design_gains(p))[1] for p in own]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=30)
     ap.add_argument("--seconds", type=float, default=300.0)
     ap.add_argument("--change-s", type=float, default=5.0)
+    ap.add_argument("--baseline", help="git revision whose design module to time on the same problems")
     args = ap.parse_args()
     rng = np.random.default_rng(1)
     print(f"load average at start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
@@ -100,6 +132,11 @@ def main() -> None:
     print(f"planner gain schedule at 10 Hz, link set changing every {args.change_s:g} s over {args.seconds:g} s: "
           f"{100 * s['cpu_share']:.2f} % of one core ({s['designs']} designs, {s['switches']} switches, "
           f"design p99 {s['design_p99_ms']:.1f} ms)")
+    if args.baseline:
+        base = cold_cpu_of(baseline_module(args.baseline), ps)
+        print(percentiles(f"baseline {args.baseline} cold, CPU", base))
+        print(f"ratio baseline / now (cold, CPU): p50 {np.percentile(base, 50) / np.percentile(cold_cpu, 50):.1f}x, "
+              f"p99 {np.percentile(base, 99) / np.percentile(cold_cpu, 99):.1f}x")
     print(f"load average at end: {os.getloadavg()[0]:.2f}")
 
 
