@@ -61,13 +61,15 @@ class CertificateLog:
 
 
 def observe_model_errors(planner: CCCPlanner, senders) -> None:
-    """Give the gain schedule (designed gains) the identifier's prediction RMS of every sender of a perception
-    report (``temporary_id``, ``prediction_rms``; negative: not identified yet): what validates its model."""
+    """Give the gain schedule (designed gains) the identifier's model (5.27) of every sender of a perception
+    report and its prediction RMS (``temporary_id``, ``model_a``, ``model_b``, ``prediction_rms``; negative:
+    not identified yet): what validates the model the certificate assumes."""
     schedule = planner.gain_schedule
     if schedule is None:
         return
     for p in senders:
-        schedule.observe_model_error(int(p.temporary_id), float(p.prediction_rms))
+        schedule.observe_model_error(int(p.temporary_id), float(p.prediction_rms), tuple(p.model_a),
+                                     tuple(p.model_b))
 
 
 class TruckPerception:
