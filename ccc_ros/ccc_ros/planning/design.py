@@ -588,33 +588,45 @@ def design_gains(problem: DesignProblem, warm_start: np.ndarray | None = None, s
         response = TruckResponse.build(problem, corners, omega_grid(problem, omega_points))
         loop = truck_loop_axis(problem, problem.delay_margin)
 
-        def full(z):
-            X = np.repeat(x_best[:, None], z.shape[1], axis=1)
-            X[free] = z
-            return X
+        def search(ref, start):
+            def full(z):
+                X = np.repeat(start[:, None], z.shape[1], axis=1)
+                X[free] = z
+                return X
 
-        def objective(z):
-            z = np.asarray(z, dtype=float)
-            single = z.ndim == 1
-            z = z[:, None] if single else z
-            X = full(z)
-            f = response.field(X)
-            if ref is not None:
-                f = np.maximum(f, problem.target_field) + REFERENCE_WEIGHT * ((X - ref[:, None]) ** 2).sum(axis=0)
-            unstable = rhp_count(loop, X) > 0
-            f = np.where(unstable, 1e3 + f.clip(-1e3, 1e3), f)
-            return float(f[0]) if single else f
+            def objective(z):
+                z = np.asarray(z, dtype=float)
+                single = z.ndim == 1
+                z = z[:, None] if single else z
+                X = full(z)
+                f = response.field(X)
+                if ref is not None:
+                    f = np.maximum(f, problem.target_field) + REFERENCE_WEIGHT * ((X - ref[:, None]) ** 2).sum(axis=0)
+                unstable = rhp_count(loop, X) > 0
+                f = np.where(unstable, 1e3 + f.clip(-1e3, 1e3), f)
+                return float(f[0]) if single else f
 
-        init = "sobol"
-        if warm_start is not None:
-            rng = np.random.default_rng(seed)
-            pop = lo[free] + rng.random((popsize * free.sum(), free.sum())) * (hi - lo)[free]
-            pop[0] = x_best[free]
-            init = pop
-        res = differential_evolution(objective, list(zip(lo[free], hi[free])), seed=seed, maxiter=maxiter,
-                                     popsize=popsize, tol=1e-3, polish=False, init=init, vectorized=True,
-                                     updating="deferred")
-        x_best = full(res.x[:, None])[:, 0]
+            init = "sobol"
+            if warm_start is not None:
+                rng = np.random.default_rng(seed)
+                pop = lo[free] + rng.random((popsize * free.sum(), free.sum())) * (hi - lo)[free]
+                pop[0] = start[free]
+                init = pop
+            res = differential_evolution(objective, list(zip(lo[free], hi[free])), seed=seed, maxiter=maxiter,
+                                         popsize=popsize, tol=1e-3, polish=False, init=init, vectorized=True,
+                                         updating="deferred")
+            return full(res.x[:, None])[:, 0]
+
+        x_near = search(ref, x_best)
+        design = certify(problem, x_near, certify_points, mixed, seed=seed)
+        if ref is not None and not design.certified:
+            # gains near the configured ones that do not certify (the distance term outweighed the string
+            # field on the search's coarse set): the largest margin instead
+            reasons.append("no certified gains near the configured ones: designed for the largest margin")
+            design = certify(problem, search(None, x_best), certify_points, mixed, seed=seed)
+        design.reasons = reasons + design.reasons
+        design.compute_s = time.perf_counter() - t0
+        return design
     design = certify(problem, x_best, certify_points, mixed, seed=seed)
     design.reasons = reasons + design.reasons
     design.compute_s = time.perf_counter() - t0
