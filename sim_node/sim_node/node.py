@@ -197,6 +197,7 @@ class SimNode(Node):
         if self.world.trucks[truck].fallback_accel is not None:
             self.get_logger().warning(f"t = {self.world.t:.2f} s: commands again for vehicle {truck}, the plant's "
                                       "brake hold ends")
+        self.stats.hops.mark("command_received", msg.header.stamp)
         self.world.apply_command(msg.engine_torque, msg.gear, msg.brake_force, truck=truck)
         if self.mode == "lockstep":
             self._commanded.add(truck)
@@ -250,7 +251,9 @@ class SimNode(Node):
         if self.world.t >= self.duration - 1e-9:
             self._finish()
             return
-        self._publish(self.world.advance())
+        out = self.world.advance()
+        self.stats.hops.mark("advanced", to_time(out.time))
+        self._publish(out)
         self._last_progress = time.monotonic()
 
     def _progress_stats(self) -> dict:
@@ -294,6 +297,7 @@ class SimNode(Node):
             speed=float(w.chain.v[i]), acceleration=tr.accel, gear=max(0, c.gear),
             engine_speed=w.truck_engine_speed(i), engine_torque=c.engine_torque, brake_force=c.brake_force,
             grade=float(tr.grade(w.t))))
+        self.stats.hops.mark("state_published", stamp)
         self.stats.published[truck_topic(self.namespaces[i], TOPIC_STATE)] += 1
 
     def _publish(self, out: StepOutput) -> None:
