@@ -308,6 +308,11 @@ class SimNode(Node):
         stamp = to_time(out.time)
         self.pub_clock.publish(Clock(clock=stamp))
         self.stats.published["/clock"] += 1
+        # the state first (after the clock the recorder dates it by): the lockstep step waits on it, and the
+        # radar, BSMs and truth published behind it are used by planning, perception and execution only one
+        # input delay after their stamps (in the next step), so they go out while the truck's nodes compute
+        for i in self.namespaces:
+            self._publish_state(stamp, i)
         for i, pub in self.pub_radar.items():
             ns = self.namespaces.get(i, "")
             for r in out.sensed[i].radar:
@@ -324,8 +329,6 @@ class SimNode(Node):
             truck_index=-1 if w.truck_index is None else w.truck_index, headwind=w.headwind(out.time),
             grade=w.grade(out.time), collision=chain.collision is not None))
         self.stats.published[TOPIC_TRUTH] += 1
-        for i in self.namespaces:
-            self._publish_state(stamp, i)
         if out.time - self._last_diag >= 1.0 - 1e-9:
             self._last_diag = out.time
             ch = w.channel
