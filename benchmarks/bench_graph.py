@@ -5,7 +5,7 @@ executor (CCC_EXECUTOR=events, the default, and single, the Python one): wall ti
 graph, and their ratio.
 
 The lockstep hops (issue 26): a two-process rclpy ping-pong of a VehicleState (reliable, the graph's executor)
-gives the round-trip time; one lockstep step is three messages in series (state → plan → command), 1.5 round
+spun as the nodes are (:func:`ccc_ros.nodes.common.spin_slice`) gives the round-trip time; one lockstep step is three messages in series (state → plan → command), 1.5 round
 trips, so the floor is step / (1.5 × RTT) sim s per wall s. Then the default scenario with every node in its own
 process (``--processes node``) and in one (``--processes one``), with the nodes' wall-clock marks on
 (CCC_HOP_TRACE=1, :class:`ccc_ros.nodes.common.HopTrace`): the median of each hop of a step, from the sim's state
@@ -76,7 +76,7 @@ def baseline(n: int, domain: int) -> dict:
 PONG = textwrap.dedent("""
     import sys, rclpy
     from ccc_msgs.msg import VehicleState
-    from ccc_ros.nodes.common import make_executor
+    from ccc_ros.nodes.common import make_executor, spin_slice
     from ccc_ros.nodes.qos import QOS_SENSOR
     rclpy.init()
     node = rclpy.create_node("pingpong_echo")
@@ -89,7 +89,7 @@ PONG = textwrap.dedent("""
     ex = make_executor()
     ex.add_node(node)
     while left[0] > 0 and rclpy.ok():
-        ex.spin_once(timeout_sec=0.1)
+        spin_slice(ex)
     pub.wait_for_all_acked(rclpy.duration.Duration(seconds=1.0))
 """)
 
@@ -99,7 +99,7 @@ def pingpong(n: int, domain: int) -> dict:
     the spin loop of the graph's nodes): p50 / p99 of the round-trip time [ms], after 200 warm-up trips."""
     import rclpy
     from ccc_msgs.msg import VehicleState
-    from ccc_ros.nodes.common import make_executor, to_time
+    from ccc_ros.nodes.common import make_executor, spin_slice, to_time
     from ccc_ros.nodes.qos import QOS_SENSOR
     warm = 200
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
@@ -132,7 +132,7 @@ def pingpong(n: int, domain: int) -> dict:
     time.sleep(0.5)        # let both readers match both writers before the first ping
     ping(0)
     while len(rtt) < n and proc.poll() is None and time.monotonic() < deadline:
-        ex.spin_once(timeout_sec=0.1)
+        spin_slice(ex)
     proc.wait(timeout=10)
     node.destroy_node()
     rclpy.shutdown(context=ctx)

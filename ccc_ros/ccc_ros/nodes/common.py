@@ -19,6 +19,7 @@ from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 from rclpy.qos import ReliabilityPolicy
 
 def to_time(t: float) -> Time:
@@ -198,6 +199,19 @@ def make_executor(context=None):
     return EventsExecutor(context=context)
 
 
+SPIN_SLICE_S = 0.1    # [s] of wall time the executor runs callbacks before run_nodes looks at its nodes again
+
+
+def spin_slice(executor, timeout_sec: float = SPIN_SLICE_S) -> None:
+    """Run the executor's callbacks for ``timeout_sec`` of wall time.
+
+    One call serves every event of the slice: rclpy's EventsExecutor.spin_once returns after each single
+    callback, and a loop of spin_once calls took 0.8 ms per ping-pong round trip between two processes where
+    spin_until_future_complete took 0.3 ms (benchmarks/bench_graph.py measures the trip this way).
+    """
+    executor.spin_until_future_complete(Future(), timeout_sec=timeout_sec)
+
+
 def run_node(factory: Callable[[], Node], args=None) -> int:
     """One node in its own process: :func:`run_nodes` of one factory."""
     return run_nodes([factory], args)
@@ -238,7 +252,7 @@ def run_nodes(factories: list[Callable[[], Node]], args=None, drain_s: float = 0
                 done_at = time.monotonic()
             if done_at is not None and time.monotonic() - done_at >= drain_s:
                 break
-            executor.spin_once(timeout_sec=0.1)
+            spin_slice(executor)
             if time.monotonic() - flushed >= STATS_FLUSH_S:
                 # a node that is SIGKILLed never reaches the write below: its counts up to the last second stay
                 for node in nodes:
