@@ -148,6 +148,10 @@ class SimNode(Node):
 
     def on_lockstep_watch(self) -> None:
         """Start once the truck's nodes are matched; afterwards watch for a graph that stopped answering."""
+        if self.done:
+            # the run is over: a process that composes the sim with other nodes spins them on for a while
+            # (composition.DRAIN_S), and the last state resent then would no longer be the one the run ended on
+            return
         if not self.started:
             if self._ready():
                 self.started = True
