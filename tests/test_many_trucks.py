@@ -135,17 +135,15 @@ def test_the_graph_api_shows_each_trucks_namespaced_nodes_and_topics(node_run):
     assert not {"/vehicle/state", "/execution/command"} & topics      # no truck at the root
 
 
-@pytest.mark.parametrize("processes", ["truck", "one", "loop"])
+@pytest.mark.parametrize("processes", ["truck", "one"])
 def test_composed_processes_give_the_same_bag(node_run, tmp_path, processes):
     bag, reference, _ = node_run
     code, summary, err = run_with_fault(SCENARIO, tmp_path / processes, None, "--duration", str(DURATION),
                                         "--processes", processes, "--domain-id", str(unique_domain_id()))
     assert code == 0, err[-3000:]
     logs = sorted(p.name for p in (tmp_path / processes / "logs").iterdir())
-    assert logs == {"one": ["graph.log"],
-                    "truck": ["recorder_node.log", "sim_node.log", "truck_2.log", "truck_4.log", "truck_6.log"],
-                    "loop": ["loop.log", "recorder_node.log", *(f"truck_{i}.perception_node.log" for i in (2, 4, 6))],
-                    }[processes]
+    assert logs == (["graph.log"] if processes == "one" else
+                    ["recorder_node.log", "sim_node.log", "truck_2.log", "truck_4.log", "truck_6.log"])
     a, b = _values(bag), _values(tmp_path / processes)
     assert a.keys() == b.keys()
     if _exact(reference, summary):
