@@ -194,7 +194,7 @@ def print_hops(duration: float, domain: int) -> None:
     pp = pingpong(2000, domain)
     step = 0.02
     floor = step / (1.5 * pp["p50"] * 1e-3)
-    runs = {p: traced_run(duration, p, 1 + (domain + 11 + k) % 100) for k, p in enumerate(("node", "one", "loop"))}
+    runs = {p: traced_run(duration, p, 1 + (domain + 11 + k) % 100) for k, p in enumerate(("node", "one"))}
     print(f"load average before: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}; after: "
           + " ".join(f"{x:.2f}" for x in os.getloadavg()))
     print(f"rclpy ping-pong, 2 processes, VehicleState reliable: RTT p50 {pp['p50']:.3f} ms, p99 {pp['p99']:.3f} ms "

@@ -63,10 +63,9 @@ def add_parser(sub) -> None:
                         "the same domain and discovery")
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr (sim time, real-time factor, min gap)")
-    p.add_argument("--processes", choices=("node", "truck", "one", "loop"), default="node",
+    p.add_argument("--processes", choices=("node", "truck", "one"), default="node",
                    help="one OS process per node (default, as on a truck), one per truck (its nodes in one "
-                        "executor), the whole graph in one process, or the lockstep loop (the sim, planning and "
-                        "execution) in one with perception and the recorder beside it")
+                        "executor), or the whole graph in one process")
     add_foxglove_args(p)
     p.set_defaults(func=run)
 

@@ -50,9 +50,7 @@ NODES = (("recorder", "ccc_ros", "recorder_node"), ("foxglove", "ccc_ros", "foxg
          ("planning", "ccc_ros", "planning_node"),
          ("execution", "ccc_ros", "execution_node"), ("sim", "sim_node", "sim_node"))
 TRUCK_NODES = ("perception_node", "planning_node", "execution_node")   # one trio per truck
-# one OS process per node (as on a truck), per truck, the whole graph, or the lockstep loop (the sim and every
-# truck's planning and execution in one process, perception and the recorder each in its own beside it)
-PROCESSES = ("node", "truck", "one", "loop")
+PROCESSES = ("node", "truck", "one")   # one OS process per node (as on a truck), per truck, or the whole graph
 
 
 def truck_namespaces(network: Network) -> dict[int, str]:
@@ -280,7 +278,6 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
         subs = {k: v + 1 for k, v in subs.items()}
     subs = {k: v for k, v in subs.items() if v > 0}
 
-    # planning composed with its perception (the loop placement keeps perception in its own process)
     composed = opts.processes in ("truck", "one")
 
     def truck_params(i: int, ns: str) -> dict:
@@ -488,12 +485,6 @@ class Graph:
             return [("graph", nodes)]
         sim = [n for n in singles if n[2] == "sim_node"]
         head = [(key, [n]) for n in singles if n[2] != "sim_node" for key in [n[0]]]
-        if mode == "loop":
-            # the three messages of a lockstep step (state, plan, command) stay in one executor, no process hop;
-            # what only listens or runs beside the step (the recorder, perception's ticks) takes the other cores
-            loop = [n for g in trucks.values() for n in g if n[2] != "perception_node"]
-            perception = [(n[0], [n]) for g in trucks.values() for n in g if n[2] == "perception_node"]
-            return head + perception + [("loop", loop + sim)]
         if mode == "truck":
             body = [(ns or "truck", group) for ns, group in trucks.items()]
         else:
