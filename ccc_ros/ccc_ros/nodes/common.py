@@ -206,8 +206,9 @@ def spin_slice(executor, timeout_sec: float = SPIN_SLICE_S) -> None:
     """Run the executor's callbacks for ``timeout_sec`` of wall time.
 
     One call serves every event of the slice: rclpy's EventsExecutor.spin_once returns after each single
-    callback, and a loop of spin_once calls took 0.8 ms per ping-pong round trip between two processes where
-    spin_until_future_complete took 0.3 ms (benchmarks/bench_graph.py measures the trip this way).
+    callback and pays its set-up again on the next call, which in lockstep (one message chain per step) is on
+    every hop; a two-process ping-pong round trip takes about 0.8 ms spun that way and 0.3 ms in slices
+    (benchmarks/bench_graph.py measures the trip as the nodes spin).
     """
     executor.spin_until_future_complete(Future(), timeout_sec=timeout_sec)
 
