@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import os
 import re
 import subprocess
 import sys
@@ -69,8 +70,18 @@ def reference(tmp_path_factory):
             if log.exists() and "scenario" in log.read_text(errors="replace"):
                 break
             time.sleep(0.2)
-        second = ccc("run", str(SCENARIO), "--bag", str(bag.parent / "second"), "--duration", str(DURATION),
-                     "--domain-id", str(domain), "--quiet")
+        # the first run's sim is held (SIGSTOP) while the second asks: in lockstep the whole first run then waits
+        # for it, so the second sees a live graph however quickly the first would otherwise finish, and the
+        # first run's numbers do not change
+        import signal
+        from ccc_ros.launch.faults import node_pid
+        sim = node_pid(bag, "sim_node")
+        os.kill(sim, signal.SIGSTOP)
+        try:
+            second = ccc("run", str(SCENARIO), "--bag", str(bag.parent / "second"), "--duration", str(DURATION),
+                         "--domain-id", str(domain), "--quiet")
+        finally:
+            os.kill(sim, signal.SIGCONT)
         out, err = first.communicate(timeout=300)
     finally:
         if first.poll() is None:
@@ -174,8 +185,10 @@ def test_split_graph_gives_the_single_host_bag(reference, tmp_path, mode):
     parts = netns.run_split_graph(_ccc_cmd(), SCENARIO, PARTS, mode, tmp_path, unique_domain_id(),
                                   ("--duration", str(DURATION)), name=name)
     assert not [n for n in netns.list_namespaces() if n.startswith(name + "-")]
+    # every part's exit code and the tail of each failed part's stderr (the one that failed first stops the rest)
+    assert all(part["rc"] == 0 for part in parts.values()), "\n".join(
+        f"host {k}: rc {part['rc']}: {part['stderr'][-1500:]}" for k, part in parts.items() if part["rc"] != 0)
     for k, part in parts.items():
-        assert part["rc"] == 0, f"host {k}: {part['stderr'][-3000:]}"
         assert part["summary"]["completed"]
         assert part["summary"]["dds"]["split"]
     # each part ran its own nodes only, and heard the topics its nodes subscribe to

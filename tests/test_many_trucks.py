@@ -53,12 +53,16 @@ def _values(bag) -> dict:
 
 
 def _graph_seen(domain: int, proc: subprocess.Popen, run_dir, timeout: float = 120.0) -> tuple[set, set]:
-    """The topics and nodes rclpy's graph API shows on ``domain`` once every truck's trio is up. It looks only
+    """The topics and nodes rclpy's graph API shows on ``domain`` once every truck's trio and its topics are up
+    (or at ``timeout``, or when the run ends: the test then names what was missing). It looks only
     after the launcher has claimed the domain (its run folder's logs/ appears then): a node already on the
     domain would be another run's to the launcher, which refuses to share it."""
     import rclpy
     from rclpy.node import Node
     want = {f"/truck_{i}/{t}" for i in TRUCKS for t in TRUCK_TOPICS}
+    # a node's name arrives with its participant's discovery data, its topics with its endpoints': under load
+    # one can be seen well before the other, so wait for both
+    want_nodes = {f"/truck_{i}/{n}" for i in TRUCKS for n in ("perception_node", "planning_node", "execution_node")}
     deadline = time.monotonic() + timeout
     while not (run_dir / "logs").exists() and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.1)
@@ -72,7 +76,7 @@ def _graph_seen(domain: int, proc: subprocess.Popen, run_dir, timeout: float = 1
         while time.monotonic() < deadline and proc.poll() is None:
             topics = {name for name, _ in node.get_topic_names_and_types()}
             nodes = {f"{ns.rstrip('/')}/{name}" for name, ns in node.get_node_names_and_namespaces()}
-            if want <= topics:
+            if want <= topics and want_nodes <= nodes:
                 break
             time.sleep(0.2)
         node.destroy_node()

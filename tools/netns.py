@@ -25,6 +25,7 @@ import re
 import signal
 import subprocess
 import sys
+import time
 import zlib
 from contextlib import contextmanager
 
@@ -209,9 +210,24 @@ def run_split_graph(ccc: list[str], scenario, parts: dict[int, str], mode: str, 
                                        "--domain-id", str(domain), "--json", "--quiet", "--role", role,
                                        *common, *start, *extra],
                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        # a part that fails (a refused domain, a node that died) leaves the others waiting for it until their
+        # lockstep timeouts: stop them then, so the caller gets every part's output and the failing part's reason
+        deadline = time.monotonic() + timeout
+        while any(p.poll() is None for p in procs.values()):
+            failed = [k for k, p in procs.items() if p.poll() not in (None, 0)]
+            if failed or time.monotonic() > deadline:
+                for p in procs.values():
+                    if p.poll() is None:
+                        p.terminate()
+                break
+            time.sleep(0.2)
         results = {}
         for k, proc in procs.items():
-            out, err = proc.communicate(timeout=timeout)
+            try:
+                out, err = proc.communicate(timeout=60)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                out, err = proc.communicate()
             results[k] = {"rc": proc.returncode, "summary": json.loads(out) if out.strip() else {}, "stderr": err}
     return results
 
