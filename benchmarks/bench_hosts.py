@@ -14,7 +14,6 @@ Usage: . tools/env.sh && sudo -E python benchmarks/bench_hosts.py [--duration S]
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import os
 import subprocess
@@ -26,15 +25,12 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))          # tools/netns.py, the emulated hosts, as the tests import it
+from tools import netns  # noqa: E402
 SCENARIO = REPO / "scenarios" / "three_trucks.yaml"
 PARTS = {1: "sim,recorder", 2: "truck:2", 3: "truck:4,truck:6"}
 
 
-def _netns():
-    spec = importlib.util.spec_from_file_location("ccc_netns", REPO / "tools" / "netns.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 # one publisher and one subscriber of a small message, each its own process (and host): the time from the later
@@ -143,7 +139,6 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=1, help="runs per configuration (default 1); medians shown")
     ap.add_argument("--pairs", type=int, default=5, help="publisher/subscriber discoveries per mode (default 5)")
     args = ap.parse_args()
-    netns = _netns()
     why = netns.namespaces_unavailable()
     if why:
         print(f"bench_hosts: {why}", file=sys.stderr)

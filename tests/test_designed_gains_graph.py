@@ -1,4 +1,4 @@
-"""Designed gains through the node graph (issue 27): the planning node runs the gain schedule TruckStack runs in
+"""Designed gains through the node graph: the planning node runs the gain schedule TruckStack runs in
 process, publishes the certificate on planning/certificate and /diagnostics (once a second and at each change of
 its state), and summary.json's certificate comes from the recorded certificates. One lockstep run of the
 chapter-4 default scenario (40 s, ``ccc run --gains designed``) checked for all of it against the in-process
@@ -23,7 +23,7 @@ from .conftest import REPO, ccc, unique_domain_id
 DURATION = 40.0
 DEFAULT = REPO / "scenarios" / "default.yaml"
 CUT_IN = REPO / "scenarios" / "perception_5_6_cut_in.yaml"
-MAX_U_D_STEP = 0.5      # [m/s^2] between two planner outputs (issue 27)
+MAX_U_D_STEP = 0.5      # [m/s^2] the largest change of u_d between two planner outputs a gain or link change may add
 REDESIGN_WITHIN_S = 2.0
 
 

@@ -7,7 +7,6 @@ makes the world's steps depend only on the messages, not on where the nodes run,
 """
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import re
@@ -22,6 +21,8 @@ from ccc_ros.bag.reader import read_messages, stamp_s
 from ccc_ros.launch import dds
 from ccc_ros.launch.graph import find_executable
 
+from tools import netns  # the repository's tools/ (the emulated hosts); the repository root is on sys.path
+
 from .conftest import REPO, ccc, unique_domain_id
 
 pytestmark = pytest.mark.graph
@@ -32,14 +33,8 @@ STEP = 0.02
 PARTS = {1: "sim,recorder", 2: "truck:2", 3: "truck:4,truck:6"}
 
 
-def _netns():
-    spec = importlib.util.spec_from_file_location("ccc_netns", REPO / "tools" / "netns.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
-netns = _netns()
 NO_NETNS = netns.namespaces_unavailable()
 
 
