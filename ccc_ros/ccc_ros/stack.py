@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from types import SimpleNamespace
+from typing import TYPE_CHECKING
 
 from .execution.level import Command, Desired, ExecutionLevel
 from .execution.safety_guard import SafetyGuard
@@ -24,8 +25,10 @@ from .models.range_policy import RangePolicy
 from .network import Network
 from .perception.observation import ObserverInputs, TickSchedule, perceive, sender_link_fields, truck_pipeline_config
 from .perception.pipeline import PerceptionPipeline
-from .planning.gain_schedule import Certificate, schedule_from_parameters
 from .planning.planner import L_AV_M, PERCEPTION_TIMEOUT_S, CCCPlanner, PlannerLink, perceived_assignment
+
+if TYPE_CHECKING:
+    from .planning.gain_schedule import Certificate
 
 CERTIFICATE_PERIOD_S = 1.0   # the certificate is sampled (published by the node) once a second
 
@@ -124,6 +127,8 @@ def planner_from_parameters(prm: dict, perceive: bool, input_delay: float = CONT
         raise ValueError(f"parameter gains: {gains!r} must be 'configured' or 'designed'")
     schedule = None
     if gains == "designed":
+        # the design's search (scipy.optimize) loads here: planners on configured gains start without it
+        from .planning.gain_schedule import schedule_from_parameters
         po = {k: float(prm.get(f"predecessor_only_{k}", -1.0)) for k in ("alpha", "beta")}
         if (po["alpha"] < 0) != (po["beta"] < 0) or not all(math.isfinite(v) for v in po.values()):
             raise ValueError(f"parameters predecessor_only_alpha, _beta: {po['alpha']!r}, {po['beta']!r} must "

@@ -21,6 +21,7 @@ from collections import deque
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
+import scipy.special  # noqa: F401  the link posterior's logsumexp: loaded at start-up, not in the first tick
 from ccc_msgs.msg import BasicSafetyMessage, PerceptionReport, RadarTrack, SenderLink, VehicleState
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node

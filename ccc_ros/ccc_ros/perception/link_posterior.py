@@ -40,7 +40,6 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from scipy.special import logsumexp
 
 from .link_length import EmpiricalRangePolicy, population_spacing
 
@@ -155,6 +154,7 @@ class LinkPosteriorConfig:
         ∝ (1 − p)^(b − 1); a single 0 for a fixed p."""
         if self.prior_mean > 0:
             b = 1.0 / self.prior_mean - 1.0
+            from scipy.special import logsumexp   # here: the planner imports this module only for its config
             lw = (b - 1.0) * np.log1p(-self.penetration_grid)
             return lw - logsumexp(lw)
         return np.zeros(1)
@@ -385,6 +385,7 @@ class PlatoonSpacing:
 
     def log_kappa_posterior(self) -> np.ndarray:
         """Unnormalised log p(log κ | observer, every broadcaster) on the grid (p summed out)."""
+        from scipy.special import logsumexp
         return logsumexp(self._chain()[1], axis=0)
 
     def posterior(self, sender) -> np.ndarray | None:
