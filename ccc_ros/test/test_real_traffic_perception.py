@@ -10,28 +10,17 @@ from ccc_ros.perception.link_posterior import (LinkPosteriorConfig, LinkPosterio
                                                PlatoonSpacing)
 from ccc_ros.perception.pipeline import PerceptionPipeline, PipelineConfig
 from ccc_ros.perception.significance import SignificanceConfig, SignificanceDetector, SignificanceError
+from ccc_ros.testing import lagged_follower, stepped_leader
 
 DT = 0.1
 T = np.arange(0, 200, DT)
 
 
-def leader(t, events=((50, -4.0), (95, 3.0), (140, -3.0))):
-    """A 20 m/s leader with smooth speed steps at the given times (each over ~6 s)."""
-    v = np.full_like(t, 20.0)
-    for t0, dv in events:
-        v += dv * 0.5 * (1 + np.tanh((t - t0) / 1.5))
-    return v
+leader = stepped_leader
 
 
 def follower(v, lag_s, tau=1.0):
-    """A delayed first-order lag (a car that follows at ``lag_s`` behind the disturbance)."""
-    shift = int(round(lag_s / DT))
-    u = np.concatenate([np.full(shift, v[0]), v[:len(v) - shift]])
-    out = np.empty_like(u)
-    out[0] = u[0]
-    for k in range(1, len(u)):
-        out[k] = out[k - 1] + DT / tau * (u[k] - out[k - 1])
-    return out
+    return lagged_follower(v, lag_s, DT, tau)
 
 
 def run_detector(vi, vj, dist, cfg=None):
