@@ -113,3 +113,48 @@ def test_before_the_first_plan_the_truck_holds_its_own_command():
     assert np.array_equal(level.theta_hat, theta0)           # nothing adapted on a plan that does not exist
     cmd = level.step(0.32, 8.0, 25.0, 0.0, None, held=held)  # still none after stale_after: the fallback
     assert cmd.fallback and cmd.controller == "fallback"
+
+
+def resumed_plan(t_stall: float, t_resume: float, v0: float = 22.0, u_law: float = 0.5):
+    """A planner that stalls at ``t_stall`` (its last plan, a cruise speeding up at 0.3 m/s^2, goes stale) and
+    comes back at ``t_resume`` as CCCPlanner resumes: x_d from the truck's measured state, u_d from the truck's
+    deceleration then (the fallback's -2 m/s^2) towards the law's ``u_law`` at 4 m/s^3 (0.5 m/s^2: within what
+    the truck can do at 20 m/s)."""
+    start = {}
+    ramp_s = (u_law + 2.0) / 4.0
+
+    def plan(t, s, v):
+        if t < t_stall:
+            return Desired(t, v0 * t + 0.15 * t * t, v0 + 0.3 * t, 0.3, 0.3)
+        if t < t_resume - 1e-9:
+            return Desired(t_stall, v0 * t_stall + 0.15 * t_stall ** 2, v0 + 0.3 * t_stall, 0.3, 0.3)
+        t0, s0, v_0 = start.setdefault("x", (t, s, v))
+        tau = t - t0
+        # (2.2) integrated exactly along the ramp u = -2 + 4 tau, then at the law's value
+        tr = min(tau, ramp_s)
+        s_d = s0 + v_0 * tr - tr * tr + 4.0 * tr ** 3 / 6.0
+        v_d = v_0 - 2.0 * tr + 2.0 * tr * tr
+        rest = tau - tr
+        u = -2.0 + 4.0 * tr
+        return Desired(t, s_d + v_d * rest + 0.5 * u * rest * rest, v_d + u * rest, u, u)
+    return plan
+
+
+@pytest.mark.parametrize("t_resume", [3.54, 3.86, 5.0])
+def test_back_from_the_fallback_the_truck_brakes_no_harder_than_the_plan(t_resume):
+    # planning stalls at 3 s, before the ASMC's estimate has adapted (theta_hat_1 still about twice the truth),
+    # and comes back from the truck's own state: S (4.15) is 0 on that plan, and the feedforward alone turned
+    # the plan's -2 m/s^2 into up to -3.8 m/s^2 for two steps
+    level = ExecutionLevel("asmc", stale_after=0.3, fallback_decel=2.0)
+    log = drive(level, t_resume + 3.0, resumed_plan(3.0, t_resume), v0=22.0)
+    back = [(t, s, v, a, c) for t, s, v, a, c in log if t >= t_resume - 1e-9]
+    assert back[0][4].controller == "asmc" and not back[0][4].fallback
+    assert min(a for _, _, _, a, _ in back) > -2.0 - 0.05
+    for t, s, v, a, c in back:
+        need = -min(0.0, feedforward_torque(P.theta(), -2.0, v, 0.0, 0.0)) / P.wheel_radius
+        assert c.brake_force <= need + 1.0, (t, c.brake_force, need)
+    # once the offset has faded out the truck tracks the plan as before the stall
+    plan = resumed_plan(3.0, t_resume)
+    plan(*back[0][:3])                                    # resumed from the same state as the run's plan
+    t, s, v, a, c = back[-1]
+    assert abs(s - plan(t, s, v).position) < 0.2 and abs(v - plan(t, s, v).speed) < 0.05

@@ -10,6 +10,13 @@ the plan of the state's own time (not in the paper, which assumes it always is):
   itself asks (:func:`decel_floor`); only the safety guard may brake harder, on radar evidence.
 - A plan older than ``stale_after``: the fallback, a constant deceleration ramped in at its jerk limit from the
   plan's last acceleration (a truck must not keep the last torque).
+- Back from the fallback (a fresh plan again, planning resumed from the truck's measured state): the ASMC's
+  sliding variable S (4.15) continues from its value on the fallback's own desired state, and that offset fades
+  out over :data:`HANDBACK_S` (:func:`handback_offset`); meanwhile the command brakes no harder than the fallback
+  or the plan asks, as while the plan is late. While tracking, S holds the offset that makes up for the
+  estimate's error (theta_hat_1 starts at 2.25 times the truth); a plan put on the truck's own state would reset
+  S to 0 in one step, and the feedforward with that estimate alone would brake up to twice as hard as the plan
+  asks for the steps S takes to settle again (theta_1 / lambda2, about 0.08 s).
 - Before the first plan: the truck's own actuator command held (the torque it already drives with, so no brake
   spike and no full throttle at start-up), for at most ``stale_after``, then the fallback.
 """
@@ -25,6 +32,10 @@ from .benchmark import BenchmarkController, feedforward_torque
 
 CONTROLLERS = ("asmc", "benchmark")
 FALLBACK_JERK = 4.0  # [m/s^3] how fast the stale-plan fallback ramps its deceleration in
+# [s] how long the handback from the fallback fades the sliding variable's offset out: long against the ASMC's
+# settling time (theta_1 / lambda2, about 0.08 s), so the truck takes on the offset its estimate error needs
+# relative to the new plan gradually instead of in one brake spike
+HANDBACK_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -62,9 +73,17 @@ def desired_at(d: Desired, t: float) -> Desired:
     return Desired(t, d.position + v * age + 0.5 * a * age * age, v + a * age, a, d.accel_law_actual)
 
 
+def handback_offset(s: float, v: float, fallback: tuple[float, float], plan: Desired, lambda1: float) -> float:
+    """The shift of the plan's position [m] that gives the ASMC the sliding variable S (4.15) it has on the
+    fallback's desired state ``fallback`` = (s_d, v_d) at the truck's state (s, v): with s_d + offset in place of
+    the plan's s_d, S on the plan equals S on the fallback."""
+    s_fb, v_fb = fallback
+    return (s_fb - plan.position) + (v_fb - plan.speed) / lambda1
+
+
 def decel_floor(fallback_decel: float, plan_accel: float) -> float:
-    """The lowest acceleration [m/s^2] a command may ask while its plan is late: the fallback's deceleration,
-    or the plan's own when that brakes harder."""
+    """The lowest acceleration [m/s^2] a command may ask while its plan is late (or the ASMC takes over from the
+    fallback): the fallback's deceleration, or the plan's own when that brakes harder."""
     return min(-fallback_decel, plan_accel)
 
 
@@ -128,6 +147,7 @@ class ExecutionLevel:
         self._fallback_from: tuple[float, float, float] | None = None   # fallback's own (s_d, v_d, a_d)
         self._first_t: float | None = None
         self._last_plan_accel = 0.0
+        self._handback: tuple[float, float] | None = None   # (time the plan took over, position offset then)
 
     @property
     def theta_hat(self):
@@ -160,11 +180,12 @@ class ExecutionLevel:
         if not stale:
             desired = desired_at(desired, t)
             self._last_plan_accel = desired.acceleration
+        offset = self._handback_offset(t, s, v, dt, desired if not stale else None)
         gear = self.shift.select(self.gear, v, self._last_fraction, t)
         lo, hi = axle_torque_range(p, gear, v)
         guard_torque = self._guard_torque(accel_limit, v, grade, stale)
         hi = max(lo, min(hi, guard_torque))
-        if late:
+        if late or offset is not None:
             # the truck's own model (its mass and resistances are known to it; the controllers' estimates start
             # twice too heavy) turns the floor into the brake force that deceleration needs and no more
             floor = decel_floor(self.fallback_decel, -self.fallback_decel if stale else desired.acceleration)
@@ -188,8 +209,8 @@ class ExecutionLevel:
             name = "fallback"
         elif self.controller == "asmc":
             self._fallback_from = None
-            self.asmc.update(s, v, desired.position, desired.speed, desired.acceleration, grade, dt,
-                             axle_torque_limits=(lo, hi))
+            self.asmc.update(s, v, desired.position + (offset or 0.0), desired.speed, desired.acceleration, grade,
+                             dt, axle_torque_limits=(lo, hi))
             demand = self.asmc.last.demand
             name = "asmc"
         else:
@@ -197,6 +218,26 @@ class ExecutionLevel:
             demand = self.benchmark.axle_torque(desired.accel_law_actual, v, grade)
             name = "benchmark"
         return self._command(demand, name, gear, v, lo, hi, guard_torque, stale)
+
+    def _handback_offset(self, t: float, s: float, v: float, dt: float, plan: Desired | None) -> float | None:
+        """The ASMC's position offset on ``plan`` at ``t`` while it takes over from the fallback (None otherwise):
+        set at the first fresh plan after the fallback, faded out linearly over :data:`HANDBACK_S`."""
+        if plan is None or self.controller != "asmc":
+            self._handback = None
+            return None
+        if self._fallback_from is not None:
+            # the fallback's desired state carried to now, as its next step would have
+            s_d, v_d, a_d = self._fallback_from
+            fallback = desired_state_step(s_d, v_d, a_d, dt)
+            self._handback = (t, handback_offset(s, v, fallback, plan, self.asmc.gains.lambda1))
+        if self._handback is None:
+            return None
+        t0, offset = self._handback
+        weight = 1.0 - (t - t0) / HANDBACK_S
+        if weight <= 0.0:
+            self._handback = None
+            return None
+        return weight * offset
 
     def _guard_torque(self, accel_limit: float, v: float, grade: float, stale: bool) -> float:
         """The guard's ceiling in axle torque through the model of the controller that runs: the ASMC's adapted
