@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from ccc_ros.execution.benchmark import feedforward_torque
-from ccc_ros.execution.level import Actuator, Desired, ExecutionLevel, desired_at
+from ccc_ros.execution.asmc import TUNED_GAINS, sliding_variable
+from ccc_ros.execution.level import Actuator, Desired, ExecutionLevel, desired_at, handback_offset
 from ccc_ros.models.truck import TruckParams, TruckPlant, allocate_axle_torque, axle_torque_range
 
 P = TruckParams()
@@ -158,3 +159,14 @@ def test_back_from_the_fallback_the_truck_brakes_no_harder_than_the_plan(t_resum
     plan(*back[0][:3])                                    # resumed from the same state as the run's plan
     t, s, v, a, c = back[-1]
     assert abs(s - plan(t, s, v).position) < 0.2 and abs(v - plan(t, s, v).speed) < 0.05
+
+
+def test_the_handback_offset_keeps_the_sliding_variable_of_the_fallback():
+    # the truck 0.04 m behind and 0.05 m/s slower than the fallback's desired state; the resumed plan sits on it
+    s, v, lam = 100.0, 20.0, TUNED_GAINS.lambda1
+    fallback, plan = (100.04, 20.05), Desired(3.0, 100.0, 20.0, -1.9, -1.9)
+    off = handback_offset(s, v, fallback, plan, lam)
+    on_fallback = sliding_variable(s, v, *fallback, lam)
+    assert on_fallback == pytest.approx(-0.05 - 2.0 * 0.04)
+    assert sliding_variable(s, v, plan.position + off, plan.speed, lam) == pytest.approx(on_fallback)
+    assert sliding_variable(s, v, plan.position, plan.speed, lam) == 0.0    # what the plan alone gives
