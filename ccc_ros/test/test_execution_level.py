@@ -7,7 +7,9 @@ import pytest
 from ccc_ros.execution.benchmark import feedforward_torque
 from ccc_ros.execution.asmc import TUNED_GAINS, sliding_variable
 from ccc_ros.execution.level import Actuator, Desired, ExecutionLevel, desired_at, handback_offset
+from ccc_ros.models.range_policy import RangePolicy
 from ccc_ros.models.truck import TruckParams, TruckPlant, allocate_axle_torque, axle_torque_range
+from ccc_ros.planning.planner import RADAR, CCCPlanner, PlannerLink
 
 P = TruckParams()
 
@@ -116,49 +118,50 @@ def test_before_the_first_plan_the_truck_holds_its_own_command():
     assert cmd.fallback and cmd.controller == "fallback"
 
 
-def resumed_plan(t_stall: float, t_resume: float, v0: float = 22.0, u_law: float = 0.5):
-    """A planner that stalls at ``t_stall`` (its last plan, a cruise speeding up at 0.3 m/s^2, goes stale) and
-    comes back at ``t_resume`` as CCCPlanner resumes: x_d from the truck's measured state, u_d from the truck's
-    deceleration then (the fallback's -2 m/s^2) towards the law's ``u_law`` at 4 m/s^3 (0.5 m/s^2: within what
-    the truck can do at 20 m/s)."""
-    start = {}
-    ramp_s = (u_law + 2.0) / 4.0
-
-    def plan(t, s, v):
-        if t < t_stall:
-            return Desired(t, v0 * t + 0.15 * t * t, v0 + 0.3 * t, 0.3, 0.3)
-        if t < t_resume - 1e-9:
-            return Desired(t_stall, v0 * t_stall + 0.15 * t_stall ** 2, v0 + 0.3 * t_stall, 0.3, 0.3)
-        t0, s0, v_0 = start.setdefault("x", (t, s, v))
-        tau = t - t0
-        # (2.2) integrated exactly along the ramp u = -2 + 4 tau, then at the law's value
-        tr = min(tau, ramp_s)
-        s_d = s0 + v_0 * tr - tr * tr + 4.0 * tr ** 3 / 6.0
-        v_d = v_0 - 2.0 * tr + 2.0 * tr * tr
-        rest = tau - tr
-        u = -2.0 + 4.0 * tr
-        return Desired(t, s_d + v_d * rest + 0.5 * u * rest * rest, v_d + u * rest, u, u)
-    return plan
+def planning_stall(t_stall: float, t_resume: float, t_end: float, v0: float = 22.0, dt: float = 0.02):
+    """The truck behind a vehicle at a steady 22 m/s, at the range policy's gap (24.6 m), with its planner
+    (:class:`CCCPlanner` on radar, as the cruise's truck in perception mode before any V2V slot is filled) and
+    execution level; the planner gets no state from ``t_stall`` to ``t_resume`` (SIGSTOP), then the newest one.
+    [(t, s, v, a, command)] and the planner."""
+    planner = CCCPlanner([PlannerLink(RADAR, 0.3, 0.5, 0.5, 1, 0.0)], RangePolicy(30.0, 5.0, 35.0), input_delay=dt)
+    level = ExecutionLevel("asmc", stale_after=0.3, fallback_decel=2.0)
+    plant = TruckPlant(P, gear=level.shift.initial_gear(v0))
+    s, v, a, k, plan, log = 0.0, v0, 0.0, 0, None, []
+    while k * dt < t_end - 1e-9:
+        t = round(k * dt, 10)
+        if k % 2 == 0:                                       # the radar at 25 Hz
+            planner.add_radar(t, 24.6 + v0 * t - s, v0 - v, True)
+        planner.add_state(t, s, v, a)
+        if not t_stall - 1e-9 <= t < t_resume - 1e-9:
+            st = planner.step(t)
+            plan = Desired(t, st.position, st.speed, st.acceleration, st.accel_law_actual)
+        cmd = level.step(t, s, v, 0.0, plan)
+        a = plant.acceleration(t, v, cmd.engine_torque, cmd.gear, cmd.brake_force, 0.0, 0.0)
+        log.append((t, s, v, a, cmd))
+        v = max(0.0, v + a * dt)
+        s += v * dt
+        k += 1
+    return log, planner
 
 
 @pytest.mark.parametrize("t_resume", [3.54, 3.86, 5.0])
 def test_back_from_the_fallback_the_truck_brakes_no_harder_than_the_plan(t_resume):
-    # planning stalls at 3 s, before the ASMC's estimate has adapted (theta_hat_1 still about twice the truth),
-    # and comes back from the truck's own state: S (4.15) is 0 on that plan, and the feedforward alone turned
-    # the plan's -2 m/s^2 into up to -3.8 m/s^2 for two steps
-    level = ExecutionLevel("asmc", stale_after=0.3, fallback_decel=2.0)
-    log = drive(level, t_resume + 3.0, resumed_plan(3.0, t_resume), v0=22.0)
+    # planning stalls at 3 s, before the ASMC's estimate has adapted (theta_hat_1 still up to twice the truth),
+    # and resumes from the truck's own state and deceleration (the fallback's, up to -2 m/s^2): S (4.15) is 0
+    # on that plan, and the feedforward alone would brake up to twice as hard as the plan asks
+    log, planner = planning_stall(3.0, t_resume, t_resume + 3.0)
+    assert planner.resumes == 1
     back = [(t, s, v, a, c) for t, s, v, a, c in log if t >= t_resume - 1e-9]
-    assert back[0][4].controller == "asmc" and not back[0][4].fallback
+    assert back[0][4].controller == "asmc" and any(c.fallback for *_, c in log)
     assert min(a for _, _, _, a, _ in back) > -2.0 - 0.05
     for t, s, v, a, c in back:
         need = -min(0.0, feedforward_torque(P.theta(), -2.0, v, 0.0, 0.0)) / P.wheel_radius
         assert c.brake_force <= need + 1.0, (t, c.brake_force, need)
-    # once the offset has faded out the truck tracks the plan as before the stall
-    plan = resumed_plan(3.0, t_resume)
-    plan(*back[0][:3])                                    # resumed from the same state as the run's plan
+    # and the truck tracks the plan again once the handback's offset has faded out (within 0.1 m and 0.1 m/s,
+    # as without the handback: closing the gap the fallback opened, the plan asks up to what the engine gives)
     t, s, v, a, c = back[-1]
-    assert abs(s - plan(t, s, v).position) < 0.2 and abs(v - plan(t, s, v).speed) < 0.05
+    d = planner.desired.at(t).values
+    assert abs(s - d[0]) < 0.1 and abs(v - d[1]) < 0.1
 
 
 def test_the_handback_offset_keeps_the_sliding_variable_of_the_fallback():
