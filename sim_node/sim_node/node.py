@@ -148,6 +148,10 @@ class SimNode(Node):
 
     def on_lockstep_watch(self) -> None:
         """Start once the truck's nodes are matched; afterwards watch for a graph that stopped answering."""
+        if self.done:
+            # the run is over: a process that composes the sim with other nodes spins them on for a while
+            # (composition.DRAIN_S), and the last state resent then would no longer be the one the run ended on
+            return
         if not self.started:
             if self._ready():
                 self.started = True
@@ -197,6 +201,7 @@ class SimNode(Node):
         if self.world.trucks[truck].fallback_accel is not None:
             self.get_logger().warning(f"t = {self.world.t:.2f} s: commands again for vehicle {truck}, the plant's "
                                       "brake hold ends")
+        self.stats.hops.mark("command_received", msg.header.stamp)
         self.world.apply_command(msg.engine_torque, msg.gear, msg.brake_force, truck=truck)
         if self.mode == "lockstep":
             self._commanded.add(truck)
@@ -250,7 +255,9 @@ class SimNode(Node):
         if self.world.t >= self.duration - 1e-9:
             self._finish()
             return
-        self._publish(self.world.advance())
+        out = self.world.advance()
+        self.stats.hops.mark("advanced", to_time(out.time))
+        self._publish(out)
         self._last_progress = time.monotonic()
 
     def _progress_stats(self) -> dict:
@@ -294,6 +301,7 @@ class SimNode(Node):
             speed=float(w.chain.v[i]), acceleration=tr.accel, gear=max(0, c.gear),
             engine_speed=w.truck_engine_speed(i), engine_torque=c.engine_torque, brake_force=c.brake_force,
             grade=float(tr.grade(w.t))))
+        self.stats.hops.mark("state_published", stamp)
         self.stats.published[truck_topic(self.namespaces[i], TOPIC_STATE)] += 1
 
     def _publish(self, out: StepOutput) -> None:
@@ -304,6 +312,11 @@ class SimNode(Node):
         stamp = to_time(out.time)
         self.pub_clock.publish(Clock(clock=stamp))
         self.stats.published["/clock"] += 1
+        # the state first (after the clock the recorder dates it by): the lockstep step waits on it, and the
+        # radar, BSMs and truth published behind it are used by planning, perception and execution only one
+        # input delay after their stamps (in the next step), so they go out while the truck's nodes compute
+        for i in self.namespaces:
+            self._publish_state(stamp, i)
         for i, pub in self.pub_radar.items():
             ns = self.namespaces.get(i, "")
             for r in out.sensed[i].radar:
@@ -320,8 +333,6 @@ class SimNode(Node):
             truck_index=-1 if w.truck_index is None else w.truck_index, headwind=w.headwind(out.time),
             grade=w.grade(out.time), collision=chain.collision is not None))
         self.stats.published[TOPIC_TRUTH] += 1
-        for i in self.namespaces:
-            self._publish_state(stamp, i)
         if out.time - self._last_diag >= 1.0 - 1e-9:
             self._last_diag = out.time
             ch = w.channel

@@ -19,6 +19,7 @@ from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 from rclpy.qos import ReliabilityPolicy
 
 def to_time(t: float) -> Time:
@@ -56,6 +57,46 @@ def _header(stamp: Time):
     return Header(stamp=stamp)
 
 
+def stamp_ns(stamp: Time) -> int:
+    """Integer nanoseconds of a builtin_interfaces/Time (a key that names one step exactly)."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+HOP_TRACE_ENV = "CCC_HOP_TRACE"
+
+
+class HopTrace:
+    """Wall-clock marks of the lockstep messages a node handles, for the hop-by-hop table of
+    ``benchmarks/bench_graph.py``: per event name, (header stamp [ns], CLOCK_MONOTONIC [ns]) pairs.
+
+    On only when the environment has ``CCC_HOP_TRACE=1`` (a mark then costs one list append); CLOCK_MONOTONIC is
+    one clock for every process of the machine, so the marks of different nodes subtract. Written once, at exit,
+    next to the node's stats file (``<stats>.hops.json``).
+    """
+
+    def __init__(self, stats_path: str) -> None:
+        self.path = f"{stats_path[:-5] if stats_path.endswith('.json') else stats_path}.hops.json" \
+            if stats_path and os.environ.get(HOP_TRACE_ENV) == "1" else ""
+        self.marks: dict[str, list] = {}
+        self.cpu: list[float] = []       # this process's CPU time [s] at the first and the newest mark
+
+    def mark(self, event: str, stamp: Time) -> None:
+        if self.path:
+            self.mark_ns(event, stamp_ns(stamp))
+
+    def mark_ns(self, event: str, stamp: int) -> None:
+        if self.path:
+            self.marks.setdefault(event, []).append((stamp, time.monotonic_ns()))
+            self.cpu[1:] = [time.process_time()] if self.cpu else []
+            if not self.cpu:
+                self.cpu.append(time.process_time())
+
+    def write(self) -> None:
+        if self.path:
+            with open(self.path, "w") as fh:
+                json.dump({**self.marks, "cpu_s": self.cpu}, fh)
+
+
 STATS_FLUSH_S = 1.0   # [s] of wall time between two writes of a node's stats file while it runs
 
 
@@ -70,6 +111,7 @@ class TopicStats:
         self.received: Counter = Counter()
         self.extra: dict = {}
         self.extra_fn: Callable[[], dict] | None = None
+        self.hops = HopTrace(path)
 
     def write(self) -> None:
         """Write the counts (atomically) when a stats file was asked for."""
@@ -157,6 +199,20 @@ def make_executor(context=None):
     return EventsExecutor(context=context)
 
 
+SPIN_SLICE_S = 0.1    # [s] of wall time the executor runs callbacks before run_nodes looks at its nodes again
+
+
+def spin_slice(executor, timeout_sec: float = SPIN_SLICE_S) -> None:
+    """Run the executor's callbacks for ``timeout_sec`` of wall time.
+
+    One call serves every event of the slice: rclpy's EventsExecutor.spin_once returns after each single
+    callback and pays its set-up again on the next call, which in lockstep (one message chain per step) is on
+    every hop; a two-process ping-pong round trip takes about 0.8 ms spun that way and 0.3 ms in slices
+    (benchmarks/bench_graph.py measures the trip as the nodes spin).
+    """
+    executor.spin_until_future_complete(Future(), timeout_sec=timeout_sec)
+
+
 def run_node(factory: Callable[[], Node], args=None) -> int:
     """One node in its own process: :func:`run_nodes` of one factory."""
     return run_nodes([factory], args)
@@ -197,7 +253,7 @@ def run_nodes(factories: list[Callable[[], Node]], args=None, drain_s: float = 0
                 done_at = time.monotonic()
             if done_at is not None and time.monotonic() - done_at >= drain_s:
                 break
-            executor.spin_once(timeout_sec=0.1)
+            spin_slice(executor)
             if time.monotonic() - flushed >= STATS_FLUSH_S:
                 # a node that is SIGKILLed never reaches the write below: its counts up to the last second stay
                 for node in nodes:
@@ -213,6 +269,7 @@ def run_nodes(factories: list[Callable[[], Node]], args=None, drain_s: float = 0
         for node in nodes:
             if getattr(node, "stats", None) is not None:
                 node.stats.write()
+                node.stats.hops.write()
         for node in nodes:
             _deliver_what_was_published(node)
         for node in nodes:

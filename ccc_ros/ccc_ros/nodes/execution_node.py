@@ -83,6 +83,7 @@ class ExecutionNode(Node):
     def on_desired(self, msg: DesiredState) -> None:
         """Keep the newest plan; answer a state that waits for exactly this plan."""
         self.stats.received[self.topic_names[topics.DESIRED]] += 1
+        self.stats.hops.mark("plan_received", msg.header.stamp)
         self.desired = msg
         if self.wait.plan_arrived(from_time(msg.header.stamp)):
             self._answer()
@@ -90,6 +91,7 @@ class ExecutionNode(Node):
     def on_state(self, msg: VehicleState) -> None:
         """Answer at once, or (lockstep) when the plan for this stamp is there."""
         self.stats.received[self.topic_names[topics.STATE]] += 1
+        self.stats.hops.mark("state_received", msg.header.stamp)
         t = from_time(msg.header.stamp)
         kind = self.resent.classify(t)
         if kind == REPEAT and self._last_cmd is not None:
@@ -138,6 +140,7 @@ class ExecutionNode(Node):
                                          brake_force=cmd.brake_force, axle_torque_demand=cmd.axle_torque_demand,
                                          controller=cmd.controller, fallback=cmd.fallback)
         self.pub.publish(self._last_cmd)
+        self.stats.hops.mark("command_published", st.header.stamp)
         self.stats.published[self.topic_names[topics.COMMAND]] += 1
         self.deadlines.command(t, None if desired is None else desired.time, cost, since, time.monotonic())
         self._fallback_steps += cmd.fallback

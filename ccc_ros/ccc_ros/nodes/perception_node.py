@@ -124,6 +124,7 @@ class PerceptionNode(Node):
     def on_state(self, msg: VehicleState) -> None:
         """Tick the pipeline every 0.1 s of state time (deterministic in lockstep)."""
         self.stats.received[self.topic_names[topics.STATE]] += 1
+        self.stats.hops.mark("state_received", msg.header.stamp)
         drain(self._sub_bsm, lambda m, info: self.on_bsm(m))
         drain(self._sub_radar, lambda m, info: self.on_radar(m))
         self.state = msg
@@ -159,6 +160,7 @@ class PerceptionNode(Node):
         for sid, r in sorted(reports.items()):
             out.senders.append(SenderLink(temporary_id=int(sid), **sender_link_fields(r)))
         self.pub.publish(out)
+        self.stats.hops.mark("report_published", st.header.stamp)
         self.stats.published[self.topic_names[topics.LINKS]] += 1
         if t - self._last_diag >= 1.0 - 1e-9:
             self._last_diag = t

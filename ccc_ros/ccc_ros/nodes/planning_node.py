@@ -149,6 +149,7 @@ class PlanningNode(Node):
         """Fill each V2V link slot with the causal, converged sender of its link length (or empty it), from the
         step ``perception_delay_s`` after the report's stamp on (the planner holds it until then)."""
         self.stats.received[self.topic_names[topics.LINKS]] += 1
+        self.stats.hops.mark("report_received", msg.header.stamp)
         observe_model_errors(self.planner, msg.senders)
         assignment = perceived_assignment(self.planner.links, msg.senders, self._lengths, self.l_av)
         self.planner.hold_assignment(from_time(msg.header.stamp), assignment, self.perception_delay)
@@ -188,6 +189,7 @@ class PlanningNode(Node):
     def _send_plan(self, plan: DesiredState | None) -> None:
         if plan is not None:
             self.pub.publish(plan)
+            self.stats.hops.mark("plan_published", plan.header.stamp)
             self.stats.published[self.topic_names[topics.DESIRED]] += 1
 
     def _release_held_plan(self) -> None:
@@ -200,6 +202,7 @@ class PlanningNode(Node):
     def on_state(self, msg: VehicleState) -> None:
         """One planning step at the state's time (lockstep perception mode: once the reports it needs are there)."""
         self.stats.received[self.topic_names[topics.STATE]] += 1
+        self.stats.hops.mark("state_received", msg.header.stamp)
         t = from_time(msg.header.stamp)
         kind = self.resent.classify(t, self.wait.stamp)
         if kind == REPEAT:

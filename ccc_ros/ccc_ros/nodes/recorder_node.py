@@ -114,6 +114,8 @@ class RecorderNode(Node):
             self.stats.received[topic] += 1
             log_ns = self.get_clock().now().nanoseconds + self.offset_ns
             stamp = leading_stamp_ns(msgtype, data)
+            if stamp is not None:
+                self.stats.hops.mark_ns("message_received", stamp)
             self.bag.write(topic, log_ns, data, log_ns if stamp is None else stamp + self.offset_ns)
         return on_message
 
