@@ -191,10 +191,12 @@ class PlanHold:
 class PlanWait:
     """Execution in lockstep: a state waits for the plan of its stamp.
 
-    While planning is alive (a plan came within ``wait_s``), a state is answered when its plan arrives, or after
-    ``wait_s`` with the newest plan (``first_wait_s`` before any plan: a starting planner holds its plans until
-    it is heard); once planning has been silent that long, states are answered at once (the fallback) until plans
-    come again. Outside lockstep every state is answered at once. A state is answered only while the output gate
+    While planning is alive, a state is answered when its plan arrives, or after ``wait_s`` with the newest plan
+    (``first_wait_s`` before any plan: a starting planner holds its plans until it is heard); once a state has
+    waited that long in vain, planning counts as silent and states are answered at once (the fallback) until a
+    plan comes again. Silence is a state that went unplanned, not wall time since the last plan: while the sim
+    itself stands still (a stalled or held sim, a starved machine) no state asks for a plan, and the first state
+    after it still waits for its own. Outside lockstep every state is answered at once. A state is answered only while the output gate
     is open (the sim and the recorder hear the commands); it stays pending until then.
 
     Args:
@@ -219,17 +221,18 @@ class PlanWait:
         self.plan_wall: float | None = None   # wall time of the newest plan (None: none yet)
         self.held = False                  # the gate was closed when the state was due
         self.unmatched = 0                 # lockstep states answered without the plan of their stamp
+        self.silent = False                # the newest answered state had no plan of its stamp, and none came since
 
     def plan_arrived(self, stamp: float) -> bool:
         """A plan of ``stamp`` came; True when the pending state waits for exactly it (answer now)."""
         self.plan_stamp, self.plan_wall = stamp, self.clock()
+        self.silent = False
         return self.stamp is not None and self.stamp == stamp
 
     def state_arrived(self, stamp: float, item: Any) -> bool:
         """``item`` (the state of ``stamp``) is pending from now; True when it is to be answered at once."""
         self.stamp, self.item, self.since = stamp, item, self.clock()
-        silent = self.plan_wall is not None and self.since - self.plan_wall > self.wait_s
-        return not self.lockstep or silent or self.plan_stamp == stamp
+        return not self.lockstep or self.silent or self.plan_stamp == stamp
 
     def due(self, ready: bool) -> bool:
         """True when the pending state waited too long, or was held and the gate (``ready``) is now open."""
@@ -248,6 +251,7 @@ class PlanWait:
         self.item, self.stamp = None, None
         if self.lockstep and self.plan_stamp != stamp:
             self.unmatched += 1
+            self.silent = True
         return item, since
 
 

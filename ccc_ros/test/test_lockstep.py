@@ -87,6 +87,25 @@ def test_execution_answers_a_state_when_its_plan_comes_not_with_a_plan_for_an_ol
     assert w.state_arrived(0.06, "s3") and w.take(ready=True)[0] == "s3" and w.unmatched == 2
 
 
+def test_a_sim_that_stood_still_does_not_make_planning_silent():
+    """The sim held for 3 s between two states (SIGSTOP, a starved process): planning answered every state it
+    was given, so the next state waits for its own plan; only a state that went unplanned starts the fallback."""
+    clock = FakeClock()
+    w = PlanWait(lockstep=True, wait_s=0.5, first_wait_s=5.0, clock=clock)
+    w.state_arrived(0.02, "s1")
+    assert w.plan_arrived(0.02) and w.take(ready=True)[0] == "s1"
+    clock.now += 3.0                                # no state for 3 s of wall time
+    assert not w.state_arrived(0.04, "s2")          # waits for the plan of 0.04
+    assert w.plan_arrived(0.04) and w.take(ready=True)[0] == "s2" and w.unmatched == 0
+    w.state_arrived(0.06, "s3")
+    clock.now += 0.51                               # now planning left a state unanswered
+    assert w.due(ready=True) and w.take(ready=True)[0] == "s3" and w.unmatched == 1
+    assert w.state_arrived(0.08, "s4")              # silent: at once
+    w.take(ready=True)
+    w.plan_arrived(0.06)                            # a plan again (late): the next state waits once more
+    assert not w.state_arrived(0.10, "s5")
+
+
 def test_before_the_first_plan_execution_waits_longer_and_a_closed_gate_keeps_the_state_pending():
     clock = FakeClock()
     w = PlanWait(lockstep=True, wait_s=0.5, first_wait_s=5.0, clock=clock)
