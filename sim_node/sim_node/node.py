@@ -10,6 +10,8 @@ again. The stats file's ``command_gaps`` block counts it.
 from __future__ import annotations
 
 import math
+import os
+import signal
 import sys
 import time
 
@@ -17,6 +19,7 @@ from ccc_msgs.msg import (ActuatorCommand, BasicSafetyMessage, PathHistoryPoint,
                           VehicleState)
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
 
@@ -98,6 +101,8 @@ class SimNode(Node):
         self._last_command_stamp = {i: -math.inf for i in trucks}
         self._commanded: set[int] = set()       # lockstep: trucks whose command for the current step came
         self.duration = self.network.duration if duration <= 0 else duration
+        # fault injection at exact sim times (ccc run --hold-at; see SimHold)
+        self.hold = SimHold(p("hold_at_s", Parameter.Type.DOUBLE_ARRAY).value or [], p("hold_file", "").value)
         self.done = False
         self.exit_code = 0
         self.started = False
@@ -305,6 +310,7 @@ class SimNode(Node):
         self.stats.published[truck_topic(self.namespaces[i], TOPIC_STATE)] += 1
 
     def _publish(self, out: StepOutput) -> None:
+        self.hold.at(out.time)
         w = self.world
         s = w.chain.s
         for i in w.truck_indices:    # the gaps /sim/truth carries, as the summary's min_gap_m takes them
@@ -341,6 +347,41 @@ class SimNode(Node):
                 "bsm_lost_random": ch.lost_random, "bsm_lost_range": ch.lost_range,
                 "collision": chain.collision is not None}))
             self.stats.published[TOPIC_DIAGNOSTICS] += 1
+
+
+class SimHold:
+    """The sim stops its own process at given sim times, before it publishes that step, for a fault injector.
+
+    An injector that watched the bag for the sim time acted up to a second of wall time late, several seconds of
+    sim time at lockstep speed. Held, the step of ``t >= hold`` is not out yet when the injector acts: it finds
+    the process stopped and ``"<holds so far> <sim time> <pid>"`` in ``hold_file``, delivers its fault and
+    continues the sim (``ccc_ros.launch.faults``). Each listed time is one hold.
+
+    Args:
+        times: the hold times [s] (sim time).
+        path: the file the hold is announced in (required with ``times``).
+    """
+
+    def __init__(self, times, path: str) -> None:
+        self.times = sorted(float(t) for t in times)
+        for t in self.times:
+            if not (math.isfinite(t) and t >= 0):
+                raise ValueError(f"parameter hold_at_s: {t!r} must be a sim time >= 0 s")
+        if self.times and not path:
+            raise ValueError(f"parameter hold_file: {path!r} must name a file when hold_at_s is given")
+        self.path = path
+        self.count = 0
+
+    def at(self, t: float) -> None:
+        """Before publishing the step of sim time ``t``: stop here once for each hold time it has reached."""
+        while self.times and self.times[0] <= t + 1e-9:
+            self.times.pop(0)
+            self.count += 1
+            tmp = f"{self.path}.tmp"
+            with open(tmp, "w") as fh:
+                fh.write(f"{self.count} {t!r} {os.getpid()}\n")
+            os.replace(tmp, self.path)
+            os.kill(os.getpid(), signal.SIGSTOP)
 
 
 def load_pki(pki_dir: str, network) -> tuple[dict, dict]:

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -61,6 +62,10 @@ def add_parser(sub) -> None:
     p.add_argument("--role", default="all", metavar="all|sim|recorder|truck:K[,...]",
                    help="the part of the graph to start here (default all); the other parts run elsewhere on "
                         "the same domain and discovery")
+    p.add_argument("--hold-at", default="", metavar="T[,T...]",
+                   help="sim times [s] at which the sim stops its own process (SIGSTOP) before publishing that "
+                        "step, for a fault injector to act and continue it (ccc_ros.launch.faults); it writes "
+                        "each hold to RUN_DIR/sim_hold")
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr (sim time, real-time factor, min gap)")
     p.add_argument("--processes", choices=("node", "truck", "one"), default="node",
@@ -68,6 +73,21 @@ def add_parser(sub) -> None:
                         "executor), or the whole graph in one process")
     add_foxglove_args(p)
     p.set_defaults(func=run)
+
+
+def parse_hold_at(text: str) -> tuple[float, ...]:
+    """``--hold-at 3,5.5`` → (3.0, 5.5), sorted; NetworkError naming the value that is not a time >= 0."""
+    from ..network import NetworkError
+    out = []
+    for item in (x.strip() for x in text.split(",")) if text.strip() else ():
+        try:
+            t = float(item)
+        except ValueError:
+            t = math.nan
+        if not (math.isfinite(t) and t >= 0):
+            raise NetworkError(f"--hold-at: {item!r} is not a sim time >= 0 s")
+        out.append(t)
+    return tuple(sorted(out))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -94,6 +114,7 @@ def run(args: argparse.Namespace) -> int:
         if args.domain_id is not None and not 0 <= args.domain_id <= 101:
             raise NetworkError(f"--domain-id: {args.domain_id} must be in 0..101")
         check_foxglove_args(args, NetworkError)
+        hold_at = parse_hold_at(args.hold_at)
         discovery = dds.parse_discovery(args.discovery, args.start_discovery_server)
         roles = dds.parse_roles(args.role, list(truck_namespaces(network)))
         if roles != dds.parse_roles("all", list(truck_namespaces(network))) and network.security.sign:
@@ -115,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
                       gains=args.gains,
                       allow_unstable=args.allow_unstable, foxglove_port=args.foxglove,
                       foxglove_host=args.foxglove_host, processes=args.processes, discovery=discovery,
-                      roles=roles)
+                      roles=roles, hold_at=hold_at)
     try:
         graph = Graph(network, opts, design)
         graph.start()

@@ -1,7 +1,9 @@
 """Fault injection into a running ``ccc run``: SIGKILL or SIGSTOP/SIGCONT of one node at a given sim time.
 
 Used by the fault tests and by the fault-matrix study (docs/faults.md); the run is an ordinary ``ccc run``
-process, the fault an ordinary signal to one node's process, found by its params file in the run folder.
+process, the fault an ordinary signal to one node's process, found by its params file in the run folder. The run
+is started with ``--hold-at`` the faults' times: the sim stops itself there (sim_node.node.SimHold), so each fault
+lands at its sim time exactly, however fast the run goes.
 """
 from __future__ import annotations
 
@@ -65,6 +67,33 @@ def wait_for_sim_time(run_dir: Path, t_sim: float, timeout: float = 90.0, proc: 
     raise TimeoutError(f"the sim did not reach {t_sim} s within {timeout} s")
 
 
+def wait_for_hold(run_dir: Path, count: int, timeout: float = 90.0, proc: subprocess.Popen | None = None,
+                  poll_s: float = 0.002) -> tuple[float, int]:
+    """Wait until the sim (``ccc run --hold-at``) has stopped itself at its ``count``-th hold; (the hold's sim time,
+    the sim's pid). TimeoutError after ``timeout`` s of wall time, RuntimeError when ``proc``, the run, ended
+    first. The run is stopped while it waits, so polling often costs it nothing."""
+    from .graph import HOLD_FILE
+    path = Path(run_dir) / HOLD_FILE
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            k, t, pid = path.read_text().split()
+            if int(k) >= count and _stopped(int(pid)):
+                return float(t), int(pid)
+        except (OSError, ValueError):
+            pass                    # no hold yet
+        if proc is not None and proc.poll() is not None:
+            raise RuntimeError(f"the run ended (exit {proc.returncode}) before its hold {count}")
+        time.sleep(poll_s)
+    raise TimeoutError(f"the sim did not reach its hold {count} within {timeout} s")
+
+
+def _stopped(pid: int) -> bool:
+    """Whether process ``pid`` is stopped by a signal (state T in /proc/PID/stat)."""
+    with open(f"/proc/{pid}/stat") as fh:
+        return fh.read().rpartition(")")[2].split()[0] == "T"
+
+
 @dataclass(frozen=True)
 class Fault:
     """One fault: ``kind`` "kill" (SIGKILL) or "stop" (SIGSTOP, SIGCONT ``pause_s`` of wall time later) of
@@ -84,14 +113,25 @@ class Fault:
     def label(self) -> str:
         return f"{self.node} {'SIGKILL' if self.kind == 'kill' else f'SIGSTOP {self.pause_s:g} s'}"
 
-    def inject(self, run_dir: Path, proc: subprocess.Popen | None = None, timeout: float = 120.0) -> None:
-        """Wait for ``at_s``, then deliver the fault (returns after the SIGCONT of a stop)."""
-        wait_for_sim_time(run_dir, self.at_s, timeout, proc)
+    def inject(self, run_dir: Path, hold: int, proc: subprocess.Popen | None = None, timeout: float = 120.0) -> None:
+        """Wait for the sim's ``hold``-th hold (the run started with ``--hold-at`` this fault's ``at_s`` among its
+        times), deliver the fault, continue the sim; returns after the SIGCONT of a stop. The node is frozen or
+        dead before the sim publishes the step of ``at_s``, at any run speed."""
+        from .graph import CONTROL_STEP_S
+        t, sim = wait_for_hold(run_dir, hold, timeout, proc)
+        if not self.at_s - 1e-9 <= t < self.at_s + CONTROL_STEP_S:      # the first step at or after at_s
+            os.kill(sim, signal.SIGCONT)
+            raise RuntimeError(f"fault at {self.at_s} s: the sim's hold {hold} is at {t} s (was --hold-at given?)")
         pid = node_pid(run_dir, self.node)
         if self.kind == "kill":
             os.kill(pid, signal.SIGKILL)
+            if pid != sim:
+                os.kill(sim, signal.SIGCONT)
             return
-        os.kill(pid, signal.SIGSTOP)
+        # the sim is held already; a node that shares its process is frozen with it
+        if pid != sim:
+            os.kill(pid, signal.SIGSTOP)
+            os.kill(sim, signal.SIGCONT)
         try:
             time.sleep(self.pause_s)      # the fault itself: how long the process is frozen
         finally:
@@ -104,11 +144,13 @@ def run_with_fault(scenario: Path, run_dir: Path, fault: Fault | list[Fault] | N
     ``at_s``, each after the one before has ended) injected; (exit code, summary, stderr)."""
     from .graph import find_executable
     exe = find_executable("ccc_ros", "ccc")
-    proc = subprocess.Popen([sys.executable, str(exe), "run", str(scenario), "--bag", str(run_dir), "--json", *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    faults = sorted([fault] if isinstance(fault, Fault) else (fault or []), key=lambda f: f.at_s)
+    hold = ["--hold-at", ",".join(repr(f.at_s) for f in faults)] if faults else []
+    proc = subprocess.Popen([sys.executable, str(exe), "run", str(scenario), "--bag", str(run_dir), "--json", *hold,
+                             *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        for f in sorted([fault] if isinstance(fault, Fault) else (fault or []), key=lambda f: f.at_s):
-            f.inject(run_dir, proc)
+        for k, f in enumerate(faults, start=1):
+            f.inject(run_dir, k, proc)
         out, err = proc.communicate(timeout=timeout)
     except BaseException:
         proc.kill()

@@ -39,6 +39,10 @@ COMPOSED_WAIT_S = 20.0
 # lockstep: perception attaches an identifier model this long after the tick that asked for the fit (the fit runs
 # in a worker at low priority; 0.5-1 s of CPU), so its reports do not depend on the worker's pace either
 FIT_ATTACH_AFTER_S = 10.0
+# ``ccc run --hold-at``: the sim writes "<holds so far> <sim time> <pid>" to this file in the run folder, then
+# stops its own process (SIGSTOP) before it publishes the step of a hold time; the injector (faults.py) delivers
+# its fault and continues it, so a fault lands at exactly its sim time however fast the run goes
+HOLD_FILE = "sim_hold"
 PROGRESS_POLL_S = 0.5  # [s] wall time between two looks at the sim's stats file (flushed every 1 s) for progress
 CONTROL_STEP_S = 0.02  # lockstep control period: /vehicle/state, /planning/desired, /execution/command at 50 Hz
 # Nodes the truck's control path does not need: planning runs on its configured or radar-only links without
@@ -172,6 +176,7 @@ class RunOptions:
     processes: str = "node"       # node | truck | one: how the graph's nodes are placed in OS processes
     discovery: dds.Discovery = field(default_factory=dds.Discovery)   # how the participants find one another
     roles: frozenset | None = None  # the parts of the graph this launcher starts (dds.parse_roles); None: all
+    hold_at: tuple[float, ...] = ()  # sim times [s] at which the sim stops itself for a fault injector (faults.py)
 
 
 def design_check(network: Network, scenario: Path, links: str | None = None, allow_unstable: bool = False):
@@ -318,7 +323,9 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
                      "duration_s": -1.0 if opts.duration is None else float(opts.duration),
                      "wait_subscribers": [f"{k}={v}" for k, v in subs.items()], "step_s": CONTROL_STEP_S,
                      "truck_namespaces": list(spaces.values()) or [""],
-                     "stats_file": str(sdir / "sim_node.json"), "use_sim_time": False, "pki_dir": pki},
+                     "stats_file": str(sdir / "sim_node.json"), "use_sim_time": False, "pki_dir": pki,
+                     **({"hold_at_s": [float(t) for t in opts.hold_at], "hold_file": str(opts.run_dir / HOLD_FILE)}
+                        if opts.hold_at else {})},
         **{node_key(ns, node): values for i, ns in spaces.items() for node, values in truck_params(i, ns).items()},
         "recorder_node": {"output": str(opts.run_dir), "stats_file": str(sdir / "recorder_node.json"),
                           "use_sim_time": True, "log_time_offset_ns": network.start_time_ns},

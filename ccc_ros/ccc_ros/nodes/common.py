@@ -267,6 +267,8 @@ def run_nodes(factories: list[Callable[[], Node]], args=None, drain_s: float = 0
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         for node in nodes:
+            _take_pending_inputs(node)
+        for node in nodes:
             if getattr(node, "stats", None) is not None:
                 node.stats.write()
                 node.stats.hops.write()
@@ -277,6 +279,22 @@ def run_nodes(factories: list[Callable[[], Node]], args=None, drain_s: float = 0
         if rclpy.ok():
             rclpy.try_shutdown()
     return code
+
+
+def _take_pending_inputs(node: Node) -> None:
+    """Let a node take what still waits in the readers it drains only at its next state (``take_pending_inputs``).
+
+    The sim publishes a step's BSMs and radar behind its state, and planning and perception take them at the
+    following state; after the last state there is none, so without this the last step's BSMs were delivered
+    but never taken (and the run's "every BSM sent is heard by every subscriber" count came up short).
+    """
+    take = getattr(node, "take_pending_inputs", None)
+    if take is None:
+        return
+    try:
+        take()
+    except Exception:          # a context already shut down (external shutdown): the readers are gone
+        return
 
 
 def _deliver_what_was_published(node: Node, timeout_s: float = 1.0) -> None:

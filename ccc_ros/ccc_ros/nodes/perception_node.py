@@ -121,6 +121,11 @@ class PerceptionNode(Node):
         if self.gate.check_radar(msg) is None:
             self.inputs.add_radar(from_time(msg.header.stamp), msg.range, msg.range_rate, msg.valid)
 
+    def take_pending_inputs(self) -> None:
+        """At shutdown: take the BSMs and radar the last state left in the readers (run_nodes calls it)."""
+        drain(self._sub_bsm, lambda m, info: self.on_bsm(m))
+        drain(self._sub_radar, lambda m, info: self.on_radar(m))
+
     def on_state(self, msg: VehicleState) -> None:
         """Tick the pipeline every 0.1 s of state time (deterministic in lockstep)."""
         self.stats.received[self.topic_names[topics.STATE]] += 1

@@ -127,6 +127,11 @@ class PlanningNode(Node):
             f"{'radar' if lk.source == RADAR else lk.source}(a={lk.alpha}, b={lk.beta}, xi={lk.delay}, "
             f"n={lk.link_length})" for lk in links))
 
+    def take_pending_inputs(self) -> None:
+        """At shutdown: take the BSMs and radar the last state left in the readers (run_nodes calls it)."""
+        drain(self._sub_bsm, self.on_bsm)
+        drain(self._sub_radar, lambda m, info: self.on_radar(m))
+
     def destroy_node(self) -> None:
         self._bsm_reader.destroy_node()
         super().destroy_node()
