@@ -97,7 +97,7 @@ def _stopped(pid: int) -> bool:
 @dataclass(frozen=True)
 class Fault:
     """One fault: ``kind`` "kill" (SIGKILL) or "stop" (SIGSTOP, SIGCONT ``pause_s`` of wall time later) of
-    ``node`` once the sim has passed ``at_s``."""
+    ``node`` at the sim's first step at or after ``at_s``, before the sim publishes it."""
 
     node: str
     kind: str
