@@ -159,5 +159,10 @@ def run_with_fault(scenario: Path, run_dir: Path, fault: Fault | list[Fault] | N
     try:
         summary = json.loads(out)
     except ValueError:
-        summary = {}
+        # stdout carries whatever else the run's process or its libraries print: the summary the run wrote beside
+        # its bag is the same one
+        try:
+            summary = json.loads((Path(run_dir) / "summary.json").read_text())
+        except (OSError, ValueError):
+            summary = {}
     return proc.returncode, summary, err
