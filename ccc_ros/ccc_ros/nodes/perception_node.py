@@ -122,7 +122,8 @@ class PerceptionNode(Node):
             self.inputs.add_radar(from_time(msg.header.stamp), msg.range, msg.range_rate, msg.valid)
 
     def take_pending_inputs(self) -> None:
-        """At shutdown: take the BSMs and radar the last state left in the readers (run_nodes calls it)."""
+        """Take every BSM and radar sample waiting in the readers: at each state, and at shutdown what the last
+        state left there (run_nodes calls it)."""
         drain(self._sub_bsm, lambda m, info: self.on_bsm(m))
         drain(self._sub_radar, lambda m, info: self.on_radar(m))
 
@@ -130,8 +131,7 @@ class PerceptionNode(Node):
         """Tick the pipeline every 0.1 s of state time (deterministic in lockstep)."""
         self.stats.received[self.topic_names[topics.STATE]] += 1
         self.stats.hops.mark("state_received", msg.header.stamp)
-        drain(self._sub_bsm, lambda m, info: self.on_bsm(m))
-        drain(self._sub_radar, lambda m, info: self.on_radar(m))
+        self.take_pending_inputs()
         self.state = msg
         self.inputs.add_state(from_time(msg.header.stamp), msg.position, msg.speed)
         self._held.append(msg)

@@ -128,7 +128,8 @@ class PlanningNode(Node):
             f"n={lk.link_length})" for lk in links))
 
     def take_pending_inputs(self) -> None:
-        """At shutdown: take the BSMs and radar the last state left in the readers (run_nodes calls it)."""
+        """Take every BSM and radar sample waiting in the readers: at each planning step, and at shutdown what
+        the last state left there (run_nodes calls it)."""
         drain(self._sub_bsm, self.on_bsm)
         drain(self._sub_radar, lambda m, info: self.on_radar(m))
 
@@ -229,8 +230,7 @@ class PlanningNode(Node):
 
     def _step(self, msg: VehicleState) -> None:
         """The planning step at the state's time: the plan, the link events and the diagnostics."""
-        drain(self._sub_bsm, self.on_bsm)
-        drain(self._sub_radar, lambda m, info: self.on_radar(m))
+        self.take_pending_inputs()
         t = from_time(msg.header.stamp)
         self.planner.add_state(t, msg.position, msg.speed, msg.acceleration)
         plan = self.planner.step(t)
