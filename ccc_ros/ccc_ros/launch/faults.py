@@ -144,7 +144,9 @@ def run_with_fault(scenario: Path, run_dir: Path, fault: Fault | list[Fault] | N
     ``at_s``, each after the one before has ended) injected; (exit code, summary, stderr)."""
     from .graph import find_executable
     exe = find_executable("ccc_ros", "ccc")
+    from .graph import HOLD_FILE
     faults = sorted([fault] if isinstance(fault, Fault) else (fault or []), key=lambda f: f.at_s)
+    (Path(run_dir) / HOLD_FILE).unlink(missing_ok=True)      # a hold file is this run's only
     hold = ["--hold-at", ",".join(repr(f.at_s) for f in faults)] if faults else []
     proc = subprocess.Popen([sys.executable, str(exe), "run", str(scenario), "--bag", str(run_dir), "--json", *hold,
                              *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
