@@ -122,11 +122,17 @@ class PerceptionNode(Node):
         if self.gate.check_radar(msg) is None:
             self.inputs.add_radar(from_time(msg.header.stamp), msg.range, msg.range_rate, msg.valid)
 
+    def take_pending_inputs(self) -> None:
+        """Take every BSM and radar sample waiting in the readers: at each state, and at shutdown what the last
+        state left there (run_nodes calls it)."""
+        drain(self._sub_bsm, lambda m, info: self.on_bsm(m))
+        drain(self._sub_radar, lambda m, info: self.on_radar(m))
+
     def on_state(self, msg: VehicleState) -> None:
         """Tick the pipeline every 0.1 s of state time (deterministic in lockstep)."""
         self.stats.received[self.topic_names[topics.STATE]] += 1
-        drain(self._sub_bsm, lambda m, info: self.on_bsm(m))
-        drain(self._sub_radar, lambda m, info: self.on_radar(m))
+        self.stats.hops.mark("state_received", msg.header.stamp)
+        self.take_pending_inputs()
         self.state = msg
         self.inputs.add_state(from_time(msg.header.stamp), msg.position, msg.speed)
         self._held.append(msg)
@@ -160,6 +166,7 @@ class PerceptionNode(Node):
         for sid, r in sorted(reports.items()):
             out.senders.append(SenderLink(temporary_id=int(sid), **sender_link_fields(r)))
         self.pub.publish(out)
+        self.stats.hops.mark("report_published", st.header.stamp)
         self.stats.published[self.topic_names[topics.LINKS]] += 1
         if t - self._last_diag >= 1.0 - 1e-9:
             self._last_diag = t

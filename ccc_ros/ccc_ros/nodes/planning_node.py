@@ -127,6 +127,12 @@ class PlanningNode(Node):
             f"{'radar' if lk.source == RADAR else lk.source}(a={lk.alpha}, b={lk.beta}, xi={lk.delay}, "
             f"n={lk.link_length})" for lk in links))
 
+    def take_pending_inputs(self) -> None:
+        """Take every BSM and radar sample waiting in the readers: at each planning step, and at shutdown what
+        the last state left there (run_nodes calls it)."""
+        drain(self._sub_bsm, self.on_bsm)
+        drain(self._sub_radar, lambda m, info: self.on_radar(m))
+
     def destroy_node(self) -> None:
         self._bsm_reader.destroy_node()
         super().destroy_node()
@@ -149,6 +155,7 @@ class PlanningNode(Node):
         """Fill each V2V link slot with the causal, converged sender of its link length (or empty it), from the
         step ``perception_delay_s`` after the report's stamp on (the planner holds it until then)."""
         self.stats.received[self.topic_names[topics.LINKS]] += 1
+        self.stats.hops.mark("report_received", msg.header.stamp)
         observe_model_errors(self.planner, msg.senders)
         assignment = perceived_assignment(self.planner.links, msg.senders, self._lengths, self.l_av)
         self.planner.hold_assignment(from_time(msg.header.stamp), assignment, self.perception_delay)
@@ -188,6 +195,7 @@ class PlanningNode(Node):
     def _send_plan(self, plan: DesiredState | None) -> None:
         if plan is not None:
             self.pub.publish(plan)
+            self.stats.hops.mark("plan_published", plan.header.stamp)
             self.stats.published[self.topic_names[topics.DESIRED]] += 1
 
     def _release_held_plan(self) -> None:
@@ -200,6 +208,7 @@ class PlanningNode(Node):
     def on_state(self, msg: VehicleState) -> None:
         """One planning step at the state's time (lockstep perception mode: once the reports it needs are there)."""
         self.stats.received[self.topic_names[topics.STATE]] += 1
+        self.stats.hops.mark("state_received", msg.header.stamp)
         t = from_time(msg.header.stamp)
         kind = self.resent.classify(t, self.wait.stamp)
         if kind == REPEAT:
@@ -221,8 +230,7 @@ class PlanningNode(Node):
 
     def _step(self, msg: VehicleState) -> None:
         """The planning step at the state's time: the plan, the link events and the diagnostics."""
-        drain(self._sub_bsm, self.on_bsm)
-        drain(self._sub_radar, lambda m, info: self.on_radar(m))
+        self.take_pending_inputs()
         t = from_time(msg.header.stamp)
         self.planner.add_state(t, msg.position, msg.speed, msg.acceleration)
         plan = self.planner.step(t)
