@@ -354,8 +354,11 @@ def graph_variant(scenario_path: Path, run_dir: Path, variant: str, domain_id: i
         from ccc_ros.bag.summary import bag_certificates
         certs = [c.as_dict() for c in bag_certificates(run_dir)]
         info["certificate"] = summary["certificate"]
-        info["certificate_check"] = certificate_check(series, certs)
+        info["certificate_check"] = certificate_check(series, certs, speeds=raw["speeds"], truck=raw["truck"])
         info["certificates"] = certs
+        if "gain_schedule" in info["planning"]:
+            # where the in-process run's report has it
+            info["gain_schedule"] = info["planning"].pop("gain_schedule")
     info["wall_time_s"] = time.monotonic() - t0
     return series, raw, info
 
@@ -454,8 +457,7 @@ def _planning_stats(run_dir: Path) -> dict:
     return {"link_events": extra.get("link_events", [])[:40], "n_link_events": len(extra.get("link_events", [])),
             "rejected": extra.get("rejected", {}),
             "perception_assignments": extra.get("perception_assignments", [])[:40],
-            **({"certificate_transitions": extra["certificate_transitions"]}
-               if "certificate_transitions" in extra else {})}
+            **{k: extra[k] for k in ("certificate_transitions", "gain_schedule") if k in extra}}
 
 
 COLUMNS = (("std_ratio_vs_predecessor", "std/last car"), ("linf_ratio_vs_predecessor", "L∞/last car"),
