@@ -111,10 +111,12 @@ class StackStep:
 
 
 def planner_from_parameters(prm: dict, perceive: bool, input_delay: float = CONTROL_STEP_S,
-                            perception_timeout: float | None = PERCEPTION_TIMEOUT_S, **options) -> CCCPlanner:
+                            perception_timeout: float | None = PERCEPTION_TIMEOUT_S, designer=None,
+                            **options) -> CCCPlanner:
     """The CCC planner (2.12) of the planning node's parameters (:func:`planner_parameters`' output, with
     :func:`gain_parameters`' ``gains`` = designed: the gain schedule of :func:`schedule_from_parameters`,
     ``predecessor_only_alpha`` / ``_beta`` its radar gains without V2V, negative: the configured ones); ``perception_timeout`` applies when ``perceive``;
+    ``designer``: where the gain schedule runs its designs (:class:`GainSchedule`; None: inside the step);
     ``options`` go to :class:`CCCPlanner`."""
     links = [PlannerLink(int(s), a, b, d, int(n), ls) for s, a, b, d, n, ls in
              zip(prm["link_source"], prm["link_alpha"], prm["link_beta"], prm["link_delay_s"],
@@ -128,7 +130,7 @@ def planner_from_parameters(prm: dict, perceive: bool, input_delay: float = CONT
         if (po["alpha"] < 0) != (po["beta"] < 0) or not all(math.isfinite(v) for v in po.values()):
             raise ValueError(f"parameters predecessor_only_alpha, _beta: {po['alpha']!r}, {po['beta']!r} must "
                              "both be >= 0 (or both negative: the radar link's configured gains)")
-        schedule = schedule_from_parameters(prm, po if po["alpha"] >= 0 else None)
+        schedule = schedule_from_parameters(prm, po if po["alpha"] >= 0 else None, designer=designer)
     return CCCPlanner(links, RangePolicy(prm["v_max_mps"], prm["h_st_m"], prm["h_go_m"]), input_delay=input_delay,
                       perception_timeout=perception_timeout if perceive else None, gain_schedule=schedule,
                       **options)

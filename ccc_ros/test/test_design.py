@@ -244,3 +244,51 @@ def test_schedule_does_not_redesign_for_a_speed_at_a_rounding_edge():
     for k in range(600, 700):
         sch.update(k * 0.02, links, {}, 15.0)
     assert sch.designs == 2
+
+
+class HeldDesigner:
+    """An executor whose designs finish when the test says so (no thread, no timing)."""
+
+    def __init__(self) -> None:
+        self.jobs = []
+
+    def submit(self, fn, *args, **kwargs):
+        from concurrent.futures import Future
+        future = Future()
+        self.jobs.append((future, fn, args, kwargs))
+        return future
+
+    def finish(self) -> None:
+        for future, fn, args, kwargs in self.jobs:
+            if not future.done():
+                future.set_result(fn(*args, **kwargs))
+
+
+def test_a_design_in_the_background_keeps_the_gains_in_use_then_blends_to_the_same_design():
+    """Real time: the steps go on with the configured gains while the first design runs, then blend over 1 s
+    to the design the in-step schedule adopted at once."""
+    configured = {0: (0.4, 0.2), 1: (0.0, 0.4)}
+    links = [PlannerLink(-1, 0.4, 0.2, 0.3, 1, 0.0), PlannerLink(7, 0.0, 0.4, 0.2, 2, 10.0)]
+    inline = GainSchedule(configured, (0.4, 0.5), (30.0, 5.0, 35.0))
+    designer = HeldDesigner()
+    background = GainSchedule(configured, (0.4, 0.5), (30.0, 5.0, 35.0), designer=designer)
+    dt = 0.02
+    want = inline.update(0.0, links, {}, 20.0)
+    assert inline.certificate(0.0).state == "unverified"
+    for k in range(25):                                  # 0.5 s while the design runs
+        assert background.update(k * dt, links, {}, 20.0) == configured
+    cert = background.certificate(24 * dt)
+    assert cert.state == "uncertified" and cert.reasons == ["the first design is running: configured gains"]
+    assert len(designer.jobs) == 1 and background.designs == 0
+    designer.finish()
+    prev, biggest = configured, 0.0
+    for k in range(25, 100):
+        g = background.update(k * dt, links, {}, 20.0)
+        biggest = max(biggest, max(abs(g[i][j] - prev[i][j]) for i in g for j in (0, 1)))
+        prev = g
+    # adopted at the step after the design was done, blended over 1 s: no step (gains within [0, 1])
+    assert background.events[0]["time"] == pytest.approx(25 * dt) and background.events[0]["designed"]
+    assert 0 < biggest <= 1.0 * dt / 1.0 + 1e-12
+    assert {k: pytest.approx(g) for k, g in prev.items()} == want
+    assert background.designs == inline.designs == 1
+    assert background.certificate(99 * dt).state == "unverified"

@@ -293,6 +293,8 @@ def node_parameter_files(network: Network, opts: RunOptions) -> dict[str, Path]:
                               "input_delay_s": CONTROL_STEP_S if lockstep else 0.0,
                               "perception_delay_s": PERCEPTION_REPORT_DELAY_S if lockstep else 0.0,
                               **waits,
+                              # real time: a design must not hold the plan past its deadline
+                              "design_in_background": not lockstep,
                               "trust_anchor": str(anchor) if anchor else "",
                               "use_perception": mode == "perception",
                               "min_subscribers": subs.get(at("/planning/desired"), 0),

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import sys
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -25,6 +26,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Header
 
+from ..planning.design import preload_search
 from ..planning.planner import L_AV_M, PERCEPTION_TIMEOUT_S, RADAR, perceived_assignment
 from ..planning.supervision import LinkSupervisor
 from .input_gate import InputGate
@@ -67,14 +69,22 @@ class PlanningNode(Node):
         timeout = p("perception_timeout_s", PERCEPTION_TIMEOUT_S).value
         if not (math.isfinite(timeout) and timeout >= 0):
             raise ValueError(f"parameter perception_timeout_s: {timeout!r} must be >= 0 s")
+        # designed gains in real time: designs run in a worker thread and the steps go on with the gains in use
+        # (a design, 0.04 s of CPU, took 0.2-0.4 s of wall time beside other processes on 2 cores: inside the
+        # step it made the plan stale); in lockstep inside the step, so the run is the in-process loop's
+        self._designer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="design") \
+            if p("design_in_background", False).value and prm["gains"] == "designed" else None
         # the planner TruckStack runs in process (one implementation of the law and of the gain schedule)
         self.planner = planner_from_parameters(prm, self.use_perception, input_delay=p("input_delay_s", 0.0).value,
+                                               designer=self._designer,
                                                perception_timeout=timeout if timeout > 0 else None,
                                                supervisor=LinkSupervisor(p("link_timeout_s", 0.3).value,
                                                                          p("link_rejoin_s", 1.0).value),
                                                radar_lost_decel=p("radar_lost_decel_mps2", 1.5).value)
         links = list(self.planner.links)      # as configured (perception mode empties the slots below)
         self.certificates = CertificateLog() if self.planner.gain_schedule is not None else None
+        if self.certificates is not None:
+            preload_search()
         self.stats = TopicStats("planning_node", p("stats_file", "").value)
         self.gate = InputGate(p("trust_anchor", "").value)
         # designed gains: the certificate's own topic (created before the plan's, so a recorder that hears the
@@ -128,6 +138,8 @@ class PlanningNode(Node):
             f"n={lk.link_length})" for lk in links))
 
     def destroy_node(self) -> None:
+        if self._designer is not None:
+            self._designer.shutdown(wait=False, cancel_futures=True)
         self._bsm_reader.destroy_node()
         super().destroy_node()
 

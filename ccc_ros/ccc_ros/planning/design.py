@@ -553,6 +553,15 @@ def step_response_peak(problem: DesignProblem, x: np.ndarray, duration: float = 
     return float(peak)
 
 
+def preload_search() -> None:
+    """Import what the search imports on its first call: differential evolution draws its initial population
+    with scipy.stats.qmc (Sobol), which scipy imports lazily, the whole of scipy.stats with it (0.5 s of CPU,
+    seconds of wall time on a loaded machine, against 0.04 s for a design). A planning node with designed
+    gains calls this before its first step, so that a real-time step that designs costs a design's time and
+    not an import's; the search itself is unchanged."""
+    import scipy.stats.qmc  # noqa: F401
+
+
 def design_gains(problem: DesignProblem, warm_start: np.ndarray | None = None, seed: int = 0,
                  maxiter: int = 15, popsize: int = 8, omega_points: int = 100,
                  certify_points: int = 400, mixed: int = 8) -> Design:

@@ -33,6 +33,8 @@ RADAR_SOURCE = -1
 # (part4 of the OpenACC files: V' 1.3 <-> 1.4 every 1-2 s switched between a design and the configured gains).
 VPRIME_HYSTERESIS = 0.15
 EMPTY_SOURCE = -2
+# _design_for while its design runs in the background (GainSchedule designer): the gains in use stay
+PENDING = object()
 
 
 @dataclass
@@ -75,13 +77,17 @@ class GainSchedule:
         prior: the model of the vehicles in between.
         design_near_configured: designs stay near the configured gains once they meet the target margin
             (:attr:`~ccc_ros.planning.design.DesignProblem.reference`).
+        designer: where a design runs. None: inside the step that needs it (lockstep and in process: the run
+            does not depend on the design's wall time). An executor (``concurrent.futures``): there, while the
+            steps go on with the gains in use; the new link set is adopted at the first step after its design
+            is done (real time: a design on a loaded machine takes longer than a plan may be late).
     """
 
     def __init__(self, configured: dict[int, tuple[float, float]], predecessor_only: tuple[float, float],
                  range_policy: tuple[float, float, float], exec_lag: float = 0.1, settle_s: float = 1.0,
                  blend_s: float = 1.0, redesign_s: float = 1.0, model_error_limit: float | None = None,
                  prior: HumanPrior = HumanPrior(), design_kwargs: dict | None = None,
-                 design_near_configured: bool = True) -> None:
+                 design_near_configured: bool = True, designer=None) -> None:
         for name, v in (("settle_s", settle_s), ("blend_s", blend_s), ("redesign_s", redesign_s)):
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name}: {v!r} must be >= 0 s")
@@ -96,6 +102,8 @@ class GainSchedule:
         self.design_near_configured = design_near_configured
         self.design_kwargs = design_kwargs or {}
         self._cache: dict[tuple, Design] = {}
+        self.designer = designer
+        self._pending: dict[tuple, object] = {}       # cache key -> Future of its design (with a designer)
         self._candidate: tuple | None = None
         self._candidate_since = -math.inf
         self._adopted: tuple | None = None
@@ -104,6 +112,7 @@ class GainSchedule:
         self._from: dict[int, tuple[float, float]] = {}
         self._to: dict[int, tuple[float, float]] = {}
         self._blend_t0 = -math.inf
+        self._in_use = False                          # an update gave gains (a later adoption blends from them)
         self._last_design_t = -math.inf
         self.model_errors: dict[int, float] = {}      # sender -> identifier prediction RMS [m/s]
         self.models: dict[int, tuple] = {}            # sender -> (a, b, dt) of its identifier model (5.27)
@@ -179,15 +188,26 @@ class GainSchedule:
             return None
         warm = self._design.gains.vector(problem) if self._design is not None and \
             self._design.problem.key() == problem.key() else None
-        d = design_gains(problem, warm_start=warm, **self.design_kwargs)
+        if self.designer is None:
+            d = design_gains(problem, warm_start=warm, **self.design_kwargs)
+        else:
+            future = self._pending.get(ck)
+            if future is None:
+                self._pending[ck] = self.designer.submit(design_gains, problem, warm_start=warm,
+                                                         **self.design_kwargs)
+                return PENDING
+            if not future.done():
+                return PENDING
+            d = self._pending.pop(ck).result()
         self.designs += 1
         self.design_times.append(d.compute_s)
         self._last_design_t = t
         self._cache[ck] = d
         return d
 
-    def _targets(self, key: tuple, links, t: float) -> tuple[dict, Design | None]:
-        """Gains per link index for the adopted set, and the design behind them (None: fallback)."""
+    def _targets(self, key: tuple, links, t: float) -> tuple[dict | None, Design | None]:
+        """Gains per link index for the adopted set, and the design behind them (None: fallback; PENDING, and
+        no gains: its design is still running)."""
         rows, _ = key
         v2v = [r for r in rows if r[1] > 1]
         out = {k: (0.0, 0.0) for k, lk in enumerate(links) if lk.source != RADAR_SOURCE}
@@ -197,6 +217,8 @@ class GainSchedule:
                 out[k] = self.predecessor_only
             return out, None
         d = self._design_for(key, t)
+        if d is PENDING:
+            return None, PENDING
         if d is None or not d.certified:
             for k, *_ in rows:
                 out[k] = self.configured[k]
@@ -222,10 +244,15 @@ class GainSchedule:
             adopt = t - self._last_design_t >= self.redesign_s - 1e-9
         if adopt:
             target, design = self._targets(self._candidate, links, t)
+            if design is PENDING:
+                self._in_use = True
+                return self.current(t, links)
             if target != self._to:
                 self._from = self.current(t, links)
                 self._to = target
-                self._blend_t0 = t if self._adopted is not None else -math.inf
+                # the first step's gains apply at once; later ones (also a first design that ran in the
+                # background while the configured gains were in use) blend
+                self._blend_t0 = t if self._in_use else -math.inf
                 self.switches += self._adopted is not None
                 self.events.append({"time": t, "links": [list(r) for r in self._candidate[0]],
                                     "vprime": self._candidate[1], "designed": design is not None})
@@ -233,6 +260,7 @@ class GainSchedule:
                 self._adopted_at = t
             self._design = design
             self._adopted = self._candidate
+        self._in_use = True
         return self.current(t, links)
 
     def current(self, t: float, links) -> dict[int, tuple[float, float]]:
@@ -256,6 +284,7 @@ class GainSchedule:
             return Certificate(t, "uncertified", False, False, math.nan, math.nan, math.nan, math.nan,
                                "none (configured or predecessor-only gains)", err, t - self._adopted_at,
                                reasons=["no certified design for the link set"] if senders else
+                               ["the first design is running: configured gains"] if self._pending and self._adopted is None else
                                ["no V2V link: predecessor-only gains"])
         checks = self.model_checks()
         validated = bool(checks) and all(c.validated for c, _ in checks)
