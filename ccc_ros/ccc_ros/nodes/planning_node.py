@@ -70,7 +70,7 @@ class PlanningNode(Node):
         if not (math.isfinite(timeout) and timeout >= 0):
             raise ValueError(f"parameter perception_timeout_s: {timeout!r} must be >= 0 s")
         # designed gains in real time: designs run in a worker thread and the steps go on with the gains in use
-        # (a design, 0.04 s of CPU, took 0.2-0.4 s of wall time beside other processes on 2 cores: inside the
+        # (a design, 0.04 s of CPU, took 0.1-0.4 s of wall time beside other processes on 2 cores: inside the
         # step it made the plan stale); in lockstep inside the step, so the run is the in-process loop's
         self._designer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="design") \
             if p("design_in_background", False).value and prm["gains"] == "designed" else None
