@@ -26,7 +26,6 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Header
 
-from ..planning.design import preload_search
 from ..planning.planner import L_AV_M, PERCEPTION_TIMEOUT_S, RADAR, perceived_assignment
 from ..planning.supervision import LinkSupervisor
 from .input_gate import InputGate
@@ -84,6 +83,7 @@ class PlanningNode(Node):
         links = list(self.planner.links)      # as configured (perception mode empties the slots below)
         self.certificates = CertificateLog() if self.planner.gain_schedule is not None else None
         if self.certificates is not None:
+            from ..planning.design import preload_search   # only designed gains load the design's search
             preload_search()
         self.stats = TopicStats("planning_node", p("stats_file", "").value)
         self.gate = InputGate(p("trust_anchor", "").value)
