@@ -221,20 +221,31 @@ def acceleration_envelope(p: TruckParams, v: float, grade: float = 0.0, headwind
     """
     v = max(float(v), 0.0)
     cap = p.max_engine_speed if max_engine_speed is None else float(max_engine_speed)
-    # eta and engine speed of every gear once (the arithmetic of TruckParams.eta and engine_speed)
-    eta = {g: ratio * p.final_drive for g, ratio in enumerate(p.gear_ratios, 1)}
-    omega = {g: e * v / p.wheel_radius for g, e in eta.items()}
-    usable = [g for g in omega if omega[g] <= cap] or [p.n_gears]
+    # (gear, eta, engine speed) of every gear whose engine speed stays within the cap, lowest gear first (the
+    # arithmetic of TruckParams.eta and engine_speed; one pass, as the planner bounds u_d with it every step)
+    fd, radius = p.final_drive, p.wheel_radius
+    usable = []
+    for g, ratio in enumerate(p.gear_ratios, 1):
+        e = ratio * fd
+        w = e * v / radius
+        if w <= cap:
+            usable.append((g, e, w))
+    if not usable:
+        e = p.gear_ratios[-1] * fd
+        usable.append((p.n_gears, e, e * v / radius))
     drive = usable[0]                                   # lowest usable gear: most tractive force
     if min_engine_speed is not None:
-        above = [g for g in usable if omega[g] >= float(min_engine_speed)]
-        if above:
-            drive = max(drive, above[-1])
+        floor = float(min_engine_speed)
+        for u in reversed(usable):                      # the highest gear still at or above the floor
+            if u[2] >= floor:
+                if u[0] > drive[0]:
+                    drive = u
+                break
     air = v + float(headwind)
     resist = (p.mass * p.g * math.sin(grade) + p.rolling_resistance * p.mass * p.g * math.cos(grade)
               + p.drag * abs(air) * air)
-    t_min_best = min(engine_torque_limits(p, omega[g])[0] * eta[g] for g in usable)
-    t_max = engine_torque_limits(p, omega[drive])[1] * eta[drive]
+    t_min_best = min(engine_torque_limits(p, w)[0] * e for _, e, w in usable)
+    t_max = engine_torque_limits(p, drive[2])[1] * drive[1]
     a_max = (t_max / p.wheel_radius - resist) / p.effective_mass
     a_min = (t_min_best / p.wheel_radius - p.max_brake_force - resist) / p.effective_mass
     return min(a_min, 0.0), max(a_max, 0.0)

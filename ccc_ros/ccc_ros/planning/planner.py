@@ -8,7 +8,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..models.ccc_law import link_terms
+from ..models.ccc_law import link_term
 from ..execution.safety_guard import SafetyGuard
 from ..models.disturbances import GRADE_DEG
 from ..models.kinematics import desired_state_step
@@ -417,7 +417,7 @@ class CCCPlanner:
         if hist is None or not len(hist):
             return None
         b = hist.at(t)
-        s_j, v_j = self._motion_at(hist, t)
+        s_j, v_j = self._motion_at(hist, t) if t < hist.oldest else b.values
         return s_j - link.length_sum, v_j, b.excess, hist.newest
 
     def _open_road(self) -> bool:
@@ -449,11 +449,16 @@ class CCCPlanner:
                 return 0.0
             return -self.radar_lost_decel if (self._vd if use_desired else self.own.at(t).values[1]) > 0 else 0.0
         fade_s = self.gain_schedule.blend_s if self.gain_schedule is not None else 0.0
+        in_use = self._in_use
+        own = self.desired if use_desired else self.own
+        rp = self.rp
+        v_max, h_st, h_go, linear = rp.v_max, rp.h_st, rp.h_go, rp.shape == "linear"
+        open_road = self._open_road() and in_use.get(RADAR, True)
         for k, lk in enumerate(self.links):
             td = t - lk.delay
-            if lk.source == RADAR and self._open_road() and self._in_use.get(RADAR, True):
+            if open_road and lk.source == RADAR:
                 # nothing ahead within radar range: the distance term of an unbounded gap (2.9), no speed term
-                v_i = self._motion_at(self.desired if use_desired else self.own, td)[1]
+                v_i = self._motion_at(own, td)[1]
                 total += lk.alpha * (self._open_road_speed - v_i)
                 if statuses is not None:
                     statuses.append(LinkStatus(lk, True, t - self._radar_none_t, 0.0))
@@ -461,7 +466,7 @@ class CCCPlanner:
             if ahead_at is not None and k in ahead_at:
                 ahead = ahead_at[k]
             else:
-                ahead = self._ahead(lk, td) if self._in_use.get(lk.source, True) else None
+                ahead = self._ahead(lk, td) if in_use.get(lk.source, True) else None
                 if ahead_at is not None:
                     ahead_at[k] = ahead
             if ahead is None:
@@ -473,10 +478,11 @@ class CCCPlanner:
                     statuses.append(LinkStatus(lk, False, age, 0.0))
                 continue
             s_j_rear, v_j, excess, newest = ahead
-            s_i, v_i = self._motion_at(self.desired if use_desired else self.own, td)
-            # link_terms takes the summed lengths separately; s_j_rear already has them removed
-            term = float(link_terms(lk.alpha, lk.beta, s_i, v_i, s_j_rear, v_j, lk.link_length, 0.0,
-                                    self.rp.v_max, self.rp.h_st, self.rp.h_go, self.rp.shape == "linear"))
+            s_i, v_i = self._motion_at(own, td)
+            # one link on floats: link_terms' scalar branch, called directly; the summed lengths are passed
+            # separately there and s_j_rear already has them removed
+            term = float(link_term(lk.alpha, lk.beta, s_i, v_i, s_j_rear, v_j, lk.link_length, 0.0,
+                                   v_max, h_st, h_go, linear))
             total += term
             if fade_s > 0 and use_desired:
                 self._last_term[k] = term
@@ -502,14 +508,14 @@ class CCCPlanner:
             self._fading[k] = (t_lost, term)
         return term * max(weight, 0.0)
 
-    def _guard_limit(self, t: float) -> float:
-        """The guard's acceleration limit on the planner's newest released radar sample (inf: no cap)."""
+    def _guard_limit(self, t: float, own_v: float) -> float:
+        """The guard's acceleration limit on the planner's newest released radar sample (inf: no cap); ``own_v``:
+        the own speed at t."""
         g = self.guard_cap
         if g is None or not len(self.radar) or self._open_road():
             return math.inf
         tr = self.radar.newest
         rng, rate = self.radar.at(tr).values
-        own_v = self.own.at(t).values[1]
         if tr > self._guard_fed:
             # own acceleration at the radar time from the own history (the guard's lead estimate needs it)
             a_own = (self.own.at(tr).values[1] - self.own.at(tr - 0.1).values[1]) / 0.1
@@ -532,8 +538,9 @@ class CCCPlanner:
             raise LookupError("no own vehicle state yet")
         self._release(t)
         self._expire_assignments(t)
+        s_now, v_now = self.own.at(t).values      # the own state at t (the step adds no own sample)
         if self._t is None:
-            s, v = self.own.at(t).values
+            s, v = s_now, v_now
             self._t, self._sd, self._vd = t, s, v
             self._t0 = t
             # constant-speed history of x_d before the start (constant initial history)
@@ -546,7 +553,6 @@ class CCCPlanner:
             self._sd, self._vd = desired_state_step(self._sd, self._vd, self._u, dt)
             self._t = t
             self.desired.add(t, self._sd, self._vd)
-            s_now, v_now = self.own.at(t).values
             if dt > self.resume_after:
                 self.desired.shift(s_now - self._sd, v_now - self._vd)
                 self._sd, self._vd = s_now, v_now
@@ -564,7 +570,7 @@ class CCCPlanner:
         if self.accel_bound is not None:
             b_lo, b_hi = self.accel_bound(self._vd)
             lo, hi = max(lo, b_lo), min(hi, b_hi)
-        cap = self._guard_limit(t)
+        cap = self._guard_limit(t, v_now)
         if cap < hi:
             hi = max(cap, 0.0)
             self.guard_capped_steps += 1
@@ -579,7 +585,7 @@ class CCCPlanner:
         self._u = a_d
         a_act = self._law(t, False, None, ahead_at)
         gap = math.nan
-        if len(self.radar) and len(self.own):
+        if len(self.radar):
             rng = self.radar.at(t).values[0]
-            gap = rng + self.own.at(t).values[0] - self._sd
+            gap = rng + s_now - self._sd
         return PlanStep(t, self._sd, self._vd, a_d, a_act, gap, statuses)
