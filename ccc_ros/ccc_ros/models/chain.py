@@ -322,14 +322,19 @@ class ChainSimulator:
         each delayed state read from the buffer by the convention of :meth:`link_history`; a list of floats."""
         acc = [0.0] * len(self.s)
         size, width, flat = self._size, self._hist.shape[1], self._flat
-        for i, back, frac, cols, args in self._per_link:
+        item = flat.item
+        for i, back, frac, (c_si, c_vi, c_sj, c_vj), (a, b, n_, ls, vm, hs, hg, lin, sr) in self._per_link:
             lo = ((base + back) % size) * width
             if frac > 0.0:
                 hi = ((base + back + 1) % size) * width
-                si, vi, sj, vj = ((1 - frac) * flat.item(lo + c) + frac * flat.item(hi + c) for c in cols)
+                keep = 1 - frac
+                si = keep * item(lo + c_si) + frac * item(hi + c_si)
+                vi = keep * item(lo + c_vi) + frac * item(hi + c_vi)
+                sj = keep * item(lo + c_sj) + frac * item(hi + c_sj)
+                vj = keep * item(lo + c_vj) + frac * item(hi + c_vj)
             else:
-                si, vi, sj, vj = (flat.item(lo + c) for c in cols)
-            acc[i] += link_term(args[0], args[1], si, vi, sj, vj, *args[2:])
+                si, vi, sj, vj = item(lo + c_si), item(lo + c_vi), item(lo + c_sj), item(lo + c_vj)
+            acc[i] += link_term(a, b, si, vi, sj, vj, n_, ls, vm, hs, hg, lin, sr)
         return acc
 
     def _accel(self, stage: int, s_now: np.ndarray, v_now: np.ndarray) -> np.ndarray:
@@ -414,7 +419,7 @@ class ChainSimulator:
             s_pred = [si + dt * vi for si, vi in zip(s, v)]
             v_head = v_pred[0] = float(self.head_speed(t1))
             s_pred[0] = s[0] + half_dt * (v[0] + v_head)
-            row[:n], row[n:] = s_pred, v_pred
+            row[:] = s_pred + v_pred
             a1 = self._accel(1, row[:n], row[n:])
         else:
             v_head = float(self.head_speed(t1))
@@ -423,7 +428,7 @@ class ChainSimulator:
         v_new[0] = v_head
         s_new = [si + half_dt * (vi + wi) for si, vi, wi in zip(s, v, v_new)]
         self.s, self.v = np.array(s_new), np.array(v_new)
-        row[:n], row[n:] = s_new, v_new
+        row[:] = s_new + v_new
         self.k += 1
         if self.collision is not None or n < 2:
             return

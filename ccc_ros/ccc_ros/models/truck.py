@@ -88,6 +88,9 @@ class TruckParams:
         if any(b >= a for a, b in zip(ratios, ratios[1:])):
             raise TruckParamsError(f"truck.gear_ratios: {ratios!r} must decrease strictly (1st gear first)")
         object.__setattr__(self, "gear_ratios", tuple(float(x) for x in ratios))
+        # per-step invariants of (4.2), computed once: the plant and the controllers read them at every step
+        object.__setattr__(self, "_etas", tuple(r * self.final_drive for r in self.gear_ratios))
+        object.__setattr__(self, "_effective_mass", self.mass + self.engine_inertia / self.wheel_radius ** 2)
 
     @property
     def n_gears(self) -> int:
@@ -97,11 +100,11 @@ class TruckParams:
     @property
     def effective_mass(self) -> float:
         """m_eff = m + J / R^2 of (4.2) [kg]."""
-        return self.mass + self.engine_inertia / self.wheel_radius ** 2
+        return self._effective_mass
 
     def eta(self, gear: int) -> float:
         """eta = gear ratio x final drive ratio of (4.2) for gear 1..n_gears."""
-        return self.gear_ratios[check_gear(self, gear) - 1] * self.final_drive
+        return self._etas[check_gear(self, gear) - 1]
 
     def theta(self) -> np.ndarray:
         """True parameter vector (4.4): [m_eff R, m g R, r m g R, k R]."""
@@ -194,14 +197,15 @@ def truck_acceleration(p: TruckParams, v: float, engine_torque: float, gear: int
     is clipped at 0 (brakes / static friction hold it).
     """
     v = float(v)
+    eta = p.eta(gear)
     t_min, t_max = engine_torque_limits(p, engine_speed(p, v, gear))
     t_e = min(max(float(engine_torque), t_min), t_max)
     f_b = min(max(float(brake_force), 0.0), p.max_brake_force)
     air = v + float(headwind)
     m, phi = p.mass, float(grade)
     force = (-m * p.g * math.sin(phi) - p.rolling_resistance * m * p.g * math.cos(phi)
-             - p.drag * abs(air) * air + p.eta(gear) * t_e / p.wheel_radius - f_b)
-    acc = force / p.effective_mass
+             - p.drag * abs(air) * air + eta * t_e / p.wheel_radius - f_b)
+    acc = force / p._effective_mass
     if v <= 0.0 and acc < 0.0:
         return 0.0
     return acc
