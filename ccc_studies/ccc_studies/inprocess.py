@@ -89,30 +89,36 @@ def run_in_process(network: Network, controller: str = "asmc", duration: float |
     steps = int(round((duration or network.duration) / CONTROL_STEP_S))
     t_rows, s_rows, v_rows = [], [], []
     rows = {i: {k: [] for k in ("sd", "vd", "te", "gear", "fb", "guard", "ud", "v2v")} for i in stacks}
+    # per truck: its stack, its plant and the append of each of its rows (bound once, used every step)
+    loop = [(i, stack, world.trucks[i], tuple(rows[i][key].append for key in
+                                               ("sd", "vd", "te", "gear", "fb", "guard", "ud", "v2v")))
+            for i, stack in stacks.items()]
+    chain = world.chain
     out = world.sense_initial()
     for k in range(steps + 1):
         t = out.time
         t_rows.append(t)
-        s_rows.append(world.chain.s.copy())
-        v_rows.append(world.chain.v.copy())
-        commands = {}
-        for i, stack in stacks.items():
+        s_now, v_now = chain.s, chain.v
+        s_rows.append(s_now.copy())
+        v_rows.append(v_now.copy())
+        commands = []
+        for i, stack, tr, (sd, vd, te, gear, fb, guarded, ud, v2v) in loop:
             sensed = out.sensed[i]
             stack.sense(sensed.radar, sensed.bsm_deliveries)
-            tr = world.trucks[i]
-            got = stack.step(t, float(world.chain.s[i]), float(world.chain.v[i]), tr.accel, float(tr.grade(t)))
+            got = stack.step(t, float(s_now[i]), float(v_now[i]), tr.accel, float(tr.grade(t)))
             plan, cmd = got.plan, got.command
-            r = rows[i]
-            for key, val in (("sd", plan.position), ("vd", plan.speed), ("te", cmd.engine_torque),
-                             ("gear", cmd.gear), ("fb", got.links_down), ("guard", cmd.controller == "guard"),
-                             ("ud", plan.acceleration),
-                             ("v2v", frozenset(st.link.link_length for st in plan.links
-                                               if st.active and st.link.source != RADAR))):
-                r[key].append(val)
-            commands[i] = cmd
+            sd(plan.position)
+            vd(plan.speed)
+            te(cmd.engine_torque)
+            gear(cmd.gear)
+            fb(got.links_down)
+            guarded(cmd.controller == "guard")
+            ud(plan.acceleration)
+            v2v(frozenset([st.link.link_length for st in plan.links if st.active and st.link.source != RADAR]))
+            commands.append((i, cmd))
         if k == steps:
             break
-        for i, cmd in commands.items():
+        for i, cmd in commands:
             world.apply_command(cmd.engine_torque, cmd.gear, cmd.brake_force, truck=i)
         out = world.advance()
     trucks = {i: TruckRows(i, np.array(r["sd"]), np.array(r["vd"]), np.array(r["te"]), np.array(r["gear"]),

@@ -64,16 +64,24 @@ class SampleHistory:
 
     def at(self, t: float) -> Lookup:
         """Values at ``t``: interpolated inside the history, the oldest before it, the newest after it."""
-        if not self._t:
+        ts = self._t
+        if ts and t >= ts[-1]:
+            return Lookup(self._v[-1], t - ts[-1])
+        return Lookup(self.values_at(t), 0.0)
+
+    def values_at(self, t: float) -> tuple[float, ...]:
+        """:meth:`at`'s values alone (no :class:`Lookup`), for the callers that do not ask about the excess."""
+        ts = self._t
+        if not ts:
             raise LookupError("empty history")
-        if t >= self._t[-1]:
-            return Lookup(self._v[-1], t - self._t[-1])
-        if t <= self._t[0]:
-            return Lookup(self._v[0], 0.0)
-        k = bisect.bisect_right(self._t, t)
-        t0, t1 = self._t[k - 1], self._t[k]
+        if t >= ts[-1]:
+            return self._v[-1]
+        if t <= ts[0]:
+            return self._v[0]
+        k = bisect.bisect_right(ts, t)
+        t0, t1 = ts[k - 1], ts[k]
         w = (t - t0) / (t1 - t0)
-        return Lookup(tuple([a + w * (b - a) for a, b in zip(self._v[k - 1], self._v[k])]), 0.0)
+        return tuple([a + w * (b - a) for a, b in zip(self._v[k - 1], self._v[k])])
 
     def shift(self, *offsets: float) -> None:
         """Add ``offsets`` to every kept sample (re-anchoring a whole trajectory, its past included)."""

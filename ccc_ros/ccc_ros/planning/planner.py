@@ -399,10 +399,11 @@ class CCCPlanner:
     @staticmethod
     def _motion_at(hist: SampleHistory, t: float) -> tuple[float, float]:
         """(position, speed) at t; before the first sample, constant-speed motion through it."""
-        if t < hist.oldest:
-            s0, v0 = hist.at(hist.oldest).values
-            return s0 + v0 * (t - hist.oldest), v0
-        return hist.at(t).values
+        oldest = hist.oldest
+        if t < oldest:
+            s0, v0 = hist.values_at(oldest)
+            return s0 + v0 * (t - oldest), v0
+        return hist.values_at(t)
 
     def _ahead(self, link: PlannerLink, t: float):
         """(s_j - sum l, v_j, excess, age) at t for the link's source, or None without data."""
@@ -447,7 +448,7 @@ class CCCPlanner:
                 # the first steps, before any radar sample was due (lockstep releases one a step after its
                 # stamp): nothing was lost yet, so hold the speed rather than brake at the start of every run
                 return 0.0
-            return -self.radar_lost_decel if (self._vd if use_desired else self.own.at(t).values[1]) > 0 else 0.0
+            return -self.radar_lost_decel if (self._vd if use_desired else self.own.values_at(t)[1]) > 0 else 0.0
         fade_s = self.gain_schedule.blend_s if self.gain_schedule is not None else 0.0
         in_use = self._in_use
         own = self.desired if use_desired else self.own
@@ -515,10 +516,10 @@ class CCCPlanner:
         if g is None or not len(self.radar) or self._open_road():
             return math.inf
         tr = self.radar.newest
-        rng, rate = self.radar.at(tr).values
+        rng, rate = self.radar.values_at(tr)
         if tr > self._guard_fed:
             # own acceleration at the radar time from the own history (the guard's lead estimate needs it)
-            a_own = (self.own.at(tr).values[1] - self.own.at(tr - 0.1).values[1]) / 0.1
+            a_own = (self.own.values_at(tr)[1] - self.own.values_at(tr - 0.1)[1]) / 0.1
             g.observe_radar(tr, rate, a_own)
             self._guard_fed = tr
         if t - tr >= 0.5:
@@ -538,7 +539,7 @@ class CCCPlanner:
             raise LookupError("no own vehicle state yet")
         self._release(t)
         self._expire_assignments(t)
-        s_now, v_now = self.own.at(t).values      # the own state at t (the step adds no own sample)
+        s_now, v_now = self.own.values_at(t)      # the own state at t (the step adds no own sample)
         if self._t is None:
             s, v = s_now, v_now
             self._t, self._sd, self._vd = t, s, v
@@ -586,6 +587,6 @@ class CCCPlanner:
         a_act = self._law(t, False, None, ahead_at)
         gap = math.nan
         if len(self.radar):
-            rng = self.radar.at(t).values[0]
+            rng = self.radar.values_at(t)[0]
             gap = rng + s_now - self._sd
         return PlanStep(t, self._sd, self._vd, a_d, a_act, gap, statuses)
