@@ -616,17 +616,20 @@ class World:
 
     def advance(self) -> StepOutput:
         """Advance one control step; return the radar samples and BSM deliveries that happened in it."""
-        out = self._output(self.t + self.step)
+        chain, dt, trucks = self.chain, self.network.dt, self.trucks.values()
+        out = self._output(chain.t + self.step)
         for _ in range(self.substeps):
-            v_before = self.chain.v.copy()
-            self.chain.step()
+            v_before = chain.v.copy()
+            chain.step()
             if self.replay is not None:
                 self._replay_apply()
-            self.accel = (self.chain.v - v_before) / self.network.dt
-            for tr in self.trucks.values():
-                tr.accel = float(self.accel[tr.index])
-                tr.elevation += math.sin(tr.grade(self.t)) * float(self.chain.v[tr.index]) * self.network.dt
-            self._sense(out, self.chain.k)
-        out.time = self.t
+            self.accel = accel = (chain.v - v_before) / dt
+            if trucks:
+                t, v = chain.t, chain.v
+                for tr in trucks:
+                    tr.accel = float(accel[tr.index])
+                    tr.elevation += math.sin(tr.grade(t)) * float(v[tr.index]) * dt
+            self._sense(out, chain.k)
+        out.time = chain.t
         self._deliver(out)
         return out

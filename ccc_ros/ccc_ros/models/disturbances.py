@@ -119,6 +119,7 @@ class SampledSignal:
         self.name = name
         self._t_list, self._x_list = self.t.tolist(), self.x.tolist()
         self._last = (math.nan, math.nan)       # (instant, value) of the last call at one instant
+        self._j = 0
 
     def __call__(self, t):
         if isinstance(t, (float, int)) and len(self._t_list) > 1 and t == t:
@@ -133,7 +134,9 @@ class SampledSignal:
             elif t <= ts[0]:
                 x = xs[0]
             else:
-                j = bisect.bisect_right(ts, t) - 1
+                j = self._j          # the sample interval of the last call: time moves on by steps
+                if not ts[j] <= t < ts[j + 1]:
+                    j = self._j = bisect.bisect_right(ts, t) - 1
                 x = xs[j] if ts[j] == t else (xs[j + 1] - xs[j]) / (ts[j + 1] - ts[j]) * (t - ts[j]) + xs[j]
             self._last = (t, x)
             return x

@@ -51,13 +51,18 @@ class SampleHistory:
 
     def add(self, t: float, *values: float) -> None:
         """Insert a sample."""
-        k = bisect.bisect_left(self._t, t)
-        if k < len(self._t) and self._t[k] == t:
-            self._v[k] = values
+        ts = self._t
+        if not ts or t > ts[-1]:        # in time order, the usual case
+            ts.append(t)
+            self._v.append(values)
         else:
-            self._t.insert(k, t)
-            self._v.insert(k, values)
-        cut = bisect.bisect_left(self._t, self._t[-1] - self.horizon)
+            k = bisect.bisect_left(ts, t)
+            if k < len(ts) and ts[k] == t:
+                self._v[k] = values
+            else:
+                ts.insert(k, t)
+                self._v.insert(k, values)
+        cut = bisect.bisect_left(ts, ts[-1] - self.horizon)
         if cut > 1:
             del self._t[:cut - 1]
             del self._v[:cut - 1]
@@ -81,7 +86,10 @@ class SampleHistory:
         k = bisect.bisect_right(ts, t)
         t0, t1 = ts[k - 1], ts[k]
         w = (t - t0) / (t1 - t0)
-        return tuple([a + w * (b - a) for a, b in zip(self._v[k - 1], self._v[k])])
+        lo, hi = self._v[k - 1], self._v[k]
+        if len(lo) == 2:        # (position, speed), the planner's histories: the same arithmetic unrolled
+            return lo[0] + w * (hi[0] - lo[0]), lo[1] + w * (hi[1] - lo[1])
+        return tuple([a + w * (b - a) for a, b in zip(lo, hi)])
 
     def shift(self, *offsets: float) -> None:
         """Add ``offsets`` to every kept sample (re-anchoring a whole trajectory, its past included)."""
