@@ -199,6 +199,6 @@ class TruckStack:
         limit = self.guard.accel_limit(t, v)
         cmd = self.level.step(t, s, v, grade, Desired(t, plan.position, plan.speed, plan.acceleration,
                                                       plan.accel_law_actual), accel_limit=limit)
-        down = sum(not st.active for st in plan.links) if self._steps > 0 else 0
+        down = len([st for st in plan.links if not st.active]) if self._steps > 0 else 0
         self._steps += 1
         return StackStep(plan, cmd, down)

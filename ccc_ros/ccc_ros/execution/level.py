@@ -143,9 +143,11 @@ class ExecutionLevel:
         actuator as saturated, so its adaptation does not wind up. ``held`` is the actuator command the truck
         executes now; before the first plan it is held (see the module docstring).
         """
-        for name, value in (("t", t), ("s", s), ("v", v), ("grade", grade)):
-            if not math.isfinite(value):
-                raise ValueError(f"state {name}: {value!r} is not finite")
+        isfinite = math.isfinite
+        if not (isfinite(t) and isfinite(s) and isfinite(v) and isfinite(grade)):
+            for name, value in (("t", t), ("s", s), ("v", v), ("grade", grade)):
+                if not isfinite(value):
+                    raise ValueError(f"state {name}: {value!r} is not finite")
         p = self.params
         if self.gear is None:
             self.gear = self.shift.initial_gear(v)

@@ -44,7 +44,10 @@ def range_policy_speed(h, v_max, h_st, h_go, linear=False, out=None):
 
 def range_policy_speed_float(h: float, v_max: float, h_st: float, h_go: float, linear: bool = False) -> float:
     """V(h) of (2.9) with (2.11) (or (2.10) if ``linear``) for one gap, on floats with :mod:`math`."""
-    x = min(max((h - h_st) / (h_go - h_st), 0.0), 1.0)
+    # min(max(x, 0), 1) written out: the per-step callers ask for it at every link (NaN passes as it does there)
+    x = (h - h_st) / (h_go - h_st)
+    x = 0.0 if 0.0 > x else x
+    x = 1.0 if 1.0 < x else x
     return float(v_max * (x if linear else 0.5 * (1.0 - math.cos(math.pi * x))))
 
 

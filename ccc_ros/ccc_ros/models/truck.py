@@ -156,9 +156,11 @@ def engine_torque_limits(p: TruckParams, omega: float) -> tuple[float, float]:
     max: the paper's flat 2314.3 N m up to the governed speed, 0 above it (governor cut-off).
     min: the engine-brake torque above idle, fading linearly to 0 at standstill (clutch opening).
     """
-    omega = max(float(omega), 0.0)
+    omega = float(omega)
+    omega = 0.0 if 0.0 > omega else omega          # max(omega, 0) written out (called several times a step)
     t_max = p.max_engine_torque if omega <= p.max_engine_speed else 0.0
-    t_min = p.min_engine_torque * min(omega / p.idle_speed, 1.0)
+    fade = omega / p.idle_speed
+    t_min = p.min_engine_torque * (1.0 if 1.0 < fade else fade)
     return t_min, t_max
 
 
@@ -248,7 +250,7 @@ def acceleration_envelope(p: TruckParams, v: float, grade: float = 0.0, headwind
     air = v + float(headwind)
     resist = (p.mass * p.g * math.sin(grade) + p.rolling_resistance * p.mass * p.g * math.cos(grade)
               + p.drag * abs(air) * air)
-    t_min_best = min(engine_torque_limits(p, w)[0] * e for _, e, w in usable)
+    t_min_best = min([engine_torque_limits(p, w)[0] * e for _, e, w in usable])
     t_max = engine_torque_limits(p, drive[2])[1] * drive[1]
     a_max = (t_max / p.wheel_radius - resist) / p.effective_mass
     a_min = (t_min_best / p.wheel_radius - p.max_brake_force - resist) / p.effective_mass

@@ -425,19 +425,21 @@ class CCCPlanner:
         """The newest radar message said 'no target' (later than any measured range)."""
         return self._radar_none_t > (self.radar.newest if len(self.radar) else -math.inf)
 
-    def _supervise(self, t: float) -> None:
-        """Decide which links the law uses at t (stale V2V links drop out, rejoin after the hysteresis)."""
+    def _supervise(self, t: float, open_road: bool) -> None:
+        """Decide which links the law uses at t (stale V2V links drop out, rejoin after the hysteresis);
+        ``open_road``: :meth:`_open_road` at t."""
         for lk in self.links:
             hist = self.radar if lk.source == RADAR else self.bsm.get(lk.source)
             age = t - hist.newest if hist is not None and len(hist) else math.inf
-            if lk.source == RADAR and self._open_road():
+            if lk.source == RADAR and open_road:
                 age = t - self._radar_none_t
             self._in_use[lk.source] = self.supervisor.update(t, lk.source, lk.delay, age)
 
     def _law(self, t: float, use_desired: bool, statuses: list[LinkStatus] | None,
-             ahead_at: dict | None = None) -> float:
+             ahead_at: dict | None = None, open_road: bool | None = None) -> float:
         """(2.12) at t on the desired (``use_desired``) or the own delayed state; ``ahead_at`` (link index ->
-        what :meth:`_ahead` gave) shares the sources' delayed states between the two calls of one step."""
+        what :meth:`_ahead` gave) shares the sources' delayed states between the two calls of one step;
+        ``open_road``: :meth:`_open_road` at t (None: asked here)."""
         total = 0.0
         if not self._in_use.get(RADAR, True) and any(lk.source == RADAR for lk in self.links):
             # nothing measured about the vehicle right ahead: slow down gently instead of trusting old data
@@ -454,7 +456,7 @@ class CCCPlanner:
         own = self.desired if use_desired else self.own
         rp = self.rp
         v_max, h_st, h_go, linear = rp.v_max, rp.h_st, rp.h_go, rp.shape == "linear"
-        open_road = self._open_road() and in_use.get(RADAR, True)
+        open_road = (self._open_road() if open_road is None else open_road) and in_use.get(RADAR, True)
         for k, lk in enumerate(self.links):
             td = t - lk.delay
             if open_road and lk.source == RADAR:
@@ -509,11 +511,11 @@ class CCCPlanner:
             self._fading[k] = (t_lost, term)
         return term * max(weight, 0.0)
 
-    def _guard_limit(self, t: float, own_v: float) -> float:
+    def _guard_limit(self, t: float, own_v: float, open_road: bool) -> float:
         """The guard's acceleration limit on the planner's newest released radar sample (inf: no cap); ``own_v``:
-        the own speed at t."""
+        the own speed at t, ``open_road``: :meth:`_open_road` at t."""
         g = self.guard_cap
-        if g is None or not len(self.radar) or self._open_road():
+        if g is None or not len(self.radar) or open_road:
             return math.inf
         tr = self.radar.newest
         rng, rate = self.radar.values_at(tr)
@@ -564,19 +566,20 @@ class CCCPlanner:
                 self.desired.shift(ds, dv)
                 self._sd, self._vd = s_now, v_now
                 self.reanchors += 1
-        self._supervise(t)
+        open_road = self._open_road()         # the radar history does not change during the step
+        self._supervise(t, open_road)
         if self.gain_schedule is not None:
             self._schedule_gains(t)
         lo, hi = self.accel_limits
         if self.accel_bound is not None:
             b_lo, b_hi = self.accel_bound(self._vd)
             lo, hi = max(lo, b_lo), min(hi, b_hi)
-        cap = self._guard_limit(t, v_now)
+        cap = self._guard_limit(t, v_now, open_road)
         if cap < hi:
             hi = max(cap, 0.0)
             self.guard_capped_steps += 1
         ahead_at: dict = {}
-        a_d = min(max(self._law(t, True, statuses, ahead_at), lo), hi)
+        a_d = min(max(self._law(t, True, statuses, ahead_at, open_road), lo), hi)
         if self._ramp is not None:
             t_r, a_r = self._ramp
             width = self.resume_jerk * (t - t_r)
@@ -584,7 +587,7 @@ class CCCPlanner:
             self._ramp = None if ramped == a_d else self._ramp
             a_d = min(max(ramped, lo), hi)
         self._u = a_d
-        a_act = self._law(t, False, None, ahead_at)
+        a_act = self._law(t, False, None, ahead_at, open_road)
         gap = math.nan
         if len(self.radar):
             rng = self.radar.values_at(t)[0]
