@@ -154,22 +154,24 @@ class PathHistory:
         out: list[PathHistoryPoint] = []
         ref = now
         travelled = 0.0
+        # every BSM of every sender walks the kept points: the loop's invariants bound once
+        hops, max_points, total_distance = self._hops, self.max_points, self.total_distance
+        now_t, now_lat, now_lon, now_el = now.t, now.latitude, now.longitude, now.elevation
         for c in reversed(self._crumbs):
-            if c.t >= now.t:
+            if c.t >= now_t:
                 continue
             if ref is now:
                 travelled += math.hypot(*local_xy(ref.latitude, ref.longitude, c.latitude, c.longitude))
             else:
-                hop = self._hops.get(c.t)
+                hop = hops.get(c.t)
                 if hop is None or hop[0] != ref.t:
-                    hop = self._hops[c.t] = (ref.t, math.hypot(*local_xy(ref.latitude, ref.longitude, c.latitude,
-                                                                          c.longitude)))
+                    hop = hops[c.t] = (ref.t, math.hypot(*local_xy(ref.latitude, ref.longitude, c.latitude,
+                                                                    c.longitude)))
                 travelled += hop[1]
-            if (len(out) == self.max_points or travelled > self.total_distance
-                    or now.t - c.t > PH_MAX_TIME_OFFSET_S):
+            if len(out) == max_points or travelled > total_distance or now_t - c.t > PH_MAX_TIME_OFFSET_S:
                 break
-            out.append(PathHistoryPoint(c.latitude - now.latitude, c.longitude - now.longitude,
-                                        c.elevation - now.elevation, now.t - c.t, c.speed, c.heading))
+            out.append(PathHistoryPoint(c.latitude - now_lat, c.longitude - now_lon, c.elevation - now_el,
+                                        now_t - c.t, c.speed, c.heading))
             ref = c
         return out
 

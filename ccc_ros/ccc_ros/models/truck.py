@@ -147,7 +147,8 @@ def check_gear(p: TruckParams, gear: int) -> int:
 
 def engine_speed(p: TruckParams, v: float, gear: int) -> float:
     """Engine speed [rad/s] locked to the wheels: omega_e = eta v / R (eta of (4.2)); 0 when stopped."""
-    return p.eta(gear) * max(float(v), 0.0) / p.wheel_radius
+    v = float(v)
+    return p.eta(gear) * (0.0 if 0.0 > v else v) / p.wheel_radius      # max(v, 0) written out
 
 
 def engine_torque_limits(p: TruckParams, omega: float) -> tuple[float, float]:
