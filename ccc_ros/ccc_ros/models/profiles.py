@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import csv
+import math
 from typing import Callable
 
 import numpy as np
@@ -50,7 +51,7 @@ def read_csv_speed(path: str, column: str, time_column: str | None = None, dt: f
         raise NetworkError(f"{path}: no time column {time_column!r}")
     times, speeds = [], []
     for k, r in enumerate(rows[header_line + 1:], start=header_line + 2):
-        if not r or all(not c.strip() for c in r) or r[0].lstrip().startswith("#"):
+        if not r or not "".join(r).strip() or r[0].lstrip().startswith("#"):      # blank or a comment
             continue
         try:
             speeds.append(float(r[ci]))
@@ -58,7 +59,7 @@ def read_csv_speed(path: str, column: str, time_column: str | None = None, dt: f
         except (ValueError, IndexError):
             raise NetworkError(f"{path}:{k}: column {column!r}: bad value "
                                f"{r[ci] if ci < len(r) else '<missing>'!r}") from None
-        if not np.isfinite(speeds[-1]) or speeds[-1] < 0:
+        if not math.isfinite(speeds[-1]) or speeds[-1] < 0:
             raise NetworkError(f"{path}:{k}: column {column!r}: speed {speeds[-1]!r} is not a finite value >= 0")
         if speeds[-1] > MAX_SPEED_MPS:
             raise NetworkError(f"{path}:{k}: column {column!r}: speed {speeds[-1]!r} is implausible: <= "

@@ -230,15 +230,14 @@ def acceleration_envelope(p: TruckParams, v: float, grade: float = 0.0, headwind
     cap = p.max_engine_speed if max_engine_speed is None else float(max_engine_speed)
     # (gear, eta, engine speed) of every gear whose engine speed stays within the cap, lowest gear first (the
     # arithmetic of TruckParams.eta and engine_speed; one pass, as the planner bounds u_d with it every step)
-    fd, radius = p.final_drive, p.wheel_radius
+    radius = p.wheel_radius
     usable = []
-    for g, ratio in enumerate(p.gear_ratios, 1):
-        e = ratio * fd
+    for g, e in enumerate(p._etas, 1):
         w = e * v / radius
         if w <= cap:
             usable.append((g, e, w))
     if not usable:
-        e = p.gear_ratios[-1] * fd
+        e = p._etas[-1]
         usable.append((p.n_gears, e, e * v / radius))
     drive = usable[0]                                   # lowest usable gear: most tractive force
     if min_engine_speed is not None:
