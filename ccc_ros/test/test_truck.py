@@ -207,3 +207,28 @@ def test_forced_upshift_after_a_kickdown_waits_two_seconds_but_not_the_full_lock
             break
         assert engine_speed(P, v, gear) <= P.max_engine_speed
     assert new > gear and 2.0 - 1e-9 <= t - t_kick < sm.reverse_lockout   # dwell times to the nanosecond
+
+
+@pytest.mark.parametrize("v, expected", [(12.0, 1.95), (17.0, 1.36), (25.0, 0.87)])
+def test_acceleration_envelope_is_full_torque_in_the_lowest_gear_under_the_governor(v, expected):
+    # flat road, still air: the 15.9 t truck's best acceleration (TruckAccelBound's docstring figures), and the
+    # same from (4.2) worked by hand: the lowest gear whose engine speed eta v / R stays at or below 2100 rpm
+    from ccc_ros.models.truck import acceleration_envelope
+    p = TruckParams()
+    lo, hi = acceleration_envelope(p, v)
+    assert hi == pytest.approx(expected, abs=0.005)
+    eta = next(r * p.final_drive for r in p.gear_ratios if r * p.final_drive * v / p.wheel_radius <= 2100 * RPM)
+    m_eff = p.mass + p.engine_inertia / p.wheel_radius ** 2
+    by_hand = (eta * p.max_engine_torque / p.wheel_radius - p.rolling_resistance * p.mass * p.g - p.drag * v * v) / m_eff
+    assert hi == pytest.approx(by_hand, rel=1e-12)
+    # braking: 80 kN of service brakes plus the strongest engine brake, about 5.5 m/s^2 on 15.9 t
+    assert -5.7 < lo < -5.4
+
+
+def test_the_planners_bound_holds_a_gear_only_when_asked_and_then_plans_less():
+    # at 25 m/s the gear the shift map may hold at full demand is a higher one than the best: less force
+    from ccc_ros.planning.planner import TruckAccelBound
+    best, held = TruckAccelBound()(25.0), TruckAccelBound(hold_gear=True)(25.0)
+    assert best[1] == pytest.approx(0.53, abs=0.005)     # the docstring's 0.9 x the envelope on +1.3 deg, 4 m/s wind
+    assert held[1] < best[1] - 0.1
+    assert held[0] == best[0]                             # braking is planned on a flat road either way

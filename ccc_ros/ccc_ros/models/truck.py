@@ -228,30 +228,33 @@ def acceleration_envelope(p: TruckParams, v: float, grade: float = 0.0, headwind
     """
     v = max(float(v), 0.0)
     cap = p.max_engine_speed if max_engine_speed is None else float(max_engine_speed)
-    # (gear, eta, engine speed) of every gear whose engine speed stays within the cap, lowest gear first (the
-    # arithmetic of TruckParams.eta and engine_speed; one pass, as the planner bounds u_d with it every step)
+    # one pass over the gears whose engine speed stays within the cap, lowest first (the arithmetic of
+    # TruckParams.eta and engine_speed), no per-gear objects: the planner bounds u_d with it twice a step.
+    # drive: (eta, engine speed) of the lowest such gear, the most tractive force; t_min_best: the strongest
+    # engine brake x eta among them
     radius = p.wheel_radius
-    usable = []
-    for g, e in enumerate(p._etas, 1):
+    floor = None if min_engine_speed is None else float(min_engine_speed)
+    drive = held = t_min_best = None
+    for e in p._etas:
         w = e * v / radius
         if w <= cap:
-            usable.append((g, e, w))
-    if not usable:
+            if drive is None:
+                drive = (e, w)
+            elif floor is not None and w >= floor:
+                held = (e, w)                           # the highest gear still at or above the floor so far
+            brake = engine_torque_limits(p, w)[0] * e
+            if t_min_best is None or brake < t_min_best:
+                t_min_best = brake
+    if drive is None:                                   # every gear over the cap: the top gear
         e = p._etas[-1]
-        usable.append((p.n_gears, e, e * v / radius))
-    drive = usable[0]                                   # lowest usable gear: most tractive force
-    if min_engine_speed is not None:
-        floor = float(min_engine_speed)
-        for u in reversed(usable):                      # the highest gear still at or above the floor
-            if u[2] >= floor:
-                if u[0] > drive[0]:
-                    drive = u
-                break
+        drive = (e, e * v / radius)
+        t_min_best = engine_torque_limits(p, drive[1])[0] * e
+    elif held is not None:
+        drive = held
     air = v + float(headwind)
     resist = (p.mass * p.g * math.sin(grade) + p.rolling_resistance * p.mass * p.g * math.cos(grade)
               + p.drag * abs(air) * air)
-    t_min_best = min([engine_torque_limits(p, w)[0] * e for _, e, w in usable])
-    t_max = engine_torque_limits(p, drive[2])[1] * drive[1]
+    t_max = engine_torque_limits(p, drive[1])[1] * drive[0]
     a_max = (t_max / p.wheel_radius - resist) / p.effective_mass
     a_min = (t_min_best / p.wheel_radius - p.max_brake_force - resist) / p.effective_mass
     return min(a_min, 0.0), max(a_max, 0.0)
