@@ -280,6 +280,8 @@ class RadarDelayQueue:
         """The queued items stamped at or before ``t - delay_s``, oldest first (removed from the queue)."""
         cut = t - self.delay_s + STAMP_TOLERANCE_S
         self.cut = max(self.cut, cut)
+        if not self._queue:
+            return []           # most steps (radar at 20 Hz, steps at 50 Hz)
         ready = sorted((e for e in self._queue if e[0] <= cut), key=lambda e: e[0])
         self._queue = [e for e in self._queue if e[0] > cut]
         return [item for _, item in ready]

@@ -200,7 +200,8 @@ def truck_acceleration(p: TruckParams, v: float, engine_torque: float, gear: int
     is clipped at 0 (brakes / static friction hold it).
     """
     v = float(v)
-    eta = p.eta(gear)
+    gear = check_gear(p, gear)
+    eta = p._etas[gear - 1]                            # TruckParams.eta of the checked gear
     t_min, t_max = engine_torque_limits(p, engine_speed(p, v, gear))
     t_e = min(max(float(engine_torque), t_min), t_max)
     f_b = min(max(float(brake_force), 0.0), p.max_brake_force)
