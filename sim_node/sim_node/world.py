@@ -619,7 +619,8 @@ class World:
         chain, dt, trucks = self.chain, self.network.dt, self.trucks.values()
         out = self._output(chain.t + self.step)
         for _ in range(self.substeps):
-            v_before = chain.v.copy()
+            # the step replaces chain.v by a new array (it never writes into it); a replay writes into it after
+            v_before = chain.v if self.replay is None else chain.v.copy()
             chain.step()
             if self.replay is not None:
                 self._replay_apply()

@@ -118,16 +118,15 @@ class SampledSignal:
         self.x = np.asarray(x, dtype=float)
         self.name = name
         self._t_list, self._x_list = self.t.tolist(), self.x.tolist()
-        self._last = (math.nan, math.nan)       # (instant, value) of the last call at one instant
+        self._last_t = self._last_x = math.nan  # (instant, value) of the last call at one instant
         self._j = 0
 
     def __call__(self, t):
+        # one instant: np.interp's arithmetic on Python floats; the last instant is kept, since the plant asks
+        # at the corrector of one step and again at the predictor of the next (the same t), the world once more
+        if type(t) is float and t == self._last_t:
+            return self._last_x
         if isinstance(t, (float, int)) and len(self._t_list) > 1 and t == t:
-            # one instant: np.interp's arithmetic on Python floats; the last instant is kept, since the plant
-            # asks at the corrector of one step and again at the predictor of the next (the same t)
-            last_t, last_x = self._last
-            if t == last_t:
-                return last_x
             ts, xs = self._t_list, self._x_list
             if t >= ts[-1]:
                 x = xs[-1]
@@ -138,7 +137,7 @@ class SampledSignal:
                 if not ts[j] <= t < ts[j + 1]:
                     j = self._j = bisect.bisect_right(ts, t) - 1
                 x = xs[j] if ts[j] == t else (xs[j + 1] - xs[j]) / (ts[j + 1] - ts[j]) * (t - ts[j]) + xs[j]
-            self._last = (t, x)
+            self._last_t, self._last_x = t, x
             return x
         out = np.interp(t, self.t, self.x)
         return out if np.ndim(out) else float(out)
