@@ -85,6 +85,9 @@ class ChainSimulator:
         self._hist[steps % self._size, :n] = self.s[None, :] - back * self.v[None, :]
         self._hist[steps % self._size, n:] = self.v[None, :]
         self._flat = self._hist.reshape(-1)
+        # per slot, views of its positions and speeds (the float step hands the predictor's to the external
+        # vehicles at every substep)
+        self._row_views = [(row[:n], row[n:]) for row in self._hist]
         self.k = 0
         self.collision: Collision | None = None
 
@@ -420,7 +423,7 @@ class ChainSimulator:
             v_head = v_pred[0] = float(self.head_speed(t1))
             s_pred[0] = s[0] + half_dt * (v[0] + v_head)
             row[:] = s_pred + v_pred
-            a1 = self._accel(1, row[:n], row[n:])
+            a1 = self._accel(1, *self._row_views[(self.k + 1) % self._size])
         else:
             v_head = float(self.head_speed(t1))
             a1 = self._accel(1, None, None)
