@@ -400,8 +400,9 @@ class ShiftMap:
         d = min(max(d_raw, 0.0), 1.0)
         omega = engine_speed(p, v, gear)
         new = gear
-        kick_ceiling = self.up_speed(1.0) / (1 + self.margin)
-        if (d_raw > 1.0 and gear > 1 and engine_speed(p, v, gear - 1) <= kick_ceiling
+        # a kick-down (demand above what the gear gives); its engine-speed ceiling only worked out then
+        if (d_raw > 1.0 and gear > 1
+                and engine_speed(p, v, gear - 1) <= (kick_ceiling := self.up_speed(1.0) / (1 + self.margin))
                 and self._allowed(-1, t, forced=True)):
             new = gear - 1
             while new > 1 and engine_speed(p, v, new - 1) <= kick_ceiling:
