@@ -88,6 +88,9 @@ class TruckParams:
         if any(b >= a for a, b in zip(ratios, ratios[1:])):
             raise TruckParamsError(f"truck.gear_ratios: {ratios!r} must decrease strictly (1st gear first)")
         object.__setattr__(self, "gear_ratios", tuple(float(x) for x in ratios))
+        # per-step invariants of (4.2), computed once: the plant and the controllers read them at every step
+        object.__setattr__(self, "_etas", tuple(r * self.final_drive for r in self.gear_ratios))
+        object.__setattr__(self, "_effective_mass", self.mass + self.engine_inertia / self.wheel_radius ** 2)
 
     @property
     def n_gears(self) -> int:
@@ -97,11 +100,11 @@ class TruckParams:
     @property
     def effective_mass(self) -> float:
         """m_eff = m + J / R^2 of (4.2) [kg]."""
-        return self.mass + self.engine_inertia / self.wheel_radius ** 2
+        return self._effective_mass
 
     def eta(self, gear: int) -> float:
         """eta = gear ratio x final drive ratio of (4.2) for gear 1..n_gears."""
-        return self.gear_ratios[check_gear(self, gear) - 1] * self.final_drive
+        return self._etas[check_gear(self, gear) - 1]
 
     def theta(self) -> np.ndarray:
         """True parameter vector (4.4): [m_eff R, m g R, r m g R, k R]."""
@@ -144,7 +147,8 @@ def check_gear(p: TruckParams, gear: int) -> int:
 
 def engine_speed(p: TruckParams, v: float, gear: int) -> float:
     """Engine speed [rad/s] locked to the wheels: omega_e = eta v / R (eta of (4.2)); 0 when stopped."""
-    return p.eta(gear) * max(float(v), 0.0) / p.wheel_radius
+    v = float(v)
+    return p.eta(gear) * (0.0 if 0.0 > v else v) / p.wheel_radius      # max(v, 0) written out
 
 
 def engine_torque_limits(p: TruckParams, omega: float) -> tuple[float, float]:
@@ -153,9 +157,11 @@ def engine_torque_limits(p: TruckParams, omega: float) -> tuple[float, float]:
     max: the paper's flat 2314.3 N m up to the governed speed, 0 above it (governor cut-off).
     min: the engine-brake torque above idle, fading linearly to 0 at standstill (clutch opening).
     """
-    omega = max(float(omega), 0.0)
+    omega = float(omega)
+    omega = 0.0 if 0.0 > omega else omega          # max(omega, 0) written out (called several times a step)
     t_max = p.max_engine_torque if omega <= p.max_engine_speed else 0.0
-    t_min = p.min_engine_torque * min(omega / p.idle_speed, 1.0)
+    fade = omega / p.idle_speed
+    t_min = p.min_engine_torque * (1.0 if 1.0 < fade else fade)
     return t_min, t_max
 
 
@@ -194,14 +200,16 @@ def truck_acceleration(p: TruckParams, v: float, engine_torque: float, gear: int
     is clipped at 0 (brakes / static friction hold it).
     """
     v = float(v)
+    gear = check_gear(p, gear)
+    eta = p._etas[gear - 1]                            # TruckParams.eta of the checked gear
     t_min, t_max = engine_torque_limits(p, engine_speed(p, v, gear))
     t_e = min(max(float(engine_torque), t_min), t_max)
     f_b = min(max(float(brake_force), 0.0), p.max_brake_force)
     air = v + float(headwind)
     m, phi = p.mass, float(grade)
     force = (-m * p.g * math.sin(phi) - p.rolling_resistance * m * p.g * math.cos(phi)
-             - p.drag * abs(air) * air + p.eta(gear) * t_e / p.wheel_radius - f_b)
-    acc = force / p.effective_mass
+             - p.drag * abs(air) * air + eta * t_e / p.wheel_radius - f_b)
+    acc = force / p._effective_mass
     if v <= 0.0 and acc < 0.0:
         return 0.0
     return acc
@@ -221,20 +229,33 @@ def acceleration_envelope(p: TruckParams, v: float, grade: float = 0.0, headwind
     """
     v = max(float(v), 0.0)
     cap = p.max_engine_speed if max_engine_speed is None else float(max_engine_speed)
-    # eta and engine speed of every gear once (the arithmetic of TruckParams.eta and engine_speed)
-    eta = {g: ratio * p.final_drive for g, ratio in enumerate(p.gear_ratios, 1)}
-    omega = {g: e * v / p.wheel_radius for g, e in eta.items()}
-    usable = [g for g in omega if omega[g] <= cap] or [p.n_gears]
-    drive = usable[0]                                   # lowest usable gear: most tractive force
-    if min_engine_speed is not None:
-        above = [g for g in usable if omega[g] >= float(min_engine_speed)]
-        if above:
-            drive = max(drive, above[-1])
+    # one pass over the gears whose engine speed stays within the cap, lowest first (the arithmetic of
+    # TruckParams.eta and engine_speed), no per-gear objects: the planner bounds u_d with it twice a step.
+    # drive: (eta, engine speed) of the lowest such gear, the most tractive force; t_min_best: the strongest
+    # engine brake x eta among them
+    radius = p.wheel_radius
+    floor = None if min_engine_speed is None else float(min_engine_speed)
+    drive = held = t_min_best = None
+    for e in p._etas:
+        w = e * v / radius
+        if w <= cap:
+            if drive is None:
+                drive = (e, w)
+            elif floor is not None and w >= floor:
+                held = (e, w)                           # the highest gear still at or above the floor so far
+            brake = engine_torque_limits(p, w)[0] * e
+            if t_min_best is None or brake < t_min_best:
+                t_min_best = brake
+    if drive is None:                                   # every gear over the cap: the top gear
+        e = p._etas[-1]
+        drive = (e, e * v / radius)
+        t_min_best = engine_torque_limits(p, drive[1])[0] * e
+    elif held is not None:
+        drive = held
     air = v + float(headwind)
     resist = (p.mass * p.g * math.sin(grade) + p.rolling_resistance * p.mass * p.g * math.cos(grade)
               + p.drag * abs(air) * air)
-    t_min_best = min(engine_torque_limits(p, omega[g])[0] * eta[g] for g in usable)
-    t_max = engine_torque_limits(p, omega[drive])[1] * eta[drive]
+    t_max = engine_torque_limits(p, drive[1])[1] * drive[0]
     a_max = (t_max / p.wheel_radius - resist) / p.effective_mass
     a_min = (t_min_best / p.wheel_radius - p.max_brake_force - resist) / p.effective_mass
     return min(a_min, 0.0), max(a_max, 0.0)
@@ -379,8 +400,9 @@ class ShiftMap:
         d = min(max(d_raw, 0.0), 1.0)
         omega = engine_speed(p, v, gear)
         new = gear
-        kick_ceiling = self.up_speed(1.0) / (1 + self.margin)
-        if (d_raw > 1.0 and gear > 1 and engine_speed(p, v, gear - 1) <= kick_ceiling
+        # a kick-down (demand above what the gear gives); its engine-speed ceiling only worked out then
+        if (d_raw > 1.0 and gear > 1
+                and engine_speed(p, v, gear - 1) <= (kick_ceiling := self.up_speed(1.0) / (1 + self.margin))
                 and self._allowed(-1, t, forced=True)):
             new = gear - 1
             while new > 1 and engine_speed(p, v, new - 1) <= kick_ceiling:
