@@ -154,9 +154,12 @@ def run_with_fault(scenario: Path, run_dir: Path, fault: Fault | list[Fault] | N
         for k, f in enumerate(faults, start=1):
             f.inject(run_dir, k, proc)
         out, err = proc.communicate(timeout=timeout)
-    except BaseException:
+    except BaseException as exc:
         proc.kill()
-        proc.communicate()
+        _, err = proc.communicate()
+        if isinstance(exc, RuntimeError) and proc.returncode is not None:
+            # a run that ended before its fault: what it said is why
+            raise RuntimeError(f"{exc}; its stderr ends: {err[-2000:]}") from exc
         raise
     try:
         summary = json.loads(out)
