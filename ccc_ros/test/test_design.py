@@ -292,3 +292,45 @@ def test_a_design_in_the_background_keeps_the_gains_in_use_then_blends_to_the_sa
     assert {k: pytest.approx(g) for k, g in prev.items()} == want
     assert background.designs == inline.designs == 1
     assert background.certificate(99 * dt).state == "unverified"
+
+
+def test_the_certificate_during_a_blend_is_that_of_the_gains_in_use():
+    """Fig. 5.6's cut-in link set (radar, 0.1 s; the head over n = 3, 0.3 s; V' 1.3): perception fills the slot,
+    and the gains blend over 1 s from the predecessor-only ones (radar alpha 0.5, beta 0.6, which amplify over
+    the prior) to the design. On the way the gains are neither set: the certificate is the blended gains'."""
+    configured = {0: (0.5, 0.6), 1: (0.1, 0.2)}
+    rp = (30.0, 5.0, 40.0)
+    sch = GainSchedule(configured, configured[0], rp)
+    speeds = np.linspace(2.0, 28.0, 2601)
+    speed = speeds[np.argmin([abs(vprime_at_speed(v, *rp) - 1.3) for v in speeds])]
+    empty = [PlannerLink(-1, 0.5, 0.6, 0.1, 1, 0.0), PlannerLink(-2, 0.1, 0.2, 0.3, 3, 13.7)]
+    full = [PlannerLink(-1, 0.5, 0.6, 0.1, 1, 0.0), PlannerLink(1, 0.1, 0.2, 0.3, 3, 13.7)]
+    dt = 0.02
+    certs = {}
+    for k in range(200):
+        t = k * dt
+        sch.update(t, empty if k < 10 else full, {}, speed)
+        certs[k] = sch.certificate(t)
+    design = sch._design
+    assert design is not None and design.certified
+    adopted = sch.events[-1]["time"]
+    assert adopted == pytest.approx(1.2)                 # filled at 0.2 s, held 1 s
+    x_design = design.gains.vector(design.problem)
+    x_po = np.array([0.5, 0.6, 0.0, 0.0])               # the slot's term enters only with the design
+    assert not certify(design.problem, x_po).string_stable
+    # half way through the blend the gains amplify over the prior: uncertified, with their own peak
+    mid = certs[round((adopted + 0.5) / dt)]
+    half = certify(design.problem, 0.5 * (x_po + x_design))
+    assert not half.certified and half.peak_gain > 1.0
+    assert mid.state == "uncertified" and not mid.string_stable
+    assert mid.peak_gain == pytest.approx(half.peak_gain) and mid.margin == pytest.approx(-half.string_field)
+    assert mid.gains == {"1": pytest.approx([0.5 * (0.5 + x_design[0]), 0.5 * (0.6 + x_design[1])]),
+                         "3": pytest.approx([0.5 * x_design[2], 0.5 * (0.0 + x_design[3])])}
+    # once the blend is done the design's own certificate (unverified: no identified model)
+    end = certs[round((adopted + 1.0) / dt) + 1]
+    assert end.state == "unverified" and end.peak_gain == pytest.approx(design.peak_gain)
+    assert end.margin == pytest.approx(-design.string_field) and end.margin > 0
+    # the state turns unverified within the blend, at the first step whose gains certify
+    first = min(k for k, c in certs.items() if c.state == "unverified")
+    assert adopted < first * dt <= adopted + 1.0 + 1e-9
+    assert certs[first].plant_stable and certs[first].string_stable and certs[first].peak_gain <= 1.0 + 1e-9

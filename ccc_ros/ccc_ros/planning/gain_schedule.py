@@ -23,8 +23,8 @@ import math
 from dataclasses import dataclass, field
 
 
-from .design import (Design, DesignError, DesignLink, DesignProblem, FittedModel, HumanPrior, design_gains,
-                     fitted_peak, validate_model, vprime_at_speed)
+from .design import (Design, DesignError, DesignLink, DesignProblem, FittedModel, HumanPrior, certify,
+                     design_gains, fitted_peak, validate_model, vprime_at_speed)
 from .design import model_error_limit as prior_error_limit
 
 RADAR_SOURCE = -1
@@ -117,6 +117,7 @@ class GainSchedule:
         self.model_errors: dict[int, float] = {}      # sender -> identifier prediction RMS [m/s]
         self.models: dict[int, tuple] = {}            # sender -> (a, b, dt) of its identifier model (5.27)
         self._checks: dict[tuple, object] = {}
+        self._blend_certs: dict[tuple, Design] = {}   # gains in use during a blend -> their certificate
         self.designs = 0
         self.switches = 0
         self.events: list[dict] = []
@@ -274,12 +275,52 @@ class GainSchedule:
         return out
 
     # ---- the certificate ------------------------------------------------------------------------
+    def _gains_in_use(self, t: float) -> Design | None:
+        """The certificate (:func:`~ccc_ros.planning.design.certify`) of the gains in use at ``t`` while they
+        blend towards the adopted design; None outside a blend (the gains in use are the design's).
+
+        A blend moves every gain linearly from the old set to the design's; the gains on the way are neither
+        set, and neither set's certificate covers them (from predecessor-only gains to a design the blended
+        gains amplify for most of the blend), so they are certified as they are."""
+        d = self._design
+        w = min(max((t - self._blend_t0) / self.blend_s, 0.0), 1.0)
+        if d is None or w >= 1.0:
+            return None
+        index = {n: k for k, n, _, _ in self._adopted[0]}
+        x = []
+        for lk in d.problem.ordered:
+            k = index[lk.link_length]
+            g1 = self._to[k]
+            g0 = self._from.get(k, g1)
+            x.extend((g0[0] + w * (g1[0] - g0[0]), g0[1] + w * (g1[1] - g0[1])))
+        if x == list(d.gains.vector(d.problem)):
+            return None
+        key = (id(d), tuple(x))
+        if key not in self._blend_certs:
+            if len(self._blend_certs) > 256:
+                self._blend_certs.clear()
+            kw = self.design_kwargs
+            self._blend_certs[key] = certify(d.problem, x, kw.get("certify_points", 400), kw.get("mixed", 8),
+                                             seed=kw.get("seed", 0))
+        return self._blend_certs[key]
+
     def certificate(self, t: float) -> Certificate:
-        """The certificate of the gains in use at ``t``."""
+        """The certificate of the gains in use at ``t`` (during a blend: of the blended gains)."""
         d = self._design
         senders = [s for _, n, _, s in (self._adopted[0] if self._adopted else ()) if n > 1]
         errs = [self.model_errors.get(s, math.nan) for s in senders]
         err = max(errs) if errs and all(math.isfinite(e) for e in errs) else math.nan
+        blend = self._gains_in_use(t)
+        if blend is not None and not blend.certified:
+            return Certificate(t, "uncertified", blend.plant_stable, blend.string_stable, blend.peak_gain,
+                               blend.peak_omega, blend.delay_margin_s, -blend.string_field,
+                               "human prior (the gains on the way to the design)", err, t - self._adopted_at,
+                               gains={str(n): list(g) for n, g in blend.gains.gains.items()},
+                               links=[[lk.link_length, lk.delay, lk.sender] for lk in d.problem.ordered],
+                               reasons=[f"blending to the design: the gains in use are not certified over the "
+                                        f"prior (peak |G| {blend.peak_gain:.3f})", *blend.reasons])
+        if blend is not None:
+            d = blend
         if d is None:
             return Certificate(t, "uncertified", False, False, math.nan, math.nan, math.nan, math.nan,
                                "none (configured or predecessor-only gains)", err, t - self._adopted_at,
