@@ -77,8 +77,11 @@ def test_redesign_no_step_in_u_d_and_the_transitions_on_diagnostics(graph_run, l
     assert got["u_d"]["max_step_mps2"] == pytest.approx(want["u_d"]["max_step_mps2"], abs=1e-6)
     # every change of state went out on /diagnostics, as the in-process loop saw them
     assert got["transitions"] == [{**tr, "time": pytest.approx(tr["time"], abs=1e-6)} for tr in want["transitions"]]
-    assert got["transitions"][0] == {"time": pytest.approx(1.02, abs=1e-6), "from": "uncertified",
-                                     "to": "unverified"}
+    # the gains blend from the configured ones (uncertified) to the design: the certificate is the blended
+    # gains', unverified from the first step where they certify over the prior, before the blend (1 s) ends
+    tr0 = got["transitions"][0]
+    assert (tr0["from"], tr0["to"]) == ("uncertified", "unverified")
+    assert first["adopted"] < tr0["time"] <= first["adopted"] + 1.0 + 1e-6, (tr0, first)
     # one status a second besides, its level the state's: OK certified, WARN unverified, ERROR uncertified
     assert got["diagnostics"]["periodic_statuses"] == len(loop.extra["certificates"])
     assert set(map(tuple, got["diagnostics"]["levels"])) <= {("certified", 0), ("unverified", 1),

@@ -90,13 +90,16 @@ def test_realtime_certificate_on_its_topic_on_diagnostics_and_in_the_summary(rea
     assert np.all(gaps >= CERTIFICATE_PERIOD_S - 1e-9) and np.all(gaps <= CERTIFICATE_PERIOD_S + np.diff(t).max()
                                                                      + 1e-9), gaps
     assert len(certs) >= int((t[-1] - t[0]) / (CERTIFICATE_PERIOD_S + np.diff(t).max()))
-    # the gains start as configured (uncertified) and turn unverified once the design is adopted: designed and
-    # certified over the prior; without perception no identifier validates it, so never certified
+    # the gains start as configured (uncertified) and turn unverified on the way to the adopted design: designed
+    # and certified over the prior; without perception no identifier validates it, so never certified
     rep = bag_report(bag)
     adopted = rep["redesigns"][0]["adopted"]
     assert rep["transitions"], "no change of the certificate's state on /diagnostics"
-    assert rep["transitions"][0] == {"time": pytest.approx(adopted, abs=1e-9), "from": "uncertified",
-                                     "to": "unverified"}
+    # the blend from the configured gains to the design is certified as the gains in use: unverified from the
+    # first step where the blended gains certify over the prior, within the blend
+    tr0 = rep["transitions"][0]
+    assert (tr0["from"], tr0["to"]) == ("uncertified", "unverified")
+    assert adopted - 1e-9 <= tr0["time"] <= adopted + BLEND_S + 1e-9, (tr0, adopted)
     stats = json.loads((bag / "stats" / "planning_node.json").read_text())
     assert rep["transitions"] == [{**tr, "time": pytest.approx(tr["time"], abs=1e-9)}
                                   for tr in stats.get("extra", stats)["certificate_transitions"]]
