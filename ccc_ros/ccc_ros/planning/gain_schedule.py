@@ -10,7 +10,8 @@ outside the adopted set has gain 0 (its sender's term enters only with a design 
 
 The :class:`Certificate` says what the gains in use are known to do: ``certified`` (designed, certified over
 the prior, and the prior validated on the data), ``unverified`` (designed and certified over the prior, but the
-model not validated on the data) or ``uncertified`` (configured or predecessor-only gains). The data validate
+model not validated on the data) or ``uncertified`` (configured or predecessor-only gains, or gains on the way
+to a design that do not certify: during a blend the certificate is the blended gains'). The data validate
 the prior when the identifier's model of every linked sender is consistent with it
 (:func:`~ccc_ros.planning.design.validate_model`: prediction RMS below the prior's physics bound, gain inside
 the prior's envelope where traffic has energy); with one vehicle in between the certificate also evaluates the
