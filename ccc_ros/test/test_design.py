@@ -15,6 +15,7 @@ from ccc_ros.planning.design import (DesignError, DesignLink, DesignProblem, Fit
                                      truck_rightmost_root, validate_model, vprime_at_speed)
 from ccc_ros.planning.gain_schedule import GainSchedule, certificate_summary
 from ccc_ros.planning.planner import PlannerLink
+from ccc_ros.planning.supervision import LinkDelayMonitor
 
 VP = math.pi / 2        # V'(h*) at h* = 20 m for v_max 30, h_st 5, h_go 35 (the chapter-2 equilibrium)
 
@@ -244,6 +245,50 @@ def test_schedule_does_not_redesign_for_a_speed_at_a_rounding_edge():
     for k in range(600, 700):
         sch.update(k * 0.02, links, {}, 15.0)
     assert sch.designs == 2
+
+
+def test_the_measured_delay_is_the_windows_largest_age_of_the_saw_tooth():
+    mon = LinkDelayMonitor(window_s=1.0)
+    # 10 Hz BSMs that arrive 0.05 s after generation, planner steps at 50 Hz: the age saw-tooths 0.05..0.15 s
+    for k in range(200):
+        t = k * 0.02
+        newest = math.floor(round((t - 0.05) / 0.1, 9)) * 0.1
+        mon.observe(t, 7, t - newest)
+    assert mon.delay(7) == pytest.approx(0.15 - 0.01, abs=0.011)
+    # the latency grows to 0.4 s: the delay follows at once; once it is back, the window forgets it in 1 s
+    for k in range(200, 260):
+        t = k * 0.02
+        mon.observe(t, 7, t - (math.floor(round((t - 0.4) / 0.1, 9)) * 0.1))
+    assert mon.delay(7) == pytest.approx(0.5 - 0.01, abs=0.011)
+    for k in range(260, 320):
+        t = k * 0.02
+        mon.observe(t, 7, t - (math.floor(round((t - 0.05) / 0.1, 9)) * 0.1))
+    assert mon.delay(7) == pytest.approx(0.15 - 0.01, abs=0.011)
+    mon.observe(10.0, 7, math.inf)              # no data is not an age
+    assert mon.delay(7) < 0.2 and mon.delay(3) == 0.0
+    with pytest.raises(ValueError, match="window_s"):
+        LinkDelayMonitor(window_s=0.0)
+
+
+def test_a_measured_delay_beyond_the_configured_one_is_designed_for():
+    sch = GainSchedule({0: (0.4, 0.2), 1: (0.0, 0.4)}, (0.4, 0.5), (30.0, 5.0, 35.0), settle_s=0.5)
+    links = [PlannerLink(-1, 0.4, 0.2, 0.3, 1, 0.0), PlannerLink(7, 0.0, 0.4, 0.2, 2, 10.0)]
+    mon = LinkDelayMonitor()
+    for k in range(100):                       # BSMs younger than the link's 0.2 s: the configured delay
+        t = k * 0.02
+        mon.observe(t, -1, 0.05)
+        mon.observe(t, 7, 0.1)
+        sch.update(t, links, {}, 15.0, mon)
+    assert [lk.delay for lk in sch._design.problem.ordered] == [0.3, 0.2]
+    for k in range(100, 200):                  # the radio's latency grows: the law runs on 0.42 s old data
+        t = k * 0.02
+        mon.observe(t, -1, 0.05)
+        mon.observe(t, 7, 0.42)
+        sch.update(t, links, {}, 15.0, mon)
+    # a new link set (delay drifted by more than 0.05 s), redesigned once it held for settle_s
+    assert sch.designs == 2
+    assert [lk.delay for lk in sch._design.problem.ordered] == [0.3, 0.4]
+    assert sch._design.delay_margin_s > 0 and sch.certificate(4.0).delay_margin_s == sch._design.delay_margin_s
 
 
 class HeldDesigner:

@@ -153,14 +153,17 @@ class GainSchedule:
         return out
 
     # ---- the link set ---------------------------------------------------------------------------
-    def link_set(self, links, in_use: dict, speed: float) -> tuple:
+    def link_set(self, links, in_use: dict, speed: float, measured=None) -> tuple:
         """(((index, link_length, delay rounded to 0.05 s, sender), ...), V' rounded to 0.1): what a design
-        depends on."""
+        depends on. A link's delay is its configured one, or the measured one where that is longer
+        (``measured``: a :class:`~ccc_ros.planning.supervision.LinkDelayMonitor`; the law then runs on older
+        data than it is configured for), so a delay that drifts by 0.05 s is a new link set."""
         rows = []
         for k, lk in enumerate(links):
             if lk.source == EMPTY_SOURCE or not in_use.get(lk.source, True):
                 continue
-            rows.append((k, int(lk.link_length), round(round(lk.delay / 0.05) * 0.05, 3), int(lk.source)))
+            delay = lk.delay if measured is None else max(lk.delay, measured.delay(lk.source))
+            rows.append((k, int(lk.link_length), round(round(delay / 0.05) * 0.05, 3), int(lk.source)))
         vp = vprime_at_speed(speed, *self.rp)
         return tuple(rows), round(round(vp / 0.1) * 0.1, 3)   # V' to 0.1: speed drift alone rarely re-blends
 
@@ -230,9 +233,9 @@ class GainSchedule:
         return out, d
 
     # ---- the step -------------------------------------------------------------------------------
-    def update(self, t: float, links, in_use: dict, speed: float) -> dict[int, tuple[float, float]]:
-        """Gains per link index at ``t``."""
-        key = self.link_set(links, in_use, speed)
+    def update(self, t: float, links, in_use: dict, speed: float, measured=None) -> dict[int, tuple[float, float]]:
+        """Gains per link index at ``t`` (``measured``: the links' measured delays, see :meth:`link_set`)."""
+        key = self.link_set(links, in_use, speed, measured)
         if self._candidate is None or self._structure(key) != self._structure(self._candidate):
             self._candidate, self._candidate_since = key, t
         elif key[1] != self._candidate[1]:

@@ -15,7 +15,7 @@ from ..models.kinematics import desired_state_step
 from ..models.range_policy import RangePolicy
 from ..models.truck import ShiftMap, TruckParams, acceleration_envelope
 from .history import SampleHistory
-from .supervision import LinkSupervisor
+from .supervision import LinkDelayMonitor, LinkSupervisor
 
 RADAR = -1  # source id of the link measured by radar (the vehicle right ahead)
 NO_SOURCE = -2  # a link slot (perception mode) that no perceived sender fills at the moment
@@ -235,6 +235,8 @@ class CCCPlanner:
         self.newest_report_stamp = -math.inf  # the newest perception report's stamp (hold_assignment)
         self._radar_none_t = -math.inf
         self.supervisor = supervisor or LinkSupervisor()
+        # the links' measured delays, which the gain schedule designs for
+        self.delays = LinkDelayMonitor() if gain_schedule is not None else None
         if not (math.isfinite(radar_lost_decel) and radar_lost_decel >= 0):
             raise ValueError(f"radar_lost_decel: {radar_lost_decel!r} must be >= 0 m/s^2")
         self.radar_lost_decel = radar_lost_decel
@@ -434,6 +436,8 @@ class CCCPlanner:
             if lk.source == RADAR and open_road:
                 age = t - self._radar_none_t
             self._in_use[lk.source] = self.supervisor.update(t, lk.source, lk.delay, age)
+            if self.delays is not None:
+                self.delays.observe(t, lk.source, age)
 
     def _law(self, t: float, use_desired: bool, statuses: list[LinkStatus] | None,
              ahead_at: dict | None = None, open_road: bool | None = None) -> float:
@@ -530,7 +534,7 @@ class CCCPlanner:
 
     def _schedule_gains(self, t: float) -> None:
         """Set every link's (alpha, beta) from the gain schedule for the links in use now."""
-        for k, (a, b) in self.gain_schedule.update(t, self.links, self._in_use, self._vd).items():
+        for k, (a, b) in self.gain_schedule.update(t, self.links, self._in_use, self._vd, self.delays).items():
             lk = self.links[k]
             if lk.alpha != a or lk.beta != b:
                 self.links[k] = replace(lk, alpha=a, beta=b)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 
@@ -64,3 +65,42 @@ class LinkSupervisor:
         """The events since the last call."""
         out, self.events = self.events, []
         return out
+
+
+class LinkDelayMonitor:
+    """Per link: the measured information delay, the largest age of its newest sample at use (BSM generation,
+    or the radar's measurement, to the planner's step) over the last ``window_s``.
+
+    The law evaluates a link at its configured delay xi (2.12); while the newest sample is younger than xi that
+    is the loop's delay, and once it is older the law runs on the newest sample, so the loop's delay is that age.
+    The design therefore takes max(xi, :meth:`delay`) (:meth:`GainSchedule.link_set
+    <ccc_ros.planning.gain_schedule.GainSchedule.link_set>`). The window's maximum, not the newest age, because
+    the age saw-tooths over each broadcast period.
+
+    Args:
+        window_s: [s] how far back the maximum reaches (default 1 s: ten BSM periods).
+    """
+
+    def __init__(self, window_s: float = 1.0) -> None:
+        if not (math.isfinite(window_s) and window_s > 0):
+            raise ValueError(f"window_s: {window_s!r} must be > 0 s")
+        self.window_s = window_s
+        self._ages: dict[int, deque] = {}      # source -> (t, age) with decreasing ages (the window's maxima)
+
+    def observe(self, t: float, source: int, age: float) -> None:
+        """The age [s] of ``source``'s newest sample at ``t`` (inf: none; not counted)."""
+        if not math.isfinite(age):
+            return
+        q = self._ages.get(source)
+        if q is None:
+            q = self._ages[source] = deque()
+        while q and q[-1][1] <= age:
+            q.pop()
+        q.append((t, age))
+        while q[0][0] < t - self.window_s - 1e-9:
+            q.popleft()
+
+    def delay(self, source: int) -> float:
+        """The largest age [s] of ``source``'s data over the window (0 before any)."""
+        q = self._ages.get(source)
+        return q[0][1] if q else 0.0
