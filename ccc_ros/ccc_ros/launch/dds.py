@@ -166,6 +166,50 @@ def start_discovery(discovery: Discovery, log: Path) -> tuple[Discovery, Discove
     return discovery, DiscoveryServer(host, port, log)
 
 
+# ---- the reliable protocol's timing -----------------------------------------------------------------------------
+# A reliable reader that lost samples (a reader process stopped while its writer went on: more samples than the
+# 512 descriptors of its Fast DDS shared-memory port) holds every newer sample back until the lost ones are
+# repaired, and a repair starts only at the writer's next periodic heartbeat: 3 s by Fast DDS's default, so a
+# planning node stalled for a second would hear no state and no radar for up to 3 s more (in lockstep the sim
+# runs on the fallback meanwhile, possibly to the end of the run). Execution falls back on a plan older than
+# stale_after_s (0.3 s); a stalled node must be heard again well within that, so the writers of a run send
+# their periodic heartbeat every 0.05 s. A writer sends it only while a reader has samples unacknowledged, so a healthy graph pays nothing.
+HEARTBEAT_PERIOD_S = 0.05
+FASTDDS_PROFILE_FILE = "fastdds_profiles.xml"
+# Fast DDS 2.x reads FASTRTPS_DEFAULT_PROFILES_FILE, 3.x FASTDDS_DEFAULT_PROFILES_FILE
+PROFILE_ENV_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+
+
+def fastdds_profile_xml(heartbeat_period_s: float = HEARTBEAT_PERIOD_S) -> str:
+    """A Fast DDS XML profile file whose default data writer sends its periodic heartbeat every
+    ``heartbeat_period_s`` (the ROS QoS of each publisher still comes from the topic contract)."""
+    if not (heartbeat_period_s > 0 and heartbeat_period_s < 3600):
+        raise ValueError(f"heartbeat period: {heartbeat_period_s!r} must be > 0 s and < 3600 s")
+    ns = int(round(heartbeat_period_s * 1e9))
+    return ('<?xml version="1.0" encoding="UTF-8" ?>\n'
+            '<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">\n'
+            '  <data_writer profile_name="ccc_writer" is_default_profile="true">\n'
+            '    <times>\n'
+            f'      <heartbeatPeriod><sec>{ns // 1_000_000_000}</sec>'
+            f'<nanosec>{ns % 1_000_000_000}</nanosec></heartbeatPeriod>\n'
+            '    </times>\n'
+            '  </data_writer>\n'
+            '</profiles>\n')
+
+
+def fastdds_profile_env(folder: Path, environ: dict[str, str] | None = None) -> dict[str, str]:
+    """The environment that gives a run's processes the profile of :func:`fastdds_profile_xml`, written to
+    ``folder``/fastdds_profiles.xml; nothing when the user's environment names a profile file of its own (theirs
+    is used as it is, heartbeat included)."""
+    environ = os.environ if environ is None else environ
+    if any(environ.get(k, "").strip() for k in PROFILE_ENV_VARS):
+        return {}
+    path = Path(folder) / FASTDDS_PROFILE_FILE
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(fastdds_profile_xml())
+    return {k: str(path) for k in PROFILE_ENV_VARS}
+
+
 # ---- what is on a domain ---------------------------------------------------------------------------------------
 @dataclass
 class DomainView:

@@ -364,13 +364,15 @@ class Graph:
         self.watch: dds.SimWatch | None = None
         self.timing: dict[str, float] = {}
         self._interrupted = False
+        # the run's Fast DDS profile (dds.HEARTBEAT_PERIOD_S), written into the run folder as its processes start
+        self._profile_env: dict[str, str] = {}
 
     @property
     def env(self) -> dict[str, str]:
         """The environment of the run's processes: its domain and discovery settings."""
         return dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id), **self.discovery.env(),
                     RMW_IMPLEMENTATION=os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp"),
-                    PYTHONUNBUFFERED="1")
+                    PYTHONUNBUFFERED="1", **self._profile_env)
 
     def process_env(self, nodes: list[str]) -> dict[str, str]:
         """A process's environment: the run's, and under a Discovery Server a super client for a process that
@@ -442,6 +444,7 @@ class Graph:
 
     def _start_processes(self) -> None:
         files = node_parameter_files(self.network, self.opts)
+        self._profile_env = dds.fastdds_profile_env(self.opts.run_dir)
         logs = self.opts.run_dir / "logs"
         logs.mkdir(parents=True, exist_ok=True)
         if self.opts.processes not in PROCESSES:
