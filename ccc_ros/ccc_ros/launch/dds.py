@@ -173,7 +173,8 @@ def start_discovery(discovery: Discovery, log: Path) -> tuple[Discovery, Discove
 # planning node stalled for a second would hear no state and no radar for up to 3 s more (in lockstep the sim
 # runs on the fallback meanwhile, possibly to the end of the run). Execution falls back on a plan older than
 # stale_after_s (0.3 s); a stalled node must be heard again well within that, so the writers of a run send
-# their periodic heartbeat every 0.05 s. A writer sends it only while a reader has samples unacknowledged, so a healthy graph pays nothing.
+# their periodic heartbeat every 0.05 s. A writer sends it only while a reader has samples unacknowledged, so
+# a healthy graph pays nothing for it.
 HEARTBEAT_PERIOD_S = 0.05
 FASTDDS_PROFILE_FILE = "fastdds_profiles.xml"
 # Fast DDS 2.x reads FASTRTPS_DEFAULT_PROFILES_FILE, 3.x FASTDDS_DEFAULT_PROFILES_FILE

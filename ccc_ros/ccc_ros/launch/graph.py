@@ -369,7 +369,7 @@ class Graph:
 
     @property
     def env(self) -> dict[str, str]:
-        """The environment of the run's processes: its domain and discovery settings."""
+        """The environment of the run's processes: its domain and discovery settings, its Fast DDS profile."""
         return dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id), **self.discovery.env(),
                     RMW_IMPLEMENTATION=os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp"),
                     PYTHONUNBUFFERED="1", **self._profile_env)
