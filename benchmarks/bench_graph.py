@@ -4,7 +4,7 @@ the same message type between two processes, measured in the same invocation; th
 executor (CCC_EXECUTOR=events, the default, and single, the Python one): wall time and CPU time of the whole
 graph, and their ratio.
 
-The lockstep hops (issue 26): a two-process rclpy ping-pong of a VehicleState (reliable, the graph's executor)
+The lockstep hops: a two-process rclpy ping-pong of a VehicleState (reliable, the graph's executor)
 spun as the nodes are (:func:`ccc_ros.nodes.common.spin_slice`) gives the round-trip time; one lockstep step is three messages in series (state → plan → command), 1.5 round
 trips, so the floor is step / (1.5 × RTT) sim s per wall s. Then the default scenario with every node in its own
 process (``--processes node``) and in one (``--processes one``), with the nodes' wall-clock marks on
