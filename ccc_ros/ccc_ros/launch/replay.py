@@ -23,6 +23,7 @@ import yaml
 
 from ..bag.reader import open_bag, read_messages, stamp_s
 from ..bag.writer import BagError
+from . import dds
 from .graph import PROGRESS_POLL_S, find_executable
 
 RADAR_GAINS = (0.3, 0.5, 0.5)                       # alpha, beta, delay of the radar link
@@ -80,8 +81,9 @@ def run_replay(bag: Path, out: Path, domain_id: int, rate: float = 1.0, calibrat
     (out / "params").mkdir(parents=True, exist_ok=True)
     (out / "logs").mkdir(exist_ok=True)
     (out / "stats").mkdir(exist_ok=True)
+    # the run's Fast DDS profile as in ccc run: a node stalled behind the player is heard again within a step
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               PYTHONUNBUFFERED="1")
+               PYTHONUNBUFFERED="1", **dds.fastdds_profile_env(out))
     procs = []
     watcher = None
     try:
