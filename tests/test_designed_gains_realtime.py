@@ -13,6 +13,7 @@ import pytest
 
 from ccc_ros.bag.reader import read_messages, stamp_s
 from ccc_ros.bag.summary import bag_certificates
+from ccc_ros.launch.graph import CONTROL_STEP_S
 from ccc_ros.planning.gain_schedule import certificate_summary
 from ccc_ros.stack import CERTIFICATE_PERIOD_S
 
@@ -85,7 +86,10 @@ def test_realtime_certificate_on_its_topic_on_diagnostics_and_in_the_summary(rea
     # one certificate a second of sim time from the first step: a sample is due once a step reaches the
     # previous one's time + 1 s, so late steps make the gaps longer by at most the longest gap between plans
     t, _, _ = _plans(bag)
-    assert times[0] == pytest.approx(t[0], abs=1e-9)
+    # the log starts at the planner's first step, a control step's time at or before the first plan the recorder
+    # has (in real time on a loaded machine the recorder can match the plan's topic after the first plans)
+    step = round(times[0] / CONTROL_STEP_S)
+    assert times[0] == pytest.approx(step * CONTROL_STEP_S, abs=1e-9) and times[0] <= t[0] + 1e-9
     gaps = np.diff(times)
     assert np.all(gaps >= CERTIFICATE_PERIOD_S - 1e-9) and np.all(gaps <= CERTIFICATE_PERIOD_S + np.diff(t).max()
                                                                      + 1e-9), gaps

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import yaml
 
-from ccc_ros.bag.reader import read_messages, sim_time_offset_ns, stamp_s
+from ccc_ros.bag.reader import read_messages, stamp_s
 from ccc_ros.launch import faults
 from ccc_ros.launch.graph import find_executable
 
@@ -97,9 +97,9 @@ def test_sigkilled_recorder_leaves_a_bag_that_reindexes_with_at_most_a_second_lo
     sim = json.loads((bag / "stats" / "sim_node.json").read_text())
     result = ccc("bag", "reindex", str(bag))
     assert result.returncode == 0, result.stderr
-    # bag (log) time of the last recovered message: the recorder's clock, as wait_for_sim_time reads it
-    # (the bag is dated from the scenario's start_time: its log times are that offset plus sim time)
-    last = (max(log_ns for _, log_ns, _ in read_messages(bag, ["/clock"])) - sim_time_offset_ns(bag)) / 1e9
+    # the newest recovered /clock, read as wait_for_sim_time reads it: the Clock message's own time (its log
+    # time is the recorder's clock when it took it, which can still be the step before)
+    last = max(stamp_s(msg.clock) for _, _, msg in read_messages(bag, ["/clock"]))
     # the sim ran on a little after the kill (until the launcher stopped it): what is lost is at most ~1 s
     # of sim time plus what the sim did between the kill and its stop
     stopped = sim["sim_time_s_at_exit"]
