@@ -268,15 +268,21 @@ class GainSchedule:
         self._in_use = True
         return self.current(t, links)
 
+    def _blend_weight(self, t: float) -> float:
+        """How far the blend from the old gains to the new is at ``t``: 0 at its start, 1 once done (blend_s is
+        at least 1 s)."""
+        return min(max((t - self._blend_t0) / self.blend_s, 0.0), 1.0)
+
+    def _blended(self, k: int, w: float) -> tuple[float, float]:
+        """Link ``k``'s (alpha, beta) at blend weight ``w``."""
+        g1 = self._to.get(k, self.configured.get(k, (0.0, 0.0)))
+        g0 = self._from.get(k, g1)
+        return g0[0] + w * (g1[0] - g0[0]), g0[1] + w * (g1[1] - g0[1])
+
     def current(self, t: float, links) -> dict[int, tuple[float, float]]:
         """The blended gains at ``t``."""
-        w = 1.0 if self.blend_s <= 0 else min(max((t - self._blend_t0) / self.blend_s, 0.0), 1.0)
-        out = {}
-        for k in range(len(links)):
-            g1 = self._to.get(k, self.configured.get(k, (0.0, 0.0)))
-            g0 = self._from.get(k, g1)
-            out[k] = (g0[0] + w * (g1[0] - g0[0]), g0[1] + w * (g1[1] - g0[1]))
-        return out
+        w = self._blend_weight(t)
+        return {k: self._blended(k, w) for k in range(len(links))}
 
     # ---- the certificate ------------------------------------------------------------------------
     def _gains_in_use(self, t: float) -> Design | None:
@@ -287,16 +293,11 @@ class GainSchedule:
         set, and neither set's certificate covers them (from predecessor-only gains to a design the blended
         gains amplify for most of the blend), so they are certified as they are."""
         d = self._design
-        w = min(max((t - self._blend_t0) / self.blend_s, 0.0), 1.0)
+        w = self._blend_weight(t)
         if d is None or w >= 1.0:
             return None
         index = {n: k for k, n, _, _ in self._adopted[0]}
-        x = []
-        for lk in d.problem.ordered:
-            k = index[lk.link_length]
-            g1 = self._to[k]
-            g0 = self._from.get(k, g1)
-            x.extend((g0[0] + w * (g1[0] - g0[0]), g0[1] + w * (g1[1] - g0[1])))
+        x = [g for lk in d.problem.ordered for g in self._blended(index[lk.link_length], w)]
         if x == list(d.gains.vector(d.problem)):
             return None
         key = (id(d), tuple(x))
