@@ -103,7 +103,9 @@ def test_realtime_certificate_on_its_topic_on_diagnostics_and_in_the_summary(rea
     # first step where the blended gains certify over the prior, within the blend
     tr0 = rep["transitions"][0]
     assert (tr0["from"], tr0["to"]) == ("uncertified", "unverified")
-    assert adopted - 1e-9 <= tr0["time"] <= adopted + BLEND_S + 1e-9, (tr0, adopted)
+    # (the state is sampled at planning steps: the first at or after the blend's end can come as late as the
+    # longest gap between plans after it, when real-time steps run late)
+    assert adopted - 1e-9 <= tr0["time"] <= adopted + BLEND_S + np.diff(t).max() + 1e-9, (tr0, adopted)
     stats = json.loads((bag / "stats" / "planning_node.json").read_text())
     assert rep["transitions"] == [{**tr, "time": pytest.approx(tr["time"], abs=1e-9)}
                                   for tr in stats.get("extra", stats)["certificate_transitions"]]
